@@ -1,0 +1,416 @@
+"""Social-navigation metrics of one simulated run (SPEC §10).
+
+The definitions follow SocNavBench (Biswas et al. 2022), SEAN 2.0 (Tsoi et al. 2022) and HuNavSim
+(Perez-Higueras et al. 2023); where those benchmarks differ or leave a detail open, the choice made
+here is stated in the function's docstring and in ``docs/simulation.md``.
+
+Everything is plain NumPy on the recorded run: the robot trajectory sampled every tick, the
+pedestrians' poses at the same instants (NaN where a pedestrian is not in the scene), the plan the
+robot held at every tick and the planner's time per tick. The metric names are the keys of
+``metrics.json`` written by ``hrnav simulate``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+#: Robot disc radius (m), SPEC §8.
+ROBOT_RADIUS = 0.2
+#: Pedestrian rectangle (m): 0.3 m along the walking direction, 0.5 m shoulder width (SPEC §8, §10).
+PED_LENGTH = 0.3
+PED_WIDTH = 0.5
+#: Hall's proxemic zones (centre-to-centre distance, m), SPEC §10.
+INTIMATE = 0.45
+PERSONAL = 1.2
+#: Speed under which the robot counts as not moving (m/s), SPEC §10.
+STOP_SPEED = 0.05
+#: Distance to the goal under which a run has arrived (m), SPEC §10.
+GOAL_TOLERANCE = 0.2
+#: A pedestrian counts as "near the planned path" for side switches within this distance (m).
+SIDE_NEAR = 2.0
+#: Prediction horizon (s) over which a plan that ends early is held at its last point.
+SIDE_HORIZON = 4.0
+
+METRIC_NAMES = (
+    "success",
+    "time_to_goal",
+    "path_length",
+    "path_length_ratio",
+    "min_clearance_center",
+    "min_clearance_surface",
+    "mean_clearance_surface",
+    "collisions",
+    "time_intimate",
+    "time_personal",
+    "time_not_moving",
+    "heading_change",
+    "path_irregularity",
+    "jerk",
+    "side_switches",
+    "tick_ms_median",
+    "tick_ms_p95",
+    "tick_ms_max",
+)
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _as_trajectory(t: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    t = np.asarray(t, dtype=float)
+    xy = np.asarray(xy, dtype=float)
+    if t.ndim != 1 or xy.shape != (t.shape[0], 2):
+        raise ValueError(f"t must be (T,) and xy (T, 2); got t {t.shape}, xy {xy.shape}")
+    if t.shape[0] < 1:
+        raise ValueError("t must hold at least one sample; got 0")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(xy))):
+        raise ValueError("t and xy must be finite; got NaN or inf in the robot trajectory")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("t must be strictly increasing")
+    return t, xy
+
+
+def step_velocity(t: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Velocity held over each interval ``[t_k, t_{k+1})``, forward differences; ``(T, 2)``.
+
+    The last sample gets zero velocity (the run has ended there). This is the velocity written to
+    ``trajectory.csv``: the robot moves at constant velocity between two ticks.
+    """
+    t, xy = _as_trajectory(t, xy)
+    v = np.zeros_like(xy)
+    if t.shape[0] > 1:
+        v[:-1] = np.diff(xy, axis=0) / np.diff(t)[:, None]
+    return v
+
+
+def path_length(xy: np.ndarray) -> float:
+    """Length of the polyline through the robot positions ``(T, 2)`` (m)."""
+    xy = np.asarray(xy, dtype=float)
+    return float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+
+
+def heading_change(t: np.ndarray, xy: np.ndarray, stop_speed: float = STOP_SPEED) -> float:
+    """Cumulative absolute heading change (rad) of the moving robot.
+
+    The heading of interval k is the direction of its displacement; intervals slower than
+    ``stop_speed`` have no heading and are skipped, so a stop and go on in the same direction adds
+    nothing. Consecutive headings are compared wrapped to ``[-pi, pi)``.
+    """
+    t, xy = _as_trajectory(t, xy)
+    d = np.diff(xy, axis=0)
+    speed = np.linalg.norm(d, axis=1) / np.diff(t)
+    moving = speed >= stop_speed
+    if np.count_nonzero(moving) < 2:
+        return 0.0
+    heading = np.arctan2(d[moving, 1], d[moving, 0])
+    return float(np.sum(np.abs(_wrap(np.diff(heading)))))
+
+
+def path_irregularity(t: np.ndarray, xy: np.ndarray, stop_speed: float = STOP_SPEED) -> float:
+    """Unnecessary turning per metre (rad/m), Guzzi et al. 2013 as used by SEAN and SocNavBench.
+
+    ``(total rotation - minimal rotation) / path length``. For a holonomic robot the most direct
+    path is the straight line to the goal, which needs no rotation, so this is
+    ``heading_change / path_length`` (1/R on a circle of radius R). Zero for a robot that never
+    moved.
+    """
+    length = path_length(xy)
+    if length <= 0.0:
+        return 0.0
+    return heading_change(t, xy, stop_speed) / length
+
+
+def mean_jerk(t: np.ndarray, xy: np.ndarray) -> float:
+    """Mean magnitude of the robot's jerk (m/s^3), third finite differences of the positions.
+
+    Needs uniform sampling (the simulation's 0.1 s); fewer than four samples give 0. The third
+    difference is exact for a cubic, so ``x = j t^3 / 6`` gives exactly ``j``.
+    """
+    t, xy = _as_trajectory(t, xy)
+    if t.shape[0] < 4:
+        return 0.0
+    dt = np.diff(t)
+    if not np.allclose(dt, dt[0], rtol=1e-6, atol=1e-9):
+        raise ValueError("mean_jerk needs uniformly sampled t; got varying steps")
+    j = np.diff(xy, n=3, axis=0) / dt[0] ** 3
+    return float(np.mean(np.linalg.norm(j, axis=1)))
+
+
+def rectangle_surface_distance(
+    points: np.ndarray,
+    poses: np.ndarray,
+    robot_radius: float = ROBOT_RADIUS,
+    length: float = PED_LENGTH,
+    width: float = PED_WIDTH,
+) -> np.ndarray:
+    """Signed surface distance between a robot disc and oriented pedestrian rectangles (m).
+
+    Args:
+      points: robot centres ``(..., 2)``.
+      poses: pedestrian poses ``(..., 3)`` = ``(x, y, theta)``, broadcast against ``points``.
+      robot_radius: disc radius.
+      length, width: rectangle sides along and across the walking direction ``theta``.
+
+    Returns:
+      ``(...)``: signed distance from the disc to the rectangle, negative when they overlap
+      (a collision is ``<= 0``). Point-to-rectangle signed distance minus the radius.
+    """
+    points = np.asarray(points, dtype=float)
+    poses = np.asarray(poses, dtype=float)
+    dx = points[..., 0] - poses[..., 0]
+    dy = points[..., 1] - poses[..., 1]
+    c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
+    # Human frame of SPEC §1: ln along theta, lt to the left.
+    q_ln = c * dx + s * dy
+    q_lt = -s * dx + c * dy
+    ex = np.abs(q_ln) - 0.5 * length
+    ey = np.abs(q_lt) - 0.5 * width
+    outside = np.hypot(np.maximum(ex, 0.0), np.maximum(ey, 0.0))
+    inside = np.minimum(np.maximum(ex, ey), 0.0)
+    return outside + inside - robot_radius
+
+
+def _interp_plan(plan: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Robot position ``(len(tau), 2)`` along a plan ``(N, 3)`` of ``(x, y, t)``, t increasing.
+
+    Before the plan's first time the robot is at its first point, after the last at its last.
+    """
+    x = np.interp(tau, plan[:, 2], plan[:, 0])
+    y = np.interp(tau, plan[:, 2], plan[:, 1])
+    return np.stack([x, y], axis=-1)
+
+
+def pass_side(
+    plan: np.ndarray,
+    t_now: float,
+    ped_pose: np.ndarray,
+    ped_velocity: np.ndarray,
+    *,
+    near: float = SIDE_NEAR,
+    horizon: float = SIDE_HORIZON,
+    step: float = 0.05,
+) -> np.ndarray:
+    """Side on which a plan passes each pedestrian: +1 left, -1 right, 0 none (SPEC §10).
+
+    The pedestrian is predicted at constant velocity from ``t_now``. In the pedestrian's frame
+    (``ln`` along its heading, ``lt`` to its left) the robot's relative position sweeps an angle
+    around the pedestrian while the plan is followed; the sign of the total swept angle is the
+    homotopy class of the pass: counter-clockwise (+1) means the robot goes by on the pedestrian's
+    left (head-on) or ahead of it when crossing from its right; clockwise (-1) the other side.
+    A pedestrian counts only if it is "near the planned path": the closest approach is below
+    ``near`` and still ahead (not at ``t_now``: a pedestrian already passed cannot switch side).
+
+    Args:
+      plan: ``(N, 3)`` rows ``(x, y, t)`` with absolute, non-decreasing times; a plan that ends
+        before ``t_now + horizon`` is held at its last point (the robot waits at the goal).
+      t_now: the tick's time (s), same clock as ``plan[:, 2]``.
+      ped_pose: ``(P, 3)`` poses ``(x, y, theta)`` at ``t_now``.
+      ped_velocity: ``(P, 2)`` velocities (m/s).
+
+    Returns:
+      ``(P,)`` int array of +1, -1, 0.
+    """
+    plan = np.asarray(plan, dtype=float)
+    ped_pose = np.atleast_2d(np.asarray(ped_pose, dtype=float))
+    ped_velocity = np.atleast_2d(np.asarray(ped_velocity, dtype=float))
+    n_ped = ped_pose.shape[0]
+    if plan.ndim != 2 or plan.shape[1] != 3 or plan.shape[0] < 1 or n_ped == 0:
+        return np.zeros(n_ped, dtype=int)
+    t_end = max(float(plan[-1, 2]), t_now + horizon)
+    tau = np.arange(t_now, t_end + 0.5 * step, step)
+    robot = _interp_plan(plan, tau)  # (S, 2)
+    ped = ped_pose[:, None, :2] + ped_velocity[:, None, :] * (tau - t_now)[None, :, None]
+    rel = robot[None] - ped  # (P, S, 2)
+    c, s = np.cos(ped_pose[:, 2:3]), np.sin(ped_pose[:, 2:3])
+    q_ln = c * rel[..., 0] + s * rel[..., 1]
+    q_lt = -s * rel[..., 0] + c * rel[..., 1]
+    dist = np.hypot(q_ln, q_lt)
+    i_min = np.argmin(dist, axis=1)
+    d_min = dist[np.arange(n_ped), i_min]
+    swept = np.sum(_wrap(np.diff(np.arctan2(q_lt, q_ln), axis=1)), axis=1)
+    side = np.sign(swept).astype(int)
+    # A sweep below ~6 degrees is no pass at all (the plan runs alongside, far ahead or behind).
+    valid = (d_min < near) & (i_min > 0) & (np.abs(swept) > 0.1)
+    return np.where(valid, side, 0)
+
+
+def count_side_switches(sides: np.ndarray) -> int:
+    """Number of flips of the passing side over ticks, summed over pedestrians.
+
+    Args:
+      sides: ``(T, P)`` of +1 / -1 / 0 as returned by :func:`pass_side` per tick; a 0 (the
+        pedestrian is not near the plan at that tick) keeps the last known side.
+    """
+    sides = np.asarray(sides, dtype=int)
+    if sides.ndim != 2:
+        raise ValueError(f"sides must be (T, P); got shape {sides.shape}")
+    total = 0
+    for column in sides.T:
+        known = column[column != 0]
+        total += int(np.count_nonzero(np.diff(known)))
+    return total
+
+
+def side_switches(
+    plans: Sequence[np.ndarray],
+    t: np.ndarray,
+    ped_pose: np.ndarray,
+    ped_velocity: np.ndarray,
+    **kwargs,
+) -> int:
+    """Homotopy-class jitter of the plans: flips of :func:`pass_side` between ticks (SPEC §10).
+
+    Args:
+      plans: one ``(N_k, 3)`` plan ``(x, y, t)`` per tick (absolute times; empty when none).
+      t: ``(T,)`` tick times.
+      ped_pose: ``(T, P, 3)``, NaN where the pedestrian is absent.
+      ped_velocity: ``(T, P, 2)``.
+    """
+    ped_pose = np.asarray(ped_pose, dtype=float)
+    ped_velocity = np.asarray(ped_velocity, dtype=float)
+    n_t = len(plans)
+    sides = np.zeros((n_t, ped_pose.shape[1]), dtype=int)
+    for k in range(n_t):
+        present = np.all(np.isfinite(ped_pose[k]), axis=1)
+        if not np.any(present) or plans[k] is None or len(plans[k]) == 0:
+            continue
+        vel = np.nan_to_num(ped_velocity[k, present])
+        sides[k, present] = pass_side(plans[k], float(t[k]), ped_pose[k, present], vel, **kwargs)
+    return count_side_switches(sides)
+
+
+def _interval_time(t: np.ndarray, mask: np.ndarray) -> float:
+    """Time (s) of the intervals ``[t_k, t_{k+1})`` whose starting sample satisfies ``mask``."""
+    return float(np.sum(np.diff(t) * mask[:-1]))
+
+
+def _count_onsets(mask: np.ndarray) -> int:
+    """Number of False -> True transitions (a True first sample counts as one)."""
+    mask = np.asarray(mask, dtype=bool)
+    return int(np.count_nonzero(mask[1:] & ~mask[:-1]) + (1 if mask.size and mask[0] else 0))
+
+
+def _none_if_nan(x: float) -> float | None:
+    return None if (x is None or not math.isfinite(x)) else float(x)
+
+
+def compute_metrics(
+    t: np.ndarray,
+    xy: np.ndarray,
+    start: np.ndarray,
+    goal: np.ndarray,
+    *,
+    ped_pose: np.ndarray | None = None,
+    ped_velocity: np.ndarray | None = None,
+    plans: Sequence[np.ndarray] | None = None,
+    tick_ms: np.ndarray | None = None,
+    success: bool | None = None,
+    robot_radius: float = ROBOT_RADIUS,
+    goal_tolerance: float = GOAL_TOLERANCE,
+) -> dict[str, float | int | bool | None]:
+    """All metrics of SPEC §10 for one run, keyed by :data:`METRIC_NAMES`.
+
+    Args:
+      t: ``(T,)`` sample times (s, from 0 at the start of the run), uniform for ``jerk``.
+      xy: ``(T, 2)`` robot positions.
+      start, goal: ``(2,)``; ``path_length_ratio`` is relative to ``|goal - start|``.
+      ped_pose: ``(T, P, 3)`` pedestrian poses at the same instants, NaN where absent. Every
+        pedestrian in the scene counts (ground truth), not only the sensed ones.
+      ped_velocity: ``(T, P, 2)``, for ``side_switches`` (zero if omitted).
+      plans: per tick the plan ``(N_k, 3)`` ``(x, y, t)`` on the clock of ``t``.
+      tick_ms: planner time per tick (ms).
+      success: whether the run ended at the goal; by default, whether the last sample is within
+        ``goal_tolerance`` of the goal.
+
+    Returns:
+      A dict of plain Python values; a metric without data (no pedestrian ever present, the goal
+      not reached for ``time_to_goal``, no ticks) is ``None``. Zones, clearances and collisions
+      use every pedestrian present. Times in zones integrate the intervals ``[t_k, t_{k+1})`` by
+      the state at their start. ``collisions`` counts onsets of contact (surface distance <= 0)
+      per pedestrian. ``time_not_moving`` counts intervals slower than 0.05 m/s while farther
+      than ``goal_tolerance`` from the goal.
+    """
+    t, xy = _as_trajectory(t, xy)
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    n_t = t.shape[0]
+    dist_goal = np.linalg.norm(xy - goal, axis=1)
+    if success is None:
+        success = bool(dist_goal[-1] <= goal_tolerance)
+    reached = np.nonzero(dist_goal <= goal_tolerance)[0]
+    time_to_goal = float(t[reached[0]] - t[0]) if (success and reached.size) else None
+
+    length = path_length(xy)
+    straight = float(np.linalg.norm(goal - start))
+    ratio = length / straight if straight > 0 else None
+
+    speed = np.linalg.norm(step_velocity(t, xy), axis=1)
+    not_moving = (speed < STOP_SPEED) & (dist_goal > goal_tolerance)
+
+    out: dict[str, float | int | bool | None] = {
+        "success": bool(success),
+        "time_to_goal": time_to_goal,
+        "path_length": length,
+        "path_length_ratio": ratio,
+        "min_clearance_center": None,
+        "min_clearance_surface": None,
+        "mean_clearance_surface": None,
+        "collisions": 0,
+        "time_intimate": 0.0,
+        "time_personal": 0.0,
+        "time_not_moving": _interval_time(t, not_moving),
+        "heading_change": heading_change(t, xy),
+        "path_irregularity": path_irregularity(t, xy),
+        "jerk": mean_jerk(t, xy),
+        "side_switches": 0,
+        "tick_ms_median": None,
+        "tick_ms_p95": None,
+        "tick_ms_max": None,
+    }
+
+    if ped_pose is not None:
+        ped_pose = np.asarray(ped_pose, dtype=float)
+        if ped_pose.ndim != 3 or ped_pose.shape[0] != n_t or ped_pose.shape[2] != 3:
+            raise ValueError(f"ped_pose must be (T={n_t}, P, 3); got {ped_pose.shape}")
+        present = np.all(np.isfinite(ped_pose), axis=2)  # (T, P)
+        if np.any(present):
+            gap = np.linalg.norm(ped_pose[..., :2] - xy[:, None], axis=2)
+            centre = np.where(present, gap, np.inf)
+            surface = np.where(
+                present,
+                rectangle_surface_distance(
+                    xy[:, None], np.nan_to_num(ped_pose), robot_radius=robot_radius
+                ),
+                np.inf,
+            )
+            min_centre = centre.min(axis=1)
+            min_surface = surface.min(axis=1)
+            any_present = np.any(present, axis=1)
+            out["min_clearance_center"] = float(min_centre.min())
+            out["min_clearance_surface"] = float(min_surface.min())
+            out["mean_clearance_surface"] = float(np.mean(min_surface[any_present]))
+            contact = surface <= 0.0
+            out["collisions"] = sum(_count_onsets(contact[:, p]) for p in range(contact.shape[1]))
+            out["time_intimate"] = _interval_time(t, min_centre < INTIMATE)
+            out["time_personal"] = _interval_time(t, min_centre < PERSONAL)
+            if plans is not None:
+                vel = (
+                    np.zeros(ped_pose.shape[:2] + (2,))
+                    if ped_velocity is None
+                    else np.asarray(ped_velocity, dtype=float)
+                )
+                out["side_switches"] = side_switches(plans, t, ped_pose, vel)
+
+    if tick_ms is not None and len(tick_ms) > 0:
+        ms = np.asarray(tick_ms, dtype=float)
+        out["tick_ms_median"] = float(np.median(ms))
+        out["tick_ms_p95"] = float(np.percentile(ms, 95))
+        out["tick_ms_max"] = float(np.max(ms))
+    for key in ("time_to_goal", "path_length_ratio"):
+        out[key] = _none_if_nan(out[key]) if out[key] is not None else None
+    return out

@@ -1,0 +1,226 @@
+"""Metrics of SPEC §10 on hand-made trajectories whose answers are worked out by hand."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner import metrics as m
+
+DT = 0.1
+
+
+def straight(speed=1.0, duration=5.0):
+    t = np.arange(0.0, duration + DT / 2, DT)
+    xy = np.stack([speed * t, np.zeros_like(t)], axis=1)
+    return t, xy
+
+
+def test_straight_line():
+    t, xy = straight(speed=1.0, duration=5.0)
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0))
+    assert out["success"] is True
+    assert out["time_to_goal"] == pytest.approx(4.8)  # first sample within 0.2 m of the goal
+    assert out["path_length"] == pytest.approx(5.0, rel=1e-12)
+    assert out["path_length_ratio"] == pytest.approx(1.0, rel=1e-12)
+    assert out["heading_change"] == pytest.approx(0.0, abs=1e-12)
+    assert out["path_irregularity"] == pytest.approx(0.0, abs=1e-12)
+    assert out["jerk"] == pytest.approx(0.0, abs=1e-9)
+    assert out["time_not_moving"] == 0.0
+    assert out["min_clearance_center"] is None  # no pedestrian: no clearance, not a made-up number
+    assert out["collisions"] == 0
+    assert set(out) == set(m.METRIC_NAMES)
+
+
+def test_circle_heading_change_and_irregularity():
+    # N chords of a circle of radius R: each turn is 2 pi / N, N - 1 turns, length 2 N R sin(pi/N).
+    n, radius = 40, 1.5
+    phi = np.linspace(0.0, 2 * np.pi, n + 1)
+    xy = radius * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    t = DT * np.arange(n + 1)
+    turns = 2 * np.pi * (n - 1) / n
+    chord_length = 2 * n * radius * np.sin(np.pi / n)
+    assert m.heading_change(t, xy) == pytest.approx(turns, rel=1e-12)
+    assert m.path_length(xy) == pytest.approx(chord_length, rel=1e-12)
+    assert m.path_irregularity(t, xy) == pytest.approx(turns / chord_length, rel=1e-12)
+
+
+def test_stop_counts_time_not_moving_but_not_near_goal():
+    # 1 s at 1 m/s, 2 s standing, 1 s at 1 m/s, then 1 s standing at the goal.
+    seg = [np.linspace(0, 1, 11), np.ones(20), np.linspace(1, 2, 11)[1:], 2 * np.ones(10)]
+    x = np.concatenate(seg)
+    t = DT * np.arange(x.size)
+    xy = np.stack([x, np.zeros_like(x)], axis=1)
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(2, 0))
+    # The stop holds the position from sample 10 to 30: intervals 10..29, i.e. 2.0 s; the wait at
+    # the goal (within 0.2 m) is not counted.
+    assert out["time_not_moving"] == pytest.approx(2.0, rel=1e-12)
+    assert out["heading_change"] == pytest.approx(0.0, abs=1e-12)  # same direction after the stop
+    assert out["path_length"] == pytest.approx(2.0, rel=1e-12)
+
+
+def test_known_jerk():
+    j = 3.0
+    t = DT * np.arange(30)
+    xy = np.stack([j * t**3 / 6, -2 * j * t**3 / 6], axis=1)
+    assert m.mean_jerk(t, xy) == pytest.approx(j * math.sqrt(5), rel=1e-9)
+
+
+def test_reversal_is_pi():
+    x = np.concatenate([np.linspace(0, 1, 11), np.linspace(1, 0, 11)[1:]])
+    t = DT * np.arange(x.size)
+    xy = np.stack([x, np.zeros_like(x)], axis=1)
+    assert m.heading_change(t, xy) == pytest.approx(np.pi, rel=1e-12)
+
+
+def test_clearance_to_a_standing_pedestrian():
+    # Pedestrian at (2.5, 1) facing +x: its rectangle spans 0.3 m along x and 0.5 m along y, so the
+    # nearest point to the robot's line y = 0 is 1 - 0.25 = 0.75 m away; minus the 0.2 m disc.
+    t, xy = straight(speed=1.0, duration=5.0)
+    peds = np.broadcast_to(np.array([2.5, 1.0, 0.0]), (t.size, 1, 3))
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0), ped_pose=peds)
+    assert out["min_clearance_center"] == pytest.approx(1.0, abs=1e-12)
+    assert out["min_clearance_surface"] == pytest.approx(0.55, abs=1e-12)
+    assert out["collisions"] == 0
+    assert out["time_intimate"] == 0.0
+    # Centre distance below 1.2 m where |x - 2.5| < sqrt(1.44 - 1) = 0.663 m: samples x = 1.9..3.1
+    # (13 samples of 0.1 s).
+    assert out["time_personal"] == pytest.approx(1.3, abs=1e-9)
+
+
+def test_pedestrian_turned_sideways_changes_surface_distance():
+    # Facing +y, the 0.3 m side faces the robot: 1 - 0.15 - 0.2 = 0.65 m.
+    d = m.rectangle_surface_distance(np.array([0.0, 0.0]), np.array([0.0, 1.0, np.pi / 2]))
+    assert d == pytest.approx(0.65, abs=1e-12)
+
+
+def brute_rectangle_distance(point, pose, length=m.PED_LENGTH, width=m.PED_WIDTH):
+    """Distance to a dense sampling of the rectangle's boundary, negative inside."""
+    s = np.linspace(-0.5, 0.5, 2001)
+    hl, hw = 0.5 * length, 0.5 * width
+    edges = np.concatenate(
+        [
+            np.stack([s * length, -hw + 0 * s], 1),
+            np.stack([s * length, hw + 0 * s], 1),
+            np.stack([-hl + 0 * s, s * width], 1),
+            np.stack([hl + 0 * s, s * width], 1),
+        ]
+    )
+    c, sn = np.cos(pose[2]), np.sin(pose[2])
+    world = pose[:2] + edges @ np.array([[c, sn], [-sn, c]])
+    d = np.min(np.linalg.norm(world - point, axis=1))
+    local = np.array([[c, sn], [-sn, c]]) @ (point - pose[:2])
+    inside = abs(local[0]) < hl and abs(local[1]) < hw
+    return -d if inside else d
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    px=st.floats(-2, 2),
+    py=st.floats(-2, 2),
+    hx=st.floats(-1, 1),
+    hy=st.floats(-1, 1),
+    th=st.floats(-4, 4),
+)
+def test_surface_distance_matches_brute_force(px, py, hx, hy, th):
+    point, pose = np.array([px, py]), np.array([hx, hy, th])
+    got = m.rectangle_surface_distance(point, pose, robot_radius=0.0)
+    # The boundary sampling step is 0.25 mm; the distance to a sampled edge is off by at most half.
+    assert got == pytest.approx(brute_rectangle_distance(point, pose), abs=2e-4)
+
+
+def test_collision_onsets_and_intimate_zone():
+    # The robot stands at the origin; a pedestrian walks through it along +y, then turns back and
+    # walks through again: two contacts.
+    y = np.concatenate([np.linspace(-2, 2, 41), np.linspace(2, -2, 41)[1:]])
+    t = DT * np.arange(y.size)
+    xy = np.zeros((t.size, 2))
+    theta = np.where(np.arange(y.size) < 41, np.pi / 2, -np.pi / 2)
+    peds = np.stack([np.zeros_like(y), y, theta], axis=1)[:, None, :]
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0), ped_pose=peds)
+    assert out["collisions"] == 2
+    assert out["min_clearance_surface"] < 0
+    # Contact when |y| <= 0.15 + 0.2 = 0.35: y in {-0.3 .. 0.3} on each pass.
+    assert out["success"] is False and out["time_to_goal"] is None
+    # Intimate zone: |y| < 0.45 -> 9 samples a pass, 18 in all; the last sample has no interval.
+    assert out["time_intimate"] == pytest.approx(1.8, abs=1e-9)
+    # Standing far from the goal the whole time (the last sample ends the run).
+    assert out["time_not_moving"] == pytest.approx(t[-1], rel=1e-12)
+
+
+def test_absent_pedestrians_are_ignored():
+    t, xy = straight()
+    peds = np.full((t.size, 2, 3), np.nan)
+    peds[10:20, 1] = [2.0, 0.5, 0.0]
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0), ped_pose=peds)
+    # Present only while the robot is at x = 1.0..1.9: nearest at x = 1.9, 0.6^2 + 0.5^2.
+    assert out["min_clearance_center"] == pytest.approx(math.hypot(0.1, 0.5), abs=1e-9)
+
+
+def head_on_plan(t_now, y, x0=5.0, speed=1.0, duration=10.0):
+    """A plan driving along -x at height y from (x0 + ..., y), absolute times from t_now."""
+    tau = t_now + np.linspace(0, duration, 11)
+    return np.stack([x0 - speed * (tau - t_now), np.full_like(tau, y), tau], axis=1)
+
+
+def test_pass_side_left_right_and_far():
+    ped = np.array([[0.0, 0.0, 0.0]])  # at the origin walking +x
+    vel = np.array([[1.0, 0.0]])
+    assert m.pass_side(head_on_plan(0.0, 0.5), 0.0, ped, vel)[0] == 1  # on its left
+    assert m.pass_side(head_on_plan(0.0, -0.5), 0.0, ped, vel)[0] == -1  # on its right
+    assert m.pass_side(head_on_plan(0.0, 3.0), 0.0, ped, vel)[0] == 0  # not near
+
+
+def test_pass_side_crossing_in_front_and_behind():
+    # The pedestrian walks +x at 1 m/s; the robot crosses its line from its right (y < 0) to its
+    # left at 2 m/s along x = 1: ahead of it if it crosses before the pedestrian gets there.
+    ped, vel = np.array([[0.0, 0.0, 0.0]]), np.array([[1.0, 0.0]])
+    tau = np.linspace(0, 4, 9)
+    front = np.stack([np.full_like(tau, 1.0), -1.0 + 2 * tau, tau], axis=1)
+    late = np.stack([np.full_like(tau, 1.0), -4.0 + 2 * tau, tau], axis=1)
+    assert m.pass_side(front, 0.0, ped, vel)[0] == 1  # counter-clockwise around it
+    assert m.pass_side(late, 0.0, ped, vel)[0] == -1  # behind it: clockwise
+
+
+def test_side_switches_left_then_right():
+    # Ticks 0-2 plan to pass on the left, ticks 3-5 on the right, tick 6 left again: two flips.
+    ys = [0.5, 0.5, 0.5, -0.5, -0.5, -0.5, 0.5]
+    t = DT * np.arange(len(ys))
+    ped = np.stack([t * 1.0, np.zeros_like(t), np.zeros_like(t)], axis=1)[:, None, :]
+    vel = np.broadcast_to(np.array([1.0, 0.0]), (len(ys), 1, 2))
+    plans = [head_on_plan(tk, y, x0=5.0) for tk, y in zip(t, ys)]
+    assert m.side_switches(plans, t, ped, vel) == 2
+    same = [head_on_plan(tk, 0.5, x0=5.0) for tk in t]
+    assert m.side_switches(same, t, ped, vel) == 0
+
+
+def test_count_side_switches_keeps_last_side_over_gaps():
+    sides = np.array([[1, 0], [0, -1], [-1, -1], [0, 0], [-1, 1]])
+    assert m.count_side_switches(sides) == 2
+
+
+def test_tick_statistics_match_numpy():
+    rng = np.random.default_rng(0)
+    ms = rng.gamma(2.0, 5.0, size=101)
+    t, xy = straight()
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0), tick_ms=ms)
+    assert out["tick_ms_median"] == np.median(ms)
+    assert out["tick_ms_p95"] == np.percentile(ms, 95)
+    assert out["tick_ms_max"] == ms.max()
+
+
+def test_step_velocity_and_bad_input():
+    t, xy = straight(speed=1.5)
+    v = m.step_velocity(t, xy)
+    np.testing.assert_allclose(v[:-1], [[1.5, 0.0]] * (t.size - 1), rtol=1e-12)
+    assert np.all(v[-1] == 0)
+    with pytest.raises(ValueError, match="xy"):
+        m.compute_metrics(t, xy[:-1], start=(0, 0), goal=(1, 0))
+    bad = xy.copy()
+    bad[3, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        m.compute_metrics(t, bad, start=(0, 0), goal=(1, 0))
+    with pytest.raises(ValueError, match="ped_pose"):
+        m.compute_metrics(t, xy, start=(0, 0), goal=(1, 0), ped_pose=np.zeros((3, 1, 3)))
