@@ -1,0 +1,47 @@
+"""hrdanger: a JAX danger-field engine for robots sharing space with people.
+
+``import hrdanger as hd``. Models are JAX pytrees; every function works under ``jit``,
+``vmap`` and ``grad`` and accepts leading batch dimensions. See ``SPEC.md`` §12 for the names.
+"""
+
+from hrdanger.costs import COMBINE, bucket_size, edge_costs, union_probability
+from hrdanger.danger import danger_index, path_danger_index, pdi_gmm_line
+from hrdanger.em import FitResult, GMMInit, fit_gmm
+from hrdanger.frames import from_human_frame, to_human_frame
+from hrdanger.models import (
+    GMM,
+    GMR,
+    MixtureGMR,
+    StochasticModel,
+    combine_gmms,
+    combine_gmrs,
+    covariance_recursion,
+)
+from hrdanger.regions import future_region, region_polygon, segment_hits_polygon
+
+__all__ = [
+    "COMBINE",
+    "GMM",
+    "GMR",
+    "FitResult",
+    "GMMInit",
+    "MixtureGMR",
+    "StochasticModel",
+    "bucket_size",
+    "combine_gmms",
+    "combine_gmrs",
+    "covariance_recursion",
+    "danger_index",
+    "edge_costs",
+    "fit_gmm",
+    "from_human_frame",
+    "future_region",
+    "path_danger_index",
+    "pdi_gmm_line",
+    "region_polygon",
+    "segment_hits_polygon",
+    "to_human_frame",
+    "union_probability",
+]
+
+__version__ = "0.1.0"

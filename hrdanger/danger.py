@@ -1,0 +1,229 @@
+"""Danger index (DI) and path danger index (PDI) of SPEC §5, in the human frame.
+
+``danger_index`` and ``path_danger_index`` dispatch on the model's type:
+
+- :class:`~hrdanger.models.StochasticModel` — interval mass of ``f_SM(p_lt | q_ln)``
+  (paper eq. DI_lin_sto_model); PDI is the sum over sample points (eq. PDI_lin_sto_model).
+- :class:`~hrdanger.models.GMR` / :class:`~hrdanger.models.MixtureGMR` — interval mass of
+  ``f_GMR(p_lt | q_ln)`` (eq. DI_GMR), summed over sample points likewise.
+- :class:`~hrdanger.models.GMM` — box mass of the bivariate ``f_GMM`` (eq. DI_GMM with the
+  erratum of SPEC §5) by Gauss-Legendre along ``ln``; PDI is the exact line integral of the
+  density (eq. PDI_GMM), in closed form.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hrdanger._validate import check_finite, check_last_dim, check_positive
+from hrdanger.models import GMM, GMR, MixtureGMR, StochasticModel, _inv_det_2x2
+from hrdanger.special import centred_interval, normal_interval, std_normal_interval
+
+DEFAULT_EPS = 0.25
+DEFAULT_DS = 0.1
+DEFAULT_N_MAX = 64
+GL_NODES = 32
+
+Model = StochasticModel | GMR | MixtureGMR | GMM
+
+
+def _model_kind(model) -> str:
+    if isinstance(model, StochasticModel):
+        return "sm"
+    if isinstance(model, (GMR, MixtureGMR)):
+        return "gmr"
+    if isinstance(model, GMM):
+        return "gmm"
+    raise TypeError(
+        f"model must be a StochasticModel, GMR, MixtureGMR or GMM, got {type(model).__name__}"
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _gauss_legendre(n: int):
+    x, w = np.polynomial.legendre.leggauss(n)
+    return x, w
+
+
+# ---------------------------------------------------------------------------------------------
+# Point danger (no checks; broadcasting kernels shared by the public functions and edge_costs)
+# ---------------------------------------------------------------------------------------------
+def _di_sm(model: StochasticModel, q_ln, q_lt, eps):
+    var = model.lateral_variance(q_ln)
+    di = centred_interval(q_lt, eps, var)
+    return jnp.where(q_ln >= 0.0, di, 0.0)
+
+
+def _di_gmr(model, q_ln, q_lt, eps):
+    beta, mean, var = model.conditional(q_ln)
+    q_lt = q_lt[..., None]
+    return jnp.sum(beta * normal_interval(q_lt - eps, q_lt + eps, mean, var), axis=-1)
+
+
+def _di_gmm_box(gmm: GMM, q_ln, q_lt, eps, n_nodes: int = GL_NODES):
+    """Box mass ``int_{q_ln-eps}^{q_ln+eps} int_{q_lt-eps}^{q_lt+eps} f_GMM``.
+
+    For each component, Gauss-Legendre along ``ln`` of the marginal density times the exact
+    conditional mass of the ``lt`` interval: branch-free and without the four-term CDF
+    cancellation of inclusion-exclusion.
+    """
+    x, w = _gauss_legendre(n_nodes)
+    dtype = jnp.result_type(q_ln, q_lt, gmm.means)
+    x, w = jnp.asarray(x, dtype), jnp.asarray(w, dtype)
+    mu_ln, mu_lt = gmm.means[:, 0], gmm.means[:, 1]
+    s_ln2, s_lnlt, s_lt2 = gmm.covs[:, 0, 0], gmm.covs[:, 0, 1], gmm.covs[:, 1, 1]
+    ln = q_ln[..., None, None] + eps * x[:, None]  # (..., n, 1)
+    d = ln - mu_ln  # (..., n, K)
+    marg = jnp.exp(-0.5 * d**2 / s_ln2) / jnp.sqrt(2.0 * jnp.pi * s_ln2)
+    c_mean = mu_lt + s_lnlt / s_ln2 * d
+    c_var = jnp.maximum(s_lt2 - s_lnlt**2 / s_ln2, jnp.finfo(dtype).tiny)
+    ql = q_lt[..., None, None]
+    mass = normal_interval(ql - eps, ql + eps, c_mean, c_var)
+    per_k = eps * jnp.sum(w[:, None] * marg * mass, axis=-2)  # (..., K)
+    return jnp.sum(gmm.weights * per_k, axis=-1)
+
+
+def point_danger(model, q_ln, q_lt, eps):
+    """Unchecked DI at human-frame coordinates ``q_ln``, ``q_lt`` (broadcasting)."""
+    kind = _model_kind(model)
+    if kind == "sm":
+        return _di_sm(model, q_ln, q_lt, eps)
+    if kind == "gmr":
+        return _di_gmr(model, q_ln, q_lt, eps)
+    return _di_gmm_box(model, q_ln, q_lt, eps)
+
+
+def _check_eps(eps):
+    check_positive("eps", eps)
+
+
+def danger_index(model: Model, q, eps=DEFAULT_EPS):
+    """Danger index of robot positions ``q`` given in the human frame (SPEC §5).
+
+    The probability that the human is in the ``eps``-vicinity of ``q``: an interval mass of the
+    lateral density for SM and GMR, a box mass of the bivariate density for GMM.
+
+    Args:
+      model: ``StochasticModel``, ``GMR``, ``MixtureGMR`` or ``GMM``.
+      q: ``(..., 2)`` positions ``(q_ln, q_lt)`` in the human frame [m].
+      eps: vicinity half-width [m] (> 0).
+
+    Returns:
+      ``(...)`` danger indices in ``[0, 1]``.
+    """
+    check_last_dim("q", q, 2)
+    check_finite("q", q)
+    _check_eps(eps)
+    q = jnp.asarray(q)
+    eps = jnp.asarray(eps, q.dtype if jnp.issubdtype(q.dtype, jnp.floating) else None)
+    return point_danger(model, q[..., 0], q[..., 1], eps)
+
+
+# ---------------------------------------------------------------------------------------------
+# Path danger
+# ---------------------------------------------------------------------------------------------
+def _safe_norm(v):
+    """``|v|`` over the last axis with a zero (not NaN) gradient at ``v = 0``."""
+    sq = jnp.sum(v * v, axis=-1)
+    pos = sq > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+
+
+def sample_count(length, ds, n_max: int):
+    """``N = 1 + ceil(|b - a| / ds)`` capped at ``n_max`` (SPEC §5 choice)."""
+    n = 1 + jnp.ceil(length / ds)
+    return jnp.clip(n, 1, n_max)
+
+
+def sample_points(a, b, ds, n_max: int):
+    """Uniform discretisation ``x_1 = a, ..., x_N = b`` padded to ``n_max`` points.
+
+    Returns:
+      ``points (..., n_max, 2)``, ``mask (..., n_max)`` (True for the first N points),
+      ``length (...)``, ``n (...)``.
+    """
+    d = b - a
+    length = _safe_norm(d)
+    n = sample_count(length, ds, n_max)
+    i = jnp.arange(n_max, dtype=a.dtype)
+    t = i / jnp.maximum(n - 1.0, 1.0)[..., None]
+    mask = i < n[..., None]
+    t = jnp.where(mask, t, 0.0)
+    pts = a[..., None, :] + t[..., None] * d[..., None, :]
+    return pts, mask, length, n
+
+
+def pdi_gmm_line(gmm: GMM, a, b):
+    """Closed-form line integral ``int_0^1 f_GMM(a + s (b - a)) |b - a| ds`` (eq. PDI_GMM).
+
+    Along the line each component is a 1-D Gaussian in ``s``: with ``P = Sigma^-1``,
+    ``u = a - mu``, ``A = d'Pd``, ``B = d'Pu``, ``C = u'Pu``, ``m = C - B^2 / A``,
+    ``I_k = |d| / sqrt(A) exp(-m / 2) / sqrt(2 pi |Sigma|) (Phi(z1) - Phi(z0))``,
+    ``z0 = B / sqrt(A)``, ``z1 = (A + B) / sqrt(A)``; zero (value and gradient) when ``d = 0``.
+
+    Args:
+      gmm: the mixture.
+      a, b: ``(..., 2)`` segment end points in the human frame.
+
+    Returns:
+      ``(...)`` path danger indices ``>= 0``.
+    """
+    inv, det = _inv_det_2x2(gmm.covs)
+    d = (b - a)[..., None, :]  # (..., 1, 2)
+    u = a[..., None, :] - gmm.means  # (..., K, 2)
+    Pd = jnp.einsum("kij,...kj->...ki", inv, jnp.broadcast_to(d, u.shape))
+    A = jnp.sum(d * Pd, -1)
+    B = jnp.sum(u * Pd, -1)
+    C = jnp.einsum("...ki,kij,...kj->...k", u, inv, u)
+    ok = A > 0
+    A_s = jnp.where(ok, A, 1.0)
+    sqA = jnp.sqrt(A_s)
+    m = jnp.maximum(C - B**2 / A_s, 0.0)
+    z0 = B / sqA
+    z1 = (A_s + B) / sqA
+    length = _safe_norm(b - a)[..., None]
+    val = length / sqA * jnp.exp(-0.5 * m) / jnp.sqrt(2.0 * jnp.pi * det)
+    val = val * std_normal_interval(z0, z1)
+    val = jnp.where(ok, val, 0.0)
+    return jnp.sum(gmm.weights * val, axis=-1)
+
+
+def path_danger_index(
+    model: Model, a, b, eps=DEFAULT_EPS, ds=DEFAULT_DS, n_max: int = DEFAULT_N_MAX
+):
+    """Path danger index of straight segments from ``a`` to ``b`` in the human frame (SPEC §5).
+
+    - SM, GMR: ``PDI = sum_{i=1..N} DI(x_i)`` over ``N = 1 + ceil(|b - a| / ds)`` uniformly
+      spaced points from ``a`` to ``b``, ``N`` capped at ``n_max`` (paper eq. PDI_lin_sto_model).
+    - GMM: ``PDI = int_0^1 f_GMM(r(s)) |b - a| ds`` in closed form (eq. PDI_GMM); ``eps`` and
+      ``ds`` are unused.
+
+    Args:
+      model: ``StochasticModel``, ``GMR``, ``MixtureGMR`` or ``GMM``.
+      a, b: ``(..., 2)`` segment end points ``(q_ln, q_lt)``; broadcast together.
+      eps: vicinity half-width [m] (> 0).
+      ds: sample spacing [m] (> 0).
+      n_max: static cap on the number of sample points.
+
+    Returns:
+      ``(...)`` path danger indices ``>= 0``.
+    """
+    for name, x in (("a", a), ("b", b)):
+        check_last_dim(name, x, 2)
+        check_finite(name, x)
+    _check_eps(eps)
+    check_positive("ds", ds)
+    a, b = jnp.broadcast_arrays(jnp.asarray(a), jnp.asarray(b))
+    kind = _model_kind(model)
+    if kind == "gmm":
+        return pdi_gmm_line(model, a, b)
+    pts, mask, _, _ = sample_points(a, b, ds, n_max)
+    di = point_danger(model, pts[..., 0], pts[..., 1], eps)
+    return jnp.sum(jnp.where(mask, di, 0.0), axis=-1)
+
+
+path_danger_index_jit = jax.jit(path_danger_index, static_argnames=("n_max",))

@@ -1,0 +1,332 @@
+"""Human-motion models of the paper as JAX pytrees: SM (SPEC §2), GMM (§3), GMR (§4).
+
+Every field is an array leaf, so models pass through ``jit``/``vmap``/``grad`` and can be
+calibrated by gradient descent. Constructors check concrete values (SPEC §11); under a
+transform the values are tracers and are not inspected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.scipy.special import logsumexp
+
+from hrdanger._validate import check_finite, check_last_dim, check_positive, is_concrete
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+def _leaf_ok(x) -> bool:
+    """True for values a constructor should validate (not tracers, not pytree placeholders)."""
+    return isinstance(x, (int, float, np.ndarray, np.generic, jax.Array)) and is_concrete(x)
+
+
+def _safe_log(w):
+    """``log(w)`` with ``log(0) = -inf`` and a zero (not NaN) gradient at ``w = 0``."""
+    pos = w > 0
+    return jnp.where(pos, jnp.log(jnp.where(pos, w, 1.0)), -jnp.inf)
+
+
+# ---------------------------------------------------------------------------------------------
+# Linear stochastic model (SPEC §2)
+# ---------------------------------------------------------------------------------------------
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class StochasticModel:
+    """Linear stochastic model: constant longitudinal speed, random-walk lateral velocity.
+
+    ``x_lt(k+1) = A x_lt(k) + G w(k)``, ``A = [[1, dt], [0, 1]]``, ``G = [0, dt]^T``,
+    ``w ~ N(0, sigma2_lt)`` (paper eq. linear_model with the erratum of SPEC §2), and
+    ``Sigma_lt(0) = diag(0, sigma2_v0)``.
+
+    Attributes:
+      v_ln: longitudinal walking speed [m/s] (paper: 1.2).
+      dt: model time step [s] (paper: 0.1).
+      sigma2_lt: variance of the lateral acceleration noise ``w`` (paper: 0.5).
+      var_min: floor of the lateral position variance [m^2] (SPEC §2 choice).
+      sigma2_v0: initial lateral-velocity variance [m^2/s^2] (extension; 0 is the paper).
+    """
+
+    v_ln: jax.Array | float = 1.2
+    dt: jax.Array | float = 0.1
+    sigma2_lt: jax.Array | float = 0.5
+    var_min: jax.Array | float = 1e-6
+    sigma2_v0: jax.Array | float = 0.0
+
+    def __post_init__(self):
+        for name in ("v_ln", "dt", "sigma2_lt", "var_min"):
+            v = getattr(self, name)
+            if _leaf_ok(v):
+                check_positive(name, v)
+        if _leaf_ok(self.sigma2_v0):
+            check_positive("sigma2_v0", self.sigma2_v0, allow_zero=True)
+
+    def steps(self, p_ln):
+        """Real-valued step index ``k(p_ln) = p_ln / (v_ln dt)``."""
+        return p_ln / (self.v_ln * self.dt)
+
+    def position_variance_steps(self, k):
+        """Closed form ``sigma_p^2(k) = dt^4 sigma2_lt (k-1) k (2k-1) / 6 + sigma2_v0 (k dt)^2``.
+
+        Unfloored; equals the covariance recursion at every integer ``k >= 0``.
+        """
+        dt = self.dt
+        return (
+            dt**4 * self.sigma2_lt * (k - 1.0) * k * (2.0 * k - 1.0) / 6.0
+            + self.sigma2_v0 * (k * dt) ** 2
+        )
+
+    def lateral_variance(self, p_ln):
+        """Lateral position variance at longitudinal position ``p_ln`` (SPEC §2).
+
+        Args:
+          p_ln: ``(...)`` longitudinal positions in the human frame [m].
+
+        Returns:
+          ``(...)`` ``max(sigma_p^2(k(p_ln)), var_min)``.
+        """
+        p_ln = jnp.asarray(p_ln)
+        var = self.position_variance_steps(self.steps(p_ln))
+        return jnp.maximum(var, self.var_min)
+
+    def lateral_pdf(self, p_lt, p_ln):
+        """``f_SM(p_lt | p_ln) = N(p_lt; 0, sigma_p^2(p_ln))`` (paper eq. pdf_lat_gauss)."""
+        var = self.lateral_variance(p_ln)
+        return jnp.exp(-0.5 * p_lt**2 / var) / jnp.sqrt(2.0 * jnp.pi * var)
+
+    def mean_var(self, p_ln):
+        """Mean (0) and variance of the lateral position at ``p_ln``; same API as :class:`GMR`."""
+        var = self.lateral_variance(p_ln)
+        return jnp.zeros_like(var), var
+
+
+def covariance_recursion(model: StochasticModel, n_steps: int) -> np.ndarray:
+    """``Sigma(k+1) = A Sigma(k) A^T + Sigma_w`` for ``k = 0..n_steps`` (NumPy, float64).
+
+    Returns ``(n_steps + 1, 2, 2)`` covariances of ``[p_lt, v_lt]``; the reference that the
+    closed form of :meth:`StochasticModel.position_variance_steps` is tested against.
+    """
+    dt = float(model.dt)
+    A = np.array([[1.0, dt], [0.0, 1.0]])
+    Sw = np.diag([0.0, dt**2 * float(model.sigma2_lt)])
+    out = np.zeros((n_steps + 1, 2, 2))
+    out[0] = np.diag([0.0, float(model.sigma2_v0)])
+    for k in range(n_steps):
+        out[k + 1] = A @ out[k] @ A.T + Sw
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Gaussian mixture model (SPEC §3)
+# ---------------------------------------------------------------------------------------------
+def _inv_det_2x2(covs):
+    """Closed-form inverse and determinant of ``(..., 2, 2)`` symmetric matrices."""
+    a = covs[..., 0, 0]
+    b = covs[..., 0, 1]
+    d = covs[..., 1, 1]
+    det = a * d - b * b
+    inv = jnp.stack([jnp.stack([d, -b], -1), jnp.stack([-b, a], -1)], -2) / det[..., None, None]
+    return inv, det
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class GMM:
+    """Bivariate Gaussian mixture ``f_GMM(xi) = sum_k gamma_k N(xi; mu_k, Sigma_k)`` (SPEC §3).
+
+    Attributes:
+      weights: ``(K,)`` priors ``gamma_k`` (non-negative, summing to 1; zeros allowed).
+      means: ``(K, 2)`` component means ``(mu_ln, mu_lt)``.
+      covs: ``(K, 2, 2)`` symmetric positive-definite covariances.
+    """
+
+    weights: jax.Array
+    means: jax.Array
+    covs: jax.Array
+
+    def __post_init__(self):
+        w, m, c = self.weights, self.means, self.covs
+        if not all(_leaf_ok(x) for x in (w, m, c)):
+            return
+        w, m, c = np.asarray(w), np.asarray(m), np.asarray(c)
+        if w.ndim < 1 or m.shape[-1:] != (2,) or c.shape[-2:] != (2, 2):
+            raise ValueError(
+                "GMM needs weights (K,), means (K, 2), covs (K, 2, 2); got shapes "
+                f"{w.shape}, {m.shape}, {c.shape}"
+            )
+        if m.shape[:-1] != w.shape or c.shape[:-2] != w.shape:
+            raise ValueError(
+                f"GMM shapes disagree: weights {w.shape}, means {m.shape}, covs {c.shape}"
+            )
+        check_finite("means", m)
+        check_finite("covs", c)
+        check_positive("weights", w, allow_zero=True)
+        det = c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] * c[..., 1, 0]
+        bad = (c[..., 0, 0] <= 0) | (det <= 0)
+        if bad.any():
+            k = tuple(int(i) for i in np.argwhere(bad)[0])
+            raise ValueError(f"covs{list(k)} must be positive definite, got {c[k].tolist()}")
+
+    @property
+    def n_components(self) -> int:
+        return self.weights.shape[-1]
+
+    def component_log_pdf(self, xi):
+        """``(..., K)`` ``log N(xi; mu_k, Sigma_k)`` for ``xi`` of shape ``(..., 2)``."""
+        xi = jnp.asarray(xi)
+        inv, det = _inv_det_2x2(jnp.asarray(self.covs))
+        diff = xi[..., None, :] - self.means
+        maha = jnp.einsum("...ki,kij,...kj->...k", diff, inv, diff)
+        return -0.5 * (maha + jnp.log(det)) - _LOG_2PI
+
+    def log_pdf(self, xi):
+        """``(...)`` ``log f_GMM(xi)`` for ``xi (..., 2)``, by log-sum-exp."""
+        return logsumexp(self.component_log_pdf(xi) + _safe_log(self.weights), axis=-1)
+
+    def pdf(self, xi):
+        """``(...)`` ``f_GMM(xi)`` for ``xi (..., 2)``."""
+        return jnp.exp(self.log_pdf(xi))
+
+
+def combine_gmms(gmms: Sequence[GMM], counts) -> GMM:
+    """All class components in one GMM (paper eq. GMM_all_three, SPEC §3).
+
+    ``gamma_i = eta(i) n_c(i) / n``: each component keeps its in-class prior ``eta`` scaled by
+    the share of paths of its class.
+
+    Args:
+      gmms: class GMMs (e.g. straight, rightward, leftward).
+      counts: ``(C,)`` number of paths of each class.
+    """
+    counts = jnp.asarray(counts)
+    if len(gmms) != counts.shape[0]:
+        raise ValueError(f"counts must have one entry per GMM ({len(gmms)}), got {counts.shape}")
+    if is_concrete(counts):
+        check_positive("counts", counts)
+    share = counts / jnp.sum(counts)
+    return GMM(
+        weights=jnp.concatenate([g.weights * share[i] for i, g in enumerate(gmms)]),
+        means=jnp.concatenate([g.means for g in gmms]),
+        covs=jnp.concatenate([g.covs for g in gmms]),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Gaussian mixture regression (SPEC §4)
+# ---------------------------------------------------------------------------------------------
+def _calinon_and_total(beta, mean_k, var_k):
+    mean = jnp.sum(beta * mean_k, axis=-1)
+    calinon = jnp.sum(beta**2 * var_k, axis=-1)
+    total = jnp.sum(beta * (var_k + mean_k**2), axis=-1) - mean**2
+    return mean, calinon, jnp.maximum(total, 0.0)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class GMR:
+    """Gaussian mixture regression of ``p_lt`` on ``p_ln`` from a bivariate GMM (SPEC §4).
+
+    ``f_GMR(p_lt | p_ln) = sum_k beta_k(p_ln) N(p_lt; phat_lt,k(p_ln), shat_lt,k^2)`` with
+    ``phat = mu_lt + s_lnlt / s_ln^2 (p_ln - mu_ln)``, ``shat^2 = s_lt^2 - s_lnlt^2 / s_ln^2``
+    and ``beta_k`` the posterior of component ``k`` given ``p_ln`` (log domain) — paper
+    eq. pdf_GMR with the errata of SPEC §4.
+    """
+
+    gmm: GMM
+
+    def conditional(self, p_ln):
+        """Conditional mixture at ``p_ln (...)``.
+
+        Returns:
+          ``beta (..., K)``, ``mean (..., K)``, ``var (K,)``.
+        """
+        g = self.gmm
+        p_ln = jnp.asarray(p_ln)
+        mu_ln, mu_lt = g.means[:, 0], g.means[:, 1]
+        s_ln2, s_lnlt, s_lt2 = g.covs[:, 0, 0], g.covs[:, 0, 1], g.covs[:, 1, 1]
+        d = p_ln[..., None] - mu_ln
+        log_w = _safe_log(g.weights) - 0.5 * (d**2 / s_ln2 + jnp.log(2.0 * jnp.pi * s_ln2))
+        beta = jnp.exp(log_w - logsumexp(log_w, axis=-1, keepdims=True))
+        mean = mu_lt + s_lnlt / s_ln2 * d
+        var = s_lt2 - s_lnlt**2 / s_ln2
+        return beta, mean, var
+
+    def pdf(self, p_lt, p_ln):
+        """``(...)`` ``f_GMR(p_lt | p_ln)``; ``p_lt`` and ``p_ln`` broadcast."""
+        beta, mean, var = self.conditional(p_ln)
+        p_lt = jnp.asarray(p_lt)[..., None]
+        return jnp.sum(
+            beta * jnp.exp(-0.5 * (p_lt - mean) ** 2 / var) / jnp.sqrt(2 * jnp.pi * var), -1
+        )
+
+    def mean_var(self, p_ln, kind: str = "calinon"):
+        """Summary path: mean ``sum_k beta_k phat_k`` and a variance (SPEC §4).
+
+        ``kind="calinon"``: ``sum_k beta_k^2 shat_k^2`` (the paper's, Calinon 2007);
+        ``kind="total"``: the law of total variance of the conditional mixture.
+        """
+        beta, mean_k, var_k = self.conditional(p_ln)
+        mean, calinon, total = _calinon_and_total(beta, mean_k, var_k)
+        if kind == "calinon":
+            return mean, calinon
+        if kind == "total":
+            return mean, total
+        raise ValueError(f"kind must be 'calinon' or 'total', got {kind!r}")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class MixtureGMR:
+    """Class-weighted mixture of GMRs: ``f(p_lt | p_ln) = sum_c w_c f_GMR,c(p_lt | p_ln)``.
+
+    The reading of paper eq. pdf_GMR_all_three chosen in SPEC §4, with ``w_c = n_c / n``.
+
+    Attributes:
+      gmrs: tuple of class :class:`GMR` models.
+      class_weights: ``(C,)`` non-negative weights summing to 1.
+    """
+
+    gmrs: tuple
+    class_weights: jax.Array
+
+    def conditional(self, p_ln):
+        """Flattened conditional mixture: ``beta (..., sum K_c)``, ``mean``, ``var``."""
+        parts = [g.conditional(p_ln) for g in self.gmrs]
+        beta = jnp.concatenate(
+            [b * self.class_weights[i] for i, (b, _, _) in enumerate(parts)], axis=-1
+        )
+        mean = jnp.concatenate([m for _, m, _ in parts], axis=-1)
+        var = jnp.concatenate([v for _, _, v in parts], axis=-1)
+        return beta, mean, var
+
+    def pdf(self, p_lt, p_ln):
+        return sum(w * g.pdf(p_lt, p_ln) for w, g in zip(self.class_weights, self.gmrs))
+
+    def mean_var(self, p_ln, kind: str = "calinon"):
+        """As :meth:`GMR.mean_var` over the flattened class-weighted mixture."""
+        beta, mean_k, var_k = self.conditional(p_ln)
+        mean, calinon, total = _calinon_and_total(beta, mean_k, var_k)
+        if kind == "calinon":
+            return mean, calinon
+        if kind == "total":
+            return mean, total
+        raise ValueError(f"kind must be 'calinon' or 'total', got {kind!r}")
+
+
+def combine_gmrs(gmrs: Sequence[GMR], counts) -> MixtureGMR:
+    """Class-weighted GMR combination of SPEC §4 with weights ``n_c / n``."""
+    counts = jnp.asarray(counts)
+    if len(gmrs) != counts.shape[0]:
+        raise ValueError(f"counts must have one entry per GMR ({len(gmrs)}), got {counts.shape}")
+    if is_concrete(counts):
+        check_positive("counts", counts)
+    return MixtureGMR(gmrs=tuple(gmrs), class_weights=counts / jnp.sum(counts))
+
+
+def check_human_frame_points(name: str, q) -> None:
+    check_last_dim(name, q, 2)
+    check_finite(name, q)

@@ -1,0 +1,151 @@
+"""Future position regions (SPEC §5) and the segment test that gates the danger.
+
+The region ``R(q_h, theta_h)`` is the convex hull of the positions whose lateral coordinate is
+within ``n_sigma`` standard deviations of the model's mean, for ``p_ln`` in ``[0, v_ln T_R]``.
+In the human frame it depends only on the model and the horizon, so it is built once per call
+and every (segment, human) pair is tested against it after moving the segment into that
+human's frame.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from hrdanger._validate import check_finite, check_last_dim, check_option, check_positive
+from hrdanger.frames import from_human_frame
+from hrdanger.models import GMM, GMR, MixtureGMR, StochasticModel
+
+DEFAULT_HORIZON = 4.0
+DEFAULT_REGION_SPEED = 1.2
+REGION_SAMPLES = 16
+
+
+def region_mean_var(model, p_ln, variance: str = "calinon"):
+    """Mean and variance of the lateral position that shape the region (SPEC §5 choice).
+
+    SM: mean 0 and ``lateral_variance``; GMR/MixtureGMR: the GMR summary path (``variance``
+    ``"calinon"`` as the paper, or ``"total"``); GMM: the GMR of that GMM.
+    """
+    if isinstance(model, StochasticModel):
+        return model.mean_var(p_ln)
+    if isinstance(model, GMM):
+        model = GMR(model)
+    if isinstance(model, (GMR, MixtureGMR)):
+        return model.mean_var(p_ln, kind=variance)
+    raise TypeError(f"model must be an hrdanger model, got {type(model).__name__}")
+
+
+def _cross(o, a, b):
+    return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (
+        b[..., 0] - o[..., 0]
+    )
+
+
+def _chain_hull(points, keep_sign: float):
+    """Hull chain of x-monotone points ``(n, 2)``: non-hull points become repeats of the last
+    hull point before them, so the output keeps the static shape ``(n, 2)``.
+
+    A point is dropped when it lies strictly on the wrong side of a chord between a point
+    before and a point after it (O(n^3), n is small and fixed).
+    """
+    n = points.shape[0]
+    j = jnp.arange(n)
+    pj = points[:, None, None, :]
+    pi = points[None, :, None, :]
+    pk = points[None, None, :, :]
+    c = _cross(pj, pk, pi) * keep_sign  # (j, i, k)
+    order = (j[:, None, None] < j[None, :, None]) & (j[None, :, None] < j[None, None, :])
+    on_hull = ~jnp.any(order & (c > 0), axis=(0, 2))
+    last = jax.lax.cummax(jnp.where(on_hull, j, 0))
+    return points[last]
+
+
+def region_polygon(
+    model,
+    horizon=DEFAULT_HORIZON,
+    *,
+    v_ln=None,
+    n_sigma: float = 3.0,
+    variance: str = "calinon",
+    n: int = REGION_SAMPLES,
+):
+    """Human-frame future position region as a convex polygon.
+
+    Args:
+      model: any hrdanger model.
+      horizon: ``T_R`` [s].
+      v_ln: speed that turns the horizon into a length ``v_ln T_R``; defaults to the SM's own
+        ``v_ln``, and to 1.2 m/s (the paper's walking speed) for GMM/GMR models.
+      n_sigma: half-width of the band in standard deviations (paper: 3).
+      variance: GMR summary variance, ``"calinon"`` or ``"total"``.
+      n: samples along ``ln`` per side (static).
+
+    Returns:
+      ``(2 n, 2)`` counter-clockwise vertices ``(q_ln, q_lt)``; repeated vertices pad the
+      polygon to a fixed size.
+    """
+    check_option("variance", variance, ("calinon", "total"))
+    if v_ln is None:
+        v_ln = model.v_ln if isinstance(model, StochasticModel) else DEFAULT_REGION_SPEED
+    dtype = jnp.result_type(jnp.asarray(horizon), jnp.float32)
+    length = jnp.asarray(v_ln, dtype) * horizon
+    p_ln = length * jnp.linspace(0.0, 1.0, n, dtype=dtype)
+    mean, var = region_mean_var(model, p_ln, variance)
+    half = n_sigma * jnp.sqrt(var)
+    lower = jnp.stack([p_ln, mean - half], -1)
+    upper = jnp.stack([p_ln, mean + half], -1)
+    lower = _chain_hull(lower, keep_sign=1.0)  # drop points above a chord
+    upper = _chain_hull(upper[::-1], keep_sign=1.0)  # right-to-left: drop points below a chord
+    return jnp.concatenate([lower, upper], axis=0)
+
+
+def future_region(
+    model,
+    pose,
+    horizon=DEFAULT_HORIZON,
+    *,
+    v_ln=None,
+    n_sigma: float = 3.0,
+    variance: str = "calinon",
+):
+    """Future position region ``R(q_h, theta_h)`` in the world frame (SPEC §5).
+
+    Args:
+      model: any hrdanger model.
+      pose: ``(..., 3)`` human poses ``(x, y, theta)``.
+      horizon: ``T_R`` [s] (> 0).
+
+    Returns:
+      ``(..., M, 2)`` counter-clockwise polygon vertices (``M = 32``; repeats pad it).
+    """
+    check_last_dim("pose", pose, 3)
+    check_finite("pose", pose)
+    check_positive("horizon", horizon)
+    poly = region_polygon(model, horizon, v_ln=v_ln, n_sigma=n_sigma, variance=variance)
+    pose = jnp.asarray(pose)
+    return from_human_frame(poly.astype(pose.dtype), pose[..., None, :])
+
+
+def segment_hits_polygon(a, b, poly):
+    """Whether segments ``a -> b`` meet a convex CCW polygon (Cyrus-Beck clipping).
+
+    Args:
+      a, b: ``(..., 2)`` end points, in the polygon's frame.
+      poly: ``(M, 2)`` counter-clockwise vertices; repeated vertices are ignored.
+
+    Returns:
+      ``(...)`` booleans; touching the boundary counts as meeting.
+    """
+    v0 = poly
+    e = jnp.roll(poly, -1, axis=0) - poly
+    nrm = jnp.stack([-e[:, 1], e[:, 0]], -1)  # inward normals of a CCW polygon
+    d = b - a
+    num = jnp.einsum("mi,...mi->...m", nrm, a[..., None, :] - v0)
+    den = jnp.einsum("mi,...i->...m", nrm, d)
+    pos, neg = den > 0, den < 0
+    t = -num / jnp.where(pos | neg, den, 1.0)
+    t_lo = jnp.maximum(0.0, jnp.max(jnp.where(pos, t, -jnp.inf), axis=-1))
+    t_hi = jnp.minimum(1.0, jnp.min(jnp.where(neg, t, jnp.inf), axis=-1))
+    parallel_ok = jnp.all(jnp.where(pos | neg, True, num >= 0), axis=-1)
+    return (t_lo <= t_hi) & parallel_ok

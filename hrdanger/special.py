@@ -1,0 +1,41 @@
+"""Normal-distribution interval masses that keep their precision in the tails."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jax.scipy.special import erfc
+
+_INV_SQRT2 = 0.7071067811865476
+
+
+def std_normal_interval(z_lo, z_hi):
+    """``Phi(z_hi) - Phi(z_lo)`` for ``z_lo <= z_hi``, accurate in both tails (SPEC §5).
+
+    The interval is reflected so that its centre is non-negative, then
+    ``0.5 (erfc(a / sqrt 2) - erfc(b / sqrt 2))`` with ``a = |c| - h``, ``b = |c| + h``. When both
+    limits lie on the same side of the mean this is a difference of two small ``erfc`` values
+    (full relative precision); when the interval straddles the mean the first term is in (1, 2]
+    and the second in (0, 1), so no cancellation of two numbers near 1 happens either.
+    """
+    c = 0.5 * (z_lo + z_hi)
+    h = 0.5 * (z_hi - z_lo)
+    a = jnp.abs(c) - h
+    b = jnp.abs(c) + h
+    return 0.5 * (erfc(a * _INV_SQRT2) - erfc(b * _INV_SQRT2))
+
+
+def normal_interval(lo, hi, mean, var):
+    """``P(lo <= X <= hi)`` for ``X ~ N(mean, var)``, tail-safe; broadcasts."""
+    inv_sd = jnp.reciprocal(jnp.sqrt(var))
+    return std_normal_interval((lo - mean) * inv_sd, (hi - mean) * inv_sd)
+
+
+def centred_interval(q, eps, var):
+    """``P(|X - q| <= eps)`` for ``X ~ N(0, var)``: the SM danger index of SPEC §5.
+
+    Symmetric in ``q``, so the limits ``(|q| - eps, |q| + eps)`` already have a non-negative
+    centre: two ``erfc`` and no branch, the hot path of the SM path danger index.
+    """
+    s = jnp.reciprocal(jnp.sqrt(2.0 * var))
+    aq = jnp.abs(q)
+    return 0.5 * (erfc((aq - eps) * s) - erfc((aq + eps) * s))
