@@ -1,0 +1,407 @@
+"""Scenes for the simulation of SPEC §10: static obstacles, map bounds and replayed pedestrians.
+
+Two scenes:
+
+- ``sidewalk`` (the default, no dataset needed): a synthetic sidewalk of this project's own making
+  with the size and furniture of the BIWI Hotel scene (a bench and three 0.2 m poles on one line
+  along the sidewalk), and pedestrian streams generated here, deterministic by seed.
+- ``biwi-hotel``: the BIWI Hotel sequence (SPEC §9), obstacles from its ``map.xml`` and
+  pedestrians resampled at 0.1 s by the dataset loader of :mod:`hrdanger.datasets`.
+
+Time in a scene is the *scene clock*: seconds since the sequence's first annotated frame (BIWI,
+frames at 25 fps) or since the synthetic streams began. Pedestrian states are held on a 0.1 s grid
+of that clock (the planner's period).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+#: Tick of the simulation and of the pedestrian grid (s), SPEC §10.
+DT = 0.1
+#: BIWI videos run at 25 fps; frame numbers count video frames.
+BIWI_FPS = 25.0
+SCENE_NAMES = ("sidewalk", "biwi-hotel")
+
+
+@dataclasses.dataclass(frozen=True)
+class Crowd:
+    """Pedestrian tracks on the 0.1 s grid of the scene clock.
+
+    Track ``i`` covers the ticks ``k0[i] .. k0[i] + length[i] - 1`` (time ``k * dt``); its samples
+    are rows ``offset[i] .. offset[i] + length[i] - 1`` of the packed arrays.
+
+    Attributes:
+      ids: ``(P,)`` pedestrian ids.
+      k0, length, offset: ``(P,)`` ints.
+      xy: ``(S, 2)`` positions (m), world frame.
+      heading: ``(S,)`` walking direction (rad), from the velocity (SPEC §9).
+      velocity: ``(S, 2)`` (m/s).
+    """
+
+    ids: np.ndarray
+    k0: np.ndarray
+    length: np.ndarray
+    offset: np.ndarray
+    xy: np.ndarray
+    heading: np.ndarray
+    velocity: np.ndarray
+    dt: float = DT
+
+    @staticmethod
+    def from_tracks(
+        tracks: list[tuple[int, float, np.ndarray, np.ndarray, np.ndarray]], dt: float = DT
+    ) -> Crowd:
+        """Packs ``(ped_id, t_first, xy (T,2), heading (T,), velocity (T,2))`` tracks.
+
+        ``t_first`` is the scene-clock time of the first sample; samples are ``dt`` apart.
+        """
+        ids, k0, length, xy, heading, vel = [], [], [], [], [], []
+        for ped_id, t_first, p, h, v in tracks:
+            if len(p) == 0:
+                continue
+            ids.append(ped_id)
+            k0.append(int(round(t_first / dt)))
+            length.append(len(p))
+            xy.append(np.asarray(p, dtype=float))
+            heading.append(np.asarray(h, dtype=float))
+            vel.append(np.asarray(v, dtype=float))
+        length_a = np.asarray(length, dtype=int)
+        offset = np.concatenate([[0], np.cumsum(length_a)[:-1]]).astype(int)
+        return Crowd(
+            ids=np.asarray(ids, dtype=int),
+            k0=np.asarray(k0, dtype=int),
+            length=length_a,
+            offset=offset,
+            xy=np.concatenate(xy) if xy else np.zeros((0, 2)),
+            heading=np.concatenate(heading) if heading else np.zeros(0),
+            velocity=np.concatenate(vel) if vel else np.zeros((0, 2)),
+            dt=dt,
+        )
+
+    @property
+    def t_first(self) -> float:
+        return float(self.k0.min() * self.dt) if self.ids.size else 0.0
+
+    @property
+    def t_last(self) -> float:
+        return float((self.k0 + self.length - 1).max() * self.dt) if self.ids.size else 0.0
+
+    def tick(self, t: float) -> int:
+        """Index of the grid tick nearest to scene time ``t``."""
+        return int(round(t / self.dt))
+
+    def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pedestrians present at scene time ``t``.
+
+        Returns:
+          ``(index (H,), poses (H, 3), velocity (H, 2))``: ``index`` into :attr:`ids`, poses
+          ``(x, y, theta)`` and velocities of the pedestrians whose track covers the tick.
+        """
+        k = self.tick(t)
+        index = np.nonzero((self.k0 <= k) & (k < self.k0 + self.length))[0]
+        rows = self.offset[index] + (k - self.k0[index])
+        poses = np.concatenate([self.xy[rows], self.heading[rows, None]], axis=1)
+        return index, poses, self.velocity[rows]
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """A map with static obstacles and a crowd.
+
+    Attributes:
+      name: ``sidewalk`` or ``biwi-hotel``.
+      bounds: ``(x_min, x_max, y_min, y_max)`` of the free space (m).
+      polygons: static polygons, each ``(M, 2)`` counter-clockwise.
+      circles: ``(C, 3)`` rows ``(x, y, radius)``.
+      crowd: the pedestrians.
+      start, goal: default robot start and goal ``(2,)``.
+      t0: default start time of a run on the scene clock (s).
+      time_limit: default run time limit (s).
+      world_to_image: maps world points ``(..., 2)`` to pixels, when the scene has a camera.
+      reference_image: ``(rows, cols, 3)`` camera frame, when the scene has one.
+    """
+
+    name: str
+    bounds: tuple[float, float, float, float]
+    polygons: tuple[np.ndarray, ...]
+    circles: np.ndarray
+    crowd: Crowd
+    start: np.ndarray
+    goal: np.ndarray
+    t0: float
+    time_limit: float
+    world_to_image: Callable[[np.ndarray], np.ndarray] | None = None
+    reference_image: np.ndarray | None = None
+
+    def static_clearance(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance (m) from points ``(..., 2)`` to the nearest static obstacle.
+
+        Negative inside an obstacle; ``inf`` when the scene has none. The map boundary is not an
+        obstacle here (see :meth:`inside_bounds`).
+        """
+        points = np.asarray(points, dtype=float)
+        best = np.full(points.shape[:-1], np.inf)
+        for poly in self.polygons:
+            best = np.minimum(best, polygon_signed_distance(points, poly))
+        for x, y, r in np.asarray(self.circles).reshape(-1, 3):
+            best = np.minimum(best, np.hypot(points[..., 0] - x, points[..., 1] - y) - r)
+        return best
+
+    def obstacles(self) -> list:
+        """The static obstacles as planner objects (``planner.obstacles.Polygon`` / ``Disc``)."""
+        from planner.obstacles import Disc, Polygon
+
+        out: list = [Polygon(p) for p in self.polygons]
+        out += [Disc((x, y), r) for x, y, r in np.asarray(self.circles).reshape(-1, 3)]
+        return out
+
+    def inside_bounds(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        points = np.asarray(points, dtype=float)
+        x0, x1, y0, y1 = self.bounds
+        return (
+            (points[..., 0] >= x0 + margin)
+            & (points[..., 0] <= x1 - margin)
+            & (points[..., 1] >= y0 + margin)
+            & (points[..., 1] <= y1 - margin)
+        )
+
+    def check_free(self, point: np.ndarray, name: str, robot_radius: float = 0.2) -> np.ndarray:
+        """Returns ``point`` as a float array, or raises ``ValueError`` naming ``name``.
+
+        A robot disc of ``robot_radius`` centred there must lie inside the map and clear of the
+        static obstacles (SPEC §11).
+        """
+        p = np.asarray(point, dtype=float).reshape(-1)
+        if p.shape != (2,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"{name} must be two finite numbers x,y; got {point!r}")
+        if not self.inside_bounds(p, margin=robot_radius):
+            x0, x1, y0, y1 = self.bounds
+            raise ValueError(
+                f"{name} ({p[0]:g}, {p[1]:g}) is outside the map of {self.name} "
+                f"(x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}], {robot_radius:g} m margin)"
+            )
+        gap = float(self.static_clearance(p))
+        if gap < robot_radius:
+            raise ValueError(
+                f"{name} ({p[0]:g}, {p[1]:g}) is inside a static obstacle of {self.name} "
+                f"(clearance {gap:.2f} m < robot radius {robot_radius:g} m)"
+            )
+        return p
+
+
+def polygon_signed_distance(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Signed distance from points ``(..., 2)`` to a simple polygon ``(M, 2)``; negative inside."""
+    points = np.asarray(points, dtype=float)
+    a = np.asarray(polygon, dtype=float)
+    b = np.roll(a, -1, axis=0)
+    p = points[..., None, :]  # (..., 1, 2)
+    ab = b - a
+    denom = np.maximum(np.sum(ab * ab, axis=-1), 1e-300)
+    s = np.clip(np.sum((p - a) * ab, axis=-1) / denom, 0.0, 1.0)
+    dist = np.min(np.linalg.norm(p - (a + s[..., None] * ab), axis=-1), axis=-1)
+    # Even-odd rule: count edges crossing the horizontal ray to the right of the point.
+    py, px = p[..., 1], p[..., 0]
+    crosses = (a[:, 1] > py) != (b[:, 1] > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[:, 0] + (py - a[:, 1]) * ab[:, 0] / (b[:, 1] - a[:, 1])
+    inside = np.sum(crosses & (px < x_cross), axis=-1) % 2 == 1
+    return np.where(inside, -dist, dist)
+
+
+# --- The synthetic sidewalk ------------------------------------------------------------------
+
+#: Sidewalk of the embedded scene: 7 m across (x) by 14 m along (y), like BIWI Hotel.
+SIDEWALK_BOUNDS = (-3.0, 4.0, -10.0, 4.0)
+#: A bench (rectangle) and three poles of radius 0.2 m on the line x = -0.9, like Hotel's.
+SIDEWALK_BENCH = np.array([[-1.3, -9.9], [-0.65, -9.9], [-0.65, -7.7], [-1.3, -7.7]])
+SIDEWALK_POLES = np.array([[-0.9, -5.1, 0.2], [-0.85, -1.8, 0.2], [-0.85, 1.9, 0.2]])
+#: Walking lanes (x ranges) clear of the furniture, and their share of the along-walkers.
+SIDEWALK_LANES = ((-0.3, 3.7, 0.8), (-2.7, -1.7, 0.2))
+#: Crossing gaps (y ranges) between the furniture for the few people who cross the sidewalk.
+SIDEWALK_GAPS = ((-7.2, -5.8), (-4.4, -2.5), (-1.1, 1.2), (2.6, 3.7))
+
+
+def _walker(
+    rng: np.random.Generator, t_spawn: float, along: bool, direction: int, dt: float
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """One pedestrian of the synthetic streams: straight walk with a smooth lateral sway.
+
+    Returns ``(t_first, xy, heading, velocity)`` on the ``dt`` grid, from the moment it enters the
+    map to the moment it leaves.
+    """
+    x0, x1, y0, y1 = SIDEWALK_BOUNDS
+    speed = float(np.clip(rng.normal(1.3, 0.2), 0.8, 1.8))
+    amp = rng.uniform(0.0, 0.25)
+    period = rng.uniform(5.0, 10.0)
+    phase = rng.uniform(0.0, 2 * np.pi)
+    drift = rng.uniform(-0.08, 0.08)  # slow lane change (m/s)
+    if along:
+        lanes = SIDEWALK_LANES
+        lane = lanes[rng.choice(len(lanes), p=[w for *_, w in lanes])]
+        c0 = rng.uniform(lane[0], lane[1])
+        lo, hi = (y0, y1)
+    else:
+        gap = SIDEWALK_GAPS[rng.integers(len(SIDEWALK_GAPS))]
+        c0 = rng.uniform(gap[0], gap[1])
+        drift = 0.0  # crossing people aim through their gap
+        lo, hi = (x0, x1)
+    length = hi - lo + 1.0
+    n = int(math.ceil(length / (speed * dt))) + 1
+    k_first = int(math.ceil(t_spawn / dt))
+    tau = np.arange(n) * dt
+    s = lo - 0.5 + speed * tau if direction > 0 else hi + 0.5 - speed * tau
+    w = 2 * np.pi / period
+    c = c0 + drift * tau + amp * np.sin(w * tau + phase)
+    ds = np.full(n, speed * direction)
+    dc = drift + amp * w * np.cos(w * tau + phase)
+    if along:
+        # Keep the sway and drift inside the lane, clear of the furniture; the velocity follows.
+        clipped = np.clip(c, lane[0], lane[1])
+        dc = np.where(clipped == c, dc, 0.0)
+        c = clipped
+    if along:
+        xy, vel = np.stack([c, s], 1), np.stack([dc, ds], 1)
+    else:
+        xy, vel = np.stack([s, c], 1), np.stack([ds, dc], 1)
+    heading = np.arctan2(vel[:, 1], vel[:, 0])
+    return k_first * dt, xy, heading, vel
+
+
+def synthetic_crowd(
+    seed: int = 0,
+    duration: float = 120.0,
+    rate_along: float = 0.25,
+    rate_across: float = 0.03,
+    dt: float = DT,
+) -> Crowd:
+    """Pedestrian streams of the embedded sidewalk, deterministic by ``seed``.
+
+    Poisson arrivals: ``rate_along`` people per second in each direction along the sidewalk
+    (BIWI Hotel has about 0.54 people/s in all, about 5 in view at a time) and ``rate_across``
+    per second crossing it through the gaps between the furniture. Each walks straight at a
+    normal speed (1.3 +- 0.2 m/s, clipped to [0.8, 1.8]) with a smooth sinusoidal sway and a slow
+    lane drift; headings come from the velocity as in SPEC §9.
+    """
+    rng = np.random.default_rng(seed)
+    tracks = []
+    ped_id = 0
+    streams = ((True, rate_along, 1), (True, rate_along, -1), (False, rate_across, 0))
+    for along, rate, stream_direction in streams:
+        if rate <= 0:
+            continue
+        t = rng.exponential(1.0 / rate)
+        while t < duration:
+            # Crossing people come from either side.
+            direction = stream_direction or int(rng.choice([-1, 1]))
+            t_first, xy, heading, vel = _walker(rng, t, along, direction, dt)
+            keep = (xy[:, 0] >= SIDEWALK_BOUNDS[0] - 0.5) & (xy[:, 0] <= SIDEWALK_BOUNDS[1] + 0.5)
+            keep &= (xy[:, 1] >= SIDEWALK_BOUNDS[2] - 0.5) & (xy[:, 1] <= SIDEWALK_BOUNDS[3] + 0.5)
+            idx = np.nonzero(keep)[0]
+            if idx.size:
+                sl = slice(idx[0], idx[-1] + 1)
+                tracks.append((ped_id, t_first + idx[0] * dt, xy[sl], heading[sl], vel[sl]))
+            ped_id += 1
+            t += rng.exponential(1.0 / rate)
+    return Crowd.from_tracks(tracks, dt=dt)
+
+
+def sidewalk(seed: int = 0, duration: float = 120.0) -> Scene:
+    """The embedded default scene: the synthetic sidewalk and its streams (see module doc).
+
+    The default run starts at ``t0 = 20 s``, when the streams have filled the sidewalk, and goes
+    diagonally along it through a gap in the line of poles (about 13 m, a 20 s time limit).
+    """
+    return Scene(
+        name="sidewalk",
+        bounds=SIDEWALK_BOUNDS,
+        polygons=(SIDEWALK_BENCH,),
+        circles=SIDEWALK_POLES,
+        crowd=synthetic_crowd(seed=seed, duration=duration),
+        start=np.array([3.0, -9.0]),
+        goal=np.array([-2.3, 3.0]),
+        t0=20.0,
+        time_limit=20.0,
+    )
+
+
+# --- BIWI Hotel --------------------------------------------------------------------------------
+
+
+def resolve_data_dir(data_dir: str | os.PathLike | None) -> Path:
+    """The BIWI folder: ``data_dir``, else ``$HRDANGER_DATA``; ``ValueError`` if it is missing."""
+    if data_dir is None:
+        data_dir = os.environ.get("HRDANGER_DATA")
+        if not data_dir:
+            raise ValueError("--data-dir is needed for biwi-hotel (or set HRDANGER_DATA)")
+    path = Path(data_dir)
+    if not (path / "seq_hotel" / "obsmat.txt").is_file():
+        raise ValueError(f"--data-dir {str(path)!r} holds no seq_hotel/obsmat.txt (BIWI dataset)")
+    return path
+
+
+def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
+    """The BIWI Hotel replay of SPEC §10, from the dataset folder (or ``$HRDANGER_DATA``).
+
+    Bounds are the extent of all annotated positions, rounded out to 0.1 m (about 7.7 m x 14.6 m).
+    The scene clock counts from the first annotated frame at 25 fps, so ``--t0`` picks a moment in
+    the video. The default run crosses the sidewalk at ``t0 = 45 s``, a moment with several people.
+    """
+    from hrdanger.datasets import load_biwi, resample_track
+
+    path = resolve_data_dir(data_dir)
+    seq = load_biwi("hotel", data_dir=path)
+    tracks = list(seq.tracks.values())
+    if not tracks:
+        raise ValueError(f"--data-dir {str(path)!r}: seq_hotel holds no tracks")
+    packed = []
+    for tr in tracks:
+        res = resample_track(tr, dt=DT)
+        # Track and resampled times are on the sequence clock (seconds since the first annotated
+        # frame), which is the scene clock.
+        packed.append(
+            (
+                int(tr.ped_id),
+                float(res.t[0]),
+                np.asarray(res.xy),
+                np.asarray(res.heading),
+                np.asarray(res.velocity),
+            )
+        )
+    crowd = Crowd.from_tracks(packed)
+    xy = np.concatenate([np.asarray(tr.xy, dtype=float) for tr in tracks])
+    lo, hi = np.floor(xy.min(axis=0) * 10) / 10, np.ceil(xy.max(axis=0) * 10) / 10
+    polygons = tuple(np.asarray(p, dtype=float) for p in seq.polygons)
+    circles = np.asarray(seq.circles, dtype=float).reshape(-1, 3)
+    try:
+        image = np.asarray(seq.reference_image())
+    except Exception:  # the camera frame is optional; overlays are skipped without it
+        image = None
+    return Scene(
+        name="biwi-hotel",
+        bounds=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
+        polygons=polygons,
+        circles=circles,
+        crowd=crowd,
+        start=np.array([3.8, -3.5]),
+        goal=np.array([-2.8, -3.0]),
+        t0=45.0,
+        time_limit=20.0,
+        world_to_image=seq.world_to_image,
+        reference_image=image,
+    )
+
+
+def load_scene(name: str, data_dir: str | os.PathLike | None = None, seed: int = 0) -> Scene:
+    """A scene by name (``sidewalk`` or ``biwi-hotel``); ``ValueError`` on an unknown name."""
+    if name == "sidewalk":
+        return sidewalk(seed=seed)
+    if name == "biwi-hotel":
+        return biwi_hotel(data_dir)
+    raise ValueError(f"--scene must be one of {', '.join(SCENE_NAMES)}; got {name!r}")
