@@ -1,0 +1,466 @@
+"""The replay simulation of SPEC §10: a robot replanning with RRTX among replayed pedestrians.
+
+One run, every ``dt`` = 0.1 s of simulated time (a *tick*):
+
+1. the pedestrians' poses at the tick are read from the scene (ground truth, for the metrics);
+   the robot senses those whose centre is within 4 m;
+2. the planner is given the sensed pedestrians: their 0.5 m x 0.3 m rectangles block all future
+   times until the next observation, and the danger cost moves with them (SPEC §8); a few new
+   samples are added and the queue is reduced; the planning time of this step is the tick time
+   of SPEC §13;
+3. the run ends when the robot is within 0.2 m of the goal, collides with a static obstacle, or
+   reaches the time limit; otherwise the robot advances ``dt`` along the current path (at most
+   2 m/s) and the next tick begins. Without a path the robot waits where it is, and the run
+   reports the time it spent without one: an unreachable goal never crashes a run.
+
+The RRTX graph is grown before the start (``n_init`` nodes) and by ``samples_per_tick`` nodes a
+tick afterwards. Time: ``t`` counts from 0 at the start of the run; the scene clock at tick k is
+``t0 + k dt``. Positions are in the scene's world frame.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from planner import metrics as metrics_mod
+from planner.scenes import DT, Scene
+
+SENSOR_RADIUS = 4.0
+V_MAX = 2.0
+ROBOT_RADIUS = 0.2
+GOAL_TOLERANCE = 0.2
+COSTS = ("danger", "length")
+MODELS = ("sm", "gmr", "gmm")
+OUTCOMES = ("goal", "collision", "time_limit")
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """One run (SPEC §10). ``None`` start, goal, t0 and time_limit take the scene's defaults.
+
+    Attributes:
+      cost: ``"danger"`` (length times 1 + PDI, SPEC §7) or ``"length"`` (the baseline).
+      model: the motion model of the danger cost, ``"sm"``, ``"gmr"`` or ``"gmm"``.
+      seed: RRTX sampling seed.
+      n_init: nodes grown before the robot starts.
+      samples_per_tick: samples drawn each tick while the robot moves.
+      t_max: the space-time countdown of SPEC §8 (longer than any time limit).
+      epsilon: RRTX epsilon-consistency.
+    """
+
+    start: tuple[float, float] | None = None
+    goal: tuple[float, float] | None = None
+    t0: float | None = None
+    time_limit: float | None = None
+    cost: str = "danger"
+    model: str = "sm"
+    seed: int = 0
+    n_init: int = 2000
+    samples_per_tick: int = 5
+    sensor_radius: float = SENSOR_RADIUS
+    dt: float = DT
+    v_max: float = V_MAX
+    robot_radius: float = ROBOT_RADIUS
+    goal_tolerance: float = GOAL_TOLERANCE
+    t_max: float = 30.0
+    epsilon: float = 0.05
+
+    def resolve(self, scene: Scene) -> RunConfig:
+        """This config with the scene's defaults filled in, checked; ``ValueError`` names the
+        offending option and its value."""
+        if self.cost not in COSTS:
+            raise ValueError(f"--cost must be one of {', '.join(COSTS)}; got {self.cost!r}")
+        if self.model not in MODELS:
+            raise ValueError(f"--model must be one of {', '.join(MODELS)}; got {self.model!r}")
+        start = scene.check_free(
+            scene.start if self.start is None else self.start, "--start", self.robot_radius
+        )
+        goal = scene.check_free(
+            scene.goal if self.goal is None else self.goal, "--goal", self.robot_radius
+        )
+        t0 = scene.t0 if self.t0 is None else float(self.t0)
+        lo, hi = scene.crowd.t_first, scene.crowd.t_last
+        if not (math.isfinite(t0) and 0.0 <= t0 <= hi):
+            raise ValueError(
+                f"--t0 must be a time in [0, {hi:.1f}] s of the {scene.name} sequence; got {t0!r}"
+            )
+        del lo
+        limit = scene.time_limit if self.time_limit is None else float(self.time_limit)
+        if not (math.isfinite(limit) and 0.0 < limit < self.t_max):
+            raise ValueError(
+                f"time limit must be in (0, {self.t_max:g}) s (the space-time horizon); "
+                f"got {limit!r}"
+            )
+        for name in ("n_init", "samples_per_tick"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | np.integer) and value >= 0):
+                raise ValueError(f"{name} must be an integer >= 0; got {value!r}")
+        return dataclasses.replace(
+            self,
+            start=(float(start[0]), float(start[1])),
+            goal=(float(goal[0]), float(goal[1])),
+            t0=t0,
+            time_limit=limit,
+        )
+
+
+@dataclasses.dataclass
+class TickState:
+    """What an observer (the rerun viewer) sees at one tick, before the robot moves."""
+
+    k: int
+    t: float
+    robot: np.ndarray  # (2,)
+    ped_index: np.ndarray  # (H,) indices into scene.crowd.ids
+    ped_pose: np.ndarray  # (H, 3)
+    sensed: np.ndarray  # (H,) bool
+    plan: np.ndarray  # (N, 3) rows (x, y, t) on the run clock
+    tick_ms: float
+    clearance_center: float  # nearest pedestrian centre (m), inf if none
+    clearance_surface: float  # nearest pedestrian surface (m), inf if none
+
+
+class Observer(Protocol):
+    def start(self, scene: Scene, config: RunConfig, planner: Any, model: Any) -> None: ...
+
+    def tick(self, state: TickState, planner: Any) -> None: ...
+
+    def end(self, result: RunResult) -> None: ...
+
+
+@dataclasses.dataclass
+class RunResult:
+    """A finished run: trajectory, pedestrians seen by the metrics, plans, timings, metrics.
+
+    Attributes:
+      t: ``(T,)`` seconds from the start of the run, every ``dt``.
+      xy, velocity: ``(T, 2)`` robot position and the velocity held until the next sample.
+      outcome: ``"goal"``, ``"collision"`` (static obstacle) or ``"time_limit"``.
+      ped_ids: ``(P,)`` ids of every pedestrian present at some tick.
+      ped_pose: ``(T, P, 3)`` their poses, NaN while absent; ``ped_velocity`` ``(T, P, 2)``.
+      sensed: ``(T, P)`` whether the robot sensed them.
+      plans: per tick the plan ``(N, 3)`` ``(x, y, t)`` on the run clock (empty: no path).
+      tick_ms: ``(T,)`` planning time of each tick (ms).
+      grow_s: seconds spent growing the initial graph.
+      time_no_path: seconds the robot had no path to the goal.
+      metrics: the SPEC §10 metrics (:func:`planner.metrics.compute_metrics`).
+    """
+
+    scene: str
+    config: RunConfig
+    t: np.ndarray
+    xy: np.ndarray
+    velocity: np.ndarray
+    outcome: str
+    ped_ids: np.ndarray
+    ped_pose: np.ndarray
+    ped_velocity: np.ndarray
+    sensed: np.ndarray
+    plans: list[np.ndarray]
+    tick_ms: np.ndarray
+    grow_s: float
+    time_no_path: float
+    metrics: dict[str, Any]
+
+    def metrics_json(self) -> dict[str, Any]:
+        """``metrics.json``: the SPEC §10 metrics, then how the run ended and what it was."""
+        out = dict(self.metrics)
+        out.update(
+            outcome=self.outcome,
+            time_no_path=self.time_no_path,
+            grow_s=self.grow_s,
+            scene=self.scene,
+            cost=self.config.cost,
+            model=self.config.model,
+            seed=self.config.seed,
+            start=list(self.config.start),
+            goal=list(self.config.goal),
+            t0=self.config.t0,
+            time_limit=self.config.time_limit,
+        )
+        return out
+
+    def write(self, out_dir: str | Path) -> None:
+        """Writes ``trajectory.csv`` (``t,x,y,vx,vy``) and ``metrics.json`` into ``out_dir``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        with open(out / "trajectory.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["t", "x", "y", "vx", "vy"])
+            for tk, (x, y), (vx, vy) in zip(self.t, self.xy, self.velocity):
+                w.writerow([f"{tk:.1f}", f"{x:.6f}", f"{y:.6f}", f"{vx:.6f}", f"{vy:.6f}"])
+        with open(out / "metrics.json", "w") as f:
+            json.dump(self.metrics_json(), f, indent=2)
+            f.write("\n")
+
+
+def load_danger_model(name: str):
+    """The motion model of the danger cost: ``sm`` (the paper's parameters), ``gmr``, ``gmm``.
+
+    ``gmr`` and ``gmm`` are the fitted models of ``data/models`` (``hrnav fit``); a missing fit is
+    a ``ValueError`` that says how to make it.
+    """
+    import hrdanger as hd
+
+    if name not in MODELS:
+        raise ValueError(f"--model must be one of {', '.join(MODELS)}; got {name!r}")
+    loader = getattr(hd, "load_models", None)
+    models = {}
+    if loader is not None:
+        try:
+            models = loader()
+        except (FileNotFoundError, ValueError, OSError):
+            models = {}
+    if name == "sm":
+        return models.get("sm_paper", hd.StochasticModel())
+    if name not in models:
+        raise ValueError(f"--model {name} needs the fitted models of data/models: run `hrnav fit`")
+    return models[name]
+
+
+def make_planner(scene: Scene, config: RunConfig, model=None):
+    """RRTX in the space-time of SPEC §8 for ``config`` (resolved), with the run's cost."""
+    from planner import RRTX, SpaceTime
+    from planner.costs import DangerCost
+
+    x0, x1, y0, y1 = scene.bounds
+    space = SpaceTime(((x0, x1), (y0, y1)), t_max=config.t_max, v_max=config.v_max)
+    cost = None if config.cost == "length" else DangerCost(model)
+    return RRTX(
+        space,
+        start=config.start,
+        goal=config.goal,
+        obstacles=scene.obstacles(),
+        cost=cost,
+        epsilon=config.epsilon,
+        seed=config.seed,
+        robot_radius=config.robot_radius,
+    )
+
+
+class StraightLinePlanner:
+    """A stand-in with the RRTX interface: drives straight to the goal at ``v_max``.
+
+    It ignores obstacles and pedestrians (``reachable=False``: it never finds a path). For
+    tests of the simulation loop, the metrics and the viewer that should not depend on RRTX.
+    """
+
+    def __init__(self, start, goal, v_max: float = V_MAX, reachable: bool = True):
+        self.robot = np.asarray(start, dtype=float).copy()
+        self.goal = np.asarray(goal, dtype=float)
+        self.v_max = float(v_max)
+        self.reachable = reachable
+        self.humans: list[tuple[np.ndarray, float]] = []
+        self.n_grown = 0
+
+    def grow(self, n: int) -> None:
+        self.n_grown += n
+
+    def set_humans(self, poses: np.ndarray, time: float) -> None:
+        self.humans.append((np.asarray(poses, dtype=float).copy(), float(time)))
+
+    def reduce(self, drain: bool = True) -> None:
+        pass
+
+    def path(self) -> np.ndarray:
+        if not self.reachable:
+            return np.zeros((0, 2))
+        return np.stack([self.robot, self.goal])
+
+    def move_robot(self, dt: float) -> None:
+        if not self.reachable:
+            return
+        d = self.goal - self.robot
+        n = float(np.linalg.norm(d))
+        if n > 0:
+            self.robot = self.robot + d / n * min(n, self.v_max * dt)
+
+    def snapshot(self):
+        from types import SimpleNamespace
+
+        states = np.stack([self.goal, self.robot])
+        return SimpleNamespace(
+            states=states,
+            g=np.zeros(2),
+            lmc=np.zeros(2),
+            parent=np.array([-1, 0]),
+            edges=np.array([[1, 0]]),
+            edge_cost=np.array([np.linalg.norm(self.goal - self.robot)]),
+            root=0,
+            robot=self.robot,
+        )
+
+
+def plan_on_run_clock(path: np.ndarray | None, t_now: float, config: RunConfig) -> np.ndarray:
+    """The planner's path ``(N, D)`` as ``(N, 3)`` rows ``(x, y, t)`` on the run clock.
+
+    Space-time states carry the countdown time to go (SPEC §8): the run clock is
+    ``t_max - t``. A plane path is timed at ``v_max`` from ``t_now``.
+    """
+    if path is None or len(path) == 0:
+        return np.zeros((0, 3))
+    p = np.asarray(path, dtype=float)
+    if p.shape[1] >= 3:
+        return np.stack([p[:, 0], p[:, 1], config.t_max - p[:, 2]], axis=1)
+    step = np.concatenate([[0.0], np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1)])
+    return np.stack([p[:, 0], p[:, 1], t_now + np.cumsum(step) / config.v_max], axis=1)
+
+
+def _robot_position(planner) -> np.ndarray:
+    robot = getattr(planner, "robot", None)
+    if robot is None:
+        robot = planner.snapshot().robot
+    return np.asarray(robot, dtype=float)[:2].copy()
+
+
+def simulate(
+    scene: Scene,
+    config: RunConfig | None = None,
+    *,
+    planner=None,
+    model=None,
+    observer: Observer | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> RunResult:
+    """Runs one simulation of SPEC §10 and returns its :class:`RunResult`.
+
+    Args:
+      scene: the map and the crowd (:mod:`planner.scenes`).
+      config: the run; ``None`` is the scene's default danger-aware SM run.
+      planner: a planner with the RRTX interface (``grow``, ``set_humans``, ``reduce``, ``path``,
+        ``move_robot``, ``robot``/``snapshot``); by default :func:`make_planner`.
+      model: the danger model; by default :func:`load_danger_model` of ``config.model``.
+      observer: receives the start, every tick and the end (the rerun viewer).
+      progress: called as ``progress(t, time_limit)`` after every tick.
+    """
+    cfg = (config or RunConfig()).resolve(scene)
+    if model is None and cfg.cost == "danger":
+        model = load_danger_model(cfg.model)
+    tic = time.perf_counter()
+    if planner is None:
+        planner = make_planner(scene, cfg, model)
+    planner.grow(cfg.n_init)
+    grow_s = time.perf_counter() - tic
+    if observer is not None:
+        observer.start(scene, cfg, planner, model)
+
+    goal = np.asarray(cfg.goal)
+    robot = np.asarray(cfg.start, dtype=float)
+    n_max = int(math.floor(cfg.time_limit / cfg.dt + 1e-9)) + 1
+    times, positions, plans, tick_ms = [], [], [], []
+    seen: dict[int, int] = {}  # crowd index -> column
+    rows_idx, rows_pose, rows_vel, rows_sensed = [], [], [], []
+    time_no_path = 0.0
+    outcome = "time_limit"
+    for k in range(n_max):
+        t = k * cfg.dt
+        index, poses, vel = scene.crowd.state(cfg.t0 + t)
+        sensed = np.linalg.norm(poses[:, :2] - robot, axis=1) <= cfg.sensor_radius
+        tic = time.perf_counter()
+        planner.set_humans(poses[sensed], t)
+        if k > 0:
+            planner.grow(cfg.samples_per_tick)
+        planner.reduce()
+        path = planner.path()
+        ms = 1e3 * (time.perf_counter() - tic)
+        plan = plan_on_run_clock(path, t, cfg)
+        for i in index:
+            seen.setdefault(int(i), len(seen))
+        times.append(t)
+        positions.append(robot.copy())
+        plans.append(plan)
+        tick_ms.append(ms)
+        rows_idx.append(index)
+        rows_pose.append(poses)
+        rows_vel.append(vel)
+        rows_sensed.append(sensed)
+        if observer is not None:
+            centre = np.linalg.norm(poses[:, :2] - robot, axis=1)
+            surface = metrics_mod.rectangle_surface_distance(robot[None], poses, cfg.robot_radius)
+            observer.tick(
+                TickState(
+                    k=k,
+                    t=t,
+                    robot=robot.copy(),
+                    ped_index=index,
+                    ped_pose=poses,
+                    sensed=sensed,
+                    plan=plan,
+                    tick_ms=ms,
+                    clearance_center=float(centre.min()) if centre.size else math.inf,
+                    clearance_surface=float(surface.min()) if surface.size else math.inf,
+                ),
+                planner,
+            )
+        if progress is not None:
+            progress(t, cfg.time_limit)
+        if np.linalg.norm(robot - goal) <= cfg.goal_tolerance:
+            outcome = "goal"
+            break
+        if float(scene.static_clearance(robot)) < cfg.robot_radius - 1e-9:
+            outcome = "collision"
+            break
+        if k == n_max - 1:
+            break
+        if plan.shape[0] == 0:
+            time_no_path += cfg.dt  # no path: the robot waits (SPEC §11)
+        planner.move_robot(cfg.dt)
+        robot = _robot_position(planner)
+
+    t_arr = np.asarray(times)
+    xy = np.asarray(positions)
+    n_t, n_p = len(times), len(seen)
+    ped_ids = np.zeros(n_p, dtype=int)
+    ped_pose = np.full((n_t, n_p, 3), np.nan)
+    ped_vel = np.full((n_t, n_p, 2), np.nan)
+    sensed_m = np.zeros((n_t, n_p), dtype=bool)
+    for i, col in seen.items():
+        ped_ids[col] = scene.crowd.ids[i]
+    for k in range(n_t):
+        cols = np.asarray([seen[int(i)] for i in rows_idx[k]], dtype=int)
+        if cols.size:
+            ped_pose[k, cols] = rows_pose[k]
+            ped_vel[k, cols] = rows_vel[k]
+            sensed_m[k, cols] = rows_sensed[k]
+    metrics = metrics_mod.compute_metrics(
+        t_arr,
+        xy,
+        np.asarray(cfg.start),
+        goal,
+        ped_pose=ped_pose,
+        ped_velocity=ped_vel,
+        plans=plans,
+        tick_ms=np.asarray(tick_ms),
+        success=outcome == "goal",
+        robot_radius=cfg.robot_radius,
+        goal_tolerance=cfg.goal_tolerance,
+    )
+    result = RunResult(
+        scene=scene.name,
+        config=cfg,
+        t=t_arr,
+        xy=xy,
+        velocity=metrics_mod.step_velocity(t_arr, xy),
+        outcome=outcome,
+        ped_ids=ped_ids,
+        ped_pose=ped_pose,
+        ped_velocity=ped_vel,
+        sensed=sensed_m,
+        plans=plans,
+        tick_ms=np.asarray(tick_ms),
+        grow_s=grow_s,
+        time_no_path=round(time_no_path, 10),
+        metrics=metrics,
+    )
+    if observer is not None:
+        observer.end(result)
+    return result
