@@ -1,0 +1,191 @@
+"""Edge costs of the planner: path length, or length weighted by the path danger index.
+
+The planner asks a cost object for the PDI of batches of *spatial* segments and forms the
+edge cost ``d(v, u) (1 + PDI(pi(v, u)))`` itself (SPEC §7), with ``d`` the length of the space
+(Euclidean, or the space-time length of SPEC §8). A cost object has:
+
+- ``set_humans(poses (H, 3))``: the humans whose danger the next calls measure;
+- ``pdi(starts (E, 2), ends (E, 2)) -> (E,)``: one batched evaluation (one engine call);
+- ``gates() -> list[(centre (2,), radius)]``: circles outside which every PDI is exactly 0
+  (the future position regions' bounding circles), so the planner re-costs only edges near them.
+
+``DangerCost`` is the danger-aware cost of the paper, computed by ``hrdanger.edge_costs``
+(region gating and the several-humans combination happen there). ``RadialDangerCost`` is a
+small NumPy stand-in with the same interface (a Gaussian bump around each human, cut off
+outside a disc), for tests and demos that should not need JAX.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["LengthCost", "DangerCost", "RadialDangerCost"]
+
+
+def _bucket(n: int, minimum: int) -> int:
+    """Next power of two >= max(n, minimum): padded shapes so ``jit`` compiles a few times."""
+    return max(minimum, 1 << max(0, int(n - 1).bit_length()))
+
+
+class LengthCost:
+    """``cost = d``: the length-only baseline (PDI identically 0)."""
+
+    def set_humans(self, poses: np.ndarray) -> None:
+        pass
+
+    def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        return np.zeros(np.shape(starts)[0])
+
+    def gates(self) -> list[tuple[np.ndarray, float]]:
+        return []
+
+
+class DangerCost:
+    """PDI of world-frame segments from ``hrdanger.edge_costs`` (SPEC §5, §7).
+
+    Args:
+      model: an ``hrdanger`` motion model (``StochasticModel``, ``GMM``, ``GMR``, ``MixtureGMR``).
+      eps: vicinity radius of the danger index (0.25 m).
+      ds: discretisation step of the PDI sum (0.1 m).
+      combine: several humans, ``"union"`` (default), ``"sum"`` or ``"mean"`` (SPEC §5).
+      horizon: future-region horizon ``T_R`` (4 s).
+      n_max: static cap on the number of sample points per segment.
+      dtype: float dtype of the engine call (``None``: JAX's default; float32 is faster).
+
+    Batches are padded to powers of two (segments >= 256, humans >= 4, padding masked off), so
+    a long run compiles a handful of shapes and then nothing.
+    """
+
+    def __init__(
+        self,
+        model,
+        eps: float = 0.25,
+        ds: float = 0.1,
+        combine: str = "union",
+        horizon: float = 4.0,
+        n_max: int = 64,
+        dtype=None,
+    ):
+        import jax
+        import jax.numpy as jnp
+
+        import hrdanger as hd
+
+        if not (np.isfinite(eps) and eps >= 0):
+            raise ValueError(f"eps must be finite and >= 0, got {eps!r}")
+        if not (np.isfinite(ds) and ds > 0):
+            raise ValueError(f"ds must be > 0, got {ds!r}")
+        if combine not in ("union", "sum", "mean"):
+            raise ValueError(f"combine must be 'union', 'sum' or 'mean', got {combine!r}")
+        if not (np.isfinite(horizon) and horizon > 0):
+            raise ValueError(f"horizon must be > 0, got {horizon!r}")
+        self.model = model
+        self.eps, self.ds, self.combine, self.horizon, self.n_max = eps, ds, combine, horizon, n_max
+        self.dtype = jnp.zeros(()).dtype if dtype is None else jnp.dtype(dtype)
+        self._jnp = jnp
+
+        def _pdi(starts, ends, humans, mask):
+            _, pdi = hd.edge_costs(
+                model,
+                starts,
+                ends,
+                humans,
+                eps=eps,
+                ds=ds,
+                combine=combine,
+                horizon=horizon,
+                human_mask=mask,
+                n_max=n_max,
+            )
+            return pdi
+
+        def _regions(poses):
+            return hd.future_region(model, poses, horizon=horizon)
+
+        self._pdi = jax.jit(_pdi)
+        self._regions = jax.jit(_regions)
+        self._poses = np.zeros((0, 3))
+        self._gates: list[tuple[np.ndarray, float]] = []
+
+    def set_humans(self, poses: np.ndarray) -> None:
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        if not np.all(np.isfinite(poses)):
+            raise ValueError(f"human poses must be finite, got {poses!r}")
+        self._poses = poses
+        self._gates = []
+        if poses.shape[0]:
+            h = _bucket(poses.shape[0], 4)
+            padded = np.zeros((h, 3))
+            padded[: poses.shape[0]] = poses
+            reg = np.asarray(self._regions(self._jnp.asarray(padded, self.dtype)))[: len(poses)]
+            for poly in reg.astype(float):
+                lo, hi = poly.min(axis=0), poly.max(axis=0)
+                c = 0.5 * (lo + hi)
+                # Slack for float32 region vertices: a gate must never cut a nonzero PDI.
+                r = float(np.max(np.linalg.norm(poly - c, axis=1))) * (1 + 1e-5) + 1e-6
+                self._gates.append((c, r))
+
+    def gates(self) -> list[tuple[np.ndarray, float]]:
+        return list(self._gates)
+
+    def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        starts = np.asarray(starts, dtype=float).reshape(-1, 2)
+        ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+        e = starts.shape[0]
+        h = self._poses.shape[0]
+        if e == 0 or h == 0:
+            return np.zeros(e)
+        eb, hb = _bucket(e, 256), _bucket(h, 4)
+        s = np.zeros((eb, 2))
+        t = np.zeros((eb, 2))
+        s[:e], t[:e] = starts, ends
+        humans = np.zeros((hb, 3))
+        humans[:h] = self._poses
+        mask = np.arange(hb) < h
+        jnp = self._jnp
+        out = self._pdi(
+            jnp.asarray(s, self.dtype),
+            jnp.asarray(t, self.dtype),
+            jnp.asarray(humans, self.dtype),
+            jnp.asarray(mask),
+        )
+        return np.asarray(out, dtype=float)[:e]
+
+
+class RadialDangerCost:
+    """NumPy stand-in danger: ``PDI = sum_i w exp(-|x_i - h|^2 / (2 s^2))`` over the sample
+    points ``x_i`` of SPEC §5 (``N = 1 + ceil(L / ds)``), summed over humans, and exactly 0 for
+    a segment that misses the disc of radius ``cutoff`` around every human (the gating)."""
+
+    def __init__(
+        self, weight: float = 1.0, sigma: float = 0.5, cutoff: float = 1.5, ds: float = 0.1
+    ):
+        self.weight, self.sigma, self.cutoff, self.ds = weight, sigma, cutoff, ds
+        self._poses = np.zeros((0, 3))
+
+    def set_humans(self, poses: np.ndarray) -> None:
+        self._poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+
+    def gates(self) -> list[tuple[np.ndarray, float]]:
+        return [(p[:2].copy(), self.cutoff) for p in self._poses]
+
+    def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        from planner.obstacles import point_segment_distance
+
+        a = np.asarray(starts, dtype=float).reshape(-1, 2)
+        b = np.asarray(ends, dtype=float).reshape(-1, 2)
+        out = np.zeros(a.shape[0])
+        if a.shape[0] == 0 or self._poses.shape[0] == 0:
+            return out
+        n = 1 + np.ceil(np.linalg.norm(b - a, axis=1) / self.ds).astype(int)
+        nmax = int(n.max())
+        k = np.arange(nmax)[None, :]
+        frac = np.where(n[:, None] > 1, k / np.maximum(n[:, None] - 1, 1), 0.0)
+        valid = k < n[:, None]
+        pts = a[:, None, :] + frac[..., None] * (b - a)[:, None, :]
+        for h in self._poses:
+            near = point_segment_distance(h[:2], a, b) <= self.cutoff
+            d2 = np.sum((pts - h[:2]) ** 2, axis=-1)
+            val = np.where(valid, self.weight * np.exp(-d2 / (2 * self.sigma**2)), 0.0).sum(axis=1)
+            out += np.where(near, val, 0.0)
+        return out

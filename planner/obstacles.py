@@ -1,0 +1,199 @@
+"""Obstacles of the planar workspace and batched collision checks (SPEC §8).
+
+Every obstacle is checked against the robot disc: a point is in collision when it lies within
+``robot_radius`` of the obstacle (the obstacle inflated by the robot radius, SPEC §8 **choice**
+0.2 m), a straight segment when any of its points is. All checks take batches of points or
+segments as NumPy arrays; there is no per-edge Python loop.
+
+Shapes: points ``(N, 2)``, segments as two arrays ``a (E, 2)``, ``b (E, 2)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = [
+    "Disc",
+    "Polygon",
+    "HumanRect",
+    "points_in_collision",
+    "segments_in_collision",
+    "point_segment_distance",
+]
+
+HUMAN_WIDTH = 0.5  # m, across the walking direction (shoulder width, SPEC §8)
+HUMAN_DEPTH = 0.3  # m, along the walking direction
+
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points ``p (..., 2)`` to segments ``[a, b]`` (broadcast, ``(..., 2)``)."""
+    d = b - a
+    dd = np.einsum("...i,...i->...", d, d)
+    # A zero-length segment is a point: guard the division instead of producing NaN.
+    t = np.einsum("...i,...i->...", p - a, d) / np.where(dd > 0.0, dd, 1.0)
+    t = np.clip(np.where(dd > 0.0, t, 0.0), 0.0, 1.0)
+    c = a + t[..., None] * d
+    return np.sqrt(np.einsum("...i,...i->...", p - c, p - c))
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def _segments_cross(a, b, c, d) -> np.ndarray:
+    """Whether segments ``[a, b]`` and ``[c, d]`` intersect (broadcast; touching counts)."""
+    r = b - a
+    s = d - c
+    denom = _cross(r, s)
+    qp = c - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = _cross(qp, s) / denom
+        u = _cross(qp, r) / denom
+    proper = (denom != 0.0) & (t >= 0.0) & (t <= 1.0) & (u >= 0.0) & (u <= 1.0)
+    # Parallel (or degenerate) pairs are caught by the endpoint-distance test of the callers.
+    return proper
+
+
+class Disc:
+    """A disc obstacle ``|x - center| <= radius`` (before inflation by the robot radius)."""
+
+    def __init__(self, center: Sequence[float], radius: float):
+        c = np.asarray(center, dtype=float)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"Disc center must be 2 finite numbers, got {center!r}")
+        if not np.isfinite(radius) or radius < 0.0:
+            raise ValueError(f"Disc radius must be finite and >= 0, got {radius!r}")
+        self.center = c
+        self.radius = float(radius)
+
+    def bounding_circle(self) -> tuple[np.ndarray, float]:
+        """Centre and radius of a circle holding the obstacle (for spatial gating)."""
+        return self.center, self.radius
+
+    def contains(self, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Points ``(N, 2)`` within ``margin`` of the disc -> ``(N,)`` bool."""
+        p = np.asarray(p, dtype=float)
+        return np.linalg.norm(p - self.center, axis=-1) <= self.radius + margin
+
+    def hits(self, a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Segments ``[a, b]`` (``(E, 2)`` each) passing within ``margin`` -> ``(E,)`` bool."""
+        return point_segment_distance(self.center, a, b) <= self.radius + margin
+
+    def __repr__(self) -> str:
+        return f"Disc(center={self.center.tolist()}, radius={self.radius})"
+
+
+class Polygon:
+    """A simple polygon obstacle given by its vertices ``(V, 2)`` (either orientation).
+
+    Vertices are stored counter-clockwise. Convexity is not required: containment uses the
+    even-odd rule and segment tests use edge crossings plus edge distances.
+    """
+
+    def __init__(self, vertices: Sequence[Sequence[float]]):
+        v = np.asarray(vertices, dtype=float)
+        if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
+            raise ValueError(f"Polygon vertices must have shape (V>=3, 2), got {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"Polygon vertices must be finite, got {vertices!r}")
+        area2 = np.sum(_cross(v, np.roll(v, -1, axis=0)))
+        if area2 == 0.0:
+            raise ValueError(f"Polygon vertices enclose no area: {vertices!r}")
+        self.vertices = v if area2 > 0 else v[::-1].copy()
+        self._a = self.vertices
+        self._b = np.roll(self.vertices, -1, axis=0)
+
+    def bounding_circle(self) -> tuple[np.ndarray, float]:
+        c = 0.5 * (self.vertices.min(axis=0) + self.vertices.max(axis=0))
+        return c, float(np.max(np.linalg.norm(self.vertices - c, axis=1)))
+
+    def _inside(self, p: np.ndarray) -> np.ndarray:
+        """Even-odd point-in-polygon test, ``p (N, 2)`` -> ``(N,)``."""
+        a = self._a[None]
+        b = self._b[None]
+        py = p[:, None, 1]
+        px = p[:, None, 0]
+        straddle = (a[..., 1] > py) != (b[..., 1] > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xint = a[..., 0] + (py - a[..., 1]) * (b[..., 0] - a[..., 0]) / (b[..., 1] - a[..., 1])
+        crossings = straddle & (px < xint)
+        return (np.count_nonzero(crossings, axis=1) % 2) == 1
+
+    def contains(self, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        p = np.atleast_2d(np.asarray(p, dtype=float))
+        d = point_segment_distance(p[:, None, :], self._a[None], self._b[None]).min(axis=1)
+        return self._inside(p) | (d <= margin)
+
+    def hits(self, a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        a = np.atleast_2d(np.asarray(a, dtype=float))
+        b = np.atleast_2d(np.asarray(b, dtype=float))
+        if a.shape[0] == 0:
+            return np.zeros(0, dtype=bool)
+        pa = self._a[None]
+        pb = self._b[None]
+        sa = a[:, None, :]
+        sb = b[:, None, :]
+        cross = _segments_cross(sa, sb, pa, pb).any(axis=1)
+        # Not crossing: the distance between two segments is attained at an endpoint.
+        d = np.minimum(
+            np.minimum(point_segment_distance(sa, pa, pb), point_segment_distance(sb, pa, pb)),
+            np.minimum(point_segment_distance(pa, sa, sb), point_segment_distance(pb, sa, sb)),
+        ).min(axis=1)
+        return cross | (d <= margin) | self._inside(a)
+
+    def __repr__(self) -> str:
+        return f"Polygon(vertices={self.vertices.tolist()})"
+
+
+class HumanRect(Polygon):
+    """A pedestrian as a rectangle: ``width`` (0.5 m) across and ``depth`` (0.3 m) along the
+    walking direction ``theta`` of its pose ``(x, y, theta)`` (SPEC §8)."""
+
+    def __init__(
+        self, pose: Sequence[float], width: float = HUMAN_WIDTH, depth: float = HUMAN_DEPTH
+    ):
+        pose = np.asarray(pose, dtype=float)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"HumanRect pose must be 3 finite numbers (x, y, theta), got {pose!r}")
+        self.pose = pose
+        super().__init__(human_rect_vertices(pose[None], width, depth)[0])
+
+
+def human_rect_vertices(
+    poses: np.ndarray, width: float = HUMAN_WIDTH, depth: float = HUMAN_DEPTH
+) -> np.ndarray:
+    """Counter-clockwise corners ``(H, 4, 2)`` of pedestrian rectangles at ``poses (H, 3)``."""
+    poses = np.asarray(poses, dtype=float)
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    ln = np.stack([c, s], axis=-1)  # walking direction
+    lt = np.stack([-s, c], axis=-1)  # to the left
+    hd, hw = 0.5 * depth, 0.5 * width
+    corners = np.array([[-hd, -hw], [hd, -hw], [hd, hw], [-hd, hw]])
+    return (
+        poses[:, None, :2]
+        + corners[None, :, 0:1] * ln[:, None, :]
+        + corners[None, :, 1:2] * lt[:, None, :]
+    )
+
+
+def points_in_collision(points: np.ndarray, obstacles, robot_radius: float) -> np.ndarray:
+    """``(N, 2)`` points -> ``(N,)`` bool: inside any obstacle inflated by ``robot_radius``."""
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    out = np.zeros(points.shape[0], dtype=bool)
+    for ob in obstacles:
+        out |= ob.contains(points, robot_radius)
+    return out
+
+
+def segments_in_collision(
+    a: np.ndarray, b: np.ndarray, obstacles, robot_radius: float
+) -> np.ndarray:
+    """Segments ``[a, b]`` (``(E, 2)`` each) -> ``(E,)`` bool: touching any inflated obstacle."""
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    b = np.atleast_2d(np.asarray(b, dtype=float))
+    out = np.zeros(a.shape[0], dtype=bool)
+    for ob in obstacles:
+        out |= ob.hits(a, b, robot_radius)
+    return out

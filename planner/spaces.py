@@ -1,0 +1,177 @@
+"""State spaces of the planner: the plane and the space-time of SPEC §8.
+
+A space knows its states' dimension ``D``, how to sample, the length ``d(v, u)`` of the
+trajectory from a state ``v`` to a state ``u`` closer to the goal (the direction of tree edges:
+child to parent) and whether that trajectory is a feasible move. The RRTX code is the same for
+both spaces and asks only these questions.
+
+- ``Euclidean2D``: states ``(x, y)``; every move is feasible; ``d`` is the Euclidean length.
+- ``SpaceTime``: states ``(x, y, t)`` with ``t`` the time to go (SPEC §8 **choice**, as Otte's
+  code: the robot starts at ``t = t_max`` and ``t`` counts down). A move ``v -> u`` is feasible
+  iff ``t_u < t_v`` and ``|q_u - q_v| <= v_max (t_v - t_u)``;
+  ``d(v, u) = sqrt(|q_u - q_v|^2 + (c_t (t_v - t_u))^2)`` (``c_t`` = 1 m/s).
+
+The ball queries of RRTX use the same metric on the scaled coordinates ``embed(x)``
+(``(x, y, c_t t)`` in space-time), so the ball radius and ``d`` agree.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["Euclidean2D", "SpaceTime"]
+
+
+def _check_bounds(bounds) -> np.ndarray:
+    b = np.asarray(bounds, dtype=float)
+    if b.shape != (2, 2) or not np.all(np.isfinite(b)) or np.any(b[:, 0] >= b[:, 1]):
+        raise ValueError(
+            f"bounds must be ((x0, x1), (y0, y1)) with x0 < x1, y0 < y1; got {bounds!r}"
+        )
+    return b
+
+
+class Euclidean2D:
+    """The plane inside ``bounds = ((x0, x1), (y0, y1))``; the robot moves at ``v_max`` (m/s).
+
+    ``v_max`` sets only how fast ``RRTX.move_robot`` advances along the path (2 m/s, SPEC §10).
+    """
+
+    dim = 2
+    is_spacetime = False
+
+    def __init__(self, bounds: Sequence[Sequence[float]], v_max: float = 2.0):
+        self.bounds = _check_bounds(bounds)
+        if not (np.isfinite(v_max) and v_max > 0):
+            raise ValueError(f"v_max must be > 0, got {v_max!r}")
+        self.v_max = float(v_max)
+
+    # -- geometry -------------------------------------------------------------------------
+    def spatial(self, x: np.ndarray) -> np.ndarray:
+        """Spatial projection ``(..., 2)`` of states ``(..., D)``."""
+        return np.asarray(x)[..., :2]
+
+    def embed(self, x: np.ndarray) -> np.ndarray:
+        """Coordinates in which the Euclidean distance is ``d`` (for the spatial index)."""
+        return np.asarray(x, dtype=float)
+
+    def distance(self, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Length ``d(v, u)`` of the straight move ``v -> u`` (``(..., D)`` -> ``(...)``)."""
+        diff = np.asarray(u, dtype=float) - np.asarray(v, dtype=float)
+        return np.sqrt(np.sum(diff * diff, axis=-1))
+
+    def valid_move(self, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Whether the move ``v -> u`` is feasible (always, in the plane)."""
+        shape = np.broadcast_shapes(np.shape(v)[:-1], np.shape(u)[:-1])
+        return np.ones(shape, dtype=bool)
+
+    def in_bounds(self, x: np.ndarray) -> np.ndarray:
+        q = self.spatial(np.asarray(x, dtype=float))
+        return np.all((q >= self.bounds[:, 0]) & (q <= self.bounds[:, 1]), axis=-1)
+
+    def measure(self) -> float:
+        """Lebesgue measure of the space (the ``mu`` of the RRT* ball radius)."""
+        return float(np.prod(self.bounds[:, 1] - self.bounds[:, 0]))
+
+    def default_gamma(self) -> float:
+        """RRT* ball constant ``1.1 (2 (1 + 1/D) mu / zeta_D)^(1/D)`` (as OMPL)."""
+        d = self.dim
+        zeta = math.pi ** (d / 2) / math.gamma(d / 2 + 1)
+        return 1.1 * (2.0 * (1.0 + 1.0 / d) * self.measure() / zeta) ** (1.0 / d)
+
+    # -- sampling -------------------------------------------------------------------------
+    def sample(self, rng: np.random.Generator, robot: np.ndarray, root: np.ndarray) -> np.ndarray:
+        """A uniform random state (``robot`` and ``root`` only matter in space-time)."""
+        return rng.uniform(self.bounds[:, 0], self.bounds[:, 1])
+
+    def steer(self, v: np.ndarray, u: np.ndarray, delta: float) -> np.ndarray:
+        """Saturate ``v`` to within ``delta`` of ``u`` along the straight line (Alg 1)."""
+        d = float(self.distance(v, u))
+        if d <= delta:
+            return v
+        e_v, e_u = self.embed(v), self.embed(u)
+        return self.unembed(e_u + (e_v - e_u) * (delta / d))
+
+    def unembed(self, e: np.ndarray) -> np.ndarray:
+        return np.asarray(e, dtype=float)
+
+    def interpolate(self, v: np.ndarray, u: np.ndarray, s: float) -> np.ndarray:
+        """The state a fraction ``s`` of the way along the move ``v -> u``."""
+        return np.asarray(v, dtype=float) + s * (np.asarray(u, dtype=float) - np.asarray(v))
+
+    def __repr__(self) -> str:
+        return f"Euclidean2D(bounds={self.bounds.tolist()}, v_max={self.v_max})"
+
+
+class SpaceTime(Euclidean2D):
+    """Space-time ``(x, y, t)`` of SPEC §8 with countdown time ``t in [0, t_max]``.
+
+    Args:
+      bounds: spatial bounds ``((x0, x1), (y0, y1))``.
+      t_max: the robot's initial time to go (30 s, SPEC §8 **choice**).
+      v_max: speed limit (2 m/s).
+      c_t: weight of time in the edge length (1 m/s, SPEC §8 **choice**: waiting costs time).
+    """
+
+    dim = 3
+    is_spacetime = True
+
+    def __init__(self, bounds, t_max: float = 30.0, v_max: float = 2.0, c_t: float = 1.0):
+        super().__init__(bounds, v_max=v_max)
+        if not (np.isfinite(t_max) and t_max > 0):
+            raise ValueError(f"t_max must be > 0, got {t_max!r}")
+        if not (np.isfinite(c_t) and c_t > 0):
+            raise ValueError(f"c_t must be > 0, got {c_t!r}")
+        self.t_max = float(t_max)
+        self.c_t = float(c_t)
+
+    def embed(self, x: np.ndarray) -> np.ndarray:
+        x = np.array(x, dtype=float)
+        x[..., 2] *= self.c_t
+        return x
+
+    def unembed(self, e: np.ndarray) -> np.ndarray:
+        x = np.array(e, dtype=float)
+        x[..., 2] /= self.c_t
+        return x
+
+    def distance(self, v, u):
+        return super().distance(self.embed(v), self.embed(u))
+
+    def valid_move(self, v, u):
+        v = np.asarray(v, dtype=float)
+        u = np.asarray(u, dtype=float)
+        dt = v[..., 2] - u[..., 2]
+        dq = np.sqrt(np.sum((u[..., :2] - v[..., :2]) ** 2, axis=-1))
+        return (dt > 0.0) & (dq <= self.v_max * dt)
+
+    def in_bounds(self, x):
+        x = np.asarray(x, dtype=float)
+        t = x[..., 2]
+        return super().in_bounds(x) & (t >= 0.0) & (t <= self.t_max)
+
+    def measure(self) -> float:
+        return super().measure() * self.c_t * self.t_max
+
+    def sample(self, rng, robot, root):
+        """Uniform in the box; a time outside ``[t_root + |q - q_root| / v_max, t_robot]`` (no
+        feasible path from the robot through the state to the goal) is redrawn uniformly in
+        that interval (as Otte's code). ``None`` when the interval is empty."""
+        q = rng.uniform(self.bounds[:, 0], self.bounds[:, 1])
+        t = rng.uniform(0.0, self.t_max)
+        lo = root[2] + np.linalg.norm(q - root[:2]) / self.v_max
+        hi = robot[2] - np.linalg.norm(q - robot[:2]) / self.v_max
+        if hi <= lo:
+            return None
+        if t < lo or t > hi:
+            t = rng.uniform(lo, hi)
+        return np.array([q[0], q[1], t])
+
+    def __repr__(self) -> str:
+        return (
+            f"SpaceTime(bounds={self.bounds.tolist()}, t_max={self.t_max}, "
+            f"v_max={self.v_max}, c_t={self.c_t})"
+        )
