@@ -107,6 +107,13 @@ def _kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, combine, 
 edge_costs_kernel = jax.jit(_kernel, static_argnames=("combine", "n_max"))
 
 
+def _float_dtype(x):
+    dt = getattr(x, "dtype", None)
+    if dt is not None and jnp.issubdtype(dt, jnp.floating):
+        return np.dtype(dt)
+    return np.dtype(jnp.result_type(float))
+
+
 def _is_sharded(x) -> bool:
     return isinstance(x, jax.Array) and len(x.sharding.device_set) > 1
 
@@ -175,33 +182,40 @@ def edge_costs(
             f"human_mask must have shape ({humans_shape[0]},), got {np.shape(human_mask)}"
         )
 
-    starts = jnp.asarray(starts)
-    if not jnp.issubdtype(starts.dtype, jnp.floating):
-        starts = starts.astype(jnp.result_type(float))
-    dtype = starts.dtype
-    ends = jnp.asarray(ends, dtype)
-    humans = jnp.asarray(humans, dtype)
-    h = humans.shape[0]
-    mask = jnp.ones((h,), bool) if human_mask is None else jnp.asarray(human_mask, bool)
-    batch_shape = starts.shape[:-1]
-    starts = starts.reshape(-1, 2)
-    ends = ends.reshape(-1, 2)
-    e = starts.shape[0]
-
-    concrete = all(is_concrete(x) for x in (starts, ends, humans, mask))
+    dtype = _float_dtype(starts)
+    h = humans_shape[0]
+    batch_shape = tuple(np.shape(starts)[:-1])
+    concrete = all(is_concrete(x) for x in (starts, ends, humans, human_mask))
     if pad is None:
         pad = concrete and not (_is_sharded(starts) or _is_sharded(ends))
+    model = jax.tree.map(lambda x: jnp.asarray(x, dtype), model)
+    scalars = tuple(jnp.asarray(x, dtype) for x in (eps, ds, horizon))
     if pad:
+        # Host-side padding to power-of-two buckets: no eager XLA op sees the raw sizes, so a
+        # caller whose batch size changes every step compiles once per bucket only.
+        s = np.asarray(starts, dtype).reshape(-1, 2)
+        e = s.shape[0]
         e_pad, h_pad = bucket_size(e), bucket_size(h, minimum=4)
-        starts = jnp.pad(starts, ((0, e_pad - e), (0, 0)))
-        ends = jnp.pad(ends, ((0, e_pad - e), (0, 0)))
-        humans = jnp.pad(humans, ((0, h_pad - h), (0, 0)))
-        mask = jnp.pad(mask, (0, h_pad - h))
-    eps = jnp.asarray(eps, dtype)
-    ds = jnp.asarray(ds, dtype)
-    horizon = jnp.asarray(horizon, dtype)
+        s_p = np.zeros((e_pad, 2), dtype)
+        e_p = np.zeros((e_pad, 2), dtype)
+        h_p = np.zeros((h_pad, 3), dtype)
+        m_p = np.zeros((h_pad,), bool)
+        s_p[:e] = s
+        e_p[:e] = np.asarray(ends, dtype).reshape(-1, 2)
+        h_p[:h] = np.asarray(humans, dtype)
+        m_p[:h] = True if human_mask is None else np.asarray(human_mask, bool)
+        cost, pdi = edge_costs_kernel(
+            model, s_p, e_p, h_p, m_p, *scalars, combine=combine, n_max=n_max
+        )
+        cost = np.asarray(cost)[:e].reshape(batch_shape)
+        pdi = np.asarray(pdi)[:e].reshape(batch_shape)
+        # device_put, not jnp.asarray: the latter compiles a staging op for every new shape
+        return jax.device_put(cost), jax.device_put(pdi)
+    starts = jnp.asarray(starts, dtype).reshape(-1, 2)
+    ends = jnp.asarray(ends, dtype).reshape(-1, 2)
+    humans = jnp.asarray(humans, dtype)
+    mask = jnp.ones((h,), bool) if human_mask is None else jnp.asarray(human_mask, bool)
     cost, pdi = edge_costs_kernel(
-        model, starts, ends, humans, mask, eps, ds, horizon, combine=combine, n_max=n_max
+        model, starts, ends, humans, mask, *scalars, combine=combine, n_max=n_max
     )
-    cost, pdi = cost[:e], pdi[:e]
     return cost.reshape(batch_shape), pdi.reshape(batch_shape)

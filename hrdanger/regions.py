@@ -88,7 +88,10 @@ def region_polygon(
     check_option("variance", variance, ("calinon", "total"))
     if v_ln is None:
         v_ln = model.v_ln if isinstance(model, StochasticModel) else DEFAULT_REGION_SPEED
-    dtype = jnp.result_type(jnp.asarray(horizon), jnp.float32)
+    horizon = jnp.asarray(horizon)
+    if not jnp.issubdtype(horizon.dtype, jnp.floating):
+        horizon = horizon.astype(jnp.result_type(float))
+    dtype = horizon.dtype
     length = jnp.asarray(v_ln, dtype) * horizon
     p_ln = length * jnp.linspace(0.0, 1.0, n, dtype=dtype)
     mean, var = region_mean_var(model, p_ln, variance)

@@ -1,0 +1,121 @@
+"""Independent NumPy/SciPy implementations of the engine's formulas.
+
+Written from SPEC §2-5 without reusing the JAX code: the tests compare the engine with these
+(and with scikit-learn / ``gmr`` / ``scipy.integrate`` directly), and ``hrdanger.bench`` times
+:func:`edge_costs_sm` as the vectorised NumPy baseline. Float64 throughout.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import special
+
+
+def sm_variance(p_ln, v_ln=1.2, dt=0.1, sigma2_lt=0.5, var_min=1e-6, sigma2_v0=0.0):
+    """``max(dt^4 s2 (k-1) k (2k-1) / 6 + s2v0 (k dt)^2, var_min)`` with ``k = p_ln / (v dt)``."""
+    k = np.asarray(p_ln, float) / (v_ln * dt)
+    var = dt**4 * sigma2_lt * (k - 1) * k * (2 * k - 1) / 6 + sigma2_v0 * (k * dt) ** 2
+    return np.maximum(var, var_min)
+
+
+def interval_mass(lo, hi, mean, sd):
+    """``P(lo <= X <= hi)``, ``X ~ N(mean, sd^2)``, using SciPy's ``ndtr`` on the lower side of
+    the mean and its complement on the upper side."""
+    zl = (np.asarray(lo) - mean) / sd
+    zh = (np.asarray(hi) - mean) / sd
+    upper = zl > 0
+    lower_side = special.ndtr(zh) - special.ndtr(zl)
+    upper_side = special.ndtr(-zl) - special.ndtr(-zh)
+    return np.where(upper, upper_side, lower_side)
+
+
+def di_sm(q_ln, q_lt, eps=0.25, **params):
+    """``P(|p_lt - q_lt| <= eps | p_ln = q_ln)`` under the SM; 0 behind the human."""
+    sd = np.sqrt(sm_variance(q_ln, **params))
+    di = interval_mass(q_lt - eps, q_lt + eps, 0.0, sd)
+    return np.where(np.asarray(q_ln) >= 0, di, 0.0)
+
+
+def gmr_conditional(weights, means, covs, p_ln):
+    """Conditional mixture of ``p_lt`` given ``p_ln (...)``: ``beta, mean (..., K)``, ``var``."""
+    p = np.asarray(p_ln, float)[..., None]
+    s_ln2 = covs[:, 0, 0]
+    log_w = np.log(weights) - 0.5 * (p - means[:, 0]) ** 2 / s_ln2 - 0.5 * np.log(2 * np.pi * s_ln2)
+    beta = np.exp(log_w - special.logsumexp(log_w, axis=-1, keepdims=True))
+    mean = means[:, 1] + covs[:, 0, 1] / s_ln2 * (p - means[:, 0])
+    var = covs[:, 1, 1] - covs[:, 0, 1] ** 2 / s_ln2
+    return beta, mean, var
+
+
+def di_gmr(weights, means, covs, q_ln, q_lt, eps=0.25):
+    beta, mean, var = gmr_conditional(weights, means, covs, q_ln)
+    ql = np.asarray(q_lt)[..., None]
+    return np.sum(beta * interval_mass(ql - eps, ql + eps, mean, np.sqrt(var)), axis=-1)
+
+
+def to_human_frame(points, poses):
+    dx = points[..., 0] - poses[..., 0]
+    dy = points[..., 1] - poses[..., 1]
+    c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
+    return np.stack([c * dx + s * dy, -s * dx + c * dy], -1)
+
+
+def sm_region(v_ln=1.2, horizon=4.0, n=16, n_sigma=3.0, **params):
+    """The SM region's convex hull in the human frame, by SciPy's ``ConvexHull``."""
+    from scipy.spatial import ConvexHull
+
+    p = np.linspace(0.0, v_ln * horizon, n)
+    half = n_sigma * np.sqrt(sm_variance(p, v_ln=v_ln, **params))
+    pts = np.concatenate([np.stack([p, -half], -1), np.stack([p, half], -1)])
+    hull = ConvexHull(pts)
+    return pts[hull.vertices]  # counter-clockwise
+
+
+def segments_hit_convex(a, b, poly):
+    """Separating-axis test of segments ``(..., 2)`` against a convex polygon ``(M, 2)``."""
+    e = np.roll(poly, -1, axis=0) - poly
+    axes = np.concatenate([np.stack([-e[:, 1], e[:, 0]], -1)])
+    d = b - a
+    seg_axis = np.stack([-d[..., 1], d[..., 0]], -1)
+    hit = np.ones(a.shape[:-1], bool)
+    for ax in axes:
+        pa, pb = a @ ax, b @ ax
+        pp = poly @ ax
+        hit &= ~((np.maximum(pa, pb) < pp.min()) | (np.minimum(pa, pb) > pp.max()))
+    pp = np.einsum("...i,mi->...m", seg_axis, poly)
+    ps = np.einsum("...i,...i->...", seg_axis, a)
+    hit &= ~((pp.max(-1) < ps) | (pp.min(-1) > ps))
+    return hit
+
+
+def edge_costs_sm(
+    starts, ends, humans, eps=0.25, ds=0.1, n_max=64, horizon=4.0, combine="union", **params
+):
+    """Vectorised NumPy SM edge costs (SPEC §5, §7): region gating, union / sum / mean.
+
+    Args:
+      starts, ends: ``(E, 2)`` world segments; humans: ``(H, 3)`` poses.
+
+    Returns:
+      ``(cost (E,), pdi (E,))``.
+    """
+    v_ln = params.get("v_ln", 1.2)
+    poly = sm_region(v_ln=v_ln, horizon=horizon, **{k: v for k, v in params.items() if k != "v_ln"})
+    a = to_human_frame(starts[:, None, :], humans[None])  # (E, H, 2)
+    b = to_human_frame(ends[:, None, :], humans[None])
+    gate = segments_hit_convex(a, b, poly)
+    length = np.linalg.norm(ends - starts, axis=-1)
+    n = np.minimum(1 + np.ceil(length / ds), n_max)
+    i = np.arange(n_max)
+    t = i / np.maximum(n - 1, 1)[:, None]  # (E, N)
+    mask = i < n[:, None]
+    pts = a[:, :, None, :] + t[:, None, :, None] * (b - a)[:, :, None, :]  # (E, H, N, 2)
+    di = di_sm(pts[..., 0], pts[..., 1], eps, **params)
+    di = np.where(gate[..., None] & mask[:, None, :], di, 0.0)
+    if combine == "union":
+        pdi = np.sum(1.0 - np.prod(1.0 - di, axis=1), axis=-1)
+    elif combine == "sum":
+        pdi = di.sum(axis=(1, 2))
+    else:
+        pdi = di.sum(axis=(1, 2)) / humans.shape[0]
+    return length * (1 + pdi), pdi

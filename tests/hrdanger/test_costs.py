@@ -1,0 +1,201 @@
+"""Bulk world-frame edge costs: reference equivalence, gating, combinations, invariances,
+dtypes, bounded compilation and sharding."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import hrdanger as hd
+from hrdanger import reference as ref
+from hrdanger.compiles import count_compilations
+
+SM = hd.StochasticModel()
+
+
+@pytest.fixture
+def scene(rng):
+    e = 3000
+    starts = rng.uniform([-4, -4], [6, 6], (e, 2))
+    ends = starts + rng.normal(scale=0.8, size=(e, 2))
+    humans = np.array([[0.0, 0.0, 0.3], [2.0, 1.0, 2.5], [1.0, -1.5, -1.2], [3.0, 3.0, 0.0]])
+    return starts, ends, humans
+
+
+@pytest.mark.parametrize("combine", ["union", "sum", "mean"])
+def test_sm_edge_costs_match_numpy_reference(scene, combine):
+    starts, ends, humans = scene
+    cost, pdi = hd.edge_costs(SM, starts, ends, humans, combine=combine)
+    rcost, rpdi = ref.edge_costs_sm(starts, ends, humans, combine=combine)
+    np.testing.assert_allclose(pdi, rpdi, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(cost, rcost, rtol=1e-10, atol=1e-12)
+    assert 0.05 < np.mean(rpdi > 0) < 0.95  # the scene exercises both gated and costed edges
+
+
+def test_float32_edge_costs(scene):
+    starts, ends, humans = scene
+    cost, pdi = hd.edge_costs(SM, starts.astype(np.float32), ends.astype(np.float32), humans)
+    assert cost.dtype == jnp.float32 and pdi.dtype == jnp.float32
+    _, rpdi = ref.edge_costs_sm(starts, ends, humans)
+    n = 1 + np.ceil(np.linalg.norm(ends - starts, axis=1) / 0.1)
+    # each of the N sample points is within 1e-6 absolute in float32
+    assert np.all(np.abs(np.asarray(pdi) - rpdi) <= 2e-6 * n + 1e-5 * rpdi)
+
+
+def test_per_human_pdi_and_union_of_one(scene, gmm3):
+    starts, ends, humans = (x[:512] for x in scene)
+    for model in (SM, hd.GMR(gmm3), gmm3):
+        poly = hd.region_polygon(model, 4.0)
+        a = hd.to_human_frame(jnp.asarray(starts), jnp.asarray(humans[0]))
+        b = hd.to_human_frame(jnp.asarray(ends), jnp.asarray(humans[0]))
+        gate = hd.segment_hits_polygon(a, b, poly)
+        expect = jnp.where(gate, hd.path_danger_index(model, a, b), 0.0)
+        for combine in ("union", "sum", "mean") if model is SM else ("union",):
+            _, pdi = hd.edge_costs(model, starts, ends, humans[:1], combine=combine)
+            np.testing.assert_allclose(pdi, expect, rtol=1e-12, atol=1e-15)
+
+
+def test_missing_every_region_costs_exactly_length(gmm3):
+    # Humans walk away along +x at x <= 0; segments lie behind them.
+    humans = np.array([[0.0, 0.0, 0.0], [-1.0, 2.0, 0.0]])
+    starts = np.array([[-3.0, -1.0], [-2.0, 5.0], [-5.0, 0.0]])
+    ends = np.array([[-3.0, 1.0], [-1.5, -4.0], [-4.0, 0.5]])
+    for model in (SM, hd.GMR(gmm3), gmm3):
+        for combine in hd.COMBINE:
+            cost, pdi = hd.edge_costs(model, starts, ends, humans, combine=combine)
+            assert np.all(np.asarray(pdi) == 0.0)
+            np.testing.assert_array_equal(cost, np.linalg.norm(ends - starts, axis=1))
+
+
+def test_combinations_order(scene, gmm3):
+    starts, ends, humans = scene
+    for model in (SM, hd.GMR(gmm3), gmm3):
+        _, u = hd.edge_costs(model, starts, ends, humans, combine="union")
+        _, s = hd.edge_costs(model, starts, ends, humans, combine="sum")
+        _, m = hd.edge_costs(model, starts, ends, humans, combine="mean")
+        u, s, m = map(np.asarray, (u, s, m))
+        assert np.all(u <= s * (1 + 1e-12) + 1e-15)  # union bound
+        np.testing.assert_allclose(m, s / humans.shape[0], rtol=1e-12)
+        assert np.all(u >= 0)
+
+
+def test_human_mask_equals_dropping_humans(scene):
+    starts, ends, humans = scene
+    mask = np.array([True, False, True, False])
+    _, masked = hd.edge_costs(SM, starts, ends, humans, human_mask=mask)
+    _, dropped = hd.edge_costs(SM, starts, ends, humans[mask])
+    np.testing.assert_allclose(masked, dropped, rtol=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    angle=st.floats(-np.pi, np.pi),
+    tx=st.floats(-20, 20),
+    ty=st.floats(-20, 20),
+    seed=st.integers(0, 2**16),
+)
+def test_rigid_motion_of_world_and_humans_changes_nothing(angle, tx, ty, seed):
+    rng = np.random.default_rng(seed)
+    starts = rng.uniform(-3, 5, (64, 2))
+    ends = starts + rng.normal(scale=1.0, size=(64, 2))
+    humans = np.c_[rng.uniform(-2, 3, (3, 2)), rng.uniform(-np.pi, np.pi, 3)]
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s], [s, c]])
+    t = np.array([tx, ty])
+    moved = np.c_[humans[:, :2] @ R.T + t, humans[:, 2] + angle]
+    _, pdi = hd.edge_costs(SM, starts, ends, humans)
+    _, pdi2 = hd.edge_costs(SM, starts @ R.T + t, ends @ R.T + t, moved)
+    # the gate is a boolean: a segment grazing a region boundary may flip under rounding
+    close = np.isclose(pdi, pdi2, rtol=1e-9, atol=1e-12)
+    assert close.mean() >= 0.98
+    assert np.all(close | (np.minimum(pdi, pdi2) == 0))
+
+
+def test_gmm_union_is_close_to_sum_when_humans_are_apart(gmm3):
+    starts = np.array([[0.5, -3.0], [10.5, -3.0]])
+    ends = np.array([[0.5, 3.0], [10.5, 3.0]])
+    humans = np.array([[-1.0, 0.0, 0.0], [9.0, 0.0, 0.0]])
+    _, u = hd.edge_costs(gmm3, starts, ends, humans, combine="union")
+    _, s = hd.edge_costs(gmm3, starts, ends, humans, combine="sum")
+    np.testing.assert_allclose(u, s, rtol=1e-12)
+
+
+def test_gmm_union_discounts_overlap(gmm3):
+    starts = np.array([[1.5, -2.0]])
+    ends = np.array([[1.5, 2.0]])
+    one = np.array([[0.0, 0.0, 0.0]])
+    _, single = hd.edge_costs(gmm3, starts, ends, one)
+    _, both = hd.edge_costs(gmm3, starts, ends, np.repeat(one, 2, axis=0), combine="union")
+    # two people at the same place: P(near either) = 1 - (1 - p)^2 < 2 p
+    assert float(single[0]) < float(both[0]) < 2 * float(single[0])
+
+
+def test_bucketed_shapes_bound_compilations(rng):
+    humans = np.array([[0.0, 0.0, 0.3], [2.0, 1.0, 2.5]])
+    hd.edge_costs(SM, np.zeros((100, 2)), np.ones((100, 2)), humans)  # warm the 128 bucket
+    with count_compilations() as n:
+        for e in (70, 90, 128, 101):
+            s = rng.uniform(-2, 2, (e, 2))
+            hd.edge_costs(SM, s, s + 0.5, humans + rng.normal(size=3) * 0.1)
+        hd.edge_costs(hd.StochasticModel(v_ln=1.4, sigma2_lt=0.7), s, s + 1, humans[:1])
+    assert n() == 0
+
+
+def test_jit_vmap_grad_through_edge_costs(scene, gmm3):
+    starts, ends, humans = (jnp.asarray(x[:256]) for x in scene)
+    for model in (SM, hd.GMR(gmm3), gmm3):
+        f = jax.jit(lambda m, s, e, h: hd.edge_costs(m, s, e, h)[0])
+        np.testing.assert_allclose(
+            f(model, starts, ends, humans), hd.edge_costs(model, starts, ends, humans)[0]
+        )
+        g = jax.grad(lambda e, m=model: jnp.sum(hd.edge_costs(m, starts, e, humans)[0]))(ends)
+        assert np.all(np.isfinite(g))
+        # zero-length segments
+        gz = jax.grad(lambda e, m=model: jnp.sum(hd.edge_costs(m, starts, e, humans)[0]))(starts)
+        assert np.all(np.isfinite(gz))
+    batched = hd.edge_costs(SM, starts.reshape(4, 64, 2), ends.reshape(4, 64, 2), humans)[0]
+    np.testing.assert_allclose(batched.reshape(-1), hd.edge_costs(SM, starts, ends, humans)[0])
+    vm = jax.vmap(lambda h: hd.edge_costs(SM, starts, ends, h[None])[1])(humans)
+    for i in range(humans.shape[0]):
+        np.testing.assert_allclose(vm[i], hd.edge_costs(SM, starts, ends, humans[i : i + 1])[1])
+
+
+def test_sharded_over_two_devices_gives_the_same_numbers(scene):
+    if jax.device_count() < 2:
+        pytest.skip("needs XLA_FLAGS=--xla_force_host_platform_device_count=2 (conftest sets it)")
+    from jax.sharding import NamedSharding
+    from jax.sharding import PartitionSpec as P
+
+    starts, ends, humans = scene
+    mesh = jax.make_mesh((2,), ("edges",))
+    sh = NamedSharding(mesh, P("edges"))
+    s = jax.device_put(jnp.asarray(starts[:2048], jnp.float32), sh)
+    e = jax.device_put(jnp.asarray(ends[:2048], jnp.float32), sh)
+    cost, pdi = hd.edge_costs(SM, s, e, humans)
+    assert len(cost.sharding.device_set) == 2
+    c1, p1 = hd.edge_costs(
+        SM, starts[:2048].astype(np.float32), ends[:2048].astype(np.float32), humans
+    )
+    np.testing.assert_allclose(np.asarray(cost), np.asarray(c1), rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(pdi), np.asarray(p1), rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(humans=np.array([[0.0, np.nan, 0.0]])), "humans must be finite"),
+        (dict(humans=np.zeros((2, 2))), r"humans must have shape \(H, 3\)"),
+        (dict(eps=-0.25), "eps must be > 0"),
+        (dict(combine="max"), "combine must be one of"),
+        (dict(ends=np.zeros((3, 2))), "same shape"),
+        (dict(starts=np.array([[np.inf, 0.0]]), ends=np.zeros((1, 2))), "starts must be finite"),
+        (dict(human_mask=np.ones(3, bool)), "human_mask must have shape"),
+    ],
+)
+def test_edge_costs_bad_input(kwargs, match):
+    args = dict(starts=np.zeros((2, 2)), ends=np.ones((2, 2)), humans=np.zeros((1, 3)))
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        hd.edge_costs(SM, **args)

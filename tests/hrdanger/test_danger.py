@@ -1,0 +1,205 @@
+"""DI and PDI against SciPy (SPEC §13 accuracy targets) and their mathematical properties."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import integrate, stats
+
+import hrdanger as hd
+from hrdanger import reference as ref
+
+SM = hd.StochasticModel()
+
+
+def test_di_sm_float64_vs_scipy(rng):
+    q = np.stack([rng.uniform(-1, 6, 2000), rng.uniform(-3, 3, 2000)], -1)
+    got = hd.danger_index(SM, jnp.asarray(q))
+    np.testing.assert_allclose(got, ref.di_sm(q[:, 0], q[:, 1]), atol=1e-12, rtol=0)
+    # and against scipy.stats directly
+    sd = np.sqrt(ref.sm_variance(q[:, 0]))
+    direct = stats.norm.cdf(q[:, 1] + 0.25, scale=sd) - stats.norm.cdf(q[:, 1] - 0.25, scale=sd)
+    np.testing.assert_allclose(got, np.where(q[:, 0] >= 0, direct, 0), atol=1e-12, rtol=0)
+
+
+def test_di_sm_float32_vs_scipy(rng):
+    q = np.stack([rng.uniform(-1, 6, 2000), rng.uniform(-3, 3, 2000)], -1)
+    got = hd.danger_index(SM, jnp.asarray(q, jnp.float32))
+    assert got.dtype == jnp.float32
+    np.testing.assert_allclose(got, ref.di_sm(q[:, 0], q[:, 1]), atol=1e-6, rtol=0)
+
+
+def test_di_keeps_precision_in_the_tails():
+    # 8-12 standard deviations out: erf(b) - erf(a) would return 0 (or noise) here.
+    q = jnp.array([[4.0, 9.0], [4.0, 11.0], [3.0, -7.0]])
+    got = np.asarray(hd.danger_index(SM, q))
+    sd = np.sqrt(ref.sm_variance(np.asarray(q[:, 0])))
+    lo, hi = np.abs(q[:, 1]) - 0.25, np.abs(q[:, 1]) + 0.25
+    expect = stats.norm.sf(lo / sd) - stats.norm.sf(hi / sd)
+    assert np.all(expect > 0) and np.all(expect < 1e-15)
+    np.testing.assert_allclose(got, expect, rtol=1e-10)
+
+
+def test_di_gmr_vs_scipy(gmm3, rng):
+    q = np.stack([rng.uniform(-1, 5, 500), rng.uniform(-2, 2, 500)], -1)
+    w, m, c = (np.asarray(x) for x in (gmm3.weights, gmm3.means, gmm3.covs))
+    expect = ref.di_gmr(w, m, c, q[:, 0], q[:, 1])
+    np.testing.assert_allclose(hd.danger_index(hd.GMR(gmm3), q), expect, atol=1e-12, rtol=0)
+    got32 = hd.danger_index(hd.GMR(gmm3), jnp.asarray(q, jnp.float32))
+    np.testing.assert_allclose(got32, expect, atol=1e-6, rtol=0)
+
+
+def _dblquad_box(w, m, c, q, eps):
+    total = 0.0
+    for wk, mk, ck in zip(w, m, c):
+        dist = stats.multivariate_normal(mk, ck)
+        val, _ = integrate.dblquad(
+            lambda y, x, d=dist: d.pdf([x, y]),
+            q[0] - eps,
+            q[0] + eps,
+            q[1] - eps,
+            q[1] + eps,
+            epsabs=0,
+            epsrel=1e-12,
+        )
+        total += wk * val
+    return total
+
+
+@pytest.mark.parametrize("eps", [0.05, 0.25, 0.3])
+@pytest.mark.parametrize("sigma", [0.05, 0.2])
+def test_di_gmm_box_vs_dblquad(eps, sigma):
+    rho = 0.6
+    cov = sigma**2 * np.array([[1.0, rho], [rho, 1.0]])
+    w = np.array([0.7, 0.3])
+    m = np.array([[1.0, 0.1], [1.2, -0.05]])
+    c = np.stack([cov, np.diag([2 * sigma**2, sigma**2])])
+    gmm = hd.GMM(jnp.asarray(w), jnp.asarray(m), jnp.asarray(c))
+    for q in ([1.0, 0.1], [1.1, 0.0], [1.0 + 2 * sigma, 0.1 - sigma]):
+        expect = _dblquad_box(w, m, c, q, eps)
+        got = float(hd.danger_index(gmm, jnp.asarray(q), eps=eps))
+        assert got == pytest.approx(expect, rel=1e-10)
+
+
+def test_pdi_gmm_closed_form_vs_quad(gmm3, rng):
+    w, m, c = (np.asarray(x) for x in (gmm3.weights, gmm3.means, gmm3.covs))
+    dens = [stats.multivariate_normal(mk, ck) for mk, ck in zip(m, c)]
+    for _ in range(12):
+        a = rng.uniform([-1, -2], [5, 2])
+        b = rng.uniform([-1, -2], [5, 2])
+        d = b - a
+        val, _ = integrate.quad(
+            lambda s: sum(wk * dk.pdf(a + s * d) for wk, dk in zip(w, dens)),
+            0,
+            1,
+            epsabs=0,
+            epsrel=1e-13,
+            limit=200,
+        )
+        expect = val * np.linalg.norm(d)
+        got = float(hd.path_danger_index(gmm3, jnp.asarray(a), jnp.asarray(b)))
+        if expect > 1e-12:
+            assert got == pytest.approx(expect, rel=1e-10)
+
+
+def test_pdi_sm_is_sum_over_uniform_points(rng):
+    for _ in range(10):
+        a, b = rng.uniform([-0.5, -1], [4, 1], size=(2, 2))
+        n = int(1 + np.ceil(np.linalg.norm(b - a) / 0.1))
+        t = np.linspace(0, 1, n)
+        pts = a + t[:, None] * (b - a)
+        expect = ref.di_sm(pts[:, 0], pts[:, 1]).sum()
+        got = float(hd.path_danger_index(SM, jnp.asarray(a), jnp.asarray(b)))
+        assert got == pytest.approx(expect, abs=1e-12)
+
+
+def test_pdi_leading_batch_dims(gmm3, rng):
+    a = rng.uniform(0, 3, (4, 5, 2))
+    b = rng.uniform(0, 3, (4, 5, 2))
+    for model in (SM, hd.GMR(gmm3), gmm3):
+        out = hd.path_danger_index(model, a, b)
+        assert out.shape == (4, 5)
+        flat = jax.vmap(lambda x, y, mm=model: hd.path_danger_index(mm, x, y))(
+            a.reshape(-1, 2), b.reshape(-1, 2)
+        )
+        np.testing.assert_allclose(out.reshape(-1), flat, rtol=1e-12)
+
+
+def test_gradients_finite_at_zero_length_and_zero_weight(gmm3):
+    gz = hd.GMM(jnp.array([0.0, 1.0, 0.0]), gmm3.means, gmm3.covs)
+    a = jnp.array([1.0, 0.2])
+    for model in (SM, hd.GMR(gmm3), hd.GMR(gz), gmm3, gz):
+        g = jax.grad(lambda b, mm=model: hd.path_danger_index(mm, a, b))(a)
+        assert np.all(np.isfinite(g)), type(model)
+        gw = jax.grad(lambda q, mm=model: hd.danger_index(mm, q))(a)
+        assert np.all(np.isfinite(gw))
+    gp = jax.grad(lambda w: hd.path_danger_index(hd.GMM(w, gz.means, gz.covs), a, a + 1.0))(
+        gz.weights
+    )
+    assert np.all(np.isfinite(gp))
+    gr = jax.grad(lambda w: hd.danger_index(hd.GMR(hd.GMM(w, gz.means, gz.covs)), a))(gz.weights)
+    assert np.all(np.isfinite(gr))
+
+
+def test_gradient_matches_finite_differences(gmm3):
+    a = jnp.array([0.4, -0.3])
+    b0 = jnp.array([2.5, 0.4])
+    for model in (SM, hd.GMR(gmm3), gmm3):
+        f = lambda b, mm=model: hd.path_danger_index(mm, a, b, ds=0.1)  # noqa: E731
+        g = jax.grad(f)(b0)
+        h = 1e-6
+        # N stays constant for these small moves, so the sum is smooth in b
+        fd = [(f(b0.at[i].add(h)) - f(b0.at[i].add(-h))) / (2 * h) for i in range(2)]
+        np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-8)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    q_ln=st.floats(-5, 10),
+    q_lt=st.floats(-5, 5),
+    eps=st.floats(0.01, 1.0),
+    s2=st.floats(0.01, 3.0),
+)
+def test_di_is_a_probability(q_ln, q_lt, eps, s2):
+    model = hd.StochasticModel(sigma2_lt=s2)
+    q = jnp.array([q_ln, q_lt])
+    for m in (model, hd.GMR(_G), _G):
+        di = float(hd.danger_index(m, q, eps=eps))
+        assert 0.0 <= di <= 1.0
+
+
+_G = hd.GMM(
+    jnp.array([0.6, 0.4]),
+    jnp.array([[1.0, 0.0], [3.0, 0.5]]),
+    jnp.array([[[0.3, 0.05], [0.05, 0.08]], [[0.6, -0.1], [-0.1, 0.2]]]),
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-6, 6), min_size=4, max_size=4))
+def test_pdi_is_non_negative(xs):
+    a, b = jnp.array(xs[:2]), jnp.array(xs[2:])
+    for m in (SM, hd.GMR(_G), _G):
+        assert float(hd.path_danger_index(m, a, b)) >= 0.0
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: hd.danger_index(SM, jnp.array([jnp.nan, 0.0])), "q must be finite"),
+        (lambda: hd.danger_index(SM, jnp.zeros(2), eps=-0.1), "eps must be > 0"),
+        (lambda: hd.danger_index(SM, jnp.zeros(3)), r"q must have shape \(\.\.\., 2\)"),
+        (lambda: hd.path_danger_index(SM, jnp.zeros(2), jnp.ones(2), ds=0.0), "ds must be > 0"),
+        (lambda: hd.path_danger_index(SM, jnp.zeros(2), jnp.array([1, jnp.inf])), "b must be"),
+    ],
+)
+def test_bad_input_is_named(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+def test_unknown_model_type():
+    with pytest.raises(TypeError, match="model must be"):
+        hd.danger_index(object(), jnp.zeros(2))
