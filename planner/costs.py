@@ -17,6 +17,8 @@ outside a disc), for tests and demos that should not need JAX.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["LengthCost", "DangerCost", "RadialDangerCost"]
@@ -49,11 +51,13 @@ class DangerCost:
       ds: discretisation step of the PDI sum (0.1 m).
       combine: several humans, ``"union"`` (default), ``"sum"`` or ``"mean"`` (SPEC §5).
       horizon: future-region horizon ``T_R`` (4 s).
-      n_max: static cap on the number of sample points per segment.
+      n_max: static cap on the sample points per segment; ``None`` picks, per call, the
+        power of two >= ``1 + ceil(L / ds)`` for the batch's longest segment ``L`` (the engine
+        evaluates all ``n_max`` points, masked, so a tight cap is faster; the PDI is the same).
       dtype: float dtype of the engine call (``None``: JAX's default; float32 is faster).
 
-    Batches are padded to powers of two (segments >= 256, humans >= 4, padding masked off), so
-    a long run compiles a handful of shapes and then nothing.
+    ``hd.edge_costs`` pads each batch to power-of-two sizes, so a long run compiles a handful
+    of shapes and then nothing; the future regions (for the gates) are padded here likewise.
     """
 
     def __init__(
@@ -63,7 +67,7 @@ class DangerCost:
         ds: float = 0.1,
         combine: str = "union",
         horizon: float = 4.0,
-        n_max: int = 64,
+        n_max: int | None = None,
         dtype=None,
     ):
         import jax
@@ -84,25 +88,10 @@ class DangerCost:
         self.dtype = jnp.zeros(()).dtype if dtype is None else jnp.dtype(dtype)
         self._jnp = jnp
 
-        def _pdi(starts, ends, humans, mask):
-            _, pdi = hd.edge_costs(
-                model,
-                starts,
-                ends,
-                humans,
-                eps=eps,
-                ds=ds,
-                combine=combine,
-                horizon=horizon,
-                human_mask=mask,
-                n_max=n_max,
-            )
-            return pdi
-
         def _regions(poses):
             return hd.future_region(model, poses, horizon=horizon)
 
-        self._pdi = jax.jit(_pdi)
+        self._hd = hd
         self._regions = jax.jit(_regions)
         self._poses = np.zeros((0, 3))
         self._gates: list[tuple[np.ndarray, float]] = []
@@ -135,21 +124,26 @@ class DangerCost:
         h = self._poses.shape[0]
         if e == 0 or h == 0:
             return np.zeros(e)
-        eb, hb = _bucket(e, 256), _bucket(h, 4)
-        s = np.zeros((eb, 2))
-        t = np.zeros((eb, 2))
-        s[:e], t[:e] = starts, ends
-        humans = np.zeros((hb, 3))
-        humans[:h] = self._poses
-        mask = np.arange(hb) < h
-        jnp = self._jnp
-        out = self._pdi(
-            jnp.asarray(s, self.dtype),
-            jnp.asarray(t, self.dtype),
-            jnp.asarray(humans, self.dtype),
-            jnp.asarray(mask),
+        # hd.edge_costs pads E and H to power-of-two buckets and runs one jitted kernel.
+        npdt = np.dtype(self.dtype.name)
+        _, pdi = self._hd.edge_costs(
+            self.model,
+            starts.astype(npdt),
+            ends.astype(npdt),
+            self._poses.astype(npdt),
+            eps=self.eps,
+            ds=self.ds,
+            combine=self.combine,
+            horizon=self.horizon,
+            n_max=self._n_max(starts, ends),
         )
-        return np.asarray(out, dtype=float)[:e]
+        return np.asarray(pdi, dtype=float)
+
+    def _n_max(self, starts: np.ndarray, ends: np.ndarray) -> int:
+        if self.n_max is not None:
+            return int(self.n_max)
+        longest = float(np.max(np.linalg.norm(ends - starts, axis=1)))
+        return _bucket(1 + math.ceil(longest / self.ds), 8)
 
 
 class RadialDangerCost:

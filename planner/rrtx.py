@@ -502,7 +502,10 @@ class RRTX:
                 self.verify_queue(u)
 
     def update_lmc(self, v: int) -> None:
-        """Alg 14: ``lmc(v) = min over u in N+(v) \\ V_c, p(u) != v, of d(v, u) + lmc(u)``."""
+        """Alg 14: ``lmc(v) = min over u in N+(v) \\ V_c, p(u) != v, of d(v, u) + lmc(u)``.
+        The root keeps ``lmc = 0`` (it is queued with ``g = inf`` as an orphan's neighbour)."""
+        if v == self.root:
+            return
         self.cull_neighbors(v, self.radius())
         es = self._out(v)
         if es.size == 0:

@@ -1,0 +1,68 @@
+"""Cost objects: the danger cost is the engine's PDI, gated soundly."""
+
+import numpy as np
+import pytest
+
+import hrdanger as hd
+from planner import DangerCost, LengthCost, RadialDangerCost
+from planner.obstacles import point_segment_distance
+
+HUMANS = np.array([[0.0, 0.0, 0.3], [2.0, 1.0, 2.0], [1.0, -3.0, -1.0]])
+
+
+def _segments(n=3000, seed=0):
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-4, 6, (n, 2))
+    return a, a + rng.normal(0, 0.6, (n, 2))
+
+
+def _outside_gates(cost, a, b):
+    near = np.zeros(len(a), bool)
+    for c, r in cost.gates():
+        near |= point_segment_distance(c, a, b) <= r
+    return ~near
+
+
+@pytest.mark.parametrize("model", [hd.StochasticModel(), hd.StochasticModel(sigma2_v0=0.05)])
+def test_danger_cost_is_the_engine_pdi_and_gates_are_sound(model):
+    a, b = _segments()
+    cost = DangerCost(model)
+    cost.set_humans(HUMANS)
+    pdi = cost.pdi(a, b)
+    _, want = hd.edge_costs(model, a, b, HUMANS, n_max=64)
+    # The adaptive n_max (the batch's longest segment) changes nothing but speed.
+    np.testing.assert_allclose(pdi, np.asarray(want), rtol=1e-12, atol=0)
+    assert np.count_nonzero(pdi) > 100
+    assert np.all(pdi[_outside_gates(cost, a, b)] == 0.0)
+
+
+def test_danger_cost_without_humans_is_zero():
+    cost = DangerCost(hd.StochasticModel())
+    a, b = _segments(10)
+    assert np.all(cost.pdi(a, b) == 0.0)
+
+
+def test_danger_cost_bad_arguments():
+    with pytest.raises(ValueError, match="eps"):
+        DangerCost(hd.StochasticModel(), eps=-0.1)
+    with pytest.raises(ValueError, match="combine"):
+        DangerCost(hd.StochasticModel(), combine="max")
+    with pytest.raises(ValueError, match="poses"):
+        DangerCost(hd.StochasticModel()).set_humans(np.array([[0.0, np.nan, 0.0]]))
+
+
+def test_radial_stand_in_by_hand_and_gated():
+    cost = RadialDangerCost(weight=1.0, sigma=0.5, cutoff=1.0, ds=0.5)
+    cost.set_humans(np.array([[0.0, 0.0, 0.0]]))
+    # Points (0,0.5), (0.5,0.5), (1,0.5): N = 1 + ceil(1 / 0.5) = 3.
+    got = cost.pdi(np.array([[0.0, 0.5]]), np.array([[1.0, 0.5]]))[0]
+    want = sum(np.exp(-(x * x + 0.25) / (2 * 0.25)) for x in (0.0, 0.5, 1.0))
+    assert got == pytest.approx(want, rel=1e-14)
+    assert cost.pdi(np.array([[0.0, 1.1]]), np.array([[1.0, 1.1]]))[0] == 0.0
+    a, b = _segments(500)
+    assert np.all(cost.pdi(a, b)[_outside_gates(cost, a, b)] == 0.0)
+
+
+def test_length_cost():
+    a, b = _segments(7)
+    assert np.all(LengthCost().pdi(a, b) == 0.0) and LengthCost().gates() == []

@@ -1,0 +1,92 @@
+"""Batched collision checks against brute force: dense sampling of each segment, and
+matplotlib's point-in-path test as an independent polygon reference."""
+
+import numpy as np
+import pytest
+from matplotlib.path import Path
+
+from planner import Disc, HumanRect, Polygon
+from planner.obstacles import points_in_collision, segments_in_collision
+
+R = 0.2
+BENCH = [(-0.618, -10.065), (-0.719, -7.755), (-1.306, -7.737), (-1.301, -10.015)]
+
+
+def _dense_distance_to_polygon(pts, poly):
+    """Brute force: 0 inside (matplotlib), else the min distance to edges sampled at 4000 points."""
+    v = np.asarray(poly)
+    w = np.roll(v, -1, axis=0)
+    s = np.linspace(0, 1, 4000)[:, None, None]
+    edge_pts = (v[None] + s * (w - v)[None]).reshape(-1, 2)
+    d = np.min(np.linalg.norm(pts[:, None, :] - edge_pts[None], axis=-1), axis=1)
+    inside = Path(v).contains_points(pts)
+    return np.where(inside, 0.0, d)
+
+
+def test_polygon_contains_matches_matplotlib_and_brute_force():
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-2, -11], [0, -7], size=(3000, 2))
+    ob = Polygon(BENCH)
+    d = _dense_distance_to_polygon(pts, BENCH)
+    got = ob.contains(pts, R)
+    sure = np.abs(d - R) > 1e-3  # away from the sampled boundary's resolution
+    np.testing.assert_array_equal(got[sure], (d <= R)[sure])
+    np.testing.assert_array_equal(ob.contains(pts, 0.0), Path(np.array(BENCH)).contains_points(pts))
+
+
+def test_segment_checks_match_dense_sampling():
+    rng = np.random.default_rng(1)
+    obstacles = [Polygon(BENCH), Disc((-0.957, -5.126), 0.2), HumanRect((0.5, -6.0, 0.7))]
+    a = rng.uniform([-3, -11], [2, -4], size=(1500, 2))
+    b = a + rng.normal(0, 1.0, size=a.shape)
+    got = segments_in_collision(a, b, obstacles, R)
+    s = np.linspace(0, 1, 400)
+    pts = (a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]).reshape(-1, 2)
+    # Reference: the exact point test on 400 points per segment, with a margin for spacing.
+    step = np.linalg.norm(b - a, axis=1) / 399
+    hit_lo = points_in_collision(pts, obstacles, R).reshape(-1, 400).any(axis=1)
+    hit_hi = (
+        np.stack([points_in_collision(pts, obstacles, R + h) for h in (0.01,)])
+        .reshape(-1, 400)
+        .any(axis=1)
+    )
+    sure = step < 0.005
+    # Dense sampling can only miss hits, so: sampled hit => hit; no hit at R + 1 cm => no hit.
+    assert np.all(got[hit_lo])
+    assert not np.any(got[sure & ~hit_hi])
+    assert hit_lo.sum() > 100 and (~hit_hi).sum() > 100
+
+
+def test_disc_hits_by_hand():
+    d = Disc((0.0, 0.0), 1.0)
+    a = np.array([[-2.0, 1.19], [-2.0, 1.21], [0.5, 0.0], [2.0, 2.0]])
+    b = np.array([[2.0, 1.19], [2.0, 1.21], [0.6, 0.0], [3.0, 3.0]])
+    np.testing.assert_array_equal(d.hits(a, b, R), [True, False, True, False])
+
+
+def test_segment_inside_polygon_hits():
+    sq = Polygon([(0, 0), (4, 0), (4, 4), (0, 4)])
+    assert sq.hits(np.array([[1.0, 1.0]]), np.array([[2.0, 2.0]]), 0.0)[0]
+
+
+def test_human_rect_dimensions():
+    """0.5 m across the walking direction, 0.3 m along it (SPEC §8)."""
+    h = HumanRect((1.0, 2.0, np.pi / 2))  # walking along +y
+    lo, hi = h.vertices.min(axis=0), h.vertices.max(axis=0)
+    np.testing.assert_allclose(hi - lo, [0.5, 0.3], atol=1e-12)
+    np.testing.assert_allclose((hi + lo) / 2, [1.0, 2.0], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: Disc((0, 0), -1.0), "radius"),
+        (lambda: Disc((0, np.nan), 1.0), "center"),
+        (lambda: Polygon([(0, 0), (1, 1)]), "vertices"),
+        (lambda: Polygon([(0, 0), (1, 1), (2, 2)]), "area"),
+        (lambda: HumanRect((0, 0)), "pose"),
+    ],
+)
+def test_bad_obstacles(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()

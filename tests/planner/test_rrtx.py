@@ -1,0 +1,279 @@
+"""RRTX: the invariants of docs/rrtx.md after every operation, and a Dijkstra oracle.
+
+The oracle is an independent heap Dijkstra from the root over the reversed live edges of the
+snapshot (their stored costs, which ``check_invariants`` separately recomputes from scratch):
+after ``reduce(drain=True)`` with epsilon = 0 every ``lmc`` is the shortest-path cost.
+"""
+
+import heapq
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import hrdanger as hd
+from planner import (
+    RRTX,
+    DangerCost,
+    Disc,
+    Euclidean2D,
+    Polygon,
+    RadialDangerCost,
+    SpaceTime,
+    check_invariants,
+)
+
+BOUNDS = ((0.0, 10.0), (0.0, 10.0))
+
+
+def dijkstra(snap) -> np.ndarray:
+    n = len(snap["lmc"])
+    adj = [[] for _ in range(n)]
+    for (t, h), w in zip(snap["edges"].tolist(), snap["edge_cost"].tolist()):
+        if w < np.inf:
+            adj[h].append((t, w))
+    dist = np.full(n, np.inf)
+    dist[snap["root"]] = 0.0
+    pq = [(0.0, snap["root"])]
+    while pq:
+        d, u = heapq.heappop(pq)
+        if d > dist[u]:
+            continue
+        for t, w in adj[u]:
+            if d + w < dist[t]:
+                dist[t] = d + w
+                heapq.heappush(pq, (d + w, t))
+    return dist
+
+
+def assert_optimal(planner: RRTX) -> None:
+    planner.reduce(drain=True)
+    check_invariants(planner, drained=True)
+    snap = planner.snapshot()
+    want = dijkstra(snap)
+    got = snap["lmc"]
+    np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
+    f = np.isfinite(want)
+    assert np.all(np.abs(got[f] - want[f]) <= 1e-9 * (1.0 + want[f]))
+
+
+def make(space, cost=None, seed=0, n=400, obstacles=None, epsilon=0.0):
+    obstacles = [Disc((5.0, 5.0), 1.0)] if obstacles is None else obstacles
+    p = RRTX(space, (1.0, 1.0), (9.0, 9.0), obstacles, cost=cost, epsilon=epsilon, seed=seed)
+    p.grow(n)
+    return p
+
+
+SPACES = {"plane": Euclidean2D(BOUNDS), "spacetime": SpaceTime(BOUNDS, t_max=30.0)}
+
+
+def _costs():
+    return {"length": None, "radial": RadialDangerCost(), "sm": DangerCost(hd.StochasticModel())}
+
+
+@pytest.mark.parametrize("space", SPACES)
+@pytest.mark.parametrize("cost", ["length", "radial", "sm"])
+def test_invariants_and_oracle_through_a_scenario(space, cost):
+    """Obstacles appear and vanish, pedestrians move (blocking and re-costing edges), the
+    robot moves and the graph grows; invariants after each step, optimality after drains."""
+    p = make(SPACES[space], _costs()[cost], seed=3, n=350)
+    check_invariants(p)
+    assert_optimal(p)
+    assert p.v_bot >= 0 and p.path().shape[0] >= 2
+    rng = np.random.default_rng(0)
+    added = []
+    humans = np.c_[rng.uniform(2, 8, (3, 2)), rng.uniform(-3, 3, 3)]
+    for it in range(4):
+        add = [Disc(rng.uniform(2, 8, 2), rng.uniform(0.3, 0.8))]
+        if it == 2:
+            add.append(Polygon([(6.0, 2.0), (7.0, 2.0), (7.0, 3.5), (6.2, 3.0)]))
+        remove = added[:1] if it % 2 else []
+        for ob in remove:
+            added.remove(ob)
+        added += add
+        p.update_obstacles(add=add, remove=remove)
+        check_invariants(p)
+        assert_optimal(p)
+        humans[:, :2] += 0.3 * np.c_[np.cos(humans[:, 2]), np.sin(humans[:, 2])]
+        p.set_humans(humans, time=0.1 * it)
+        check_invariants(p)
+        assert_optimal(p)
+        p.move_robot(0.4)
+        check_invariants(p)
+        p.grow(15)
+        check_invariants(p)
+        assert_optimal(p)
+    p.set_humans(np.zeros((0, 3)), time=1.0)  # everyone leaves: costs come back to lengths
+    assert_optimal(p)
+    s = p.snapshot()
+    fin = np.isfinite(s["edge_cost"])
+    np.testing.assert_allclose(s["edge_cost"][fin], s["edge_length"][fin], rtol=1e-15)
+
+
+@pytest.mark.parametrize("space", SPACES)
+def test_lazy_mode_keeps_the_robot_node_optimal(space):
+    """Without a drain (epsilon = 0), the robot's node still gets its shortest-path cost."""
+    p = make(SPACES[space], RadialDangerCost(), seed=5, n=300)
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        p.set_humans(np.c_[rng.uniform(2, 8, (4, 2)), rng.uniform(-3, 3, 4)])
+        check_invariants(p)
+        want = dijkstra(p.snapshot())[p.v_bot]
+        assert p.lmc[p.v_bot] == pytest.approx(want, rel=1e-9)
+
+
+def test_static_run_never_raises_the_robot_cost():
+    p = RRTX(Euclidean2D(BOUNDS), (1, 1), (9, 9), [Disc((5, 5), 1.5)], epsilon=0.0, seed=2)
+    costs = []
+    for _ in range(30):
+        p.grow(20)
+        costs.append(p.path_cost())
+    costs = np.array(costs)
+    f = np.isfinite(costs)
+    assert f[-1] and np.all(np.diff(costs[f]) <= 1e-12)
+    # Far above the straight line through the disc, and not absurdly long.
+    assert np.hypot(8, 8) < costs[-1] < 1.3 * np.hypot(8, 8)
+
+
+def test_blocked_edges_come_back_with_their_length():
+    p = make(SPACES["plane"], seed=1, n=300)
+    p.reduce()
+    before = p.snapshot()
+    wall = Polygon([(0.0, 4.0), (10.0, 4.0), (10.0, 4.3), (0.0, 4.3)])  # cuts the map
+    p.update_obstacles(add=[wall])
+    check_invariants(p)
+    assert p.path().shape[0] == 0 and p.path_cost() == np.inf  # unreachable: the robot waits
+    state = p.robot_state.copy()
+    p.move_robot(1.0)
+    np.testing.assert_array_equal(p.robot_state, state)
+    p.update_obstacles(remove=[wall])
+    assert_optimal(p)
+    after = p.snapshot()
+    # Original (N0+) edges are never culled, so every original edge is back at its length.
+    key = lambda s: {tuple(e): c for e, c in zip(s["edges"].tolist(), s["edge_cost"])}  # noqa: E731
+    kb, ka = key(before), key(after)
+    for e in ka:
+        if e in kb:
+            assert ka[e] == kb[e]
+
+
+def test_new_target_when_the_robot_node_is_cut_off():
+    p = make(SPACES["plane"], seed=4, n=400, obstacles=[])
+    p.reduce()
+    p.move_robot(0.3)  # between two nodes
+    old = p.v_bot
+    blocker = Disc(p.X[old, :2], 0.05)
+    p.update_obstacles(add=[blocker])
+    check_invariants(p)
+    assert p.v_bot != old and np.isfinite(p.path_cost())
+    assert_optimal(p)
+
+
+@pytest.mark.parametrize("space", SPACES)
+def test_robot_reaches_the_goal_along_the_tree(space):
+    p = make(SPACES[space], seed=6, n=500, obstacles=[])
+    p.reduce()
+    sp = p.space
+    prev = p.robot_state.copy()
+    for _ in range(400):
+        p.move_robot(0.1)
+        step = p.robot_state - prev
+        if sp.is_spacetime:
+            assert step[2] <= 0.0 and np.linalg.norm(step[:2]) <= sp.v_max * 0.1 + 1e-9
+        else:
+            assert np.linalg.norm(step) <= sp.v_max * 0.1 + 1e-9
+        prev = p.robot_state.copy()
+    np.testing.assert_allclose(p.robot_state[:2], [9.0, 9.0], atol=1e-9)
+
+
+def test_snapshot_shapes():
+    p = make(SPACES["spacetime"], seed=0, n=200)
+    s = p.snapshot()
+    n = s["states"].shape[0]
+    assert s["states"].shape == (n, 3)
+    assert s["g"].shape == s["lmc"].shape == s["parent"].shape == (n,)
+    m = s["edges"].shape[0]
+    assert s["edges"].shape == (m, 2) and s["edge_cost"].shape == (m,)
+    assert s["root"] == 0 and 0 <= s["robot"] < n
+    # Root copies at the goal wait for free (SPEC §8).
+    g = s["goal_nodes"]
+    np.testing.assert_array_equal(s["states"][g, :2], np.tile([9.0, 9.0], (len(g), 1)))
+    assert np.all(s["lmc"][g] == 0.0)
+
+
+@pytest.mark.parametrize("space", SPACES)
+@pytest.mark.parametrize(
+    "start, goal, match",
+    [
+        ((5.0, 5.0), (9.0, 9.0), "start"),
+        ((1.0, 1.0), (5.2, 5.0), "goal"),
+        ((-1.0, 1.0), (9.0, 9.0), "start"),
+        ((1.0, 1.0), (9.0, 11.0), "goal"),
+        ((1.0, np.nan), (9.0, 9.0), "start"),
+    ],
+)
+def test_bad_start_goal(space, start, goal, match):
+    with pytest.raises(ValueError, match=match):
+        RRTX(SPACES[space], start, goal, [Disc((5.0, 5.0), 1.0)])
+
+
+def test_bad_arguments():
+    sp = SPACES["plane"]
+    with pytest.raises(ValueError, match="epsilon"):
+        RRTX(sp, (1, 1), (9, 9), epsilon=-1.0)
+    with pytest.raises(ValueError, match="obstacles"):
+        RRTX(sp, (1, 1), (9, 9), obstacles=[(1, 2)])
+    p = RRTX(sp, (1, 1), (9, 9))
+    with pytest.raises(ValueError, match="poses"):
+        p.set_humans(np.array([[1.0, np.inf, 0.0]]))
+    with pytest.raises(ValueError, match="remove"):
+        p.update_obstacles(remove=[Disc((2, 2), 0.1)])
+    with pytest.raises(ValueError, match="dt"):
+        p.move_robot(-0.1)
+    with pytest.raises(ValueError, match="goal"):
+        RRTX(SpaceTime(BOUNDS, t_max=2.0), (1, 1), (9, 9))
+
+
+def test_unreachable_goal_waits_without_crashing():
+    wall = Polygon([(0.0, 5.0), (10.0, 5.0), (10.0, 5.5), (0.0, 5.5)])
+    for sp in SPACES.values():
+        p = RRTX(sp, (1, 1), (9, 9), [wall], epsilon=0.0, seed=0)
+        p.grow(200)
+        p.reduce()
+        assert p.path().shape == (0, sp.dim)
+        x = p.robot_state.copy()
+        p.move_robot(0.5)
+        np.testing.assert_array_equal(p.robot_state[:2], x[:2])
+        check_invariants(p, drained=True)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 10_000),
+    spacetime=st.booleans(),
+    ops=st.lists(st.sampled_from(["add", "remove", "humans", "move", "grow"]), max_size=6),
+)
+def test_random_scenes(seed, spacetime, ops):
+    rng = np.random.default_rng(seed)
+    sp = SPACES["spacetime" if spacetime else "plane"]
+    obstacles = [Disc(rng.uniform(3, 7, 2), rng.uniform(0.2, 1.0)) for _ in range(2)]
+    p = RRTX(sp, (1, 1), (9, 9), obstacles, cost=RadialDangerCost(), epsilon=0.0, seed=seed)
+    p.grow(150)
+    extra = []
+    for op in ops:
+        if op == "add":
+            ob = Disc(rng.uniform(1, 9, 2), rng.uniform(0.2, 1.0))
+            extra.append(ob)
+            p.update_obstacles(add=[ob])
+        elif op == "remove" and extra:
+            p.update_obstacles(remove=[extra.pop(0)])
+        elif op == "humans":
+            k = int(rng.integers(0, 4))
+            p.set_humans(np.c_[rng.uniform(0, 10, (k, 2)), rng.uniform(-3, 3, k)])
+        elif op == "move":
+            p.move_robot(float(rng.uniform(0, 1)))
+        elif op == "grow":
+            p.grow(20)
+        check_invariants(p)
+    assert_optimal(p)
