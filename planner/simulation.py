@@ -229,8 +229,9 @@ def load_danger_model(name: str):
 
 def make_planner(scene: Scene, config: RunConfig, model=None):
     """RRTX in the space-time of SPEC §8 for ``config`` (resolved), with the run's cost."""
-    from planner import RRTX, SpaceTime
     from planner.costs import DangerCost
+    from planner.rrtx import RRTX
+    from planner.spaces import SpaceTime
 
     x0, x1, y0, y1 = scene.bounds
     space = SpaceTime(((x0, x1), (y0, y1)), t_max=config.t_max, v_max=config.v_max)
@@ -255,7 +256,7 @@ class StraightLinePlanner:
     """
 
     def __init__(self, start, goal, v_max: float = V_MAX, reachable: bool = True):
-        self.robot = np.asarray(start, dtype=float).copy()
+        self.robot_state = np.asarray(start, dtype=float).copy()
         self.goal = np.asarray(goal, dtype=float)
         self.v_max = float(v_max)
         self.reachable = reachable
@@ -274,30 +275,29 @@ class StraightLinePlanner:
     def path(self) -> np.ndarray:
         if not self.reachable:
             return np.zeros((0, 2))
-        return np.stack([self.robot, self.goal])
+        return np.stack([self.robot_state, self.goal])
 
     def move_robot(self, dt: float) -> None:
         if not self.reachable:
             return
-        d = self.goal - self.robot
+        d = self.goal - self.robot_state
         n = float(np.linalg.norm(d))
         if n > 0:
-            self.robot = self.robot + d / n * min(n, self.v_max * dt)
+            self.robot_state = self.robot_state + d / n * min(n, self.v_max * dt)
 
-    def snapshot(self):
-        from types import SimpleNamespace
-
-        states = np.stack([self.goal, self.robot])
-        return SimpleNamespace(
-            states=states,
-            g=np.zeros(2),
-            lmc=np.zeros(2),
-            parent=np.array([-1, 0]),
-            edges=np.array([[1, 0]]),
-            edge_cost=np.array([np.linalg.norm(self.goal - self.robot)]),
-            root=0,
-            robot=self.robot,
-        )
+    def snapshot(self) -> dict:
+        """The graph as RRTX's ``snapshot()``: the goal (root) and the robot's node."""
+        return {
+            "states": np.stack([self.goal, self.robot_state]),
+            "g": np.zeros(2),
+            "lmc": np.zeros(2),
+            "parent": np.array([-1, 0]),
+            "edges": np.array([[1, 0]]),
+            "edge_cost": np.array([np.linalg.norm(self.goal - self.robot_state)]),
+            "root": 0,
+            "robot": 1,
+            "robot_state": self.robot_state.copy(),
+        }
 
 
 def plan_on_run_clock(path: np.ndarray | None, t_now: float, config: RunConfig) -> np.ndarray:
@@ -316,10 +316,7 @@ def plan_on_run_clock(path: np.ndarray | None, t_now: float, config: RunConfig) 
 
 
 def _robot_position(planner) -> np.ndarray:
-    robot = getattr(planner, "robot", None)
-    if robot is None:
-        robot = planner.snapshot().robot
-    return np.asarray(robot, dtype=float)[:2].copy()
+    return np.asarray(planner.robot_state, dtype=float)[:2].copy()
 
 
 def simulate(
