@@ -1,0 +1,374 @@
+"""``hrnav``: the command line of the project (SPEC §12).
+
+- ``hrnav simulate``: one run of SPEC §10; with no arguments the embedded synthetic sidewalk with
+  the danger-aware SM cost (no dataset needed). Writes ``trajectory.csv``, ``metrics.json`` and,
+  with ``--rerun save``, ``recording.rrd`` into ``--out``, and prints the metrics.
+- ``hrnav experiment``: the many-scenario comparison of SPEC §10 (:mod:`planner.experiment`).
+- ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of ``hrdanger.fit`` and
+  ``hrdanger.evaluate`` (their own options follow the subcommand).
+- ``hrnav bench``: the benchmarks of SPEC §13 (``hrdanger.bench.run`` and ``planner.bench.run``).
+
+Bad input exits with status 2 and one line ``hrnav <command>: error: <reason>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import os
+import re
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+
+class CommandError(Exception):
+    """Bad input found after parsing: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage block), exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _point(text: str) -> tuple[float, float]:
+    parts = text.replace(" ", "").split(",")
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y (two numbers); got {text!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"expected two finite numbers X,Y; got {text!r}")
+    return x, y
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number; got {text!r}")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = _finite(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number; got {text!r}")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer; got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {text!r}")
+    return v
+
+
+def setup_jax_cache() -> None:
+    """Persistent XLA compilation cache for the command line (``HRNAV_JAX_CACHE``, default
+    ``~/.cache/hrnav/jax``; ``off`` disables it): the danger kernels compile once per machine
+    instead of once per run."""
+    where = os.environ.get("HRNAV_JAX_CACHE", str(Path.home() / ".cache" / "hrnav" / "jax"))
+    if where.lower() == "off":
+        return
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", where)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+class Progress:
+    """Progress on stderr: a rewritten line on a terminal, a line every few seconds otherwise."""
+
+    def __init__(self, label: str, enabled: bool = True, every: float = 2.0):
+        self.label, self.enabled, self.every = label, enabled, every
+        self.tty = sys.stderr.isatty()
+        self._last = -math.inf
+        self._open = False  # a terminal line without its newline yet
+
+    def __call__(self, done: float, total: float, unit: str = "s") -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        final = done >= total - 1e-9
+        if not final and now - self._last < (0.2 if self.tty else self.every):
+            return
+        self._last = now
+        text = f"{self.label}: {done:.1f} / {total:.1f} {unit}"
+        if self.tty:
+            sys.stderr.write("\r" + text + ("\n" if final else ""))
+            self._open = not final
+        else:
+            sys.stderr.write(text + "\n")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self._open:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+            self._open = False
+
+
+# --- simulate ----------------------------------------------------------------------------------
+
+
+def _add_simulate(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="one simulated run (default: the embedded sidewalk, danger-aware SM cost)",
+        description="Simulate a robot crossing a sidewalk among replayed pedestrians (SPEC §10). "
+        "With no arguments: the embedded synthetic sidewalk, danger-aware SM cost.",
+    )
+    p.add_argument("--scene", default="sidewalk", help="sidewalk (default) or biwi-hotel")
+    p.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
+    p.add_argument("--start", type=_point, default=None, metavar="X,Y", help="robot start (m)")
+    p.add_argument("--goal", type=_point, default=None, metavar="X,Y", help="robot goal (m)")
+    p.add_argument(
+        "--t0",
+        type=_finite,
+        default=None,
+        metavar="SECONDS",
+        help="start time in the sequence (s since its first annotated frame)",
+    )
+    p.add_argument("--time-limit", type=_positive, default=None, metavar="SECONDS")
+    p.add_argument("--cost", default="danger", help="danger (default) or length")
+    p.add_argument("--model", default="sm", help="sm (default), gmr or gmm")
+    p.add_argument("--seed", type=_count, default=0, help="planner and scene seed")
+    p.add_argument("--nodes", type=_count, default=None, help="RRTX nodes grown before the start")
+    p.add_argument("--out", default="out/simulate", help="output folder (default out/simulate)")
+    p.add_argument("--rerun", default="off", help="off (default), save, spawn or serve")
+    p.add_argument("--quiet", action="store_true", help="no progress, no metrics table")
+    p.set_defaults(func=cmd_simulate)
+
+
+def cmd_simulate(args) -> int:
+    from planner import scenes, simulation, viewer
+
+    if args.rerun not in viewer.RERUN_MODES:
+        raise CommandError(
+            f"--rerun must be one of {', '.join(viewer.RERUN_MODES)}; got {args.rerun!r}"
+        )
+    if args.scene not in scenes.SCENE_NAMES:
+        raise CommandError(
+            f"--scene must be one of {', '.join(scenes.SCENE_NAMES)}; got {args.scene!r}"
+        )
+    if args.scene == "sidewalk" and args.data_dir is not None:
+        raise CommandError("--data-dir is only for --scene biwi-hotel")
+    setup_jax_cache()
+    scene = scenes.load_scene(args.scene, data_dir=args.data_dir, seed=args.seed)
+    kw = {} if args.nodes is None else {"n_init": args.nodes}
+    config = simulation.RunConfig(
+        start=args.start,
+        goal=args.goal,
+        t0=args.t0,
+        time_limit=args.time_limit,
+        cost=args.cost,
+        model=args.model,
+        seed=args.seed,
+        **kw,
+    ).resolve(scene)
+    out = Path(args.out)
+    observer = None
+    if args.rerun != "off":
+        observer = viewer.RerunViewer(args.rerun, out / "recording.rrd")
+    progress = Progress(f"simulate {scene.name} ({config.cost})", enabled=not args.quiet)
+    tic = time.perf_counter()
+    result = simulation.simulate(
+        scene, config, observer=observer, progress=lambda t, total: progress(t, total)
+    )
+    progress.close()
+    result.write(out)
+    wall = time.perf_counter() - tic
+    if not args.quiet:
+        print(format_metrics(result.metrics_json()))
+        files = ["trajectory.csv", "metrics.json"] + (["recording.rrd"] * (args.rerun == "save"))
+        print(
+            f"{result.outcome} after {result.t[-1]:.1f} s simulated, {wall:.1f} s wall; "
+            f"wrote {', '.join(str(out / f) for f in files)}"
+        )
+        if result.time_no_path > 0:
+            print(f"no path to the goal for {result.time_no_path:.1f} s (the robot waited)")
+    return 0
+
+
+def format_metrics(metrics: dict) -> str:
+    """The metrics as an aligned two-column table."""
+    width = max(len(k) for k in metrics)
+    lines = []
+    for k, v in metrics.items():
+        if isinstance(v, float):
+            v = f"{v:.4g}"
+        lines.append(f"{k:<{width}}  {v}")
+    return "\n".join(lines)
+
+
+# --- experiment --------------------------------------------------------------------------------
+
+
+def _add_experiment(sub) -> None:
+    from planner import experiment
+
+    p = sub.add_parser(
+        "experiment",
+        help="many crossings, danger-aware (SM, GMR, GMM) vs length-only; tables and figures",
+        description="Run the scenario set of planner.experiment on BIWI Hotel (resumable: "
+        "finished runs in the results CSV are skipped), then write the summary and figures.",
+    )
+    p.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
+    p.add_argument("--pairs", type=_count, default=experiment.N_PAIRS, help="start/goal pairs")
+    p.add_argument("--seed", type=_count, default=0, help="seed of the scenario rule")
+    p.add_argument(
+        "--costs",
+        default=",".join(experiment.COST_LABELS),
+        help=f"comma-separated subset of {','.join(experiment.COST_LABELS)}",
+    )
+    p.add_argument("--time-limit", type=_positive, default=experiment.TIME_LIMIT)
+    p.add_argument("--nodes", type=_count, default=experiment.N_INIT)
+    p.add_argument("--workers", type=_count, default=None, help="processes (default: all cores)")
+    p.add_argument("--out", default="out/experiment", help="results folder")
+    p.add_argument("--docs", default="docs", help="where the figures and the summary go")
+    p.add_argument("--no-figures", action="store_true")
+    p.set_defaults(func=cmd_experiment)
+
+
+def cmd_experiment(args) -> int:
+    from planner import experiment
+
+    costs = [c for c in args.costs.split(",") if c]
+    bad = [c for c in costs if c not in experiment.COST_LABELS]
+    if bad or not costs:
+        raise CommandError(
+            f"--costs must be a subset of {','.join(experiment.COST_LABELS)}; got {args.costs!r}"
+        )
+    if args.pairs < 1:
+        raise CommandError(f"--pairs must be >= 1; got {args.pairs}")
+    if args.workers == 0:
+        raise CommandError("--workers must be >= 1")
+    experiment.run_experiment(
+        data_dir=args.data_dir,
+        out_dir=Path(args.out),
+        docs_dir=Path(args.docs),
+        n_pairs=args.pairs,
+        seed=args.seed,
+        costs=costs,
+        time_limit=args.time_limit,
+        n_init=args.nodes,
+        workers=args.workers,
+        figures=not args.no_figures,
+    )
+    return 0
+
+
+# --- fit, evaluate, bench ----------------------------------------------------------------------
+
+
+def _delegate(module: str, argv: Sequence[str]) -> int:
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as e:
+        if e.name and module.startswith(e.name):
+            raise CommandError(f"{module} is not available in this installation") from None
+        raise
+    rc = mod.main(list(argv))
+    return int(rc or 0)
+
+
+def cmd_bench(args) -> int:
+    merged: dict = {}
+    for module in ("hrdanger.bench", "planner.bench"):
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            if e.name and module.startswith(e.name):
+                raise CommandError(f"{module} is not available in this installation") from None
+            raise
+        print(f"bench: running {module} ...", file=sys.stderr, flush=True)
+        merged.update(mod.run())
+    print(json.dumps(merged, indent=2, default=float))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(merged, indent=2, default=float) + "\n")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="hrnav",
+        description="Danger-aware robot navigation among people: simulation, experiments, "
+        "model fitting and evaluation, benchmarks.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    _add_simulate(sub)
+    _add_experiment(sub)
+    for name, module, text in (
+        ("fit", "hrdanger.fit", "fit the GMM/GMR and calibrate the SM (writes data/models/)"),
+        ("evaluate", "hrdanger.evaluate", "evaluate the motion models on held-out tracks"),
+    ):
+        p = sub.add_parser(name, help=text, add_help=False, description=text)
+        p.add_argument("args", nargs=argparse.REMAINDER, help=f"options of {module}")
+        p.set_defaults(func=lambda a, m=module: _delegate(m, a.args))
+    p = sub.add_parser(
+        "bench",
+        help="the benchmarks of SPEC §13",
+        description="Run hrdanger.bench.run() and planner.bench.run() and print their figures.",
+    )
+    p.add_argument("--json", default=None, metavar="FILE", help="also write the figures here")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+_NEGATIVE = re.compile(r"^-\d|^-\.\d")
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--start -0.9,-5.1`` as ``--start=-0.9,-5.1``: argparse would take the value for an
+    option, and negative coordinates are common on the BIWI maps."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok.startswith("--") and "=" not in tok and i + 1 < len(argv):
+            if _NEGATIVE.match(argv[i + 1]):
+                out.append(f"{tok}={argv[i + 1]}")
+                i += 2
+                continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``hrnav`` console script; returns the exit status."""
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:
+        argv = ["simulate"]  # the quick start: `hrnav` alone runs the embedded default
+    if argv[0] not in ("fit", "evaluate"):  # those parse their own options
+        argv = _join_negative_values(argv)
+    args = parser.parse_args(argv)
+    prog = f"hrnav {args.command}"
+    try:
+        return args.func(args)
+    except (CommandError, ValueError, FileNotFoundError) as e:
+        message = str(e).splitlines()[0] if str(e) else type(e).__name__
+        print(f"{prog}: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""``hrnav``: help, exit codes and one-line messages on bad input, and short runs end to end."""
+
+import csv
+import importlib.util
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from planner import cli
+from planner.metrics import METRIC_NAMES
+
+
+def run_cli(capsys, *argv):
+    try:
+        rc = cli.main(list(argv))
+    except SystemExit as e:  # argparse's own exits (--help, parse errors)
+        rc = e.code
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--help"],
+        ["simulate", "--help"],
+        ["experiment", "--help"],
+        ["bench", "--help"],
+    ],
+)
+def test_help(capsys, argv):
+    rc, out, _ = run_cli(capsys, *argv)
+    assert rc == 0 and "usage:" in out
+
+
+@pytest.mark.parametrize(
+    "argv, reason",
+    [
+        (["simulate", "--start", "abc"], "--start: expected X,Y"),
+        (["simulate", "--goal", "1,2,3"], "--goal: expected X,Y"),
+        (["simulate", "--t0", "nan"], "--t0: expected a finite number"),
+        (["simulate", "--time-limit", "-1"], "--time-limit: expected a positive number"),
+        (["simulate", "--seed", "x"], "--seed: expected an integer"),
+        (["simulate", "--start", "-0.9,-5.1"], "--start (-0.9, -5.1) is inside a static obstacle"),
+        (["simulate", "--goal", "30,0"], "--goal (30, 0) is outside the map"),
+        (["simulate", "--cost", "fast"], "--cost must be one of danger, length"),
+        (["simulate", "--model", "lstm"], "--model must be one of sm, gmr, gmm"),
+        (["simulate", "--rerun", "web"], "--rerun must be one of off, save, spawn, serve"),
+        (["simulate", "--scene", "mall"], "--scene must be one of sidewalk, biwi-hotel"),
+        (["simulate", "--t0", "1e6"], "--t0 must be a time in"),
+        (["simulate", "--data-dir", "x"], "--data-dir is only for --scene biwi-hotel"),
+        (["experiment", "--costs", "length,fast"], "--costs must be a subset"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_one_line_and_status_2(capsys, tmp_path, argv, reason):
+    rc, out, err = run_cli(
+        capsys, *argv, *(["--out", str(tmp_path)] if argv[0] == "simulate" else [])
+    )
+    assert rc == 2
+    assert reason in err
+    assert len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_missing_data_dir(capsys, tmp_path):
+    rc, _, err = run_cli(
+        capsys, "simulate", "--scene", "biwi-hotel", "--data-dir", str(tmp_path / "none")
+    )
+    assert rc == 2 and "holds no seq_hotel/obsmat.txt" in err and len(err.splitlines()) == 1
+    rc, _, err = run_cli(capsys, "experiment", "--data-dir", str(tmp_path / "none"))
+    assert rc == 2 and "holds no seq_hotel/obsmat.txt" in err
+
+
+def test_delegated_commands_report_missing_modules(capsys):
+    for name in ("fit", "evaluate"):
+        if importlib.util.find_spec(f"hrdanger.{name}") is not None:
+            continue  # present: its own tests cover it
+        rc, _, err = run_cli(capsys, name)
+        assert rc == 2 and f"hrdanger.{name} is not available" in err
+
+
+def read_trajectory(path):
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["t", "x", "y", "vx", "vy"]
+    return np.array(rows[1:], dtype=float)
+
+
+@pytest.mark.biwi
+def test_simulate_biwi_replay_end_to_end(capsys, tmp_path, biwi_dir):
+    from rerun.chunk import RrdReader
+
+    from planner import scenes
+
+    out = tmp_path / "run"
+    argv = ["simulate", "--scene", "biwi-hotel", "--data-dir", str(biwi_dir), "--t0", "30"]
+    argv += ["--time-limit", "3", "--nodes", "400", "--cost", "length", "--rerun", "save"]
+    rc, stdout, _ = run_cli(capsys, *argv, "--out", str(out))
+    assert rc == 0, stdout
+    traj = read_trajectory(out / "trajectory.csv")
+    np.testing.assert_allclose(traj[:, 0], 0.1 * np.arange(len(traj)), atol=1e-9)
+    assert traj[-1, 0] <= 3.0 + 1e-9
+    scene = scenes.biwi_hotel(biwi_dir)
+    np.testing.assert_allclose(traj[0, 1:3], scene.start)  # dataset world frame
+    speed = np.linalg.norm(np.diff(traj[:, 1:3], axis=0), axis=1) / 0.1
+    assert speed.max() <= 2.0 + 1e-6
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(METRIC_NAMES) <= set(metrics)
+    assert "tick_ms_median" in stdout
+    schema = RrdReader(out / "recording.rrd").store().schema()
+    assert "/world/robot" in schema.entity_paths()
+
+
+@pytest.mark.slow
+def test_default_run_needs_no_arguments_and_no_dataset(tmp_path):
+    # The README's quick start, as a user runs it: `hrnav` with no arguments, no HRDANGER_DATA.
+    env = {k: v for k, v in __import__("os").environ.items() if k != "HRDANGER_DATA"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "planner.cli"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "min_clearance_center" in proc.stdout
+    metrics = json.loads((tmp_path / "out" / "simulate" / "metrics.json").read_text())
+    assert metrics["scene"] == "sidewalk" and metrics["cost"] == "danger"
+    assert metrics["outcome"] == "goal"
+    traj = read_trajectory(tmp_path / "out" / "simulate" / "trajectory.csv")
+    assert 5.0 <= traj[-1, 0] <= 20.0
