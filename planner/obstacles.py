@@ -104,10 +104,11 @@ class Polygon:
         self.vertices = v if area2 > 0 else v[::-1].copy()
         self._a = self.vertices
         self._b = np.roll(self.vertices, -1, axis=0)
+        c = 0.5 * (self.vertices.min(axis=0) + self.vertices.max(axis=0))
+        self._circle = (c, float(np.max(np.linalg.norm(self.vertices - c, axis=1))))
 
     def bounding_circle(self) -> tuple[np.ndarray, float]:
-        c = 0.5 * (self.vertices.min(axis=0) + self.vertices.max(axis=0))
-        return c, float(np.max(np.linalg.norm(self.vertices - c, axis=1)))
+        return self._circle
 
     def _inside(self, p: np.ndarray) -> np.ndarray:
         """Even-odd point-in-polygon test, ``p (N, 2)`` -> ``(N,)``."""

@@ -186,6 +186,7 @@ class RRTX:
         self.robot_state = self.start_state.copy()
         self.v_bot = -1  # the robot's target node; -1 until the start is in the graph
         self.robot_stuck = False  # no free feasible move to any connected node
+        self.last_recosted = 0  # edges whose PDI the last set_humans recomputed
         self.n_samples = 0
 
     # ======================================================================================
@@ -299,9 +300,10 @@ class RRTX:
             self._pdi_nz = np.concatenate([self._pdi_nz, es[nz]])
         self.edge_index.add(0.5 * (a + b))
         self.max_slen = max(self.max_slen, float(self.e_slen[es].max()))
+        out_e, in_e = self.out_e, self.in_e
         for e, t, h in zip(es.tolist(), np.asarray(tails).tolist(), np.asarray(heads).tolist()):
-            self.out_e[t].append(e)
-            self.in_e[h].append(e)
+            out_e[t].append(e)
+            in_e[h].append(e)
         run = ~np.asarray(orig, dtype=bool)
         if np.any(run):
             rt = np.asarray(tails)[run]
@@ -313,10 +315,21 @@ class RRTX:
         blocked = (self.e_sblock[es] > 0) | self.e_hblock[es]
         return np.where(blocked, INF, self.e_len[es] * (1.0 + self.e_pdi[es]))
 
-    def _static_hits(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def _static_hits(self, a: np.ndarray, b: np.ndarray, obstacles=None) -> np.ndarray:
+        """Number of static obstacles each segment touches."""
         out = np.zeros(a.shape[0], dtype=np.int32)
-        for ob in self.obstacles:
+        for ob in self.obstacles if obstacles is None else obstacles:
             out += ob.hits(a, b, self.robot_radius)
+        return out
+
+    def _near(self, obstacles: list, x: np.ndarray, reach: float) -> list:
+        """The obstacles whose inflated bounding circle comes within ``reach`` of ``x``: the
+        only ones a point at ``x`` or a segment from ``x`` no longer than ``reach`` can touch."""
+        out = []
+        for ob in obstacles:
+            c, rad = ob.bounding_circle()
+            if (c[0] - x[0]) ** 2 + (c[1] - x[1]) ** 2 <= (rad + self.robot_radius + reach) ** 2:
+                out.append(ob)
         return out
 
     def _pdi_of(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -441,8 +454,10 @@ class RRTX:
         d = self.space.distance(U, x)  # the embedded metric is symmetric
         a = U[:, :2]
         b = np.broadcast_to(x[:2], a.shape)
-        sblock = self._static_hits(a, b)
-        hblock = segments_in_collision(a, b, self.humans, self.robot_radius)
+        reach = float(np.sqrt(np.max(np.sum((a - x[:2]) ** 2, axis=1))))
+        sblock = self._static_hits(a, b, self._near(self.obstacles, x, reach))
+        humans = self._near(self.humans, x, reach)
+        hblock = segments_in_collision(a, b, humans, self.robot_radius)
         pdi = self._pdi_of(a, b)
         blocked = (sblock > 0) | hblock
         cost = np.where(blocked, INF, d * (1.0 + pdi))
@@ -662,25 +677,33 @@ class RRTX:
         self.humans = [HumanRect(p) for p in poses]
         self.cost.set_humans(poses)
 
-        parts = [self._hblocked, self._pdi_nz]
-        for h in self.humans:
-            c, rad = h.bounding_circle()
-            parts.append(self._edges_near(c, rad + self.robot_radius))
-        for c, rad in self.cost.gates():
-            parts.append(self._edges_near(c, rad))
-        es = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
-        es = es[self.e_alive[es] & ~self.e_wait[es]] if es.size else es
+        # Blocking: only edges near a pedestrian (now) or blocked by one (before) can change.
+        hb_old = self._hblocked[self.e_alive[self._hblocked]]
+        near_h = []
+        for hum in self.humans:
+            c, rad = hum.bounding_circle()
+            es_h = self._edges_near(c, rad + self.robot_radius)
+            a, b = self._segments(es_h)
+            near_h.append(es_h[hum.hits(a, b, self.robot_radius)])
+        hb_new = np.unique(np.concatenate(near_h)) if near_h else np.zeros(0, np.int64)
+        # Danger: only edges near a future region (now) or with a nonzero PDI (before).
+        pd_old = self._pdi_nz[self.e_alive[self._pdi_nz]]
+        parts = [self._edges_near(c, rad) for c, rad in self.cost.gates()]
+        pd_new = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
+        pd_new = pd_new[~self.e_wait[pd_new]]
         wait = np.flatnonzero(self.e_wait[: self.m])
-        if es.size or wait.size:
-            es = np.concatenate([es, wait])
-            a, b = self._segments(es)
-            self.e_hblock[es] = segments_in_collision(a, b, self.humans, self.robot_radius)
-            w = self.e_wait[es]
-            pdi = np.zeros(es.size)
-            pdi[~w] = self._pdi_of(a[~w], b[~w])
-            self.e_pdi[es] = pdi
-            self._hblocked = es[self.e_hblock[es]]
-            self._pdi_nz = es[pdi != 0.0]
+        es = np.unique(np.concatenate([hb_old, hb_new, pd_old, pd_new, wait]))
+        if es.size:
+            self.e_hblock[hb_old] = False
+            self.e_hblock[hb_new] = True
+            self.e_pdi[pd_old] = 0.0
+            if pd_new.size:
+                a, b = self._segments(pd_new)
+                # One engine call; it gates by the exact regions, the circles only pre-select.
+                self.e_pdi[pd_new] = self.cost.pdi(a, b)
+            self.last_recosted = int(pd_new.size)
+            self._hblocked = hb_new
+            self._pdi_nz = pd_new[self.e_pdi[pd_new] != 0.0]
             self._costs_changed(es, self._cost_values(es))
         self.propagate_descendants()
         if self.v_bot >= 0:
@@ -795,7 +818,8 @@ class RRTX:
                 x = self.space.steer(x, self.X[j], self.delta)
             if not bool(self.space.in_bounds(x)):
                 continue
-            if points_in_collision(x[None, :2], self.obstacles + self.humans, self.robot_radius)[0]:
+            obs = self._near(self.obstacles, x, 0.0) + self._near(self.humans, x, 0.0)
+            if obs and points_in_collision(x[None, :2], obs, self.robot_radius)[0]:
                 continue
             v = self.extend(x, r)
             if v < 0:

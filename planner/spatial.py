@@ -4,7 +4,8 @@
 the points added since, searched by brute force; the tree is rebuilt over all points when the
 tail outgrows ``max(min_tail, tail_frac * m)``. The tree rebuilds form a geometric series, so
 insertion costs ``O(log n)`` amortised, and a query costs a tree query (``O(log n + k)``, C code)
-plus one vectorised scan of a tail of at most ``tail_frac`` of the points. This keeps 10^5 nodes
+plus one vectorised scan of a tail of at most ``tail_frac`` of the points. Rebuilds happen
+at query time, so an index that is queried rarely is rebuilt rarely. This keeps 10^5 nodes
 (and the 10^6 edges of their neighbour sets, indexed by midpoint) cheap without writing a
 dynamic tree in Python; a uniform grid would need a cell size tied to the shrinking RRTX radius.
 """
@@ -50,12 +51,17 @@ class PointIndex:
             self._pts = new
         self._pts[self.n : self.n + j] = pts
         self.n += j
+
+    def _refresh(self) -> None:
+        # Rebuild lazily, at query time: an index that is rarely queried (edge midpoints,
+        # asked only when obstacles move) is then rebuilt rarely too.
         if self.n - self._m > max(self.min_tail, self.tail_frac * self._m):
             self._tree = cKDTree(self._pts[: self.n].copy())
             self._m = self.n
 
     def query_ball(self, x: np.ndarray, r: float) -> np.ndarray:
         """Ids of the points within ``r`` of ``x (k,)`` (sorted ascending)."""
+        self._refresh()
         x = np.asarray(x, dtype=float)
         parts = []
         if self._tree is not None:
@@ -72,6 +78,7 @@ class PointIndex:
 
     def nearest(self, x: np.ndarray) -> tuple[int, float]:
         """Id and distance of the point nearest to ``x``; ``(-1, inf)`` when empty."""
+        self._refresh()
         x = np.asarray(x, dtype=float)
         best, bd = -1, np.inf
         if self._tree is not None:
