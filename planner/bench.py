@@ -21,9 +21,9 @@ import time
 
 import numpy as np
 
-from planner.obstacles import points_in_collision, segments_in_collision
+from planner.obstacles import Disc, points_in_collision, segments_in_collision
 from planner.rrtx import RRTX
-from planner.scenes_static import HOTEL_BENCH, HOTEL_BOUNDS, HOTEL_POLES, hotel_obstacles
+from planner.scenes_static import HOTEL_BOUNDS, hotel_obstacles
 from planner.spaces import Euclidean2D, SpaceTime
 
 __all__ = ["run", "main", "visibility_optimum", "HOTEL_START", "HOTEL_GOAL"]
@@ -35,12 +35,17 @@ TOLERANCE = 0.002  # a path within 0.2% of the optimum
 
 
 def visibility_optimum(start, goal, obstacles=None, robot_radius=ROBOT_RADIUS, n_arc=192):
-    """Shortest collision-free path length from ``start`` to ``goal`` among the Hotel
-    obstacles: Dijkstra over the visibility graph of start, goal and the vertices of polygons
-    circumscribing the inflated poles and the inflated bench's corner arcs (``n_arc`` each)."""
+    """Shortest collision-free path length from ``start`` to ``goal`` among discs and polygons
+    inflated by ``robot_radius``: Dijkstra over the visibility graph of start, goal and the
+    vertices of polygons (``n_arc`` sides) circumscribing each inflated disc and each rounded
+    corner of an inflated polygon (default obstacles: the Hotel scene)."""
     obstacles = hotel_obstacles() if obstacles is None else obstacles
-    circles = [(np.array(c), r + robot_radius) for c, r in HOTEL_POLES]
-    circles += [(np.array(c), robot_radius) for c in HOTEL_BENCH]
+    circles = []
+    for ob in obstacles:
+        if isinstance(ob, Disc):
+            circles.append((ob.center, ob.radius + robot_radius))
+        else:
+            circles += [(v, robot_radius) for v in ob.vertices]
     pts = [np.asarray(start, float), np.asarray(goal, float)]
     ang = np.linspace(0.0, 2 * np.pi, n_arc, endpoint=False)
     for c, rad in circles:

@@ -1,0 +1,54 @@
+"""The planner benchmark: its optimum reference against a hand-worked case, and a smoke run."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from planner import Disc, Polygon
+from planner.bench import main, visibility_optimum
+from planner.scenes_static import HOTEL_BENCH, HOTEL_POLES, hotel_from_map, hotel_obstacles
+
+
+def test_visibility_optimum_around_one_disc_by_hand():
+    """Tangent, arc, tangent: ``2 sqrt(d^2 - R^2) + R (pi - 2 acos(R / d))``."""
+    d, r_ob, r_rob = 2.0, 0.3, 0.2
+    big = r_ob + r_rob
+    want = 2 * math.sqrt(d * d - big * big) + big * (math.pi - 2 * math.acos(big / d))
+    got = visibility_optimum((-d, 0.0), (d, 0.0), [Disc((0.0, 0.0), r_ob)], r_rob, n_arc=720)
+    assert got >= want  # circumscribed polygons: an upper bound ...
+    assert got - want < 1e-5 * want  # ... within the polygon approximation
+
+
+def test_visibility_optimum_straight_when_free():
+    sq = Polygon([(5.0, 5.0), (6.0, 5.0), (6.0, 6.0), (5.0, 6.0)])
+    assert visibility_optimum((0, 0), (3, 4), [sq], 0.2) == pytest.approx(5.0, rel=1e-12)
+
+
+def test_hotel_copy_matches_map_xml(biwi_dir):
+    obs = hotel_from_map(biwi_dir / "seq_hotel" / "map.xml")
+    polys = [o for o in obs if isinstance(o, Polygon)]
+    discs = [o for o in obs if isinstance(o, Disc)]
+    assert len(polys) == 1 and len(discs) == 3
+    np.testing.assert_allclose(sorted(map(tuple, polys[0].vertices)), sorted(HOTEL_BENCH), atol=0)
+    for d, (c, r) in zip(discs, HOTEL_POLES):
+        np.testing.assert_allclose(d.center, c, atol=0)
+        assert d.radius == r
+    assert len(hotel_obstacles()) == 4
+
+
+@pytest.mark.slow
+def test_bench_smoke(tmp_path):
+    out = tmp_path / "bench.json"
+    assert main(["--quick", "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    for key in ("rrtx_vs_ompl_time_ratio", "tick_median_ms", "tick_p95_ms", "nodes_per_s"):
+        assert key in res
+    assert res["tick_nodes"] >= 300 and res["tick_median_ms"] > 0
+    assert res["optimum_m"] > np.hypot(2.5, 14.0)  # longer than the straight line
+
+
+def test_bench_bad_argument(capsys):
+    assert main(["--seeds", "0"]) == 2
+    assert "--seeds" in capsys.readouterr().err
