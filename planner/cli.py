@@ -58,6 +58,8 @@ def _finite(text: str) -> float:
 
 
 def _positive(text: str) -> float:
+    if text.strip().lower() in ("inf", "infinity"):
+        return math.inf
     v = _finite(text)
     if v <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive number; got {text!r}")
@@ -146,6 +148,13 @@ def _add_simulate(sub) -> None:
     p.add_argument("--model", default="sm", help="sm (default), gmr or gmm")
     p.add_argument("--seed", type=_count, default=0, help="planner and scene seed")
     p.add_argument("--nodes", type=_count, default=None, help="RRTX nodes grown before the start")
+    p.add_argument(
+        "--sensor-radius",
+        type=_positive,
+        default=None,
+        metavar="M",
+        help="sensing radius (default 4 m; inf: every pedestrian in range)",
+    )
     p.add_argument("--out", default="out/simulate", help="output folder (default out/simulate)")
     p.add_argument("--rerun", default="off", help="off (default), save, spawn or serve")
     p.add_argument("--quiet", action="store_true", help="no progress, no metrics table")
@@ -168,6 +177,8 @@ def cmd_simulate(args) -> int:
     setup_jax_cache()
     scene = scenes.load_scene(args.scene, data_dir=args.data_dir, seed=args.seed)
     kw = {} if args.nodes is None else {"n_init": args.nodes}
+    if args.sensor_radius is not None:
+        kw["sensor_radius"] = args.sensor_radius
     config = simulation.RunConfig(
         start=args.start,
         goal=args.goal,

@@ -100,6 +100,8 @@ class RunConfig:
                 f"time limit must be in (0, {self.t_max:g}) s (the space-time horizon); "
                 f"got {limit!r}"
             )
+        if not (self.sensor_radius > 0):  # inf is allowed: every pedestrian in range
+            raise ValueError(f"--sensor-radius must be > 0; got {self.sensor_radius!r}")
         for name in ("n_init", "samples_per_tick"):
             value = getattr(self, name)
             if not (isinstance(value, int | np.integer) and value >= 0):
@@ -263,8 +265,9 @@ class StraightLinePlanner:
         self.humans: list[tuple[np.ndarray, float]] = []
         self.n_grown = 0
 
-    def grow(self, n: int) -> None:
+    def grow(self, n: int) -> int:
         self.n_grown += n
+        return n
 
     def set_humans(self, poses: np.ndarray, time: float) -> None:
         self.humans.append((np.asarray(poses, dtype=float).copy(), float(time)))
@@ -315,6 +318,36 @@ def plan_on_run_clock(path: np.ndarray | None, t_now: float, config: RunConfig) 
     return np.stack([p[:, 0], p[:, 1], t_now + np.cumsum(step) / config.v_max], axis=1)
 
 
+def grow_nodes(planner, n_nodes: int, max_samples_factor: int = 5) -> int:
+    """Grows the graph by ``n_nodes`` nodes (samples in obstacles or unconnectable are redrawn),
+    at most ``max_samples_factor * n_nodes`` samples; returns the nodes added."""
+    added, samples = 0, 0
+    while added < n_nodes and samples < max_samples_factor * max(n_nodes, 1):
+        batch = max(1, min(n_nodes - added, 500))
+        got = planner.grow(batch)
+        added += int(got) if got is not None else batch
+        samples += batch
+    return added
+
+
+def tick_timing(
+    scene: Scene, config: RunConfig | None = None, n_nodes: int = 3000
+) -> dict[str, float]:
+    """SPEC §13: replanning time per tick (costs updated, queue reduced) on a replay with every
+    pedestrian in range, on a graph of at least ``n_nodes`` nodes. Returns ``tick_ms_median``,
+    ``tick_ms_p95``, ``tick_ms_max``, the number of ticks and the mean number of pedestrians."""
+    cfg = dataclasses.replace(config or RunConfig(), sensor_radius=math.inf, n_init=max(n_nodes, 1))
+    result = simulate(scene, cfg)
+    present = np.all(np.isfinite(result.ped_pose), axis=2).sum(axis=1)
+    return {
+        "tick_ms_median": result.metrics["tick_ms_median"],
+        "tick_ms_p95": result.metrics["tick_ms_p95"],
+        "tick_ms_max": result.metrics["tick_ms_max"],
+        "ticks": int(result.t.size),
+        "pedestrians_mean": float(present.mean()),
+    }
+
+
 def _robot_position(planner) -> np.ndarray:
     return np.asarray(planner.robot_state, dtype=float)[:2].copy()
 
@@ -345,7 +378,7 @@ def simulate(
     tic = time.perf_counter()
     if planner is None:
         planner = make_planner(scene, cfg, model)
-    planner.grow(cfg.n_init)
+    grow_nodes(planner, cfg.n_init)
     grow_s = time.perf_counter() - tic
     if observer is not None:
         observer.start(scene, cfg, planner, model)

@@ -110,3 +110,53 @@ def test_plan_on_run_clock():
     flat = np.array([[0.0, 0.0], [3.0, 4.0]])
     np.testing.assert_allclose(sim.plan_on_run_clock(flat, 1.0, cfg)[:, 2], [1.0, 3.5])
     assert sim.plan_on_run_clock(None, 0.0, cfg).shape == (0, 3)
+
+
+def check_run(scene, result):
+    """Properties every run has: 0.1 s ticks, at most 2 m/s, never inside a static obstacle,
+    plans that start at the robot at the tick's time."""
+    np.testing.assert_allclose(result.t, 0.1 * np.arange(result.t.size), atol=1e-12)
+    speed = np.linalg.norm(np.diff(result.xy, axis=0), axis=1) / 0.1
+    assert speed.max(initial=0.0) <= 2.0 + 1e-9
+    assert np.all(scene.static_clearance(result.xy) >= 0.2 - 1e-9)
+    assert result.outcome in sim.OUTCOMES
+    for k, plan in enumerate(result.plans):
+        if len(plan):
+            np.testing.assert_allclose(plan[0, :2], result.xy[k], atol=1e-9)
+            assert plan[0, 2] == pytest.approx(result.t[k], abs=1e-6)
+            assert np.all(np.diff(plan[:, 2]) > 0)  # time runs forward along a plan
+            steps = np.linalg.norm(np.diff(plan[:, :2], axis=0), axis=1)
+            assert np.all(steps <= 2.0 * np.diff(plan[:, 2]) + 1e-9)  # feasible at 2 m/s
+
+
+@pytest.mark.biwi
+def test_rrtx_replay_on_biwi_hotel(biwi_dir):
+    scene = scenes.biwi_hotel(biwi_dir)
+    cfg = sim.RunConfig(t0=30.0, time_limit=4.0, n_init=600, cost="danger", model="sm")
+    result = sim.simulate(scene, cfg)
+    check_run(scene, result)
+    assert result.outcome in ("goal", "time_limit")
+    assert np.any(result.sensed)  # there were people around
+    m = result.metrics
+    assert m["min_clearance_center"] is not None and m["tick_ms_median"] > 0
+
+
+def test_rrtx_crossing_the_sidewalk_reaches_the_goal(sidewalk):
+    cfg = sim.RunConfig(start=(3.0, -4.0), goal=(-2.3, -3.0), cost="length", n_init=800)
+    result = sim.simulate(sidewalk, cfg)
+    check_run(sidewalk, result)
+    assert result.outcome == "goal"
+    assert result.metrics["path_length_ratio"] >= 0.95  # the robot stops within 0.2 m
+
+
+@pytest.mark.slow
+@pytest.mark.biwi
+def test_tick_timing_every_pedestrian_in_range(biwi_dir):
+    # SPEC §13: replanning per tick on a Hotel replay with every pedestrian in range, >= 3000
+    # nodes. The figures are reported (printed); the targets are checked by `hrnav bench`.
+    scene = scenes.biwi_hotel(biwi_dir)
+    cfg = sim.RunConfig(t0=640.0, time_limit=1.0, cost="danger", model="sm")
+    out = sim.tick_timing(scene, cfg, n_nodes=3000)
+    print("tick timing (every pedestrian in range):", out)
+    assert out["pedestrians_mean"] >= 5
+    assert 0 < out["tick_ms_median"] <= out["tick_ms_p95"] <= out["tick_ms_max"]
