@@ -45,6 +45,7 @@ __all__ = [
     "data_dir",
     "load_biwi",
     "resample_track",
+    "track_spline",
 ]
 
 #: Seconds between two annotated frames in both BIWI sequences (the dataset's ``info.txt``).
@@ -369,6 +370,20 @@ def load_biwi(sequence: str = "hotel", data_dir: str | os.PathLike | None = None
     )
 
 
+def track_spline(track: Track):
+    """The interpolating spline of a track's positions over time (``len(track) >= 2``).
+
+    Cubic not-a-knot from 4 annotations on, of degree ``len - 1`` below. Returns a
+    ``scipy.interpolate.BSpline``: ``spline(t) -> (..., 2)`` world positions,
+    ``spline.derivative()(t)`` velocities. Outside ``[t_first, t_last]`` it extrapolates.
+    """
+    if len(track.t) < 2:
+        raise ValueError(f"track {track.ped_id}: a spline needs 2 annotations, got {len(track.t)}")
+    return make_interp_spline(
+        np.asarray(track.t, float), np.asarray(track.xy, float), k=min(3, len(track.t) - 1)
+    )
+
+
 def resample_track(
     track: Track,
     dt: float = 0.1,
@@ -412,7 +427,7 @@ def resample_track(
         xy = np.repeat(xy_obs, len(t), axis=0)
         vel = np.zeros_like(xy)
     else:
-        spline = make_interp_spline(t_obs, xy_obs, k=min(3, len(t_obs) - 1))
+        spline = track_spline(track)
         tc = np.clip(t, t_obs[0], t_obs[-1])
         xy = spline(tc)
         vel = spline.derivative()(tc)
