@@ -32,6 +32,7 @@ HOTEL_START = (0.5, -10.0)  # across the whole sidewalk, past the bench and a po
 HOTEL_GOAL = (-2.0, 4.0)
 ROBOT_RADIUS = 0.2
 TOLERANCE = 0.002  # a path within 0.2% of the optimum
+_OMPL_SEEDED = False
 
 
 def visibility_optimum(start, goal, obstacles=None, robot_radius=ROBOT_RADIUS, n_arc=192):
@@ -103,7 +104,12 @@ def ompl_time_to(target: float, seed: int, time_limit: float) -> tuple[float, fl
     from ompl import geometric as og
     from ompl import util as ou
 
-    ou.RNG.setSeed(seed + 1)
+    global _OMPL_SEEDED
+    if not _OMPL_SEEDED:
+        # OMPL takes a seed only before its first random number; later runs in the same
+        # process continue that stream (so seeds differ per run, but not reproducibly).
+        ou.RNG.setSeed(seed + 1)
+        _OMPL_SEEDED = True
     ou.setLogLevel(ou.LOG_WARN if hasattr(ou, "LOG_WARN") else ou.LogLevel.LOG_WARN)
     obstacles = hotel_obstacles()
     space = ob.RealVectorStateSpace(2)
@@ -195,8 +201,18 @@ def tick_benchmark(
     grow_s = time.perf_counter() - t0
     pos, speed = _walkers(n_humans, rng)
     (_, _), (y0, y1) = HOTEL_BOUNDS
-    times, eng, recosted = [], [], []
+    import jax
+
+    compiles = [0]
+
+    def on_event(name, *args, **kwargs):
+        if name == "/jax/core/compile/backend_compile_duration":
+            compiles[0] += 1
+
+    jax.monitoring.register_event_duration_secs_listener(on_event)
+    times, eng, recosted, compiled = [], [], [], []
     for k in range(n_ticks + warmup):
+        compiles[0] = 0
         pos[:, 1] += 0.1 * speed
         flip = (pos[:, 1] < y0 + 0.5) | (pos[:, 1] > y1 - 0.5)
         speed[flip] *= -1.0
@@ -211,6 +227,7 @@ def tick_benchmark(
             times.append(dt)
             eng.append(engine[0])
             recosted.append(p.last_recosted)
+            compiled.append(compiles[0])
         p.move_robot(0.1)
     times = np.array(times) * 1e3
     return {
@@ -219,6 +236,11 @@ def tick_benchmark(
         "tick_max_ms": float(times.max()),
         "tick_engine_median_ms": float(np.median(eng) * 1e3),
         "tick_recosted_median": float(np.median(recosted)),
+        # XLA compilations inside timed ticks (new engine batch buckets; each is seconds here)
+        "tick_compiles": int(np.sum(compiled)),
+        "tick_median_ms_without_compiles": float(np.median(times[np.array(compiled) == 0]))
+        if np.any(np.array(compiled) == 0)
+        else float("nan"),
         "tick_nodes": int(p.n),
         "tick_edges": int(np.count_nonzero(p.e_alive[: p.m])),
         "nodes_per_s": float(p.n / grow_s),
@@ -267,7 +289,8 @@ def run(
         f"space-time tick ({tick['tick_nodes']} nodes, {tick['tick_edges']} edges, {n_humans} "
         f"pedestrians): median {tick['tick_median_ms']:.1f} ms, p95 {tick['tick_p95_ms']:.1f} ms,"
         f" max {tick['tick_max_ms']:.1f} ms (engine {tick['tick_engine_median_ms']:.1f} ms for "
-        f"{tick['tick_recosted_median']:.0f} re-costed edges); growth "
+        f"{tick['tick_recosted_median']:.0f} re-costed edges; {tick['tick_compiles']} XLA "
+        f"compilations inside timed ticks); growth "
         f"{tick['nodes_per_s']:.0f} nodes/s"
     )
     return out

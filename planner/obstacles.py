@@ -132,6 +132,15 @@ class Polygon:
         b = np.atleast_2d(np.asarray(b, dtype=float))
         if a.shape[0] == 0:
             return np.zeros(0, dtype=bool)
+        # Exact pre-filter: a segment farther than margin from the bounding circle misses.
+        c, rad = self._circle
+        maybe = point_segment_distance(c, a, b) <= rad + margin
+        out = np.zeros(a.shape[0], dtype=bool)
+        if np.any(maybe):
+            out[maybe] = self._hits(a[maybe], b[maybe], margin)
+        return out
+
+    def _hits(self, a: np.ndarray, b: np.ndarray, margin: float) -> np.ndarray:
         pa = self._a[None]
         pb = self._b[None]
         sa = a[:, None, :]

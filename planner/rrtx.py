@@ -159,6 +159,7 @@ class RRTX:
         self._hblocked = np.zeros(0, dtype=np.int64)  # edges blocked by pedestrians
 
         self.Q: list = []
+        self.n_queued = 0  # nodes in Q (the heap also holds stale entries)
         self.Vc: set[int] = set()
 
         # The root, and in space-time its copies at the goal chained by zero-cost waits.
@@ -390,14 +391,22 @@ class RRTX:
 
     def verify_queue(self, v: int) -> None:
         """Alg 13: insert ``v`` into Q, or update its key if it is there."""
+        if not self.inq[v]:
+            self.inq[v] = True
+            self.n_queued += 1
         self.qver[v] += 1
-        self.inq[v] = True
         k = self.key(v)
         heapq.heappush(self.Q, (k[0], k[1], int(self.qver[v]), v))
+        if len(self.Q) > 4 * self.n_queued + 1024:
+            # Lazy deletion leaves stale entries; drop them once they dominate the heap.
+            qver, inq = self.qver, self.inq
+            self.Q = [q for q in self.Q if inq[q[3]] and q[2] == qver[q[3]]]
+            heapq.heapify(self.Q)
 
     def _remove_from_queue(self, v: int) -> None:
         if self.inq[v]:
             self.inq[v] = False
+            self.n_queued -= 1
             self.qver[v] += 1
 
     def verify_orphan(self, v: int) -> None:
@@ -419,6 +428,7 @@ class RRTX:
         _, v = self._top()
         heapq.heappop(self.Q)
         self.inq[v] = False
+        self.n_queued -= 1
         self.qver[v] += 1
         return v
 
@@ -1014,6 +1024,7 @@ def check_invariants(planner: RRTX, *, drained: bool = False, rtol: float = 1e-9
             latest[v] = (k1, k2)
     inq = set(np.flatnonzero(P.inq[:n]).tolist())
     assert inq == set(latest), "queue flags do not match the heap"
+    assert P.n_queued == len(inq), "the queue count is off"
     for v, k in latest.items():
         kv = P.key(v)
         assert k == kv, f"stale key for {v}: {k} vs {kv}"
