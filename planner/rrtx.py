@@ -842,9 +842,10 @@ class RRTX:
             self.reduce_inconsistency()
         return added
 
-    def reduce(self, drain: bool = True) -> None:
-        """Run ``reduce_inconsistency``: to an empty queue (``drain``), or lazily (until the
-        robot's node is consistent, as in the paper's main loop)."""
+    def reduce(self, drain: bool = False) -> None:
+        """Run ``reduce_inconsistency``: lazily by default (until the robot's node is
+        consistent and nothing cheaper is queued, as in the paper's main loop, which is what a
+        replanning tick needs), or to an empty queue with ``drain=True``."""
         self.reduce_inconsistency(drain=drain)
         self._update_robot_target()
 

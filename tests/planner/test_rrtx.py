@@ -277,3 +277,70 @@ def test_random_scenes(seed, spacetime, ops):
             p.grow(20)
         check_invariants(p)
     assert_optimal(p)
+
+
+def _corruptions():
+    def cost(p):
+        e = int(np.flatnonzero(p.e_alive[: p.m] & np.isfinite(p.e_cost[: p.m]))[5])
+        p.e_cost[e] *= 1.01
+
+    def parent(p):
+        v = int(np.flatnonzero(p.parent[: p.n] >= 0)[3])
+        p.children[p.parent[v]].discard(v)
+
+    def lmc(p):
+        v = int(np.flatnonzero(p.parent[: p.n] >= 0)[7])
+        p.lmc[v] -= 1.0
+
+    def queue(p):
+        p.inq[int(np.flatnonzero(~p.inq[: p.n])[2])] = True
+
+    def neighbours(p):
+        e = int(np.flatnonzero(p.e_orig[: p.m])[4])
+        p.e_alive[e] = False
+
+    return {"cost": cost, "parent": parent, "lmc": lmc, "queue": queue, "neighbours": neighbours}
+
+
+@pytest.mark.parametrize("kind", ["cost", "parent", "lmc", "queue", "neighbours"])
+def test_check_invariants_catches_corruption(kind):
+    p = make(SPACES["plane"], RadialDangerCost(), seed=1, n=150)
+    p.set_humans(np.array([[5.0, 2.0, 0.5]]))
+    p.reduce(drain=True)
+    check_invariants(p, drained=True)
+    _corruptions()[kind](p)
+    with pytest.raises(AssertionError):
+        check_invariants(p, drained=True)
+
+
+@pytest.mark.parametrize("space", SPACES)
+def test_propagate_descendants(space):
+    """Invariant 6: after orphaning a node, its whole former subtree has g = lmc = inf and no
+    parent, V_c is empty, and the subtree's out-neighbours and parents are queued with g = inf."""
+    p = make(SPACES[space], seed=2, n=300)
+    p.reduce(drain=True)
+    kids = np.flatnonzero(p.parent[: p.n] >= 0)
+    sizes = []
+    for v in kids[:50]:
+        stack, sub = [int(v)], set()
+        while stack:
+            u = stack.pop()
+            sub.add(u)
+            stack += list(p.children[u])
+        sizes.append((len(sub), int(v), sub))
+    _, v, sub = max(sizes)
+    assert len(sub) > 3
+    nbrs = set()
+    for u in sub:
+        nbrs |= set(p.e_head[p._out(u)].tolist())
+        nbrs.add(int(p.parent[u]))
+    nbrs -= sub
+    p.verify_orphan(v)
+    p.propagate_descendants()
+    assert not p.Vc and not p.orphan[: p.n].any()
+    for u in sub:
+        assert p.g[u] == np.inf and p.lmc[u] == np.inf and p.parent[u] == -1
+        assert not p.children[u] and not p.inq[u]
+    for u in nbrs:
+        assert p.inq[u] and p.g[u] == np.inf
+    assert_optimal(p)  # and the queue repairs it all
