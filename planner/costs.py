@@ -17,8 +17,6 @@ outside a disc), for tests and demos that should not need JAX.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 __all__ = ["LengthCost", "DangerCost", "RadialDangerCost"]
@@ -51,9 +49,9 @@ class DangerCost:
       ds: discretisation step of the PDI sum (0.1 m).
       combine: several humans, ``"union"`` (default), ``"sum"`` or ``"mean"`` (SPEC §5).
       horizon: future-region horizon ``T_R`` (4 s).
-      n_max: static cap on the sample points per segment; ``None`` picks, per call, the
-        power of two >= ``1 + ceil(L / ds)`` for the batch's longest segment ``L`` (the engine
-        evaluates all ``n_max`` points, masked, so a tight cap is faster; the PDI is the same).
+      n_max: static cap on the sample points per segment (a constant, so that the engine's
+        kernels compile for few shapes; the PDI does not depend on it while
+        ``1 + ceil(L / ds) <= n_max``, i.e. for segments up to 6.3 m at ds = 0.1 m).
       dtype: float dtype of the engine call (``None``: JAX's default; float32 is faster).
 
     ``hd.edge_costs`` pads each batch to power-of-two sizes, so a long run compiles a handful
@@ -67,7 +65,7 @@ class DangerCost:
         ds: float = 0.1,
         combine: str = "union",
         horizon: float = 4.0,
-        n_max: int | None = None,
+        n_max: int = 64,
         dtype=None,
     ):
         import jax
@@ -81,6 +79,8 @@ class DangerCost:
             raise ValueError(f"ds must be > 0, got {ds!r}")
         if combine not in ("union", "sum", "mean"):
             raise ValueError(f"combine must be 'union', 'sum' or 'mean', got {combine!r}")
+        if int(n_max) < 2:
+            raise ValueError(f"n_max must be >= 2, got {n_max!r}")
         if not (np.isfinite(horizon) and horizon > 0):
             raise ValueError(f"horizon must be > 0, got {horizon!r}")
         self.model = model
@@ -135,15 +135,9 @@ class DangerCost:
             ds=self.ds,
             combine=self.combine,
             horizon=self.horizon,
-            n_max=self._n_max(starts, ends),
+            n_max=self.n_max,
         )
         return np.asarray(pdi, dtype=float)
-
-    def _n_max(self, starts: np.ndarray, ends: np.ndarray) -> int:
-        if self.n_max is not None:
-            return int(self.n_max)
-        longest = float(np.max(np.linalg.norm(ends - starts, axis=1)))
-        return _bucket(1 + math.ceil(longest / self.ds), 8)
 
 
 class RadialDangerCost:

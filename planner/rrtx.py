@@ -136,6 +136,7 @@ class RRTX:
         self.max_run = np.zeros(cap)  # longest live running out-edge (skip needless culls)
         self.children: list[set[int]] = []
         self.out_e: list[list[int]] = []
+        self._out_arr: list[np.ndarray | None] = []  # cached np.array(out_e[v])
         self.in_e: list[list[int]] = []
         self.node_index = PointIndex(self.D)
 
@@ -234,6 +235,7 @@ class RRTX:
         self.n += 1
         self.children.append(set())
         self.out_e.append([])
+        self._out_arr.append(None)
         self.in_e.append([])
         self.node_index.add(self.space.embed(x))
         return v
@@ -301,9 +303,10 @@ class RRTX:
             self._pdi_nz = np.concatenate([self._pdi_nz, es[nz]])
         self.edge_index.add(0.5 * (a + b))
         self.max_slen = max(self.max_slen, float(self.e_slen[es].max()))
-        out_e, in_e = self.out_e, self.in_e
+        out_e, in_e, out_arr = self.out_e, self.in_e, self._out_arr
         for e, t, h in zip(es.tolist(), np.asarray(tails).tolist(), np.asarray(heads).tolist()):
             out_e[t].append(e)
+            out_arr[t] = None
             in_e[h].append(e)
         run = ~np.asarray(orig, dtype=bool)
         if np.any(run):
@@ -348,10 +351,21 @@ class RRTX:
             out[near] = self.cost.pdi(a[near], b[near])
         return out
 
+    def _union(self, parts: list, size: int) -> np.ndarray:
+        """Sorted union of index arrays below ``size`` (a mask: cheaper than ``np.unique``)."""
+        mask = np.zeros(size, dtype=bool)
+        for a in parts:
+            mask[a] = True
+        return np.flatnonzero(mask)
+
     def _out(self, v: int) -> np.ndarray:
         """Live edge ids of ``N+(v)``."""
-        es = np.asarray(self.out_e[v], dtype=np.int64)
-        return es[self.e_alive[es]]
+        es = self._out_arr[v]
+        if es is None:
+            es = np.asarray(self.out_e[v], dtype=np.int64)
+            self._out_arr[v] = es
+        # Out-edges die only through culls of v itself, which rewrite the list.
+        return es
 
     def _in(self, v: int) -> np.ndarray:
         """Live edge ids of ``N-(v)`` (dead ids, left by culls at the tail, are dropped here)."""
@@ -394,9 +408,11 @@ class RRTX:
         if not self.inq[v]:
             self.inq[v] = True
             self.n_queued += 1
-        self.qver[v] += 1
-        k = self.key(v)
-        heapq.heappush(self.Q, (k[0], k[1], int(self.qver[v]), v))
+        ver = int(self.qver[v]) + 1
+        self.qver[v] = ver
+        g = float(self.g[v])
+        lmc = float(self.lmc[v])
+        heapq.heappush(self.Q, (lmc if lmc < g else g, g, ver, v))
         if len(self.Q) > 4 * self.n_queued + 1024:
             # Lazy deletion leaves stale entries; drop them once they dominate the heap.
             qver, inq = self.qver, self.inq
@@ -503,6 +519,7 @@ class RRTX:
             self.e_alive[es[drop]] = False
             es = es[~drop]
             self.out_e[v] = es.tolist()
+            self._out_arr[v] = es
         rest = es[~self.e_orig[es]]
         self.max_run[v] = float(self.e_len[rest].max()) if rest.size else 0.0
 
@@ -648,7 +665,7 @@ class RRTX:
             self.propagate_descendants()
         dec = new < old
         if np.any(dec):
-            for v in np.unique(self.e_tail[es[dec]]).tolist():
+            for v in self._union([self.e_tail[es[dec]]], self.n).tolist():
                 self.update_lmc(v)
                 if self.lmc[v] != self.g[v] or self.inq[v]:
                     self.verify_queue(v)
@@ -695,14 +712,14 @@ class RRTX:
             es_h = self._edges_near(c, rad + self.robot_radius)
             a, b = self._segments(es_h)
             near_h.append(es_h[hum.hits(a, b, self.robot_radius)])
-        hb_new = np.unique(np.concatenate(near_h)) if near_h else np.zeros(0, np.int64)
+        hb_new = self._union(near_h, self.m)
         # Danger: only edges near a future region (now) or with a nonzero PDI (before).
         pd_old = self._pdi_nz[self.e_alive[self._pdi_nz]]
         parts = [self._edges_near(c, rad) for c, rad in self.cost.gates()]
-        pd_new = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
+        pd_new = self._union(parts, self.m)
         pd_new = pd_new[~self.e_wait[pd_new]]
         wait = np.flatnonzero(self.e_wait[: self.m])
-        es = np.unique(np.concatenate([hb_old, hb_new, pd_old, pd_new, wait]))
+        es = self._union([hb_old, hb_new, pd_old, pd_new, wait], self.m)
         if es.size:
             self.e_hblock[hb_old] = False
             self.e_hblock[hb_new] = True

@@ -13,7 +13,7 @@ HUMANS = np.array([[0.0, 0.0, 0.3], [2.0, 1.0, 2.0], [1.0, -3.0, -1.0]])
 def _segments(n=3000, seed=0):
     rng = np.random.default_rng(seed)
     a = rng.uniform(-4, 6, (n, 2))
-    return a, a + rng.normal(0, 0.6, (n, 2))
+    return a, a + np.clip(rng.normal(0, 0.6, (n, 2)), -2.0, 2.0)
 
 
 def _outside_gates(cost, a, b):
@@ -29,8 +29,9 @@ def test_danger_cost_is_the_engine_pdi_and_gates_are_sound(model):
     cost = DangerCost(model)
     cost.set_humans(HUMANS)
     pdi = cost.pdi(a, b)
-    _, want = hd.edge_costs(model, a, b, HUMANS, n_max=64)
-    # The adaptive n_max (the batch's longest segment) changes nothing but speed.
+    # Independent of the cap while every segment's points fit (here L < 3.1 m, N <= 32).
+    assert np.all(1 + np.ceil(np.linalg.norm(b - a, axis=1) / 0.1) <= 32)
+    _, want = hd.edge_costs(model, a, b, HUMANS, n_max=32)
     np.testing.assert_allclose(pdi, np.asarray(want), rtol=1e-12, atol=0)
     assert np.count_nonzero(pdi) > 100
     assert np.all(pdi[_outside_gates(cost, a, b)] == 0.0)
@@ -45,6 +46,8 @@ def test_danger_cost_without_humans_is_zero():
 def test_danger_cost_bad_arguments():
     with pytest.raises(ValueError, match="eps"):
         DangerCost(hd.StochasticModel(), eps=-0.1)
+    with pytest.raises(ValueError, match="n_max"):
+        DangerCost(hd.StochasticModel(), n_max=1)
     with pytest.raises(ValueError, match="combine"):
         DangerCost(hd.StochasticModel(), combine="max")
     with pytest.raises(ValueError, match="poses"):
