@@ -45,3 +45,24 @@ __all__ = [
 ]
 
 __version__ = "0.1.0"
+
+# --- BIWI data, fitted models (issue 3; hrdanger/datasets.py, preprocess.py, modelio.py) ---
+from hrdanger.datasets import (  # noqa: E402
+    BiwiSequence,
+    ResampledTrack,
+    Track,
+    data_dir,
+    load_biwi,
+    resample_track,
+)
+from hrdanger.modelio import load_models  # noqa: E402
+
+__all__ += [
+    "BiwiSequence",
+    "ResampledTrack",
+    "Track",
+    "data_dir",
+    "load_biwi",
+    "load_models",
+    "resample_track",
+]

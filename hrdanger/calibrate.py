@@ -42,6 +42,7 @@ norm reached.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -296,7 +297,14 @@ def band_coverage(model, p_hf, n_sigma: float = 3.0, variance: str = "total"):
     Returns:
       ``coverage (Hn,)`` fractions and ``half_width (Hn,)`` medians of ``n_sigma s`` [m].
     """
-    p = jnp.asarray(p_hf)
+    inside, half = _band(model, jnp.asarray(p_hf), float(n_sigma), variance)
+    coverage = np.mean(np.asarray(inside), axis=0, dtype=float)
+    return coverage, np.median(np.asarray(half, dtype=float), axis=0)
+
+
+@functools.partial(jax.jit, static_argnames=("n_sigma", "variance"))
+def _band(model, p, n_sigma: float, variance: str):
+    # One compiled function: evaluated op by op, a GMR's conditional compiles every primitive.
     if isinstance(model, StochasticModel):
         mean, var = model.mean_var(p[..., 0])
         inside = (jnp.abs(p[..., 1] - mean) <= n_sigma * jnp.sqrt(var)) & (p[..., 0] > 0)
@@ -304,6 +312,4 @@ def band_coverage(model, p_hf, n_sigma: float = 3.0, variance: str = "total"):
         model = GMR(model) if isinstance(model, GMM) else model
         mean, var = model.mean_var(p[..., 0], kind=variance)
         inside = jnp.abs(p[..., 1] - mean) <= n_sigma * jnp.sqrt(var)
-    half = n_sigma * jnp.sqrt(var)
-    coverage = np.mean(np.asarray(inside), axis=0, dtype=float)
-    return coverage, np.median(np.asarray(half, dtype=float), axis=0)
+    return inside, n_sigma * jnp.sqrt(var)

@@ -89,9 +89,14 @@ def fit_class_gmm(
     max_iter: int = EM_SETTINGS["max_iter"],
     tol: float = EM_SETTINGS["tol"],
     reg_covar: float = EM_SETTINGS["reg_covar"],
-) -> FitResult:
-    """Best (highest log-likelihood) of ``n_init`` EM runs from k-means seeds ``seed + i``."""
-    best = None
+) -> tuple[FitResult, int]:
+    """Best (highest log-likelihood) of ``n_init`` EM runs from k-means seeds ``seed + i``.
+
+    Returns:
+      The best ``FitResult`` and its seed (``fit_class_gmm(xi, K, n_init=1, seed=that)``
+      reproduces it).
+    """
+    best, best_seed = None, seed
     for i in range(n_init):
         r = fit_gmm(
             xi,
@@ -102,8 +107,8 @@ def fit_class_gmm(
             reg_covar=reg_covar,
         )
         if best is None or float(r.log_likelihood) > float(best.log_likelihood):
-            best = r
-    return best
+            best, best_seed = r, seed + i
+    return best, best_seed
 
 
 def bic_sweep(
@@ -119,15 +124,15 @@ def bic_sweep(
 
     Returns:
       ``fits {K: FitResult}`` and a table ``{"K", "log_likelihood", "bic", "bic_eff", "n_iter",
-      "converged", "n_points", "n_eff", "best_K"}`` (lists indexed like ``k_range``; ``best_K``
-      minimises ``bic_eff``).
+      "converged", "seed", "n_points", "n_eff", "best_K"}`` (lists indexed like ``k_range``;
+      ``seed`` is the winning k-means seed; ``best_K`` minimises ``bic_eff``).
     """
     n = xi.shape[0]
     n_eff = n * dt / ANNOTATION_PERIOD
     fits, rows = {}, []
     for k in k_range:
         t = time.perf_counter()
-        r = fit_class_gmm(xi, int(k), **em)
+        r, best_seed = fit_class_gmm(xi, int(k), **em)
         fits[int(k)] = r
         ll = float(r.log_likelihood)
         p = 6 * int(k) - 1
@@ -139,6 +144,7 @@ def bic_sweep(
                 -2.0 * n_eff * ll + p * np.log(n_eff),
                 int(r.n_iter),
                 bool(r.converged),
+                int(best_seed),
             )
         )
         _log(
@@ -155,6 +161,7 @@ def bic_sweep(
         "bic_eff": list(cols[3]),
         "n_iter": list(cols[4]),
         "converged": list(cols[5]),
+        "seed": list(cols[6]),
         "n_points": int(n),
         "n_eff": float(n_eff),
     }

@@ -1,0 +1,127 @@
+"""SM calibration (SPEC §6): the robust likelihood, parameter recovery, and the Hotel criteria."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+import hrdanger as hd
+from hrdanger import modelio
+from hrdanger.calibrate import band_coverage, calibrate_cv_scale, calibrate_sm, robust_log_pdf
+from hrdanger.datasets import load_biwi
+from hrdanger.fit import EVAL_HORIZONS, calibration_windows
+
+
+def test_robust_log_pdf_matches_scipy():
+    x = np.linspace(-30, 30, 121)
+    var, pi, kappa = 0.3, 0.04, 250.0
+    ref = np.log(
+        (1 - pi) * stats.norm.pdf(x, 0, np.sqrt(var))
+        + pi * stats.norm.pdf(x, 0, np.sqrt(kappa * var))
+    )
+    np.testing.assert_allclose(np.asarray(robust_log_pdf(x, var, pi, kappa)), ref, rtol=1e-12)
+    # Far in the tails the log domain keeps a finite value where the pdf underflows.
+    assert np.isfinite(float(robust_log_pdf(1e3, 1e-4, 1e-3, 2.0)))
+
+
+def _synthetic(rng, sm, n, horizons, pi=0.03, kappa=400.0, s_ln=0.2):
+    h = np.broadcast_to(horizons, (n, len(horizons)))
+    p_ln = sm.v_ln * h + s_ln * h * rng.standard_normal(h.shape)
+    var = np.asarray(sm.lateral_variance(p_ln))
+    scale = np.where(rng.random(h.shape) < pi, np.sqrt(kappa), 1.0)
+    p_lt = np.sqrt(var) * scale * rng.standard_normal(h.shape)
+    return np.stack([p_ln, p_lt], -1)
+
+
+def test_calibration_recovers_generating_parameters():
+    """Data drawn from a known SM + outliers: ML recovers the generating values."""
+    rng = np.random.default_rng(3)
+    truth = hd.StochasticModel(v_ln=1.35, sigma2_lt=0.05, sigma2_v0=0.03)
+    horizons = 0.5 * np.arange(1, 9)
+    p = _synthetic(rng, truth, 2000, horizons)
+    r = calibrate_sm(p, horizons)
+    assert r.grad_norm < 1e-4
+    np.testing.assert_allclose(float(r.model.v_ln), 1.35, rtol=0.01)
+    np.testing.assert_allclose(float(r.model.sigma2_v0), 0.03, rtol=0.15)
+    np.testing.assert_allclose(float(r.model.sigma2_lt), 0.05, rtol=0.25)
+    np.testing.assert_allclose(r.outlier_weight, 0.03, atol=0.01)
+    np.testing.assert_allclose(r.s_ln, 0.2, rtol=0.05)
+    # The loss never ends above where it started, and the history is finite.
+    assert np.all(np.isfinite(r.history)) and r.history[-1] <= r.history[0]
+    # A plain Gaussian ML fit (no outlier component) of the same data is far wider: the reason
+    # for the robust likelihood. Its variance at the 4 s position, in closed form over the
+    # points, is the mean of p_lt^2 / g(p_ln) times g, with g the generating variance shape.
+    g = np.asarray(truth.lateral_variance(p[..., 0]))
+    inflation = np.mean(p[..., 1] ** 2 / g)
+    assert inflation > 5
+    ratio = float(r.model.lateral_variance(5.4)) / float(truth.lateral_variance(5.4))
+    assert 0.8 < ratio < 1.25
+
+
+def test_calibrate_cv_scale_recovers_linear_spread():
+    rng = np.random.default_rng(4)
+    h = np.array([0.5, 1.0, 2.0, 4.0])
+    e = 0.15 * h * rng.standard_normal((4000, 4))
+    e[:100] *= 20.0  # outliers
+    c, pi, _ = calibrate_cv_scale(e, h)
+    np.testing.assert_allclose(c, 0.15, rtol=0.05)
+    assert 0.01 < pi < 0.05
+
+
+def test_band_coverage_hand_worked():
+    sm = hd.StochasticModel(sigma2_v0=0.04)  # sigma(p_ln) is dominated by 0.2 p_ln / 1.2
+    p_ln = np.full((4, 1), 2.4)
+    sd = float(np.sqrt(sm.lateral_variance(2.4)))
+    p_lt = np.array([[0.0], [2.9 * sd], [-3.1 * sd], [3.0 * sd - 1e-9]])
+    cov, half = band_coverage(sm, np.stack([p_ln, p_lt], -1))
+    np.testing.assert_allclose(cov, [0.75])
+    np.testing.assert_allclose(half, [3 * sd])
+    # Behind the person the SM has no band: a miss.
+    cov, _ = band_coverage(sm, np.array([[[-0.1, 0.0]]]))
+    np.testing.assert_allclose(cov, [0.0])
+    # GMR: the band is around the conditional mean.
+    gmm = hd.GMM(
+        weights=jnp.array([1.0]),
+        means=jnp.array([[2.0, 1.0]]),
+        covs=jnp.array([[[1.0, 0.0], [0.0, 0.25]]]),
+    )
+    cov, half = band_coverage(hd.GMR(gmm), np.array([[[2.0, 1.0 + 1.4]], [[2.0, 1.0 + 1.6]]]))
+    np.testing.assert_allclose(cov, [0.5])
+    np.testing.assert_allclose(half, [1.5])
+
+
+def test_calibrate_sm_bad_input():
+    h = np.array([1.0, 2.0])
+    with pytest.raises(ValueError, match="shape"):
+        calibrate_sm(np.zeros((20, 3, 2)), h)
+    bad = np.ones((20, 2, 2))
+    bad[3, 1, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        calibrate_sm(bad, h)
+    with pytest.raises(ValueError, match="at least 10"):
+        calibrate_sm(np.ones((3, 2, 2)), h)
+    with pytest.raises(ValueError, match="horizons must be > 0"):
+        calibrate_sm(np.ones((20, 2, 2)), np.array([0.0, 1.0]))
+
+
+# ---- the real dataset ----------------------------------------------------------------------
+
+
+def test_committed_calibration_meets_the_hotel_criteria(biwi_dir):
+    """Held-out Hotel: coverage >= 95% at 1-4 s, median half-width <= 1.2 m (1 s), 4.5 m (4 s)."""
+    m = modelio.load_models()
+    w = calibration_windows(load_biwi("hotel", biwi_dir), horizons=EVAL_HORIZONS)
+    assert len(w) > 300
+    cov, half = band_coverage(m["sm_calibrated"], w.future_hf)
+    assert np.all(cov >= 0.95), cov
+    assert half[0] <= 1.2 and half[-1] <= 4.5, half
+    # The paper's SM under-covers at 1 s (heading noise): what the calibration fixes.
+    cov_paper, _ = band_coverage(m["sm_paper"], w.future_hf)
+    assert cov_paper[0] < 0.9
+    # Not needlessly wide: the band is at most twice the observed 99th percentile of |p_lt|.
+    assert np.all(half <= 2 * np.percentile(np.abs(w.future_hf[..., 1]), 99, axis=0))
+    # The data ask for an initial lateral-velocity variance (heading error): sigma2_v0 > 0.
+    assert float(m["sm_calibrated"].sigma2_v0) > 0.01
+    assert 1.2 < float(m["sm_calibrated"].v_ln) < 1.6
