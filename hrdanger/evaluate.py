@@ -26,6 +26,8 @@ at the last observation; standing people have no heading and no SM):
 - **Band coverage / width**: fraction of true positions within 3 standard deviations of the
   lateral mean at the true ``p_ln`` (GMR and GMM: law-of-total-variance variance), and the
   band's median half-width.
+- The NLL table also has the calibrated SM's full robust density (core + outlier component of
+  :mod:`hrdanger.calibrate`), and the region table the GMR/GMM regions with the total variance.
 - **Region coverage**: fraction of true positions inside ``hd.future_region(model, pose,
   horizon=4.0)`` (the region that gates the planner's danger; GMR/GMM regions use the engine's
   defaults: 1.2 m/s and the paper's Calinon variance), and the region's area.

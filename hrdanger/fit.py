@@ -187,8 +187,7 @@ def fit_models(
 
     Args:
       root: BIWI folder (``None``: ``HRDANGER_DATA``).
-      k_range: components to try (default ``1 .. EM_SETTINGS["k_max"]``); with one value, that
-        ``K`` is used for every class (the refit test does this).
+      k_range: components to try for every class (default ``1 .. EM_SETTINGS["k_max"]``).
       quiet: no progress on stderr.
       em_overrides: replace entries of :data:`EM_SETTINGS` (``n_init``, ``seed``, ...).
 

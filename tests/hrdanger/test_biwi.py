@@ -239,6 +239,7 @@ def eth(biwi_dir):
     return load_biwi("eth", biwi_dir)
 
 
+@pytest.mark.biwi
 def test_real_counts_and_extent(hotel, eth):
     # Counts and ranges stated by the dataset's description (../shared/data/biwi/SOURCE.md).
     assert hotel.obsmat.shape == (6544, 8) and len(hotel.tracks) == 390
@@ -251,6 +252,7 @@ def test_real_counts_and_extent(hotel, eth):
     assert hotel.fps == 25.0 and eth.fps == 15.0
 
 
+@pytest.mark.biwi
 @pytest.mark.parametrize("name", ["hotel", "eth"])
 def test_real_time_base_matches_velocity_columns(name, hotel, eth):
     # The obsmat velocity columns are position differences over 0.4 s; our clock must agree.
@@ -268,6 +270,7 @@ def test_real_time_base_matches_velocity_columns(name, hotel, eth):
     assert abs(np.median(np.concatenate(ratios)) - 1.0) < 0.02
 
 
+@pytest.mark.biwi
 def test_real_homography_order_and_obstacles(hotel, eth):
     for seq in (hotel, eth):
         mask = seq.obstacle_mask()
@@ -295,6 +298,7 @@ def test_real_homography_order_and_obstacles(hotel, eth):
     assert eth.reference_image().shape == (480, 640, 3)
 
 
+@pytest.mark.biwi
 def test_real_resampled_hotel_tracks_share_ticks(hotel):
     for tr in list(hotel.tracks.values())[:50]:
         r = resample_track(tr)

@@ -109,6 +109,7 @@ def test_calibrate_sm_bad_input():
 # ---- the real dataset ----------------------------------------------------------------------
 
 
+@pytest.mark.biwi
 def test_committed_calibration_meets_the_hotel_criteria(biwi_dir):
     """Held-out Hotel: coverage >= 95% at 1-4 s, median half-width <= 1.2 m (1 s), 4.5 m (4 s)."""
     m = modelio.load_models()

@@ -80,6 +80,7 @@ def result(biwi_dir):
     return ev.evaluate(biwi_dir, m, modelio.load_summary()["calibration"]["fitted"])
 
 
+@pytest.mark.biwi
 def test_evaluation_numbers(result, biwi_dir):
     h = result["horizons_s"]
     assert h == [1.0, 2.0, 3.0, 4.0]
@@ -111,6 +112,7 @@ def test_evaluation_numbers(result, biwi_dir):
     assert result["n_windows_walking"] < result["n_windows_all"]
 
 
+@pytest.mark.biwi
 def test_markdown_and_main(result, biwi_dir, tmp_path, capsys):
     md = ev.to_markdown(result)
     for name in ev.MODEL_NAMES:

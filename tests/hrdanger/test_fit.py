@@ -6,6 +6,7 @@ import filecmp
 import json
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -65,7 +66,7 @@ def test_combined_models_follow_the_class_counts(summary):
     # The class-weighted GMR density integrates to one over p_lt (a conditional density).
     p_lt = np.linspace(-15, 15, 60001)
     for p_ln in (0.5, 3.0, 6.0):
-        dens = np.asarray(m["gmr"].pdf(p_lt, p_ln))
+        dens = np.asarray(jax.jit(m["gmr"].pdf)(p_lt, p_ln))
         np.testing.assert_allclose(np.trapezoid(dens, p_lt), 1.0, rtol=1e-6)
     # The summary's components match the stored GMMs, and the BIC choice is its minimum.
     for c in CLASS_NAMES:
@@ -111,6 +112,7 @@ def test_main_rejects_a_missing_data_dir(tmp_path, capsys):
 # ---- the real dataset ----------------------------------------------------------------------
 
 
+@pytest.mark.biwi
 def test_em_reaches_sklearn_from_its_kmeans_init(eth_obs):
     from sklearn.cluster import KMeans
     from sklearn.mixture import GaussianMixture
@@ -133,7 +135,7 @@ def test_em_reaches_sklearn_from_its_kmeans_init(eth_obs):
         )
 
 
-def test_gmr_matches_the_gmr_package(eth_obs):
+def test_gmr_matches_the_gmr_package():
     from gmr import GMM as RefGMM
 
     m = modelio.load_models()
@@ -154,6 +156,7 @@ def test_gmr_matches_the_gmr_package(eth_obs):
             np.testing.assert_allclose(var, cond.covariances[:, 0, 0], rtol=0, atol=1e-9)
 
 
+@pytest.mark.biwi
 def test_refit_reproduces_committed_models(eth_obs, summary, biwi_dir):
     """Refit each class at its committed K (same seeds) and recalibrate the SM."""
     tp, obs = eth_obs
@@ -184,6 +187,7 @@ def test_refit_reproduces_committed_models(eth_obs, summary, biwi_dir):
     )
 
 
+@pytest.mark.biwi
 @pytest.mark.slow
 def test_bic_curve_around_the_choice(eth_obs, summary):
     """The annotation-level BIC of K-1, K, K+1 reproduces the committed curve (class R)."""

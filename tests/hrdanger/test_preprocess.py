@@ -128,6 +128,7 @@ def test_prediction_windows_bad_arguments():
 # ---- the real dataset ----------------------------------------------------------------------
 
 
+@pytest.mark.biwi
 def test_real_eth_training_paths(biwi_dir):
     eth = load_biwi("eth", biwi_dir)
     tp = training_paths(eth)
@@ -144,6 +145,7 @@ def test_real_eth_training_paths(biwi_dir):
     assert 1.1 < np.median(tp.paths[:, -1, 0] / 4.8) < 1.6
 
 
+@pytest.mark.biwi
 def test_real_hotel_prediction_windows(biwi_dir):
     hotel = load_biwi("hotel", biwi_dir)
     w = prediction_windows(hotel)
