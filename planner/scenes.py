@@ -351,7 +351,7 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
 
     Bounds are the extent of all annotated positions, rounded out to 0.1 m (about 7.7 m x 14.6 m).
     The scene clock counts from the first annotated frame at 25 fps, so ``--t0`` picks a moment in
-    the video. The default run crosses the sidewalk at ``t0 = 45 s``, a moment with several people.
+    the video. The default run crosses the sidewalk at ``t0 = 378 s``, the busiest moment on its line.
     """
     from hrdanger.datasets import load_biwi, resample_track
 
@@ -391,7 +391,7 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
         crowd=crowd,
         start=np.array([3.8, -3.5]),
         goal=np.array([-2.8, -3.0]),
-        t0=45.0,
+        t0=378.0,
         time_limit=20.0,
         world_to_image=seq.world_to_image,
         reference_image=image,

@@ -216,12 +216,17 @@ def load_danger_model(name: str):
     if name not in MODELS:
         raise ValueError(f"--model must be one of {', '.join(MODELS)}; got {name!r}")
     loader = getattr(hd, "load_models", None)
+    if loader is None:
+        try:
+            from hrdanger.modelio import load_models as loader
+        except ImportError:
+            loader = None
     models = {}
     if loader is not None:
         try:
             models = loader()
-        except (FileNotFoundError, ValueError, OSError):
-            models = {}
+        except (FileNotFoundError, KeyError, ValueError, OSError):
+            models = {}  # no fitted models yet: the SM falls back to the paper's parameters
     if name == "sm":
         return models.get("sm_paper", hd.StochasticModel())
     if name not in models:

@@ -250,7 +250,7 @@ class RerunViewer:
             padded[:h] = sensed_poses
             reg = np.asarray(self._regions(padded))[:h]
             reg = np.concatenate([reg, reg[:, :1]], axis=1).astype(np.float32)
-            rec.log("world/regions", rr.LineStrips2D(reg, colors=[(240, 90, 60)], radii=0.015))
+            rec.log("world/regions", rr.LineStrips2D(reg, colors=[(240, 90, 60, 150)], radii=0.01))
         else:
             rec.log("world/regions", rr.Clear(recursive=False))
         if self._field is not None:
@@ -269,14 +269,14 @@ class RerunViewer:
         has = parent >= 0
         tree = np.stack([states[has, :2], states[parent[has], :2]], axis=1).astype(np.float32)
         rec.log(
-            "world/graph/tree", rr.LineStrips2D(tree, colors=[(110, 130, 190, 130)], radii=0.006)
+            "world/graph/tree", rr.LineStrips2D(tree, colors=[(110, 130, 190, 90)], radii=0.005)
         )
         if state.k % self.graph_every == 0:
             edges = np.asarray(snap["edges"])
             seg = np.stack([states[edges[:, 0], :2], states[edges[:, 1], :2]], axis=1)
             rec.log(
                 "world/graph/edges",
-                rr.LineStrips2D(seg.astype(np.float32), colors=[(80, 95, 130, 40)], radii=0.003),
+                rr.LineStrips2D(seg.astype(np.float32), colors=[(80, 95, 130, 25)], radii=0.003),
             )
         if len(state.plan):
             rec.log(
@@ -302,3 +302,30 @@ class RerunViewer:
             self.rec.flush(timeout_sec=30.0)
             if self.mode == "save":
                 self.rec.disconnect()
+
+
+def save_screenshot(rrd: str | Path, png: str | Path, t: float | None = None, port: int = 9877):
+    """A headless viewer's screenshot of a saved run at ``sim_time = t`` (default: the end).
+
+    Needs a Vulkan driver (a software one works: Debian ``mesa-vulkan-drivers`` and
+    ``libvulkan1``). The viewer is started with the ``rerun`` executable beside this Python.
+    """
+    import sys
+    import time as _time
+
+    import rerun.experimental as rx
+
+    exe = Path(sys.executable).parent / "rerun"
+    client = rx.ViewerClient.spawn(
+        headless=True, port=port, executable_path=str(exe) if exe.exists() else None
+    )
+    try:
+        client.open(str(Path(rrd).resolve()))
+        state = client.get_state()
+        end = state.recordings[0].timelines[0].end / 1e9 if state.recordings else 0.0
+        client.set_time("sim_time", duration=end if t is None else t, play_state="paused")
+        _time.sleep(2.0)  # let the software rasteriser paint the chunks it fetched
+        client.save_screenshot(str(Path(png).resolve()))
+    finally:
+        client.quit()
+    return Path(png)

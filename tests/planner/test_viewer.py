@@ -3,7 +3,6 @@
 import ctypes.util
 import glob
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -115,30 +114,12 @@ def _software_vulkan() -> bool:
 def test_headless_screenshot(recorded, tmp_path):
     import matplotlib.image as mpimg
 
-    _, path = recorded
-    # The rerun CLI installed beside this interpreter (the venv), else the one on PATH.
-    local = Path(sys.executable).parent / "rerun"
-    exe = str(local) if local.exists() else shutil.which("rerun")
-    if exe is None:
-        pytest.skip("the rerun CLI is not installed")
-    shot = tmp_path / "shot.png"
-    subprocess.run(
-        [
-            exe,
-            "--headless",
-            str(path),
-            "--renderer",
-            "vulkan",
-            "--screenshot-to",
-            str(shot),
-            "--window-size",
-            "1280x720",
-        ],
-        check=True,
-        timeout=120,
-        capture_output=True,
-    )
+    if not (Path(sys.executable).parent / "rerun").exists() and shutil.which("rerun") is None:
+        pytest.skip("the rerun viewer executable is not installed")
+    result, path = recorded
+    shot = viewer.save_screenshot(path, tmp_path / "shot.png", t=1.0, port=9878)
     img = mpimg.imread(shot)
     assert img.shape[0] >= 720 and img.shape[1] >= 1280
-    # Not a blank frame: the map, the path and the plots make many distinct colours.
-    assert np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0).shape[0] > 50
+    # Not a blank frame: the map, the path, the heat map and the plots make many colours.
+    colours = np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+    assert colours.shape[0] > 50
