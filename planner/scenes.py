@@ -351,7 +351,8 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
 
     Bounds are the extent of all annotated positions, rounded out to 0.1 m (about 7.7 m x 14.6 m).
     The scene clock counts from the first annotated frame at 25 fps, so ``--t0`` picks a moment in
-    the video. The default run crosses the sidewalk at ``t0 = 378 s``, the busiest moment on its line.
+    the video. The default run crosses the sidewalk at ``t0 = 378 s``, the busiest moment on its
+    line.
     """
     from hrdanger.datasets import load_biwi, resample_track
 
