@@ -137,6 +137,7 @@ class RRTX:
         self.children: list[set[int]] = []
         self.out_e: list[list[int]] = []
         self._out_arr: list[np.ndarray | None] = []  # cached np.array(out_e[v])
+        self._in_arr: list[np.ndarray | None] = []  # cached np.array(in_e[v])
         self.in_e: list[list[int]] = []
         self.node_index = PointIndex(self.D)
 
@@ -236,6 +237,7 @@ class RRTX:
         self.children.append(set())
         self.out_e.append([])
         self._out_arr.append(None)
+        self._in_arr.append(None)
         self.in_e.append([])
         self.node_index.add(self.space.embed(x))
         return v
@@ -303,11 +305,12 @@ class RRTX:
             self._pdi_nz = np.concatenate([self._pdi_nz, es[nz]])
         self.edge_index.add(0.5 * (a + b))
         self.max_slen = max(self.max_slen, float(self.e_slen[es].max()))
-        out_e, in_e, out_arr = self.out_e, self.in_e, self._out_arr
+        out_e, in_e, out_arr, in_arr = self.out_e, self.in_e, self._out_arr, self._in_arr
         for e, t, h in zip(es.tolist(), np.asarray(tails).tolist(), np.asarray(heads).tolist()):
             out_e[t].append(e)
             out_arr[t] = None
             in_e[h].append(e)
+            in_arr[h] = None
         run = ~np.asarray(orig, dtype=bool)
         if np.any(run):
             rt = np.asarray(tails)[run]
@@ -369,11 +372,14 @@ class RRTX:
 
     def _in(self, v: int) -> np.ndarray:
         """Live edge ids of ``N-(v)`` (dead ids, left by culls at the tail, are dropped here)."""
-        es = np.asarray(self.in_e[v], dtype=np.int64)
+        es = self._in_arr[v]
+        if es is None:
+            es = np.asarray(self.in_e[v], dtype=np.int64)
         live = self.e_alive[es]
         if not live.all():
             es = es[live]
             self.in_e[v] = es.tolist()
+        self._in_arr[v] = es
         return es
 
     def _edges_near(self, center: np.ndarray, radius: float) -> np.ndarray:
