@@ -159,7 +159,7 @@ def tick_benchmark(
     n_humans: int,
     seed: int,
     model=None,
-    warmup: int = 5,
+    warmup: int = 20,
     dtype="float32",
     epsilon: float = 0.05,
     gamma: float | None = None,

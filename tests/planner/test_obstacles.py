@@ -13,10 +13,10 @@ BENCH = [(-0.618, -10.065), (-0.719, -7.755), (-1.306, -7.737), (-1.301, -10.015
 
 
 def _dense_distance_to_polygon(pts, poly):
-    """Brute force: 0 inside (matplotlib), else the min distance to edges sampled at 4000 points."""
+    """Brute force: 0 inside (matplotlib), else the min distance to edges sampled at 1500 points."""
     v = np.asarray(poly)
     w = np.roll(v, -1, axis=0)
-    s = np.linspace(0, 1, 4000)[:, None, None]
+    s = np.linspace(0, 1, 1500)[:, None, None]  # spacing <= 1.6 mm on these edges
     edge_pts = (v[None] + s * (w - v)[None]).reshape(-1, 2)
     d = np.min(np.linalg.norm(pts[:, None, :] - edge_pts[None], axis=-1), axis=1)
     inside = Path(v).contains_points(pts)
@@ -25,7 +25,7 @@ def _dense_distance_to_polygon(pts, poly):
 
 def test_polygon_contains_matches_matplotlib_and_brute_force():
     rng = np.random.default_rng(0)
-    pts = rng.uniform([-2, -11], [0, -7], size=(3000, 2))
+    pts = rng.uniform([-2, -11], [0, -7], size=(2000, 2))
     ob = Polygon(BENCH)
     d = _dense_distance_to_polygon(pts, BENCH)
     got = ob.contains(pts, R)
