@@ -278,6 +278,27 @@ def _fmt_row(name, values, fmt):
     return f"| {name} | " + " | ".join(fmt.format(v) for v in values) + " |"
 
 
+def _summary(res: dict) -> list[str]:
+    """A paragraph of the key numbers (for the README)."""
+    pct = lambda xs: "/".join(f"{100 * x:.0f}" for x in xs)  # noqa: E731
+    cal, paper = res["band_coverage"]["SM calibrated"], res["band_coverage"]["SM paper"]
+    half = res["band_half_width"]["SM calibrated"]
+    cv = res["ade_fde"]["all"]["CV"]["model_speed"]
+    obs = res["ade_fde"]["all"]["SM calibrated"]["observed_speed"]
+    reg = res["region_coverage"]
+    return [
+        "Trained on BIWI ETH and tested on Hotel, the calibrated linear stochastic model's",
+        f"3-sigma band holds {pct(cal)}% of the true positions of walking people at 1/2/3/4 s",
+        f"(the paper's parameters: {pct(paper)}%) with a median half-width of {half[0]:.2f} m at",
+        f"1 s and {half[-1]:.2f} m at 4 s. The constant-velocity anchor reaches ADE/FDE",
+        f"{cv[0]:.2f}/{cv[1]:.2f} m over 4.8 s (published: 0.32/0.61 m); the mean paths of",
+        f"all models, timed with the observed speed, give {obs[0]:.2f}/{obs[1]:.2f} m (their",
+        "lateral means add nothing to a straight line). The GMR and GMM future regions with the",
+        f"paper's Calinon variance hold only {pct(reg['GMR'])}% of the true positions; with",
+        f"the total variance {pct(reg['GMR (total variance)'])}%.",
+    ]
+
+
 def to_markdown(res: dict) -> str:
     """The evaluation tables as Markdown (docs/results/evaluation.md)."""
     h = res["horizons_s"]
@@ -291,6 +312,10 @@ def to_markdown(res: dict) -> str:
         f"Hotel prediction windows: {res['n_windows_all']} (8 observed + 12 future annotations,",
         f"stride 0.4 s); {res['n_windows_walking']} of people walking (>= 0.5 m/s) at the last",
         "observation. Probabilistic metrics use the walking windows; ADE/FDE all windows.",
+        "",
+        "## Summary",
+        "",
+        *_summary(res),
         "",
         "## Conditional lateral NLL, -log f(p_lt | true p_ln) [nats], mean (median)",
         "",
