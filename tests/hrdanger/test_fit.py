@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import filecmp
 import json
+import shutil
 from pathlib import Path
 
 import jax
@@ -99,6 +100,35 @@ def test_save_load_roundtrip_and_deterministic_bytes(tmp_path):
     assert modelio.load_summary(tmp_path / "a") == {"note": "test"}
     with pytest.raises(FileNotFoundError, match="models.npz missing"):
         modelio.load_models(tmp_path / "nothing")
+
+
+def test_main_writes_output_and_package_copy(tmp_path, monkeypatch, capsys):
+    """The command line's file handling, with the (minutes-long) fit replaced by a stub."""
+    g = hd.GMM(weights=jnp.array([1.0]), means=jnp.zeros((1, 2)), covs=jnp.eye(2)[None])
+    parts = {
+        "sm_paper": hd.StochasticModel(),
+        "sm_calibrated": hd.StochasticModel(v_ln=1.4),
+        "class_gmms": {c: g for c in CLASS_NAMES},
+        "counts": {"S": 1, "R": 2, "L": 3},
+    }
+    seen = {}
+
+    def stub(root, **kw):
+        seen.update(kw, root=root)
+        return parts, {"stub": True}
+
+    monkeypatch.setattr(fit, "fit_models", stub)
+    monkeypatch.setattr(modelio, "package_models_dir", lambda: tmp_path / "pkg")
+    out = tmp_path / "out"
+    assert fit.main(["--data-dir", "D", "--out", str(out), "--k-max", "3", "--quiet"]) == 0
+    assert seen["root"] == "D" and seen["k_max"] == 3 and seen["n_init"] == 3
+    for name in modelio.MODEL_FILES:
+        assert filecmp.cmp(out / name, tmp_path / "pkg" / name, shallow=False)
+    assert float(modelio.load_models(out)["sm_calibrated"].v_ln) == 1.4
+    assert str(out / "models.npz") in capsys.readouterr().out
+    shutil.rmtree(tmp_path / "pkg")
+    assert fit.main(["--out", str(tmp_path / "o2"), "--no-package-copy", "--quiet"]) == 0
+    assert not (tmp_path / "pkg").exists() and (tmp_path / "o2" / "summary.json").is_file()
 
 
 def test_main_rejects_a_missing_data_dir(tmp_path, capsys):
