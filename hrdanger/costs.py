@@ -25,12 +25,27 @@ from hrdanger.danger import (
     DEFAULT_N_MAX,
     _model_kind,
     _safe_norm,
+    loop_unroll,
     pdi_gmm_line,
+    pdi_points_sum,
     point_danger,
+    sample_count,
     sample_points,
 )
-from hrdanger.frames import to_human_frame
-from hrdanger.regions import DEFAULT_HORIZON, region_polygon, segment_hits_polygon
+from hrdanger.regions import DEFAULT_HORIZON, region_polygon, segment_hits_polygon_xy
+
+
+def _frames_xy(starts, ends, humans):
+    """Segment end points in the humans' frames as separate ``(...)`` coordinate arrays.
+
+    ``starts, ends (..., 2)`` and ``humans (..., 3)`` broadcast; nothing is stacked on a
+    trailing axis of size 2, which keeps the hot loops vectorised.
+    """
+    c, s = jnp.cos(humans[..., 2]), jnp.sin(humans[..., 2])
+    ax, ay = starts[..., 0] - humans[..., 0], starts[..., 1] - humans[..., 1]
+    bx, by = ends[..., 0] - humans[..., 0], ends[..., 1] - humans[..., 1]
+    return c * ax + s * ay, -s * ax + c * ay, c * bx + s * by, -s * bx + c * by
+
 
 COMBINE = ("union", "sum", "mean")
 
@@ -47,10 +62,15 @@ def union_probability(p, axis: int):
     Every term is non-negative, so small probabilities keep full relative precision and a
     single human gives back exactly its own ``p``.
     """
+    # A static Python loop over the (small) human axis: elementwise and fused by XLA, where a
+    # cumprod would lower to a slow windowed reduction.
     p = jnp.moveaxis(p, axis, 0)
-    surv = jnp.cumprod(1.0 - p, axis=0)
-    before = jnp.concatenate([jnp.ones_like(surv[:1]), surv[:-1]], axis=0)
-    return jnp.sum(p * before, axis=0)
+    union = jnp.zeros_like(p[0])
+    survive = jnp.ones_like(p[0])
+    for h in range(p.shape[0]):
+        union = union + p[h] * survive
+        survive = survive * (1.0 - p[h])
+    return union
 
 
 def _trapezoid_weights(mask, n):
@@ -67,13 +87,14 @@ def _kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, combine, 
     kind = _model_kind(model)
     dtype = starts.dtype
     poly = region_polygon(model, horizon).astype(dtype)
-    a = to_human_frame(starts[:, None, :], humans[None, :, :])  # (E, H, 2)
-    b = to_human_frame(ends[:, None, :], humans[None, :, :])
-    gate = segment_hits_polygon(a, b, poly) & human_mask[None, :]  # (E, H)
+    a_ln, a_lt, b_ln, b_lt = _frames_xy(starts[:, None, :], ends[:, None, :], humans[None])
+    gate = segment_hits_polygon_xy(a_ln, a_lt, b_ln, b_lt, poly) & human_mask[None, :]  # (E, H)
     length = _safe_norm(ends - starts)
     n_active = jnp.maximum(jnp.sum(human_mask), 1).astype(dtype)
 
     if kind == "gmm":
+        a = jnp.stack([a_ln, a_lt], -1)
+        b = jnp.stack([b_ln, b_lt], -1)
         per_h = jnp.where(gate, pdi_gmm_line(model, a, b), 0.0)  # (E, H)
         total = jnp.sum(per_h, axis=1)
         if combine == "sum":
@@ -84,7 +105,7 @@ def _kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, combine, 
             # Union of the eps-box probabilities p_h ~ (2 eps)^2 f_h along the segment: the exact
             # closed-form sum minus a quadrature of the (second-order) overlap correction
             # sum_h p_h - union(p); the correction vanishes identically for one human.
-            pts, mask, _, n = sample_points(a, b, ds, n_max)  # (E, H, N, 2)
+            pts, mask, _, n = sample_points(a, b, ds, n_max)  # (E, H, N, 2): GMM, not hot
             area = (2.0 * eps) ** 2
             p = jnp.minimum(area * model.pdf(pts), 1.0)
             p = jnp.where(gate[..., None] & mask, p, 0.0)
@@ -92,19 +113,137 @@ def _kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, combine, 
             w = _trapezoid_weights(mask[:, 0], n[:, 0])
             pdi = jnp.maximum(total - length * jnp.sum(w * corr, axis=-1) / area, 0.0)
     else:
-        pts, mask, _, _ = sample_points(a, b, ds, n_max)  # (E, H, N, 2)
-        di = point_danger(model, pts[..., 0], pts[..., 1], eps)
-        di = jnp.where(gate[..., None] & mask, di, 0.0)  # (E, H, N)
+        # gated-out pairs are moved far behind their human, where the danger is exactly 0
+        far = jnp.asarray(-1e6, a_ln.dtype)
+        a_ln, b_ln = jnp.where(gate, a_ln, far), jnp.where(gate, b_ln, far)
         if combine == "union":
-            pdi = jnp.sum(union_probability(di, axis=1), axis=-1)
+            pdi = pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max, combine_axis=1)
         else:
-            pdi = jnp.sum(di, axis=(1, 2))
+            pdi = jnp.sum(pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max), axis=1)
             if combine == "mean":
                 pdi = pdi / n_active
     return length * (1.0 + pdi), pdi
 
 
 edge_costs_kernel = jax.jit(_kernel, static_argnames=("combine", "n_max"))
+
+
+@jax.jit
+def _gate_kernel(poly, starts, ends, humans, human_mask):
+    """``(E, H)`` whether each segment meets each (counted) human's region."""
+    a_ln, a_lt, b_ln, b_lt = _frames_xy(starts[:, None, :], ends[:, None, :], humans[None])
+    return segment_hits_polygon_xy(a_ln, a_lt, b_ln, b_lt, poly) & human_mask[None, :]
+
+
+def _pair_kernel(
+    model,
+    starts,
+    ends,
+    humans,
+    e_idx,
+    h_idx,
+    c_idx,
+    valid,
+    eps,
+    ds,
+    n_active,
+    combine,
+    n_max,
+    n_edges,
+):
+    """SM/GMR path danger of the gated (edge, human) pairs only, reduced onto their edges.
+
+    Args:
+      e_idx, h_idx: ``(P,)`` edge and human of each pair (sorted by edge); ``c_idx`` the
+        edge's index among the ``n_edges`` (static) edges that have any pair; ``valid`` masks
+        padding.
+
+    Returns:
+      ``(n_edges,)`` PDI of the edges with pairs. The union is accumulated as
+      ``sum_h log(1 - DI_h)`` per sample slot (a sorted segment sum over each edge's pairs),
+      then ``1 - exp(.)``: exact for one human to rounding.
+    """
+    a_ln, a_lt, b_ln, b_lt = _frames_xy(starts[e_idx], ends[e_idx], humans[h_idx])  # (P,)
+    if combine != "union":
+        per_pair = jnp.where(
+            valid, pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max), 0
+        )
+        pdi = jax.ops.segment_sum(per_pair, c_idx, num_segments=n_edges, indices_are_sorted=True)
+        return pdi / n_active if combine == "mean" else pdi
+    d_ln, d_lt = b_ln - a_ln, b_lt - a_lt
+    sq = d_ln * d_ln + d_lt * d_lt
+    pos = sq > 0
+    n = sample_count(jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0), ds, n_max)
+    step = 1.0 / jnp.maximum(n - 1.0, 1.0)
+
+    def body(i, pdi):
+        t = i * step
+        di = point_danger(model, a_ln + t * d_ln, a_lt + t * d_lt, eps)
+        log_miss = jnp.log1p(-jnp.where((i < n) & valid, di, 0.0))
+        acc = jax.ops.segment_sum(log_miss, c_idx, num_segments=n_edges, indices_are_sorted=True)
+        return pdi - jnp.expm1(acc)
+
+    pdi = jnp.zeros((n_edges,), a_ln.dtype)
+    return jax.lax.fori_loop(0, n_max, body, pdi, unroll=loop_unroll(model, n_max))
+
+
+_region_polygon_jit = jax.jit(region_polygon)
+pair_kernel = jax.jit(_pair_kernel, static_argnames=("combine", "n_max", "n_edges"))
+
+
+def _compact_polygon(poly: np.ndarray) -> np.ndarray:
+    """Drop repeated vertices of a padded polygon, then pad to a power-of-two vertex count."""
+    keep = np.r_[True, np.any(poly[1:] != poly[:-1], axis=1)]
+    if keep.sum() > 1 and np.all(poly[0] == poly[-1]):
+        keep[-1] = False
+    v = poly[keep]
+    m = bucket_size(len(v), minimum=4)
+    return np.concatenate([v, np.repeat(v[-1:], m - len(v), axis=0)])
+
+
+def _gated_costs(model, s_p, e_p, h_p, m_p, eps, ds, horizon, combine, n_max):
+    """Eager two-pass evaluation: gate every pair, then evaluate only the gated pairs.
+
+    Returns NumPy ``(cost, pdi)`` over the padded edges.
+    """
+    poly = np.asarray(_region_polygon_jit(model, horizon)).astype(s_p.dtype)
+    poly = _compact_polygon(poly)
+    gate = np.asarray(_gate_kernel(poly, s_p, e_p, h_p, m_p))
+    e_idx, h_idx = np.nonzero(gate)  # sorted by edge
+    n = len(e_idx)
+    first = np.r_[True, e_idx[1:] != e_idx[:-1]] if n else np.zeros(0, bool)
+    edges = e_idx[first]
+    c_idx = np.cumsum(first) - 1
+    p_pad = bucket_size(n, minimum=256)
+    c_pad = bucket_size(len(edges), minimum=256)
+    ei = np.zeros(p_pad, np.int32)
+    hi = np.zeros(p_pad, np.int32)
+    ci = np.full(p_pad, c_pad - 1, np.int32)  # padding pairs land on an unused last slot
+    valid = np.zeros(p_pad, bool)
+    ei[:n], hi[:n], ci[:n], valid[:n] = e_idx, h_idx, c_idx, True
+    if len(edges) == c_pad:  # no spare slot: padding pairs are masked to zero danger anyway
+        ci[n:] = c_pad - 1
+    n_active = np.asarray(max(int(m_p.sum()), 1), s_p.dtype)
+    pdi_c = pair_kernel(
+        model,
+        s_p,
+        e_p,
+        h_p,
+        ei,
+        hi,
+        ci,
+        valid,
+        eps,
+        ds,
+        n_active,
+        combine=combine,
+        n_max=n_max,
+        n_edges=c_pad,
+    )
+    pdi = np.zeros(s_p.shape[0], s_p.dtype)
+    pdi[edges] = np.asarray(pdi_c)[: len(edges)]
+    length = np.sqrt(np.sum((e_p - s_p) ** 2, axis=1, dtype=s_p.dtype))
+    return length * (1 + pdi), pdi
 
 
 def _float_dtype(x):
@@ -131,6 +270,7 @@ def edge_costs(
     human_mask=None,
     n_max: int = DEFAULT_N_MAX,
     pad: bool | None = None,
+    gated: bool = True,
 ):
     """Danger-aware costs of world-frame straight segments (SPEC §5, §7).
 
@@ -157,6 +297,10 @@ def edge_costs(
       n_max: static cap on the sample points per segment.
       pad: pad ``E`` and ``H`` to power-of-two buckets (default: when the inputs are concrete and
         not sharded). Sharded inputs (along the edge axis) keep their sharding.
+      gated: on the padded (eager) path, first gate every pair against the regions, then
+        evaluate the SM/GMR danger of the gated pairs only (typically a fifth of them): the
+        same numbers as the dense kernel at a fraction of the work. Under ``jit``/``grad`` and
+        for sharded inputs the dense kernel runs.
 
     Returns:
       ``(cost (...), pdi (...))``.
@@ -204,9 +348,12 @@ def edge_costs(
         e_p[:e] = np.asarray(ends, dtype).reshape(-1, 2)
         h_p[:h] = np.asarray(humans, dtype)
         m_p[:h] = True if human_mask is None else np.asarray(human_mask, bool)
-        cost, pdi = edge_costs_kernel(
-            model, s_p, e_p, h_p, m_p, *scalars, combine=combine, n_max=n_max
-        )
+        if gated and _model_kind(model) != "gmm":
+            cost, pdi = _gated_costs(model, s_p, e_p, h_p, m_p, *scalars, combine, n_max)
+        else:
+            cost, pdi = edge_costs_kernel(
+                model, s_p, e_p, h_p, m_p, *scalars, combine=combine, n_max=n_max
+            )
         cost = np.asarray(cost)[:e].reshape(batch_shape)
         pdi = np.asarray(pdi)[:e].reshape(batch_shape)
         # device_put, not jnp.asarray: the latter compiles a staging op for every new shape

@@ -157,6 +157,78 @@ def sample_points(a, b, ds, n_max: int):
     return pts, mask, length, n
 
 
+def sample_points_xy(a_ln, a_lt, b_ln, b_lt, ds, n_max: int):
+    """:func:`sample_points` on separate coordinates, sample axis first.
+
+    Returns ``q_ln, q_lt, mask`` of shape ``(n_max, ...)``. Putting the sample axis in front
+    makes the later sums over it elementwise adds of whole batch vectors, which vectorise on the
+    CPU, where a reduction over a short trailing axis does not.
+    """
+    d_ln, d_lt = b_ln - a_ln, b_lt - a_lt
+    sq = d_ln * d_ln + d_lt * d_lt
+    pos = sq > 0
+    length = jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+    n = sample_count(length, ds, n_max)
+    i = jnp.arange(n_max, dtype=a_ln.dtype).reshape((n_max,) + (1,) * a_ln.ndim)
+    mask = i < n
+    t = jnp.where(mask, i / jnp.maximum(n - 1.0, 1.0), 0.0)
+    return a_ln + t * d_ln, a_lt + t * d_lt, mask
+
+
+def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_axis=None):
+    """``sum_i DI(x_i)`` over the uniform points of each segment (eq. PDI_lin_sto_model).
+
+    A loop over the ``n_max`` sample slots whose every step is elementwise on the batch: no
+    intermediate ``(N, ...)`` array and no reduction over a short axis (both several times
+    slower on the CPU).
+
+    Args:
+      a_ln, a_lt, b_ln, b_lt: ``(...)`` human-frame end points.
+      combine_axis: if given, the per-point danger is first combined over this axis of the batch
+        as a union ``1 - prod (1 - DI)`` (see :func:`hrdanger.costs.union_probability`).
+
+    Returns:
+      ``(...)`` path danger (the ``combine_axis`` removed when given).
+    """
+    d_ln, d_lt = b_ln - a_ln, b_lt - a_lt
+    sq = d_ln * d_ln + d_lt * d_lt
+    pos = sq > 0
+    length = jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+    n = sample_count(length, ds, n_max)
+    step = 1.0 / jnp.maximum(n - 1.0, 1.0)
+
+    def body(i, total):
+        t = i * step
+        di = point_danger(model, a_ln + t * d_ln, a_lt + t * d_lt, eps)
+        di = jnp.where(i < n, di, 0.0)
+        if combine_axis is not None:
+            di = _union_static(di, combine_axis)
+        return total + di
+
+    shape = (
+        n.shape if combine_axis is None else n.shape[:combine_axis] + n.shape[combine_axis + 1 :]
+    )
+    total = jnp.zeros(shape, a_ln.dtype)
+    return jax.lax.fori_loop(0, n_max, body, total, unroll=loop_unroll(model, n_max))
+
+
+def loop_unroll(model, n_max: int) -> int:
+    """Unroll factor of the sample loop: the SM body is small, so unrolling it lets XLA fuse
+    several samples per pass; the GMR/GMM bodies are K-wide and would bloat compilation."""
+    return min(n_max, 8) if isinstance(model, StochasticModel) else 1
+
+
+def _union_static(p, axis: int):
+    """``sum_h p_h prod_{h' < h} (1 - p_h')`` along ``axis`` by a static loop (exact for one)."""
+    p = jnp.moveaxis(p, axis, 0)
+    union = p[0]
+    survive = 1.0 - p[0]
+    for h in range(1, p.shape[0]):
+        union = union + p[h] * survive
+        survive = survive * (1.0 - p[h])
+    return union
+
+
 def pdi_gmm_line(gmm: GMM, a, b):
     """Closed-form line integral ``int_0^1 f_GMM(a + s (b - a)) |b - a| ds`` (eq. PDI_GMM).
 
@@ -221,9 +293,7 @@ def path_danger_index(
     kind = _model_kind(model)
     if kind == "gmm":
         return pdi_gmm_line(model, a, b)
-    pts, mask, _, _ = sample_points(a, b, ds, n_max)
-    di = point_danger(model, pts[..., 0], pts[..., 1], eps)
-    return jnp.sum(jnp.where(mask, di, 0.0), axis=-1)
+    return pdi_points_sum(model, a[..., 0], a[..., 1], b[..., 0], b[..., 1], eps, ds, n_max)
 
 
 path_danger_index_jit = jax.jit(path_danger_index, static_argnames=("n_max",))

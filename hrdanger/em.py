@@ -54,9 +54,20 @@ class FitResult(NamedTuple):
         return -2.0 * n * self.log_likelihood + p * jnp.log(n)
 
 
+def _component_log_pdf_xy(gmm: GMM, x0, x1):
+    """``(n, K)`` component log-densities from coordinate columns, closed-form 2x2 algebra
+    written out per entry (3-9x faster than Cholesky solves on the CPU, TOOLING.md)."""
+    dx = x0[:, None] - gmm.means[:, 0]
+    dy = x1[:, None] - gmm.means[:, 1]
+    c11, c12, c22 = gmm.covs[:, 0, 0], gmm.covs[:, 0, 1], gmm.covs[:, 1, 1]
+    det = c11 * c22 - c12 * c12
+    maha = (c22 * dx * dx - 2.0 * c12 * dx * dy + c11 * dy * dy) / det
+    return -0.5 * (maha + jnp.log(det)) - jnp.log(2.0 * jnp.pi)
+
+
 def e_step(gmm: GMM, xi):
     """Mean log-likelihood and ``(n, K)`` log-responsibilities of ``xi (n, 2)``."""
-    comp = gmm.component_log_pdf(xi) + _safe_log(gmm.weights)
+    comp = _component_log_pdf_xy(gmm, xi[:, 0], xi[:, 1]) + _safe_log(gmm.weights)
     lse = logsumexp(comp, axis=-1)
     return jnp.mean(lse), comp - lse[:, None]
 
@@ -65,12 +76,16 @@ def m_step(xi, resp, reg_covar) -> GMM:
     """Weights, means and centred covariances from ``(n, K)`` responsibilities."""
     eps = jnp.finfo(resp.dtype).eps
     nk = jnp.sum(resp, axis=0) + 10.0 * eps
-    means = resp.T @ xi / nk[:, None]
-    diff = xi[:, None, :] - means[None, :, :]  # (n, K, 2)
-    rd = resp[..., None] * diff
-    covs = jnp.einsum("nki,nkj->kij", rd, diff) / nk[:, None, None]
-    covs = covs + reg_covar * jnp.eye(2, dtype=xi.dtype)
-    return GMM(weights=nk / jnp.sum(nk), means=means, covs=covs)
+    x0, x1 = xi[:, 0], xi[:, 1]
+    m0 = resp.T @ x0 / nk
+    m1 = resp.T @ x1 / nk
+    dx = x0[:, None] - m0  # centred per component: no raw-moment cancellation far from 0
+    dy = x1[:, None] - m1
+    c11 = jnp.sum(resp * dx * dx, axis=0) / nk + reg_covar
+    c12 = jnp.sum(resp * dx * dy, axis=0) / nk
+    c22 = jnp.sum(resp * dy * dy, axis=0) / nk + reg_covar
+    covs = jnp.stack([jnp.stack([c11, c12], -1), jnp.stack([c12, c22], -1)], -2)
+    return GMM(weights=nk / jnp.sum(nk), means=jnp.stack([m0, m1], -1), covs=covs)
 
 
 def _kmeans(xi, k: int, key, n_iter: int = 100):

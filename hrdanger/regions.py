@@ -140,15 +140,30 @@ def segment_hits_polygon(a, b, poly):
     Returns:
       ``(...)`` booleans; touching the boundary counts as meeting.
     """
-    v0 = poly
-    e = jnp.roll(poly, -1, axis=0) - poly
-    nrm = jnp.stack([-e[:, 1], e[:, 0]], -1)  # inward normals of a CCW polygon
-    d = b - a
-    num = jnp.einsum("mi,...mi->...m", nrm, a[..., None, :] - v0)
-    den = jnp.einsum("mi,...i->...m", nrm, d)
-    pos, neg = den > 0, den < 0
-    t = -num / jnp.where(pos | neg, den, 1.0)
-    t_lo = jnp.maximum(0.0, jnp.max(jnp.where(pos, t, -jnp.inf), axis=-1))
-    t_hi = jnp.minimum(1.0, jnp.min(jnp.where(neg, t, jnp.inf), axis=-1))
-    parallel_ok = jnp.all(jnp.where(pos | neg, True, num >= 0), axis=-1)
-    return (t_lo <= t_hi) & parallel_ok
+    return segment_hits_polygon_xy(a[..., 0], a[..., 1], b[..., 0], b[..., 1], poly)
+
+
+def segment_hits_polygon_xy(ax, ay, bx, by, poly):
+    """:func:`segment_hits_polygon` on separate coordinate arrays ``(...)``.
+
+    A static loop over the ``M`` polygon edges keeps every operation elementwise on the batch
+    shape, which XLA fuses into one vectorised loop (reductions over a short trailing axis are
+    several times slower on the CPU).
+    """
+    m = poly.shape[0]
+    dx, dy = bx - ax, by - ay
+    t_lo = jnp.zeros_like(ax)
+    t_hi = jnp.ones_like(ax)
+    ok = jnp.ones(ax.shape, bool)
+    for j in range(m):
+        vx, vy = poly[j, 0], poly[j, 1]
+        nx = -(poly[(j + 1) % m, 1] - vy)  # inward normal of a CCW edge
+        ny = poly[(j + 1) % m, 0] - vx
+        num = nx * (ax - vx) + ny * (ay - vy)
+        den = nx * dx + ny * dy
+        pos, neg = den > 0, den < 0
+        t = -num / jnp.where(pos | neg, den, 1.0)
+        t_lo = jnp.where(pos, jnp.maximum(t_lo, t), t_lo)
+        t_hi = jnp.where(neg, jnp.minimum(t_hi, t), t_hi)
+        ok = ok & (pos | neg | (num >= 0))
+    return ok & (t_lo <= t_hi)

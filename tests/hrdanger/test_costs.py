@@ -134,7 +134,9 @@ def test_gmm_union_discounts_overlap(gmm3):
 
 def test_bucketed_shapes_bound_compilations(rng):
     humans = np.array([[0.0, 0.0, 0.3], [2.0, 1.0, 2.5]])
-    hd.edge_costs(SM, np.zeros((100, 2)), np.ones((100, 2)), humans)  # warm the 128 bucket
+    for _ in range(2):  # warm the 128-edge bucket (and the 256-pair bucket)
+        s = rng.uniform(-2, 2, (100, 2))
+        hd.edge_costs(SM, s, s + 0.5, humans)
     with count_compilations() as n:
         for e in (70, 90, 128, 101):
             s = rng.uniform(-2, 2, (e, 2))
@@ -199,3 +201,13 @@ def test_edge_costs_bad_input(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         hd.edge_costs(SM, **args)
+
+
+@pytest.mark.parametrize("combine", hd.COMBINE)
+def test_gated_two_pass_equals_dense_kernel(scene, gmm3, combine):
+    starts, ends, humans = scene
+    for model in (SM, hd.GMR(gmm3)):
+        c1, p1 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=True)
+        c2, p2 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=False)
+        np.testing.assert_allclose(p1, p2, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(c1, c2, rtol=1e-12, atol=1e-15)
