@@ -51,7 +51,8 @@ def _block(x):
 
 
 def machine() -> str:
-    return f"{platform.machine()} {os.cpu_count()} cores, {platform.processor() or 'cpu'}, jax {jax.__version__} on {jax.default_backend()}"
+    cpu = platform.processor() or platform.machine()
+    return f"{cpu}, {os.cpu_count()} cores, jax {jax.__version__} on {jax.default_backend()}"
 
 
 def _segments(rng, n, lo=0.1, hi=1.5):
@@ -178,10 +179,11 @@ def bench_em(n_points: int, ks, n_iter: int, repeat: int, rng) -> dict:
         res = _block(fit_gmm(xj, k, init=lj, tol=0.0, max_iter=n_iter))
         compile_s = time.perf_counter() - t0
         t_jax = _median_time(
-            lambda: _block(fit_gmm(xj, k, init=lj, tol=0.0, max_iter=n_iter)), repeat
+            lambda xj=xj, k=k, lj=lj: _block(fit_gmm(xj, k, init=lj, tol=0.0, max_iter=n_iter)),
+            repeat,
         )
 
-        def sk_fit():
+        def sk_fit(k=k):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 return GaussianMixture(
@@ -190,7 +192,7 @@ def bench_em(n_points: int, ks, n_iter: int, repeat: int, rng) -> dict:
 
         # scikit-learn's fit includes its k-means: time that apart and subtract it
         t_km = _median_time(
-            lambda: KMeans(k, n_init=1, random_state=np.random.RandomState(0)).fit(x), repeat
+            lambda k=k: KMeans(k, n_init=1, random_state=np.random.RandomState(0)).fit(x), repeat
         )
         t_sk = _median_time(sk_fit, repeat) - t_km
         sk = sk_fit()
