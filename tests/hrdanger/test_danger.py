@@ -91,7 +91,7 @@ def test_pdi_gmm_closed_form_vs_quad(gmm3, rng):
         b = rng.uniform([-1, -2], [5, 2])
         d = b - a
         val, _ = integrate.quad(
-            lambda s: sum(wk * dk.pdf(a + s * d) for wk, dk in zip(w, dens)),
+            lambda s, a=a, d=d: sum(wk * dk.pdf(a + s * d) for wk, dk in zip(w, dens)),
             0,
             1,
             epsabs=0,
