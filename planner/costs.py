@@ -97,7 +97,11 @@ class DangerCost:
         self._gates: list[tuple[np.ndarray, float]] = []
 
     def set_humans(self, poses: np.ndarray) -> None:
-        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        poses = np.asarray(poses, dtype=float)
+        if poses.size == 0:
+            poses = poses.reshape(0, 3)
+        if poses.ndim != 2 or poses.shape[1] != 3:
+            raise ValueError(f"human poses must have shape (H, 3), got {poses.shape}")
         if not np.all(np.isfinite(poses)):
             raise ValueError(f"human poses must be finite, got {poses!r}")
         self._poses = poses

@@ -702,7 +702,11 @@ class RRTX:
         and the danger cost's inputs. Every edge whose cost changes (near the old or new
         rectangles, near the new future regions, or with a nonzero PDI before) is re-costed
         in one batch, and the changes are propagated (module docstring)."""
-        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        poses = np.asarray(poses, dtype=float)
+        if poses.size == 0:
+            poses = poses.reshape(0, 3)
+        if poses.ndim != 2 or poses.shape[1] != 3:
+            raise ValueError(f"set_humans: poses must have shape (H, 3), got {poses.shape}")
         if not np.all(np.isfinite(poses)):
             raise ValueError(f"set_humans: poses must be finite, got {poses!r}")
         self.human_poses = poses.copy()

@@ -227,6 +227,10 @@ def test_bad_arguments():
     p = RRTX(sp, (1, 1), (9, 9))
     with pytest.raises(ValueError, match="poses"):
         p.set_humans(np.array([[1.0, np.inf, 0.0]]))
+    with pytest.raises(ValueError, match="shape"):
+        p.set_humans(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="n"):
+        p.grow(-1)
     with pytest.raises(ValueError, match="remove"):
         p.update_obstacles(remove=[Disc((2, 2), 0.1)])
     with pytest.raises(ValueError, match="dt"):
