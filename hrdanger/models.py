@@ -255,6 +255,10 @@ class GMR:
         var = s_lt2 - s_lnlt**2 / s_ln2
         return beta, mean, var
 
+    def log_pdf(self, p_lt, p_ln):
+        """``(...)`` ``log f_GMR(p_lt | p_ln)`` in the log domain (no underflow in the tails)."""
+        return _conditional_log_pdf(self, p_lt, p_ln)
+
     def pdf(self, p_lt, p_ln):
         """``(...)`` ``f_GMR(p_lt | p_ln)``; ``p_lt`` and ``p_ln`` broadcast."""
         beta, mean, var = self.conditional(p_ln)
@@ -304,7 +308,12 @@ class MixtureGMR:
         return beta, mean, var
 
     def pdf(self, p_lt, p_ln):
+        """``(...)`` ``sum_c w_c f_GMR,c(p_lt | p_ln)``."""
         return sum(w * g.pdf(p_lt, p_ln) for w, g in zip(self.class_weights, self.gmrs))
+
+    def log_pdf(self, p_lt, p_ln):
+        """``(...)`` log of :meth:`pdf`, in the log domain."""
+        return _conditional_log_pdf(self, p_lt, p_ln)
 
     def mean_var(self, p_ln, kind: str = "calinon"):
         """As :meth:`GMR.mean_var` over the flattened class-weighted mixture."""
@@ -315,6 +324,13 @@ class MixtureGMR:
         if kind == "total":
             return mean, total
         raise ValueError(f"kind must be 'calinon' or 'total', got {kind!r}")
+
+
+def _conditional_log_pdf(model, p_lt, p_ln):
+    beta, mean, var = model.conditional(p_ln)
+    p_lt = jnp.asarray(p_lt)[..., None]
+    comp = -0.5 * ((p_lt - mean) ** 2 / var + jnp.log(2.0 * jnp.pi * var))
+    return logsumexp(comp + _safe_log(beta), axis=-1)
 
 
 def combine_gmrs(gmrs: Sequence[GMR], counts) -> MixtureGMR:

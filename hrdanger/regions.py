@@ -21,11 +21,22 @@ DEFAULT_REGION_SPEED = 1.2
 REGION_SAMPLES = 16
 
 
-def region_mean_var(model, p_ln, variance: str = "calinon"):
+DEFAULT_REGION_VARIANCE = "total"
+
+
+def region_mean_var(model, p_ln, variance: str = DEFAULT_REGION_VARIANCE):
     """Mean and variance of the lateral position that shape the region (SPEC §5 choice).
 
-    SM: mean 0 and ``lateral_variance``; GMR/MixtureGMR: the GMR summary path (``variance``
-    ``"calinon"`` as the paper, or ``"total"``); GMM: the GMR of that GMM.
+    SM: mean 0 and ``lateral_variance``; GMR/MixtureGMR: the GMR mean path with the law-of-total-
+    variance variance (default, ``"total"``) or Calinon's ``sum beta^2 shat^2`` (``"calinon"``);
+    GMM: the GMR of that GMM.
+
+    Why ``"total"`` by default (a change of SPEC §5's choice, docs/engine.md): Calinon's summary
+    ignores the spread between the components' means, so for the class-weighted GMR of straight,
+    rightward and leftward walkers its 3-sigma band stays near the straight path and misses the
+    turning branches (on Hotel it holds 67 % of true positions at 1 s and 25 % at 4 s, against
+    100 % and 57 % with the total variance; docs/results/evaluation.md). The gate would then
+    zero the danger of a person about to turn.
     """
     if isinstance(model, StochasticModel):
         return model.mean_var(p_ln)
@@ -67,7 +78,7 @@ def region_polygon(
     *,
     v_ln=None,
     n_sigma: float = 3.0,
-    variance: str = "calinon",
+    variance: str = DEFAULT_REGION_VARIANCE,
     n: int = REGION_SAMPLES,
 ):
     """Human-frame future position region as a convex polygon.
@@ -78,7 +89,8 @@ def region_polygon(
       v_ln: speed that turns the horizon into a length ``v_ln T_R``; defaults to the SM's own
         ``v_ln``, and to 1.2 m/s (the paper's walking speed) for GMM/GMR models.
       n_sigma: half-width of the band in standard deviations (paper: 3).
-      variance: GMR summary variance, ``"calinon"`` or ``"total"``.
+      variance: GMR summary variance, ``"total"`` (default) or ``"calinon"`` (the paper's);
+        see :func:`region_mean_var`.
       n: samples along ``ln`` per side (static).
 
     Returns:
@@ -110,7 +122,7 @@ def future_region(
     *,
     v_ln=None,
     n_sigma: float = 3.0,
-    variance: str = "calinon",
+    variance: str = DEFAULT_REGION_VARIANCE,
 ):
     """Future position region ``R(q_h, theta_h)`` in the world frame (SPEC §5).
 

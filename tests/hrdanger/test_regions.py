@@ -76,3 +76,31 @@ def test_future_region_bad_input():
         hd.future_region(hd.StochasticModel(), jnp.zeros(3), horizon=0.0)
     with pytest.raises(ValueError, match=r"pose must have shape"):
         hd.future_region(hd.StochasticModel(), jnp.zeros(2))
+
+
+def test_default_gmr_region_covers_the_turning_classes():
+    """SPEC §5 choice changed (docs/engine.md): the total-variance region of the class-weighted
+    GMR holds the mean paths of all three classes, where Calinon's summary misses the turns."""
+    models = hd.load_models()
+    gmr = models["gmr"]
+    default = Path(np.asarray(hd.region_polygon(gmr, 4.0)))
+    calinon = Path(np.asarray(hd.region_polygon(gmr, 4.0, variance="calinon")))
+    p = jnp.linspace(0.2, 4.6, 12)
+    for c in "SRL":
+        mean, _ = models[f"gmr_{c}"].mean_var(p)
+        pts = np.stack([np.asarray(p), np.asarray(mean)], -1)
+        assert default.contains_points(pts).all(), c
+    turning = [models[f"gmr_{c}"].mean_var(p)[0] for c in "RL"]
+    missed = [
+        ~calinon.contains_points(np.stack([np.asarray(p), np.asarray(m)], -1)) for m in turning
+    ]
+    assert np.mean(missed) > 0.3
+
+
+def test_gmr_log_pdf_matches_pdf(gmm3):
+    gmr = hd.GMR(gmm3)
+    lt = jnp.linspace(-3, 3, 13)
+    np.testing.assert_allclose(jnp.exp(gmr.log_pdf(lt, 1.7)), gmr.pdf(lt, 1.7), rtol=1e-12)
+    mix = hd.combine_gmrs([gmr, hd.GMR(gmm3)], [1, 3])
+    np.testing.assert_allclose(jnp.exp(mix.log_pdf(lt, 0.4)), mix.pdf(lt, 0.4), rtol=1e-12)
+    assert np.isfinite(float(gmr.log_pdf(60.0, 1.0)))  # far tail: no log(0)
