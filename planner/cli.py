@@ -210,6 +210,14 @@ def cmd_simulate(args) -> int:
         )
         if result.time_no_path > 0:
             print(f"no path to the goal for {result.time_no_path:.1f} s (the robot waited)")
+    if args.rerun == "serve":
+        # The server lives in this process: keep it up until the user is done watching.
+        print("rerun: serving the recording; press Ctrl-C to stop", file=sys.stderr, flush=True)
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            pass
     return 0
 
 

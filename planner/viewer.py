@@ -147,6 +147,7 @@ class RerunViewer:
       path: the ``.rrd`` file for ``save``.
       heatmap_cell: danger grid spacing (m); 0 disables the heat map.
       graph_every: log all graph edges every this many ticks (the tree is logged every tick).
+      web_port: port of the web viewer for ``serve``.
     """
 
     def __init__(
@@ -155,6 +156,7 @@ class RerunViewer:
         path: str | Path | None = None,
         heatmap_cell: float = 0.1,
         graph_every: int = 10,
+        web_port: int = 9090,
     ):
         if mode not in RERUN_MODES[1:]:
             raise ValueError(f"--rerun must be one of {', '.join(RERUN_MODES)}; got {mode!r}")
@@ -163,6 +165,7 @@ class RerunViewer:
         self.mode, self.path = mode, None if path is None else Path(path)
         self.heatmap_cell = heatmap_cell
         self.graph_every = max(1, int(graph_every))
+        self.web_port = int(web_port)
         self.rec = None
         self._trace: list[np.ndarray] = []
         self._field: DangerField | None = None
@@ -184,8 +187,12 @@ class RerunViewer:
             rec.spawn(default_blueprint=bp)
         else:
             url = rec.serve_grpc(default_blueprint=bp)
-            print(f"rerun: serving {url}; open it with `rerun --connect {url}`", flush=True)
-            rr.serve_web_viewer(open_browser=False, connect_to=url)
+            rr.serve_web_viewer(web_port=self.web_port, open_browser=False, connect_to=url)
+            print(
+                f"rerun: serving {url}; web viewer at http://localhost:{self.web_port} "
+                f"(or `rerun --connect {url}`)",
+                flush=True,
+            )
         self.rec = rec
         draw_model = model if model is not None else hd.StochasticModel()
         if self.heatmap_cell > 0:
