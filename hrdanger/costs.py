@@ -135,35 +135,22 @@ def _gate_kernel(poly, starts, ends, humans, human_mask):
     return segment_hits_polygon_xy(a_ln, a_lt, b_ln, b_lt, poly) & human_mask[None, :]
 
 
-def _pair_kernel(
-    model,
-    starts,
-    ends,
-    humans,
-    e_idx,
-    h_idx,
-    c_idx,
-    valid,
-    eps,
-    ds,
-    n_active,
-    combine,
-    n_max,
-    n_edges,
-):
+def _pair_kernel(model, starts, ends, humans, c_idx, valid, eps, ds, n_active, combine, n_max):
     """SM/GMR path danger of the gated (edge, human) pairs only, reduced onto their edges.
 
     Args:
-      e_idx, h_idx: ``(P,)`` edge and human of each pair (sorted by edge); ``c_idx`` the
-        edge's index among the ``n_edges`` (static) edges that have any pair; ``valid`` masks
-        padding.
+      starts, ends: ``(P, 2)`` the segment of each pair; humans ``(P, 3)`` its human.
+      c_idx: ``(P,)`` sorted index of the pair's edge among the edges that have pairs (there are
+        at most ``P`` of them, so the output has ``P`` slots and the kernel one static shape per
+        pair bucket); ``valid`` masks padding.
 
     Returns:
-      ``(n_edges,)`` PDI of the edges with pairs. The union is accumulated as
-      ``sum_h log(1 - DI_h)`` per sample slot (a sorted segment sum over each edge's pairs),
-      then ``1 - exp(.)``: exact for one human to rounding.
+      ``(P,)`` PDI per edge slot. The union is accumulated as ``sum_h log(1 - DI_h)`` per sample
+      slot (a sorted segment sum over each edge's pairs), then ``1 - exp(.)``: exact for one
+      human to rounding.
     """
-    a_ln, a_lt, b_ln, b_lt = _frames_xy(starts[e_idx], ends[e_idx], humans[h_idx])  # (P,)
+    n_edges = starts.shape[0]
+    a_ln, a_lt, b_ln, b_lt = _frames_xy(starts, ends, humans)  # (P,)
     if combine != "union":
         per_pair = jnp.where(
             valid, pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max), 0
@@ -188,7 +175,7 @@ def _pair_kernel(
 
 
 _region_polygon_jit = jax.jit(region_polygon)
-pair_kernel = jax.jit(_pair_kernel, static_argnames=("combine", "n_max", "n_edges"))
+pair_kernel = jax.jit(_pair_kernel, static_argnames=("combine", "n_max"))
 
 
 def _compact_polygon(poly: np.ndarray) -> np.ndarray:
@@ -215,30 +202,17 @@ def _gated_costs(model, s_p, e_p, h_p, m_p, eps, ds, horizon, combine, n_max):
     edges = e_idx[first]
     c_idx = np.cumsum(first) - 1
     p_pad = bucket_size(n, minimum=256)
-    c_pad = bucket_size(len(edges), minimum=256)
-    ei = np.zeros(p_pad, np.int32)
-    hi = np.zeros(p_pad, np.int32)
-    ci = np.full(p_pad, c_pad - 1, np.int32)  # padding pairs land on an unused last slot
+    # host-side gather: the kernel sees only pair-bucket shapes, whatever the edge count
+    ps = np.zeros((p_pad, 2), s_p.dtype)
+    pe = np.zeros((p_pad, 2), s_p.dtype)
+    ph = np.zeros((p_pad, 3), s_p.dtype)
+    ci = np.full(p_pad, p_pad - 1, np.int32)  # padding pairs: masked, on the last slot
     valid = np.zeros(p_pad, bool)
-    ei[:n], hi[:n], ci[:n], valid[:n] = e_idx, h_idx, c_idx, True
-    if len(edges) == c_pad:  # no spare slot: padding pairs are masked to zero danger anyway
-        ci[n:] = c_pad - 1
+    ps[:n], pe[:n], ph[:n] = s_p[e_idx], e_p[e_idx], h_p[h_idx]
+    ci[:n], valid[:n] = c_idx, True
     n_active = np.asarray(max(int(m_p.sum()), 1), s_p.dtype)
     pdi_c = pair_kernel(
-        model,
-        s_p,
-        e_p,
-        h_p,
-        ei,
-        hi,
-        ci,
-        valid,
-        eps,
-        ds,
-        n_active,
-        combine=combine,
-        n_max=n_max,
-        n_edges=c_pad,
+        model, ps, pe, ph, ci, valid, eps, ds, n_active, combine=combine, n_max=n_max
     )
     pdi = np.zeros(s_p.shape[0], s_p.dtype)
     pdi[edges] = np.asarray(pdi_c)[: len(edges)]
