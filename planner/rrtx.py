@@ -588,11 +588,12 @@ class RRTX:
                 self.rewire_neighbors(v)
             self.g[v] = self.lmc[v]
 
-    def propagate_descendants(self) -> None:
-        """Alg 9: orphan the subtrees of V_c, queue their other neighbours with ``g = inf``,
-        set ``g = lmc = inf`` in the subtrees and detach them; V_c is then empty."""
+    def propagate_descendants(self) -> np.ndarray:
+        """Alg 9: orphan the subtrees of V_c, queue their other neighbours (``N+`` and
+        parents) with ``g = inf``, set ``g = lmc = inf`` in the subtrees and detach them; V_c is
+        then empty. Returns the orphaned nodes."""
         if not self.Vc:
-            return
+            return np.zeros(0, dtype=np.int64)
         stack = list(self.Vc)
         while stack:
             v = stack.pop()
@@ -601,23 +602,23 @@ class RRTX:
                     self.orphan[c] = True
                     self.Vc.add(c)
                     stack.append(c)
-        for v in self.Vc:
-            nb = self.e_head[self._out(v)].tolist()
-            p = int(self.parent[v])
-            if p >= 0:
-                nb.append(p)
-            for u in nb:
-                if not self.orphan[u]:
-                    self.g[u] = INF
-                    self.verify_queue(u)
+        orph = np.fromiter(self.Vc, dtype=np.int64, count=len(self.Vc))
+        heads = [self.e_head[self._out(v)] for v in self.Vc]
+        heads.append(self.parent[orph][self.parent[orph] >= 0])
+        nb = self._union(heads, self.n)
+        nb = nb[~self.orphan[nb]]  # each neighbour queued once, however many orphans share it
+        self.g[nb] = INF
+        for u in nb.tolist():
+            self.verify_queue(u)
         for v in self.Vc:
             self._remove_from_queue(v)
-            self.g[v] = self.lmc[v] = INF
             self._detach(v)
-        for v in self.Vc:
-            self.orphan[v] = False
             self.children[v].clear()
+        self.g[orph] = INF
+        self.lmc[orph] = INF
+        self.orphan[orph] = False
         self.Vc.clear()
+        return orph
 
     # -- obstacles (Alg 8, 11, 12) ---------------------------------------------------------
     def _hit_edges(self, ob) -> np.ndarray:
@@ -668,10 +669,17 @@ class RRTX:
             tails = self.e_tail[ei]
             for v in tails[self.pedge[tails] == ei].tolist():
                 self.verify_orphan(v)
-            self.propagate_descendants()
+            orphaned = self.propagate_descendants()
+        else:
+            orphaned = np.zeros(0, dtype=np.int64)
         dec = new < old
         if np.any(dec):
-            for v in self._union([self.e_tail[es[dec]]], self.n).tolist():
+            # Nodes orphaned just now need no update_lmc: every out-neighbour of theirs is
+            # queued with g = inf and rewires into them when popped (Alg 9, 4).
+            mask = np.zeros(self.n, dtype=bool)
+            mask[self.e_tail[es[dec]]] = True
+            mask[orphaned] = False
+            for v in np.flatnonzero(mask).tolist():
                 self.update_lmc(v)
                 if self.lmc[v] != self.g[v] or self.inq[v]:
                     self.verify_queue(v)
