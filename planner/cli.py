@@ -374,8 +374,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv:
         argv = ["simulate"]  # the quick start: `hrnav` alone runs the embedded default
-    if argv[0] not in ("fit", "evaluate"):  # those parse their own options
-        argv = _join_negative_values(argv)
+    delegated = {"fit": "hrdanger.fit", "evaluate": "hrdanger.evaluate"}
+    if argv[0] in delegated:
+        # Those parse their own options (argparse's REMAINDER drops a leading option such as
+        # --help or --data-dir, so they are handed over before parsing).
+        try:
+            return _delegate(delegated[argv[0]], argv[1:])
+        except (CommandError, ValueError, FileNotFoundError) as e:
+            message = str(e).splitlines()[0] if str(e) else type(e).__name__
+            print(f"hrnav {argv[0]}: error: {message}", file=sys.stderr)
+            return 2
+    argv = _join_negative_values(argv)
     args = parser.parse_args(argv)
     prog = f"hrnav {args.command}"
     try:
