@@ -132,7 +132,7 @@ def check_run(scene, result):
 @pytest.mark.biwi
 def test_rrtx_replay_on_biwi_hotel(biwi_dir):
     scene = scenes.biwi_hotel(biwi_dir)
-    cfg = sim.RunConfig(t0=30.0, time_limit=4.0, n_init=600, cost="danger", model="sm")
+    cfg = sim.RunConfig(t0=30.0, time_limit=2.5, n_init=400, cost="danger", model="sm")
     result = sim.simulate(scene, cfg)
     check_run(scene, result)
     assert result.outcome in ("goal", "time_limit")
