@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo simulate test lint bench fit evaluate clean
+.PHONY: setup run demo test lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -15,8 +15,10 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-demo: $(STAMP)
-	$(BIN)/python -m hrdanger.demo
+run: $(STAMP)
+	$(BIN)/hrnav simulate
+
+demo: run
 
 test: $(STAMP)
 	$(BIN)/ruff check .
@@ -24,7 +26,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
-	$(BIN)/python -m hrdanger.bench
+	$(BIN)/hrnav bench --json out/bench.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache

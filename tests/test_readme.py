@@ -1,0 +1,68 @@
+"""The README's `hrnav` examples, extracted and run, so the README cannot rot.
+
+Every line of a ```bash block that starts with ``hrnav`` is run in a temporary folder, with
+``$HRDANGER_DATA`` from the environment and the options written after ``# test:`` appended (the
+last value of an option wins in argparse), which keeps long commands short in the suite.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+
+
+def readme_examples() -> list[str]:
+    text = README.read_text()
+    lines = []
+    for block in re.findall(r"```bash\n(.*?)```", text, flags=re.S):
+        lines += [ln.strip() for ln in block.splitlines() if ln.strip().startswith("hrnav")]
+    return lines
+
+
+def _command(line: str) -> list[str]:
+    cmd, _, comment = line.partition("#")
+    extra = comment.split("test:", 1)[1] if "test:" in comment else ""
+    return shlex.split(cmd) + shlex.split(extra)
+
+
+def test_readme_has_examples_of_every_command():
+    commands = {shlex.split(ln)[1] for ln in readme_examples()}
+    assert {"simulate", "experiment", "fit", "evaluate", "bench"} <= commands
+
+
+def test_quick_start_holds_two_commands_and_ci_runs_the_test_one():
+    text = README.read_text()
+    quick = text.split("## Quick start", 1)[1].split("##", 1)[0]
+    block = re.findall(r"```bash\n(.*?)```", quick, flags=re.S)[0]
+    cmds = [ln.split("#")[0].strip() for ln in block.splitlines() if ln.strip()]
+    assert len(cmds) == 2
+    assert cmds[1] in (ROOT / ".ci" / "run").read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("line", readme_examples())
+def test_readme_example_runs(line, tmp_path, biwi_dir):
+    argv = _command(line)
+    env = dict(os.environ, HRDANGER_DATA=str(biwi_dir), JAX_PLATFORMS="cpu")
+    argv = [os.path.expandvars(a.replace("$HRDANGER_DATA", str(biwi_dir))) for a in argv]
+    exe = shutil.which("hrnav") or str(pathlib.Path(sys.executable).with_name("hrnav"))
+    out = subprocess.run(
+        [exe, *argv[1:]], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
+    )
+    assert out.returncode == 0, f"{line}\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}"
+    if argv[1] == "simulate":
+        out_dir = tmp_path / argv[argv.index("--out") + 1] if "--out" in argv else None
+        out_dir = out_dir or tmp_path / "out" / "simulate"
+        assert (out_dir / "metrics.json").exists() and (out_dir / "trajectory.csv").exists()
+        if "save" in argv:
+            assert (out_dir / "recording.rrd").stat().st_size > 0
