@@ -158,24 +158,25 @@ def segment_hits_polygon(a, b, poly):
 def segment_hits_polygon_xy(ax, ay, bx, by, poly):
     """:func:`segment_hits_polygon` on separate coordinate arrays ``(...)``.
 
-    A static loop over the ``M`` polygon edges keeps every operation elementwise on the batch
-    shape, which XLA fuses into one vectorised loop (reductions over a short trailing axis are
-    several times slower on the CPU).
+    Separating-axis test, division-free: a segment and a convex polygon are disjoint iff both
+    end points lie strictly outside one edge's half-plane, or every vertex lies strictly on one
+    side of the segment's line. A static loop over the ``M`` vertices keeps every operation
+    elementwise on the batch, which XLA fuses into one vectorised pass. Repeated vertices give
+    zero normals, which never separate.
     """
     m = poly.shape[0]
     dx, dy = bx - ax, by - ay
-    t_lo = jnp.zeros_like(ax)
-    t_hi = jnp.ones_like(ax)
-    ok = jnp.ones(ax.shape, bool)
+    separated = jnp.zeros(ax.shape, bool)
+    all_left = jnp.ones(ax.shape, bool)
+    all_right = jnp.ones(ax.shape, bool)
     for j in range(m):
         vx, vy = poly[j, 0], poly[j, 1]
         nx = -(poly[(j + 1) % m, 1] - vy)  # inward normal of a CCW edge
         ny = poly[(j + 1) % m, 0] - vx
-        num = nx * (ax - vx) + ny * (ay - vy)
-        den = nx * dx + ny * dy
-        pos, neg = den > 0, den < 0
-        t = -num / jnp.where(pos | neg, den, 1.0)
-        t_lo = jnp.where(pos, jnp.maximum(t_lo, t), t_lo)
-        t_hi = jnp.where(neg, jnp.minimum(t_hi, t), t_hi)
-        ok = ok & (pos | neg | (num >= 0))
-    return ok & (t_lo <= t_hi)
+        out_a = nx * (ax - vx) + ny * (ay - vy) < 0
+        out_b = nx * (bx - vx) + ny * (by - vy) < 0
+        separated = separated | (out_a & out_b)
+        side = dx * (vy - ay) - dy * (vx - ax)
+        all_left = all_left & (side > 0)
+        all_right = all_right & (side < 0)
+    return ~(separated | all_left | all_right)
