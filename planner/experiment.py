@@ -38,8 +38,8 @@ from planner.metrics import METRIC_NAMES
 
 COST_LABELS = ("length", "danger-sm", "danger-gmr", "danger-gmm")
 N_PAIRS = 50
-TIME_LIMIT = 12.0
-N_INIT = 800
+TIME_LIMIT = 10.0
+N_INIT = 500
 EDGE_MARGIN = 0.6
 END_MARGIN = 1.5
 GOAL_SPREAD = 3.0
