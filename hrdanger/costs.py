@@ -188,36 +188,90 @@ def _compact_polygon(poly: np.ndarray) -> np.ndarray:
     return np.concatenate([v, np.repeat(v[-1:], m - len(v), axis=0)])
 
 
-def _gated_costs(model, s_p, e_p, h_p, m_p, eps, ds, horizon, combine, n_max):
+SMALL_CHUNK = 2048
+LARGE_CHUNK = 32768
+
+
+def chunk_size(n: int) -> int:
+    """Fixed batch size of the eager kernels: every call runs the same compiled kernel over
+    ``ceil(n / chunk)`` chunks, so a caller whose sizes change every step (a replanner) compiles
+    each kernel once, not once per size bucket. Two sizes keep small calls cheap."""
+    return LARGE_CHUNK if n >= 4 * LARGE_CHUNK else SMALL_CHUNK
+
+
+def _gate_chunks(poly, s, e, h_p, m_p):
+    """``(E, H_pad)`` gate of every pair, in fixed-size edge chunks."""
+    n = s.shape[0]
+    c = chunk_size(n)
+    out = []
+    for lo in range(0, max(n, 1), c):
+        hi = min(lo + c, n)
+        sc = np.zeros((c, 2), s.dtype)
+        ec = np.zeros((c, 2), s.dtype)
+        sc[: hi - lo], ec[: hi - lo] = s[lo:hi], e[lo:hi]
+        out.append((hi - lo, _gate_kernel(poly, sc, ec, h_p, m_p)))  # dispatched asynchronously
+    return np.concatenate([np.asarray(g)[:k] for k, g in out], axis=0)
+
+
+def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
     """Eager two-pass evaluation: gate every pair, then evaluate only the gated pairs.
 
-    Returns NumPy ``(cost, pdi)`` over the padded edges.
+    Pairs are cut into fixed-size chunks that never split an edge's pairs, so the per-edge
+    union stays inside one kernel call. Returns NumPy ``(cost, pdi)`` of shape ``(E,)``.
     """
-    poly = np.asarray(_region_polygon_jit(model, horizon)).astype(s_p.dtype)
+    poly = np.asarray(_region_polygon_jit(model, horizon)).astype(s.dtype)
     poly = _compact_polygon(poly)
-    gate = np.asarray(_gate_kernel(poly, s_p, e_p, h_p, m_p))
+    gate = _gate_chunks(poly, s, e, h_p, m_p)
     e_idx, h_idx = np.nonzero(gate)  # sorted by edge
     n = len(e_idx)
-    first = np.r_[True, e_idx[1:] != e_idx[:-1]] if n else np.zeros(0, bool)
-    edges = e_idx[first]
-    c_idx = np.cumsum(first) - 1
-    p_pad = bucket_size(n, minimum=256)
-    # host-side gather: the kernel sees only pair-bucket shapes, whatever the edge count
-    ps = np.zeros((p_pad, 2), s_p.dtype)
-    pe = np.zeros((p_pad, 2), s_p.dtype)
-    ph = np.zeros((p_pad, 3), s_p.dtype)
-    ci = np.full(p_pad, p_pad - 1, np.int32)  # padding pairs: masked, on the last slot
-    valid = np.zeros(p_pad, bool)
-    ps[:n], pe[:n], ph[:n] = s_p[e_idx], e_p[e_idx], h_p[h_idx]
-    ci[:n], valid[:n] = c_idx, True
-    n_active = np.asarray(max(int(m_p.sum()), 1), s_p.dtype)
-    pdi_c = pair_kernel(
-        model, ps, pe, ph, ci, valid, eps, ds, n_active, combine=combine, n_max=n_max
-    )
-    pdi = np.zeros(s_p.shape[0], s_p.dtype)
-    pdi[edges] = np.asarray(pdi_c)[: len(edges)]
-    length = np.sqrt(np.sum((e_p - s_p) ** 2, axis=1, dtype=s_p.dtype))
+    pdi = np.zeros(s.shape[0], s.dtype)
+    n_active = np.asarray(max(int(m_p.sum()), 1), s.dtype)
+    c = chunk_size(n)
+    lo, calls = 0, []
+    while lo < n:
+        hi = min(lo + c, n)
+        if hi < n:  # move the cut back to the first pair of the edge it would split
+            hi = max(int(np.searchsorted(e_idx, e_idx[hi], side="left")), lo + 1)
+        ei, hi_idx = e_idx[lo:hi], h_idx[lo:hi]
+        k = hi - lo
+        first = np.r_[True, ei[1:] != ei[:-1]]
+        ps = np.zeros((c, 2), s.dtype)
+        pe = np.zeros((c, 2), s.dtype)
+        ph = np.zeros((c, 3), s.dtype)
+        ci = np.full(c, c - 1, np.int32)  # padding pairs: masked, on the last slot
+        valid = np.zeros(c, bool)
+        ps[:k], pe[:k], ph[:k] = s[ei], e[ei], h_p[hi_idx]
+        ci[:k], valid[:k] = np.cumsum(first) - 1, True
+        out = pair_kernel(
+            model, ps, pe, ph, ci, valid, eps, ds, n_active, combine=combine, n_max=n_max
+        )
+        calls.append((ei[first], out))
+        lo = hi
+    for edges, out in calls:
+        pdi[edges] = np.asarray(out)[: len(edges)]
+    length = np.sqrt(np.sum((e - s) ** 2, axis=1, dtype=s.dtype))
     return length * (1 + pdi), pdi
+
+
+def _dense_chunks(model, s, e, h_p, m_p, scalars, combine, n_max):
+    """The dense kernel over fixed-size edge chunks (NumPy ``(cost, pdi)``)."""
+    n = s.shape[0]
+    c = chunk_size(n)
+    out = []
+    for lo in range(0, max(n, 1), c):
+        hi = min(lo + c, n)
+        sc = np.zeros((c, 2), s.dtype)
+        ec = np.zeros((c, 2), s.dtype)
+        sc[: hi - lo], ec[: hi - lo] = s[lo:hi], e[lo:hi]
+        out.append(
+            (
+                hi - lo,
+                edge_costs_kernel(model, sc, ec, h_p, m_p, *scalars, combine=combine, n_max=n_max),
+            )
+        )
+    cost = np.concatenate([np.asarray(r[0])[:k] for k, r in out])
+    pdi = np.concatenate([np.asarray(r[1])[:k] for k, r in out])
+    return cost, pdi
 
 
 def _float_dtype(x):
@@ -309,27 +363,22 @@ def edge_costs(
     model = jax.tree.map(lambda x: jnp.asarray(x, dtype), model)
     scalars = tuple(jnp.asarray(x, dtype) for x in (eps, ds, horizon))
     if pad:
-        # Host-side padding to power-of-two buckets: no eager XLA op sees the raw sizes, so a
-        # caller whose batch size changes every step compiles once per bucket only.
+        # Host-side chunking into fixed shapes (humans padded to a power-of-two bucket): no
+        # eager XLA op sees the raw sizes, so a caller whose batch size changes every step
+        # compiles each kernel once.
         s = np.asarray(starts, dtype).reshape(-1, 2)
-        e = s.shape[0]
-        e_pad, h_pad = bucket_size(e), bucket_size(h, minimum=4)
-        s_p = np.zeros((e_pad, 2), dtype)
-        e_p = np.zeros((e_pad, 2), dtype)
+        en = np.asarray(ends, dtype).reshape(-1, 2)
+        h_pad = bucket_size(h, minimum=4)
         h_p = np.zeros((h_pad, 3), dtype)
         m_p = np.zeros((h_pad,), bool)
-        s_p[:e] = s
-        e_p[:e] = np.asarray(ends, dtype).reshape(-1, 2)
         h_p[:h] = np.asarray(humans, dtype)
         m_p[:h] = True if human_mask is None else np.asarray(human_mask, bool)
         if gated and _model_kind(model) != "gmm":
-            cost, pdi = _gated_costs(model, s_p, e_p, h_p, m_p, *scalars, combine, n_max)
+            cost, pdi = _gated_costs(model, s, en, h_p, m_p, *scalars, combine, n_max)
         else:
-            cost, pdi = edge_costs_kernel(
-                model, s_p, e_p, h_p, m_p, *scalars, combine=combine, n_max=n_max
-            )
-        cost = np.asarray(cost)[:e].reshape(batch_shape)
-        pdi = np.asarray(pdi)[:e].reshape(batch_shape)
+            cost, pdi = _dense_chunks(model, s, en, h_p, m_p, scalars, combine, n_max)
+        cost = cost.reshape(batch_shape)
+        pdi = pdi.reshape(batch_shape)
         # device_put, not jnp.asarray: the latter compiles a staging op for every new shape
         return jax.device_put(cost), jax.device_put(pdi)
     starts = jnp.asarray(starts, dtype).reshape(-1, 2)
