@@ -213,19 +213,9 @@ def _gate_chunks(poly, s, e, h_p, m_p):
     return np.concatenate([np.asarray(g)[:k] for k, g in out], axis=0)
 
 
-def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
-    """Eager two-pass evaluation: gate every pair, then evaluate only the gated pairs.
-
-    Pairs are cut into fixed-size chunks that never split an edge's pairs, so the per-edge
-    union stays inside one kernel call. Returns NumPy ``(cost, pdi)`` of shape ``(E,)``.
-    """
-    poly = np.asarray(_region_polygon_jit(model, horizon)).astype(s.dtype)
-    poly = _compact_polygon(poly)
-    gate = _gate_chunks(poly, s, e, h_p, m_p)
-    e_idx, h_idx = np.nonzero(gate)  # sorted by edge
+def _pairs_into(model, s, e, h_p, eps, ds, n_active, n_max, pdi, e_idx, h_idx, combine):
+    """Evaluate sorted ``(edge, human)`` pairs chunk by chunk and write their edges' PDI."""
     n = len(e_idx)
-    pdi = np.zeros(s.shape[0], s.dtype)
-    n_active = np.asarray(max(int(m_p.sum()), 1), s.dtype)
     c = chunk_size(n)
     lo, calls = 0, []
     while lo < n:
@@ -244,11 +234,36 @@ def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
         ci[:k], valid[:k] = np.cumsum(first) - 1, True
         out = pair_kernel(
             model, ps, pe, ph, ci, valid, eps, ds, n_active, combine=combine, n_max=n_max
-        )
+        )  # dispatched asynchronously; read back below
         calls.append((ei[first], out))
         lo = hi
     for edges, out in calls:
         pdi[edges] = np.asarray(out)[: len(edges)]
+
+
+def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
+    """Eager two-pass evaluation: gate every pair, then evaluate only the gated pairs.
+
+    Pairs are cut into fixed-size chunks that never split an edge's pairs, so the per-edge
+    union stays inside one kernel call. Returns NumPy ``(cost, pdi)`` of shape ``(E,)``.
+    """
+    poly = np.asarray(_region_polygon_jit(model, horizon)).astype(s.dtype)
+    poly = _compact_polygon(poly)
+    gate = _gate_chunks(poly, s, e, h_p, m_p)
+    e_idx, h_idx = np.nonzero(gate)  # sorted by edge
+    pdi = np.zeros(s.shape[0], s.dtype)
+    n_active = np.asarray(max(int(m_p.sum()), 1), s.dtype)
+    run = (model, s, e, h_p, eps, ds, n_active, n_max, pdi)
+    if combine == "union" and len(e_idx):
+        # An edge gated by one human only has union = that human's PDI exactly: those (the
+        # majority) take the cheap summing kernel, the rest the log-domain union.
+        starts_ = np.r_[True, e_idx[1:] != e_idx[:-1]]
+        count = np.diff(np.r_[np.flatnonzero(starts_), len(e_idx)])
+        single = np.repeat(count == 1, count)
+        _pairs_into(*run, e_idx[single], h_idx[single], "sum")
+        _pairs_into(*run, e_idx[~single], h_idx[~single], "union")
+    else:
+        _pairs_into(*run, e_idx, h_idx, combine)
     length = np.sqrt(np.sum((e - s) ** 2, axis=1, dtype=s.dtype))
     return length * (1 + pdi), pdi
 
