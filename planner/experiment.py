@@ -14,7 +14,8 @@ Scenario rule (seeded, documented in ``docs/simulation.md``). Pair ``i`` of seed
 3. up to 500 draws; without a pedestrian near, the last draw clear of the obstacles is taken.
 
 Every pair is run with each cost (``length``, ``danger-sm``, ``danger-gmr``, ``danger-gmm``) and
-the same RRTX seed, so the comparisons are paired. Runs go to a process pool (one JAX thread a
+the same RRTX seed, so the comparisons are paired. Runs go pair by pair, with the slow
+``danger-gmm`` runs after all the others; they go to a process pool (one JAX thread a
 worker), one CSV row per finished run, flushed at once; a rerun skips rows already there.
 The summary gives means with 95 % t intervals per cost and paired comparisons (mean difference
 with its interval, paired t-test, Wilcoxon signed-rank) of every metric.
@@ -37,6 +38,7 @@ import numpy as np
 from planner.metrics import METRIC_NAMES
 
 COST_LABELS = ("length", "danger-sm", "danger-gmr", "danger-gmm")
+SLOW_COSTS = ("danger-gmm",)
 N_PAIRS = 50
 TIME_LIMIT = 10.0
 N_INIT = 500
@@ -245,11 +247,15 @@ def run_experiment(
     scenarios = draw_scenarios(scene, n_pairs, seed, time_limit)
     results_csv = out_dir / "results.csv"
     done = {(int(r["pair"]), r["cost"]) for r in read_results(results_csv) if r["outcome"]}
+    # Pair by pair, but the GMM cost (by far the slowest danger engine) after all the others:
+    # an experiment cut short still has every pair for length, SM and GMR, and GMM for the
+    # first pairs.
     jobs = [
         (sc, cost, time_limit, n_init)
+        for slow in (False, True)
         for sc in scenarios
         for cost in costs
-        if (sc.pair, cost) not in done
+        if (cost in SLOW_COSTS) == slow and (sc.pair, cost) not in done
     ]
     n_workers = workers or os.cpu_count() or 1
     total = len(scenarios) * len(costs)
