@@ -160,3 +160,22 @@ def test_tick_timing_every_pedestrian_in_range(biwi_dir):
     print("tick timing (every pedestrian in range):", out)
     assert out["pedestrians_mean"] >= 5
     assert 0 < out["tick_ms_median"] <= out["tick_ms_p95"] <= out["tick_ms_max"]
+
+
+def test_rrtx_unreachable_goal_waits_and_reports(sidewalk):
+    import dataclasses
+
+    # A closed box of four walls around the goal: no path exists; the robot must wait, not crash.
+    gx, gy, h, w = 2.0, 0.0, 1.0, 0.1
+    walls = (
+        np.array([[gx - h, gy - h], [gx + h, gy - h], [gx + h, gy - h + w], [gx - h, gy - h + w]]),
+        np.array([[gx - h, gy + h - w], [gx + h, gy + h - w], [gx + h, gy + h], [gx - h, gy + h]]),
+        np.array([[gx - h, gy - h], [gx - h + w, gy - h], [gx - h + w, gy + h], [gx - h, gy + h]]),
+        np.array([[gx + h - w, gy - h], [gx + h, gy - h], [gx + h, gy + h], [gx + h - w, gy + h]]),
+    )
+    boxed = dataclasses.replace(sidewalk, polygons=sidewalk.polygons + walls)
+    cfg = sim.RunConfig(start=(3.0, -6.0), goal=(gx, gy), cost="length", n_init=300, time_limit=1.5)
+    result = sim.simulate(boxed, cfg)
+    assert result.outcome == "time_limit" and result.metrics["success"] is False
+    assert result.time_no_path == pytest.approx(1.5)
+    assert np.all(result.xy == result.xy[0])
