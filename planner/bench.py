@@ -210,7 +210,8 @@ def tick_benchmark(
             compiles[0] += 1
 
     jax.monitoring.register_event_duration_secs_listener(on_event)
-    times, eng, recosted, compiled = [], [], [], []
+    times, cpu, eng, recosted, compiled = [], [], [], [], []
+    rebuilds0 = 0
     for k in range(n_ticks + warmup):
         compiles[0] = 0
         pos[:, 1] += 0.1 * speed
@@ -219,21 +220,34 @@ def tick_benchmark(
         theta = np.where(speed > 0, np.pi / 2, -np.pi / 2)
         poses = np.c_[pos, theta]
         engine[0] = 0.0
+        if k == warmup:
+            rebuilds0 = p.n_rebuilds
+        # Wall time, and process CPU time beside it: on a shared machine the wall time also
+        # counts the other processes' turns (the CPU time counts every thread of this one,
+        # XLA's included, so it can exceed the wall time on an idle machine).
+        c = time.process_time()
         t = time.perf_counter()
         p.set_humans(poses, time=0.1 * k)
         p.reduce(drain=False)
         dt = time.perf_counter() - t
+        dc = time.process_time() - c
         if k >= warmup:
             times.append(dt)
+            cpu.append(dc)
             eng.append(engine[0])
             recosted.append(p.last_recosted)
             compiled.append(compiles[0])
         p.move_robot(0.1)
     times = np.array(times) * 1e3
+    cpu = np.array(cpu) * 1e3
     return {
         "tick_median_ms": float(np.median(times)),
         "tick_p95_ms": float(np.percentile(times, 95)),
         "tick_max_ms": float(times.max()),
+        "tick_cpu_median_ms": float(np.median(cpu)),
+        "tick_cpu_p95_ms": float(np.percentile(cpu, 95)),
+        # ticks whose cost changes were propagated by one Dijkstra (RRTX.rebuild_fraction)
+        "tick_rebuilds": int(p.n_rebuilds - rebuilds0),
         "tick_engine_median_ms": float(np.median(eng) * 1e3),
         "tick_recosted_median": float(np.median(recosted)),
         # XLA compilations inside timed ticks (new engine batch buckets; each is seconds here)
@@ -288,7 +302,9 @@ def run(
     say(
         f"space-time tick ({tick['tick_nodes']} nodes, {tick['tick_edges']} edges, {n_humans} "
         f"pedestrians): median {tick['tick_median_ms']:.1f} ms, p95 {tick['tick_p95_ms']:.1f} ms,"
-        f" max {tick['tick_max_ms']:.1f} ms (engine {tick['tick_engine_median_ms']:.1f} ms for "
+        f" max {tick['tick_max_ms']:.1f} ms; CPU time median {tick['tick_cpu_median_ms']:.1f} "
+        f"ms, p95 {tick['tick_cpu_p95_ms']:.1f} ms ({tick['tick_rebuilds']} tree rebuilds; "
+        f"engine {tick['tick_engine_median_ms']:.1f} ms for "
         f"{tick['tick_recosted_median']:.0f} re-costed edges; {tick['tick_compiles']} XLA "
         f"compilations inside timed ticks); growth "
         f"{tick['nodes_per_s']:.0f} nodes/s"

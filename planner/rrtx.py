@@ -34,12 +34,15 @@ import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from planner.costs import LengthCost
 from planner.obstacles import (
     Disc,
     HumanRect,
     Polygon,
+    point_segment_distance,
     points_in_collision,
     segments_in_collision,
 )
@@ -67,6 +70,9 @@ class RRTX:
       gamma: ball constant of ``r = min(delta, gamma (log n / n)^(1/D))`` (default: OMPL's).
       wait_step: spacing in time of the root copies at the goal (space-time; 2 s as Otte).
       start_bias: probability of sampling the start while it is not in the graph.
+      rebuild_fraction: a batch of cost changes touching more than this fraction of the live
+        edges rebuilds the tree by one Dijkstra from the root (``_rebuild_tree``) instead of
+        propagating the changes node by node (0: always, ``inf``: never).
     """
 
     def __init__(
@@ -83,6 +89,7 @@ class RRTX:
         gamma: float | None = None,
         wait_step: float = 2.0,
         start_bias: float = 0.1,
+        rebuild_fraction: float = 0.1,
     ):
         self.space = space
         self.D = space.dim
@@ -92,6 +99,10 @@ class RRTX:
         if not (np.isfinite(robot_radius) and robot_radius >= 0):
             raise ValueError(f"robot_radius must be finite and >= 0, got {robot_radius!r}")
         self.epsilon = float(epsilon)
+        if not (rebuild_fraction >= 0):  # inf allowed (never rebuild); NaN refused
+            raise ValueError(f"rebuild_fraction must be >= 0, got {rebuild_fraction!r}")
+        self.rebuild_fraction = float(rebuild_fraction)
+        self.n_rebuilds = 0  # tree rebuilds so far (for benchmarks and tests)
         self.robot_radius = float(robot_radius)
         self.delta = float(delta if delta is not None else (4.0 if self.st else 2.0))
         if not self.delta > 0:
@@ -155,6 +166,10 @@ class RRTX:
         self.e_cost = np.empty(ecap)
         self.e_orig = np.zeros(ecap, dtype=bool)  # in N0+(tail) (else Nr+(tail))
         self.e_alive = np.zeros(ecap, dtype=bool)
+        self._topo = 0  # bumped whenever the live edge set changes (graph cache key)
+        self._dijkstra_graph = None  # (topo, edge ids, CSR arrays) of _rebuild_tree
+        self.e_seg = np.empty((ecap, 4))  # canonical spatial segment (a, b), see _segments
+        self.e_box = np.empty((ecap, 4))  # its bounding box (x_lo, y_lo, x_hi, y_hi)
         self.edge_index = PointIndex(2)  # by spatial midpoint
         self.max_slen = 0.0
         self._pdi_nz = np.zeros(0, dtype=np.int64)  # edges with nonzero PDI
@@ -263,13 +278,17 @@ class RRTX:
             a = np.zeros(cap, dtype=old.dtype)
             a[: self.m] = old[: self.m]
             setattr(self, name, a)
+        for name in ("e_seg", "e_box"):
+            a = np.empty((cap, 4))
+            a[: self.m] = getattr(self, name)[: self.m]
+            setattr(self, name, a)
 
     def _segments(self, es: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Spatial segments of edges in canonical order (older node -> newer node), so that
-        an edge and its reverse get bit-identical collision and PDI results."""
-        t, h = self.e_tail[es], self.e_head[es]
-        lo, hi = np.minimum(t, h), np.maximum(t, h)
-        return self.X[lo, :2], self.X[hi, :2]
+        """Spatial segments ``(a, b)``, ``(k, 2)`` each, of edges in canonical order (older
+        node -> newer node), so that an edge and its reverse get bit-identical collision and
+        PDI results. Stored at insertion (nodes never move): a tick reads tens of thousands."""
+        seg = self.e_seg[es]
+        return seg[:, :2], seg[:, 2:]
 
     def _add_edges(
         self, tails, heads, lengths, orig, wait=False, sblock=None, hblock=None, pdi=None
@@ -286,6 +305,13 @@ class RRTX:
         self.e_wait[es] = wait
         self.e_orig[es] = orig
         self.e_alive[es] = True
+        self._topo += 1
+        t, h = np.asarray(tails), np.asarray(heads)
+        lo, hi = np.minimum(t, h), np.maximum(t, h)
+        self.e_seg[es, :2] = self.X[lo, :2]
+        self.e_seg[es, 2:] = self.X[hi, :2]
+        self.e_box[es, :2] = np.minimum(self.X[lo, :2], self.X[hi, :2])
+        self.e_box[es, 2:] = np.maximum(self.X[lo, :2], self.X[hi, :2])
         a, b = self._segments(es)
         self.e_slen[es] = np.linalg.norm(b - a, axis=1)
         if sblock is None:
@@ -345,8 +371,6 @@ class RRTX:
         gates = self.cost.gates()
         if not gates or a.shape[0] == 0:
             return out
-        from planner.obstacles import point_segment_distance
-
         near = np.zeros(a.shape[0], dtype=bool)
         for c, r in gates:
             near |= point_segment_distance(c, a, b) <= r
@@ -386,6 +410,30 @@ class RRTX:
         """Live edges whose spatial segment may pass within ``radius`` of ``center``."""
         ids = self.edge_index.query_ball(center, radius + 0.5 * self.max_slen + 1e-9)
         return ids[self.e_alive[ids]]
+
+    def _edges_near_circles(self, circles) -> np.ndarray:
+        """Sorted live edges whose spatial segment passes within ``radius`` of ``centre`` for
+        any ``(centre, radius)`` of ``circles`` (touching counts). One vectorised scan of the
+        edges' bounding boxes, then the exact distance on the survivors: a tick's dozen large
+        circles cover most edges, where tree queries return long Python lists."""
+        m = self.m
+        if not circles or m == 0:
+            return np.zeros(0, dtype=np.int64)
+        box = self.e_box[:m]
+        alive = self.e_alive[:m]
+        mask = np.zeros(m, dtype=bool)
+        for c, rad in circles:
+            cand = np.flatnonzero(
+                (box[:, 0] <= c[0] + rad)
+                & (box[:, 2] >= c[0] - rad)
+                & (box[:, 1] <= c[1] + rad)
+                & (box[:, 3] >= c[1] - rad)
+                & alive
+                & ~mask
+            )
+            seg = self.e_seg[cand]
+            mask[cand[point_segment_distance(c, seg[:, :2], seg[:, 2:]) <= rad]] = True
+        return np.flatnonzero(mask)
 
     def _make_parent(self, v: int, u: int, e: int) -> None:
         p = self.parent[v]
@@ -523,6 +571,7 @@ class RRTX:
         drop = run & (self.e_len[es] > r) & (es != self.pedge[v])
         if np.any(drop):
             self.e_alive[es[drop]] = False
+            self._topo += 1
             es = es[~drop]
             self.out_e[v] = es.tolist()
             self._out_arr[v] = es
@@ -657,9 +706,21 @@ class RRTX:
     def _costs_changed(self, es: np.ndarray, new: np.ndarray) -> None:
         """Store new costs for edges ``es``: increases of parent edges are handled as Alg 12
         (verify_orphan, then propagate_descendants), decreases as Alg 11 (update_lmc of the
-        tail, verify_queue). The caller runs ``reduce_inconsistency``."""
+        tail, verify_queue). The caller runs ``reduce_inconsistency``.
+
+        Edges whose cost is bit-identical need no work. A batch that changes more than
+        ``rebuild_fraction`` of the live edges (pedestrians whose future regions cover most of
+        the graph) rebuilds the tree at once (``_rebuild_tree``): propagating it node by node
+        would orphan and reconnect most of the tree in Python anyway."""
         old = self.e_cost[es]
+        changed = new != old  # inf == inf: a blocked edge that stays blocked is no change
+        if not np.any(changed):
+            return
+        es, old, new = es[changed], old[changed], new[changed]
         self.e_cost[es] = new
+        if es.size > self.rebuild_fraction * np.count_nonzero(self.e_alive[: self.m]):
+            self._rebuild_tree()
+            return
         # Increases first, with their orphans propagated, so that update_lmc below never
         # sees a stale lmc of a node whose path just got dearer (it could then raise a
         # node's lmc above its children's, which no later step repairs).
@@ -683,6 +744,63 @@ class RRTX:
                 self.update_lmc(v)
                 if self.lmc[v] != self.g[v] or self.inq[v]:
                     self.verify_queue(v)
+
+    def _rebuild_tree(self) -> None:
+        """The shortest-path tree of the current costs, by one Dijkstra from the root over the
+        reversed live edges (SciPy's C implementation): ``g = lmc =`` the shortest-path cost,
+        parents the Dijkstra predecessors, Q and V_c empty. This is where RRTX's propagation
+        ends after a full drain with epsilon = 0 (every invariant holds, exactly consistent),
+        reached in one batch. Culls are left to the next ``update_lmc`` / ``rewire_neighbors``
+        of each node (they only thin the graph).
+
+        Edge ``v -> u`` (cost ``c``) is the arc ``u -> v`` of the Dijkstra graph; there is at
+        most one live edge per ordered pair (``extend`` pairs a new node with each old node
+        once), so the graph has no parallel arcs and the parent edge of ``v`` is found as its
+        edge to ``pred(v)``. SciPy keeps explicit zeros of a CSR matrix as arcs (the
+        zero-cost waiting edges at the goal); ``inf`` arcs are never relaxed.
+        """
+        n, m = self.n, self.m
+        cache = self._dijkstra_graph
+        if cache is None or cache[0] != (self._topo, n):
+            # The CSR structure depends on the live edge set only (replanning ticks change
+            # costs, not edges): sorted once per topology, then only the costs are gathered.
+            # Blocked edges stay in it at weight inf, which Dijkstra never relaxes.
+            live = np.flatnonzero(self.e_alive[:m])
+            h = self.e_head[live]
+            live = live[np.argsort(h, kind="stable")]  # by Dijkstra row (the head)
+            indptr = np.zeros(n + 1, dtype=np.int32)
+            np.cumsum(np.bincount(h, minlength=n), out=indptr[1:])
+            t32 = self.e_tail[live].astype(np.int32)
+            cache = ((self._topo, n), live, t32, self.e_head[live], indptr)
+            self._dijkstra_graph = cache
+        _, live, t, h, indptr = cache
+        graph = csr_matrix((self.e_cost[live], t, indptr), shape=(n, n), copy=False)
+        dist, pred = dijkstra(graph, directed=True, indices=self.root, return_predecessors=True)
+        par = pred.astype(np.int64)
+        par[par < 0] = -1
+        pe = np.full(n, -1, dtype=np.int64)
+        # The parent edge of v is its live edge v -> par[v] (one per ordered pair).
+        is_pe = par[t] == h
+        pe[t[is_pe]] = live[is_pe]
+        old = self.parent[:n]
+        children = self.children
+        chg = np.flatnonzero(par != old)
+        for v, o, q in zip(chg.tolist(), old[chg].tolist(), par[chg].tolist()):
+            if o >= 0:
+                children[o].discard(v)
+            if q >= 0:
+                children[q].add(v)
+        self.parent[:n] = par
+        self.pedge[:n] = pe
+        self.g[:n] = dist
+        self.lmc[:n] = dist
+        self.Q = []
+        self.inq[:n] = False
+        self.qver[:n] += 1
+        self.n_queued = 0
+        self.orphan[:n] = False
+        self.Vc.clear()
+        self.n_rebuilds += 1
 
     def update_obstacles(self, add: Iterable = (), remove: Iterable = ()) -> None:
         """Alg 8: remove vanished obstacles and reduce; add new ones, propagate the orphans,
@@ -727,14 +845,13 @@ class RRTX:
         near_h = []
         for hum in self.humans:
             c, rad = hum.bounding_circle()
-            es_h = self._edges_near(c, rad + self.robot_radius)
+            es_h = self._edges_near_circles([(c, rad + self.robot_radius)])
             a, b = self._segments(es_h)
             near_h.append(es_h[hum.hits(a, b, self.robot_radius)])
         hb_new = self._union(near_h, self.m)
         # Danger: only edges near a future region (now) or with a nonzero PDI (before).
         pd_old = self._pdi_nz[self.e_alive[self._pdi_nz]]
-        parts = [self._edges_near(c, rad) for c, rad in self.cost.gates()]
-        pd_new = self._union(parts, self.m)
+        pd_new = self._edges_near_circles(self.cost.gates())
         pd_new = pd_new[~self.e_wait[pd_new]]
         wait = np.flatnonzero(self.e_wait[: self.m])
         es = self._union([hb_old, hb_new, pd_old, pd_new, wait], self.m)
