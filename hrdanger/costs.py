@@ -8,6 +8,8 @@ whose edge count changes every step triggers a bounded number of compilations.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -136,7 +138,7 @@ def _gate_kernel(poly, starts, ends, humans, human_mask):
 
 
 def _pair_kernel(model, starts, ends, humans, c_idx, valid, eps, ds, n_active, combine, n_max):
-    """SM/GMR path danger of the gated (edge, human) pairs only, reduced onto their edges.
+    """Path danger of the gated (edge, human) pairs only, reduced onto their edges.
 
     Args:
       starts, ends: ``(P, 2)`` the segment of each pair; humans ``(P, 3)`` its human.
@@ -150,26 +152,51 @@ def _pair_kernel(model, starts, ends, humans, c_idx, valid, eps, ds, n_active, c
       human to rounding.
     """
     n_edges = starts.shape[0]
+    gmm = _model_kind(model) == "gmm"
     a_ln, a_lt, b_ln, b_lt = _frames_xy(starts, ends, humans)  # (P,)
+    seg = functools.partial(
+        jax.ops.segment_sum, segment_ids=c_idx, num_segments=n_edges, indices_are_sorted=True
+    )
+    if gmm:  # closed-form line integral per pair (eq. PDI_GMM)
+        a = jnp.stack([a_ln, a_lt], -1)
+        b = jnp.stack([b_ln, b_lt], -1)
+        per_pair = pdi_gmm_line(model, a, b)
     if combine != "union":
-        per_pair = jnp.where(
-            valid, pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max), 0
-        )
-        pdi = jax.ops.segment_sum(per_pair, c_idx, num_segments=n_edges, indices_are_sorted=True)
+        if not gmm:
+            per_pair = pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max)
+        pdi = seg(jnp.where(valid, per_pair, 0.0))
         return pdi / n_active if combine == "mean" else pdi
     d_ln, d_lt = b_ln - a_ln, b_lt - a_lt
     sq = d_ln * d_ln + d_lt * d_lt
     pos = sq > 0
-    n = sample_count(jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0), ds, n_max)
+    length = jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+    n = sample_count(length, ds, n_max)
     step = 1.0 / jnp.maximum(n - 1.0, 1.0)
+    area = (2.0 * eps) ** 2
 
     def body(i, pdi):
         t = i * step
-        di = point_danger(model, a_ln + t * d_ln, a_lt + t * d_lt, eps)
-        log_miss = jnp.log1p(-jnp.where((i < n) & valid, di, 0.0))
-        acc = jax.ops.segment_sum(log_miss, c_idx, num_segments=n_edges, indices_are_sorted=True)
-        return pdi - jnp.expm1(acc)
+        q_ln, q_lt = a_ln + t * d_ln, a_lt + t * d_lt
+        on = (i < n) & valid
+        if gmm:  # eps-box probabilities along the segment (see _kernel's GMM union)
+            p = jnp.minimum(area * model.pdf(jnp.stack([q_ln, q_lt], -1)), 1.0)
+        else:
+            p = point_danger(model, q_ln, q_lt, eps)
+        p = jnp.where(on, p, 0.0)
+        union = -jnp.expm1(seg(jnp.log1p(-p)))
+        if not gmm:
+            return pdi + union
+        # trapezoid weight of slot i (same n and length for every pair of one edge)
+        w = jnp.where((i == 0) | (i == n - 1), 0.5, 1.0) * step * length / area
+        w = jnp.where(on & (n > 1), w, 0.0)
+        w_edge = jax.ops.segment_max(w, c_idx, num_segments=n_edges, indices_are_sorted=True)
+        w_edge = jnp.maximum(w_edge, 0.0)  # empty slots give -inf
+        return pdi - (seg(w * p) - w_edge * union)  # minus the overlap correction of slot i
 
+    if gmm:
+        pdi = seg(jnp.where(valid, per_pair, 0.0))
+        pdi = jax.lax.fori_loop(0, n_max, body, pdi)
+        return jnp.maximum(pdi, 0.0)
     pdi = jnp.zeros((n_edges,), a_ln.dtype)
     return jax.lax.fori_loop(0, n_max, body, pdi, unroll=loop_unroll(model, n_max))
 
@@ -388,7 +415,7 @@ def edge_costs(
         m_p = np.zeros((h_pad,), bool)
         h_p[:h] = np.asarray(humans, dtype)
         m_p[:h] = True if human_mask is None else np.asarray(human_mask, bool)
-        if gated and _model_kind(model) != "gmm":
+        if gated:
             cost, pdi = _gated_costs(model, s, en, h_p, m_p, *scalars, combine, n_max)
         else:
             cost, pdi = _dense_chunks(model, s, en, h_p, m_p, scalars, combine, n_max)

@@ -206,7 +206,7 @@ def test_edge_costs_bad_input(kwargs, match):
 @pytest.mark.parametrize("combine", hd.COMBINE)
 def test_gated_two_pass_equals_dense_kernel(scene, gmm3, combine):
     starts, ends, humans = scene
-    for model in (SM, hd.GMR(gmm3)):
+    for model in (SM, hd.GMR(gmm3), gmm3):
         c1, p1 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=True)
         c2, p2 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=False)
         np.testing.assert_allclose(p1, p2, rtol=1e-12, atol=1e-15)
