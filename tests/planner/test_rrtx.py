@@ -58,9 +58,18 @@ def assert_optimal(planner: RRTX) -> None:
     assert np.all(np.abs(got[f] - want[f]) <= 1e-9 * (1.0 + want[f]))
 
 
-def make(space, cost=None, seed=0, n=400, obstacles=None, epsilon=0.0):
+def make(space, cost=None, seed=0, n=400, obstacles=None, epsilon=0.0, rebuild=0.1):
     obstacles = [Disc((5.0, 5.0), 1.0)] if obstacles is None else obstacles
-    p = RRTX(space, (1.0, 1.0), (9.0, 9.0), obstacles, cost=cost, epsilon=epsilon, seed=seed)
+    p = RRTX(
+        space,
+        (1.0, 1.0),
+        (9.0, 9.0),
+        obstacles,
+        cost=cost,
+        epsilon=epsilon,
+        seed=seed,
+        rebuild_fraction=rebuild,
+    )
     p.grow(n)
     return p
 
@@ -72,12 +81,17 @@ def _costs():
     return {"length": None, "radial": RadialDangerCost(), "sm": DangerCost(hd.StochasticModel())}
 
 
+# Cost changes propagated node by node (never rebuild) or by one Dijkstra (always rebuild).
+MODES = {"propagate": np.inf, "rebuild": 0.0}
+
+
 @pytest.mark.parametrize("space", SPACES)
 @pytest.mark.parametrize("cost", ["length", "radial", "sm"])
-def test_invariants_and_oracle_through_a_scenario(space, cost):
+@pytest.mark.parametrize("mode", MODES)
+def test_invariants_and_oracle_through_a_scenario(space, cost, mode):
     """Obstacles appear and vanish, pedestrians move (blocking and re-costing edges), the
     robot moves and the graph grows; invariants after each step, optimality after drains."""
-    p = make(SPACES[space], _costs()[cost], seed=3, n=350)
+    p = make(SPACES[space], _costs()[cost], seed=3, n=350, rebuild=MODES[mode])
     check_invariants(p)
     assert_optimal(p)
     assert p.v_bot >= 0 and p.path().shape[0] >= 2
@@ -109,6 +123,70 @@ def test_invariants_and_oracle_through_a_scenario(space, cost):
     s = p.snapshot()
     fin = np.isfinite(s["edge_cost"])
     np.testing.assert_allclose(s["edge_cost"][fin], s["edge_length"][fin], rtol=1e-15)
+    if mode == "propagate":
+        assert p.n_rebuilds == 0
+    else:
+        assert p.n_rebuilds > 0
+
+
+@pytest.mark.parametrize("space", SPACES)
+def test_rebuild_and_propagation_agree_in_lazy_mode(space):
+    """Same graph, same walkers, lazy mode with epsilon > 0: the planner that rebuilds (0) and
+    the one that propagates (inf) keep every invariant; the robot's cost is a path cost (never
+    below the oracle's), and the rebuilt tree is the oracle's exactly (both modes are checked
+    against the oracle with epsilon = 0 in the scenario test)."""
+    walk = np.array([[3.0, 2.0, 0.7], [7.0, 6.0, -2.0], [5.0, 8.0, 3.0]])
+    ps = {
+        m: make(SPACES[space], RadialDangerCost(), seed=4, n=300, epsilon=0.05, rebuild=r)
+        for m, r in MODES.items()
+    }
+    for k in range(4):
+        poses = walk.copy()
+        poses[:, :2] += 0.3 * k * np.c_[np.cos(walk[:, 2]), np.sin(walk[:, 2])]
+        for p in ps.values():
+            p.set_humans(poses, time=0.1 * k)
+            p.reduce()
+            check_invariants(p)
+            want = dijkstra(p.snapshot())
+            # the rebuild is exact; propagation is epsilon-consistent along the robot's path
+            assert p.lmc[p.v_bot] >= want[p.v_bot] * (1 - 1e-12)
+            if p.rebuild_fraction == 0.0:
+                np.testing.assert_array_equal(np.isinf(p.lmc[: p.n]), np.isinf(want))
+                f = np.isfinite(want)
+                assert np.all(np.abs(p.lmc[: p.n][f] - want[f]) <= 1e-9 * (1 + want[f]))
+    assert ps["rebuild"].n_rebuilds == 4 and ps["propagate"].n_rebuilds == 0
+
+
+def test_unchanged_costs_are_skipped():
+    """Seeing the same pedestrians again changes no cost (bit-identical): no rebuild even
+    with rebuild_fraction = 0, nothing queued, the tree as it was."""
+    p = make(SPACES["spacetime"], RadialDangerCost(), seed=6, n=250, rebuild=0.0)
+    poses = np.array([[4.0, 4.0, 0.3], [6.0, 7.0, 2.0]])
+    p.set_humans(poses, time=0.0)
+    p.reduce(drain=True)
+    before = {k: getattr(p, k)[: p.n].copy() for k in ("g", "lmc", "parent")}
+    n_rebuilds = p.n_rebuilds
+    p.set_humans(poses.copy(), time=0.1)
+    assert p.n_rebuilds == n_rebuilds
+    p.reduce(drain=True)
+    for k, v in before.items():
+        np.testing.assert_array_equal(getattr(p, k)[: p.n], v)
+    check_invariants(p, drained=True)
+
+
+def test_rebuild_keeps_the_waiting_chain_and_cut_off_nodes():
+    """A rebuild in space-time: the root copies keep lmc = 0 through their zero-cost waiting
+    edges (explicit zeros stay arcs), and nodes a wall cuts off end at lmc = inf, no parent."""
+    wall = Polygon([(0.0, 5.0), (10.0, 5.0), (10.0, 5.5), (0.0, 5.5)])
+    p = make(SPACES["spacetime"], seed=7, n=250, rebuild=0.0)
+    p.update_obstacles(add=[wall])
+    assert p.n_rebuilds == 1
+    check_invariants(p, drained=True)
+    assert np.all(p.lmc[p.goal_nodes] == 0.0)
+    assert np.all(p.parent[p.goal_nodes[1:]] == p.goal_nodes[:-1])
+    below = p.X[: p.n, 1] < 5.0 - p.robot_radius
+    assert np.all(np.isinf(p.lmc[: p.n][below])) and np.all(p.parent[: p.n][below] == -1)
+    assert_optimal(p)
 
 
 @pytest.mark.parametrize("space", SPACES)
@@ -222,6 +300,9 @@ def test_bad_arguments():
     sp = SPACES["plane"]
     with pytest.raises(ValueError, match="epsilon"):
         RRTX(sp, (1, 1), (9, 9), epsilon=-1.0)
+    for bad in (-0.5, np.nan):
+        with pytest.raises(ValueError, match="rebuild_fraction"):
+            RRTX(sp, (1, 1), (9, 9), rebuild_fraction=bad)
     with pytest.raises(ValueError, match="obstacles"):
         RRTX(sp, (1, 1), (9, 9), obstacles=[(1, 2)])
     p = RRTX(sp, (1, 1), (9, 9))
@@ -256,13 +337,23 @@ def test_unreachable_goal_waits_without_crashing():
 @given(
     seed=st.integers(0, 10_000),
     spacetime=st.booleans(),
+    rebuild=st.sampled_from([0.0, 0.1, np.inf]),
     ops=st.lists(st.sampled_from(["add", "remove", "humans", "move", "grow"]), max_size=6),
 )
-def test_random_scenes(seed, spacetime, ops):
+def test_random_scenes(seed, spacetime, rebuild, ops):
     rng = np.random.default_rng(seed)
     sp = SPACES["spacetime" if spacetime else "plane"]
     obstacles = [Disc(rng.uniform(3, 7, 2), rng.uniform(0.2, 1.0)) for _ in range(2)]
-    p = RRTX(sp, (1, 1), (9, 9), obstacles, cost=RadialDangerCost(), epsilon=0.0, seed=seed)
+    p = RRTX(
+        sp,
+        (1, 1),
+        (9, 9),
+        obstacles,
+        cost=RadialDangerCost(),
+        epsilon=0.0,
+        seed=seed,
+        rebuild_fraction=rebuild,
+    )
     p.grow(150)
     extra = []
     for op in ops:
