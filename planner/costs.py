@@ -95,6 +95,7 @@ class DangerCost:
         self._regions = jax.jit(_regions)
         self._poses = np.zeros((0, 3))
         self._gates: list[tuple[np.ndarray, float]] = []
+        self._local_gate = None  # (centre, radius) of the region's circle in the human frame
 
     def set_humans(self, poses: np.ndarray) -> None:
         poses = np.asarray(poses, dtype=float)
@@ -107,16 +108,20 @@ class DangerCost:
         self._poses = poses
         self._gates = []
         if poses.shape[0]:
-            h = _bucket(poses.shape[0], 4)
-            padded = np.zeros((h, 3))
-            padded[: poses.shape[0]] = poses
-            reg = np.asarray(self._regions(self._jnp.asarray(padded, self.dtype)))[: len(poses)]
-            for poly in reg.astype(float):
+            if self._local_gate is None:
+                # The region is one polygon in the human frame, moved to each pose (SPEC §5):
+                # its bounding circle is computed once and moved along with the poses.
+                poly = np.asarray(self._regions(self._jnp.zeros((1, 3), self.dtype)))[0]
+                poly = poly.astype(float)
                 lo, hi = poly.min(axis=0), poly.max(axis=0)
                 c = 0.5 * (lo + hi)
-                # Slack for float32 region vertices: a gate must never cut a nonzero PDI.
-                r = float(np.max(np.linalg.norm(poly - c, axis=1))) * (1 + 1e-5) + 1e-6
-                self._gates.append((c, r))
+                # Slack for float32 vertices and frame changes: a gate never cuts a nonzero PDI.
+                r = float(np.max(np.linalg.norm(poly - c, axis=1))) * (1 + 1e-5) + 1e-4
+                self._local_gate = (c, r)
+            (cx, cy), r = self._local_gate
+            co, si = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+            centres = np.c_[poses[:, 0] + co * cx - si * cy, poses[:, 1] + si * cx + co * cy]
+            self._gates = [(c, r) for c in centres]
 
     def gates(self) -> list[tuple[np.ndarray, float]]:
         return list(self._gates)

@@ -411,29 +411,21 @@ class RRTX:
         ids = self.edge_index.query_ball(center, radius + 0.5 * self.max_slen + 1e-9)
         return ids[self.e_alive[ids]]
 
-    def _edges_near_circles(self, circles) -> np.ndarray:
-        """Sorted live edges whose spatial segment passes within ``radius`` of ``centre`` for
-        any ``(centre, radius)`` of ``circles`` (touching counts). One vectorised scan of the
-        edges' bounding boxes, then the exact distance on the survivors: a tick's dozen large
+    def _edges_in_boxes(self, circles) -> np.ndarray:
+        """``(m, k)`` bool: live edge ``e`` may pass within ``radius`` of ``centre`` for circle
+        ``j`` of ``circles`` (``(centre, radius)`` pairs), i.e. their bounding boxes overlap (a
+        necessary condition; callers test exactly). One vectorised scan: a tick's dozen large
         circles cover most edges, where tree queries return long Python lists."""
-        m = self.m
-        if not circles or m == 0:
-            return np.zeros(0, dtype=np.int64)
+        m, k = self.m, len(circles)
+        if k == 0 or m == 0:
+            return np.zeros((m, k), dtype=bool)
+        c = np.array([np.asarray(ci, dtype=float) for ci, _ in circles])  # (k, 2)
+        r = np.array([float(ri) for _, ri in circles])
         box = self.e_box[:m]
-        alive = self.e_alive[:m]
-        mask = np.zeros(m, dtype=bool)
-        for c, rad in circles:
-            cand = np.flatnonzero(
-                (box[:, 0] <= c[0] + rad)
-                & (box[:, 2] >= c[0] - rad)
-                & (box[:, 1] <= c[1] + rad)
-                & (box[:, 3] >= c[1] - rad)
-                & alive
-                & ~mask
-            )
-            seg = self.e_seg[cand]
-            mask[cand[point_segment_distance(c, seg[:, :2], seg[:, 2:]) <= rad]] = True
-        return np.flatnonzero(mask)
+        out = (box[:, 0:1] <= c[:, 0] + r) & (box[:, 2:3] >= c[:, 0] - r)
+        out &= (box[:, 1:2] <= c[:, 1] + r) & (box[:, 3:4] >= c[:, 1] - r)
+        out &= self.e_alive[:m, None]
+        return out
 
     def _make_parent(self, v: int, u: int, e: int) -> None:
         p = self.parent[v]
@@ -750,8 +742,8 @@ class RRTX:
         reversed live edges (SciPy's C implementation): ``g = lmc =`` the shortest-path cost,
         parents the Dijkstra predecessors, Q and V_c empty. This is where RRTX's propagation
         ends after a full drain with epsilon = 0 (every invariant holds, exactly consistent),
-        reached in one batch. Culls are left to the next ``update_lmc`` / ``rewire_neighbors``
-        of each node (they only thin the graph).
+        reached in one batch. Then every node's running edges are culled (``_cull_all``):
+        dropping non-tree edges keeps the tree a shortest-path tree.
 
         Edge ``v -> u`` (cost ``c``) is the arc ``u -> v`` of the Dijkstra graph; there is at
         most one live edge per ordered pair (``extend`` pairs a new node with each old node
@@ -801,6 +793,27 @@ class RRTX:
         self.orphan[:n] = False
         self.Vc.clear()
         self.n_rebuilds += 1
+        self._cull_all(live[~is_pe])
+
+    def _cull_all(self, cand: np.ndarray) -> None:
+        """Alg 3 for every node at once: drop the running edges among ``cand`` (live edges,
+        none of them a parent edge) that are longer than the ball radius. A rebuild processes
+        every node, as a drain pops each one with its ``update_lmc`` (which culls first)."""
+        r = self.radius()
+        if not np.any(self.max_run[: self.n] > r):
+            return
+        drop = cand[~self.e_orig[cand] & (self.e_len[cand] > r)]
+        if drop.size == 0:
+            return
+        self.e_alive[drop] = False
+        self._topo += 1
+        for v in np.unique(self.e_tail[drop]).tolist():
+            es = self._out(v)
+            es = es[self.e_alive[es]]
+            self.out_e[v] = es.tolist()
+            self._out_arr[v] = es
+            rest = es[~self.e_orig[es]]
+            self.max_run[v] = float(self.e_len[rest].max()) if rest.size else 0.0
 
     def update_obstacles(self, add: Iterable = (), remove: Iterable = ()) -> None:
         """Alg 8: remove vanished obstacles and reduce; add new ones, propagate the orphans,
@@ -843,15 +856,19 @@ class RRTX:
         # Blocking: only edges near a pedestrian (now) or blocked by one (before) can change.
         hb_old = self._hblocked[self.e_alive[self._hblocked]]
         near_h = []
-        for hum in self.humans:
-            c, rad = hum.bounding_circle()
-            es_h = self._edges_near_circles([(c, rad + self.robot_radius)])
+        circles = [
+            (c, rad + self.robot_radius) for c, rad in (h.bounding_circle() for h in self.humans)
+        ]
+        inb = self._edges_in_boxes(circles)
+        for j, hum in enumerate(self.humans):
+            es_h = np.flatnonzero(inb[:, j])
             a, b = self._segments(es_h)
             near_h.append(es_h[hum.hits(a, b, self.robot_radius)])
         hb_new = self._union(near_h, self.m)
-        # Danger: only edges near a future region (now) or with a nonzero PDI (before).
+        # Danger: only edges near a future region (now; the engine gates exactly) or with a
+        # nonzero PDI (before).
         pd_old = self._pdi_nz[self.e_alive[self._pdi_nz]]
-        pd_new = self._edges_near_circles(self.cost.gates())
+        pd_new = np.flatnonzero(self._edges_in_boxes(self.cost.gates()).any(axis=1))
         pd_new = pd_new[~self.e_wait[pd_new]]
         wait = np.flatnonzero(self.e_wait[: self.m])
         es = self._union([hb_old, hb_new, pd_old, pd_new, wait], self.m)
