@@ -42,6 +42,7 @@ from planner.obstacles import (
     Disc,
     HumanRect,
     Polygon,
+    _segments_cross,
     point_segment_distance,
     points_in_collision,
     segments_in_collision,
@@ -169,7 +170,8 @@ class RRTX:
         self._topo = 0  # bumped whenever the live edge set changes (graph cache key)
         self._dijkstra_graph = None  # (topo, edge ids, CSR arrays) of _rebuild_tree
         self.e_seg = np.empty((ecap, 4))  # canonical spatial segment (a, b), see _segments
-        self.e_box = np.empty((ecap, 4))  # its bounding box (x_lo, y_lo, x_hi, y_hi)
+        # its bounding box, rows x_lo, y_lo, x_hi, y_hi (contiguous rows: scanned every tick)
+        self.e_box = np.empty((4, ecap))
         self.edge_index = PointIndex(2)  # by spatial midpoint
         self.max_slen = 0.0
         self._pdi_nz = np.zeros(0, dtype=np.int64)  # edges with nonzero PDI
@@ -278,10 +280,12 @@ class RRTX:
             a = np.zeros(cap, dtype=old.dtype)
             a[: self.m] = old[: self.m]
             setattr(self, name, a)
-        for name in ("e_seg", "e_box"):
-            a = np.empty((cap, 4))
-            a[: self.m] = getattr(self, name)[: self.m]
-            setattr(self, name, a)
+        seg = np.empty((cap, 4))
+        seg[: self.m] = self.e_seg[: self.m]
+        self.e_seg = seg
+        box = np.empty((4, cap))
+        box[:, : self.m] = self.e_box[:, : self.m]
+        self.e_box = box
 
     def _segments(self, es: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Spatial segments ``(a, b)``, ``(k, 2)`` each, of edges in canonical order (older
@@ -310,8 +314,8 @@ class RRTX:
         lo, hi = np.minimum(t, h), np.maximum(t, h)
         self.e_seg[es, :2] = self.X[lo, :2]
         self.e_seg[es, 2:] = self.X[hi, :2]
-        self.e_box[es, :2] = np.minimum(self.X[lo, :2], self.X[hi, :2])
-        self.e_box[es, 2:] = np.maximum(self.X[lo, :2], self.X[hi, :2])
+        self.e_box[:2, es] = np.minimum(self.X[lo, :2], self.X[hi, :2]).T
+        self.e_box[2:, es] = np.maximum(self.X[lo, :2], self.X[hi, :2]).T
         a, b = self._segments(es)
         self.e_slen[es] = np.linalg.norm(b - a, axis=1)
         if sblock is None:
@@ -412,20 +416,60 @@ class RRTX:
         return ids[self.e_alive[ids]]
 
     def _edges_in_boxes(self, circles) -> np.ndarray:
-        """``(m, k)`` bool: live edge ``e`` may pass within ``radius`` of ``centre`` for circle
+        """``(k, m)`` bool: live edge ``e`` may pass within ``radius`` of ``centre`` for circle
         ``j`` of ``circles`` (``(centre, radius)`` pairs), i.e. their bounding boxes overlap (a
-        necessary condition; callers test exactly). One vectorised scan: a tick's dozen large
-        circles cover most edges, where tree queries return long Python lists."""
+        necessary condition; callers test exactly). Contiguous scans of the edges' boxes: a
+        tick's dozen large circles cover most edges, where tree queries return long Python
+        lists."""
         m, k = self.m, len(circles)
-        if k == 0 or m == 0:
-            return np.zeros((m, k), dtype=bool)
-        c = np.array([np.asarray(ci, dtype=float) for ci, _ in circles])  # (k, 2)
-        r = np.array([float(ri) for _, ri in circles])
-        box = self.e_box[:m]
-        out = (box[:, 0:1] <= c[:, 0] + r) & (box[:, 2:3] >= c[:, 0] - r)
-        out &= (box[:, 1:2] <= c[:, 1] + r) & (box[:, 3:4] >= c[:, 1] - r)
-        out &= self.e_alive[:m, None]
+        out = np.empty((k, m), dtype=bool)
+        x_lo, y_lo, x_hi, y_hi = self.e_box[:, :m]
+        alive = self.e_alive[:m]
+        for j, (c, r) in enumerate(circles):
+            o = out[j]
+            np.less_equal(x_lo, c[0] + r, out=o)
+            o &= x_hi >= c[0] - r
+            o &= y_lo <= c[1] + r
+            o &= y_hi >= c[1] - r
+            o &= alive
         return out
+
+    def _human_hits(self) -> np.ndarray:
+        """Sorted live edges that touch a pedestrian rectangle (inflated by the robot radius).
+
+        ``HumanRect.hits`` (``Polygon.hits``) for all (edge, pedestrian) pairs in one batch: the
+        same operations elementwise (bounding-circle pre-filter, edge crossings, end point
+        distances, even-odd containment) on per-pair vertex arrays, so the flags are the ones
+        ``segments_in_collision`` recomputes; only pairs whose boxes overlap are tested."""
+        if not self.humans or self.m == 0:
+            return np.zeros(0, dtype=np.int64)
+        rr = self.robot_radius
+        circles = [h.bounding_circle() for h in self.humans]
+        inb = self._edges_in_boxes([(c, r + rr) for c, r in circles])
+        hum, es = np.nonzero(inb)
+        a, b = self._segments(es)
+        cen = np.array([c for c, _ in circles])[hum]
+        rad = np.array([r for _, r in circles])[hum]
+        maybe = point_segment_distance(cen, a, b) <= rad + rr
+        hum, es, a, b = hum[maybe], es[maybe], a[maybe], b[maybe]
+        pa = np.stack([h._a for h in self.humans])[hum]  # (P, 4, 2) vertices
+        pb = np.stack([h._b for h in self.humans])[hum]  # their successors
+        sa, sb = a[:, None, :], b[:, None, :]
+        cross = _segments_cross(sa, sb, pa, pb).any(axis=1)
+        d = np.minimum(
+            np.minimum(point_segment_distance(sa, pa, pb), point_segment_distance(sb, pa, pb)),
+            np.minimum(point_segment_distance(pa, sa, sb), point_segment_distance(pb, sa, sb)),
+        ).min(axis=1)
+        # even-odd containment of the segment's first end point (Polygon._inside)
+        py, px = a[:, None, 1], a[:, None, 0]
+        straddle = (pa[..., 1] > py) != (pb[..., 1] > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xint = pa[..., 0] + (py - pa[..., 1]) * (pb[..., 0] - pa[..., 0]) / (
+                pb[..., 1] - pa[..., 1]
+            )
+        inside = (np.count_nonzero(straddle & (px < xint), axis=1) % 2) == 1
+        hit = cross | (d <= rr) | inside
+        return np.unique(es[hit])
 
     def _make_parent(self, v: int, u: int, e: int) -> None:
         p = self.parent[v]
@@ -855,20 +899,11 @@ class RRTX:
 
         # Blocking: only edges near a pedestrian (now) or blocked by one (before) can change.
         hb_old = self._hblocked[self.e_alive[self._hblocked]]
-        near_h = []
-        circles = [
-            (c, rad + self.robot_radius) for c, rad in (h.bounding_circle() for h in self.humans)
-        ]
-        inb = self._edges_in_boxes(circles)
-        for j, hum in enumerate(self.humans):
-            es_h = np.flatnonzero(inb[:, j])
-            a, b = self._segments(es_h)
-            near_h.append(es_h[hum.hits(a, b, self.robot_radius)])
-        hb_new = self._union(near_h, self.m)
+        hb_new = self._human_hits()
         # Danger: only edges near a future region (now; the engine gates exactly) or with a
         # nonzero PDI (before).
         pd_old = self._pdi_nz[self.e_alive[self._pdi_nz]]
-        pd_new = np.flatnonzero(self._edges_in_boxes(self.cost.gates()).any(axis=1))
+        pd_new = np.flatnonzero(self._edges_in_boxes(self.cost.gates()).any(axis=0))
         pd_new = pd_new[~self.e_wait[pd_new]]
         wait = np.flatnonzero(self.e_wait[: self.m])
         es = self._union([hb_old, hb_new, pd_old, pd_new, wait], self.m)

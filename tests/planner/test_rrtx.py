@@ -439,3 +439,20 @@ def test_propagate_descendants(space):
     for u in nbrs:
         assert p.inq[u] and p.g[u] == np.inf
     assert_optimal(p)  # and the queue repairs it all
+
+
+def test_batched_pedestrian_hits_equal_the_obstacle_test():
+    """``_human_hits`` (all edge-pedestrian pairs in one batch) flags exactly the live edges
+    that ``segments_in_collision`` finds against the pedestrian rectangles."""
+    from planner.obstacles import segments_in_collision
+
+    p = make(SPACES["spacetime"], seed=8, n=400)
+    rng = np.random.default_rng(2)
+    for k in range(10):
+        poses = np.c_[rng.uniform(0, 10, (k % 5 + 1, 2)), rng.uniform(-3, 3, k % 5 + 1)]
+        p.set_humans(poses)
+        live = np.flatnonzero(p.e_alive[: p.m])
+        a, b = p._segments(live)
+        want = live[segments_in_collision(a, b, p.humans, p.robot_radius)]
+        assert want.size > 0
+        np.testing.assert_array_equal(p._human_hits(), want)
