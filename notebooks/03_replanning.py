@@ -286,8 +286,9 @@ plt.show()
 # future regions, the danger heat map, the RRTX tree and graph, the plan, the robot and its
 # trace, and the clearance and tick-time plots. Open it with the rerun viewer that comes with
 # `rerun-sdk` (the command below). `rr.notebook_show()` can embed the viewer in a live notebook
-# (it needs the `rerun-notebook` package and a browser); it is not used here, so that this notebook
-# runs headless in the tests and stays small on disk.
+# instead; it needs the `rerun-notebook` package (`pip install "rerun-sdk[notebook]"`) and a
+# browser, and it blocks until the embedded viewer has loaded, so it is not used here: this
+# notebook runs headless in the tests and stays small on disk.
 
 # %%
 print(f"recording: {rrd} ({rrd.stat().st_size / 1e6:.1f} MB)")
