@@ -440,7 +440,10 @@ class RRTX:
         ``HumanRect.hits`` (``Polygon.hits``) for all (edge, pedestrian) pairs in one batch: the
         same operations elementwise (bounding-circle pre-filter, edge crossings, end point
         distances, even-odd containment) on per-pair vertex arrays, so the flags are the ones
-        ``segments_in_collision`` recomputes; only pairs whose boxes overlap are tested."""
+        ``segments_in_collision`` recomputes; only pairs whose boxes overlap are tested, and
+        a segment passing within ``robot_radius + in-radius`` of the centre (less 1e-7 m) is
+        a hit without the full test (it comes within ``robot_radius`` of the rectangle with
+        the in-radius, 0.15 m, to spare, far beyond rounding)."""
         if not self.humans or self.m == 0:
             return np.zeros(0, dtype=np.int64)
         rr = self.robot_radius
@@ -448,9 +451,16 @@ class RRTX:
         inb = self._edges_in_boxes([(c, r + rr) for c, r in circles])
         hum, es = np.nonzero(inb)
         a, b = self._segments(es)
-        cen = np.array([c for c, _ in circles])[hum]
-        rad = np.array([r for _, r in circles])[hum]
-        maybe = point_segment_distance(cen, a, b) <= rad + rr
+        cen = np.array([c for c, _ in circles])
+        # in-radius about the centre: a segment that close to the centre surely hits
+        inr = np.array(
+            [point_segment_distance(c, h._a, h._b).min() for (c, _), h in zip(circles, self.humans)]
+        )
+        rad = np.array([r for _, r in circles])
+        d0 = point_segment_distance(cen[hum], a, b)
+        sure = d0 <= rr + inr[hum] - 1e-7  # robustly within rr of the rectangle (0.15 m inside)
+        maybe = (d0 <= rad[hum] + rr) & ~sure  # Polygon.hits's own exact pre-filter
+        hit_sure = es[sure]
         hum, es, a, b = hum[maybe], es[maybe], a[maybe], b[maybe]
         pa = np.stack([h._a for h in self.humans])[hum]  # (P, 4, 2) vertices
         pb = np.stack([h._b for h in self.humans])[hum]  # their successors
@@ -469,7 +479,7 @@ class RRTX:
             )
         inside = (np.count_nonzero(straddle & (px < xint), axis=1) % 2) == 1
         hit = cross | (d <= rr) | inside
-        return np.unique(es[hit])
+        return np.unique(np.concatenate([hit_sure, es[hit]]))
 
     def _make_parent(self, v: int, u: int, e: int) -> None:
         p = self.parent[v]
