@@ -364,6 +364,14 @@ for ax, (name, (costs, xs)) in zip(axes[:2], descended.items()):
     ax.legend(fontsize=8, loc="upper left", facecolor="0.2", labelcolor="white")
     axes[2].plot(np.asarray(costs), label=name.split()[0])
     print(f"{name}: cost {float(costs[0]):.3f} -> {float(costs[-1]):.3f}")
+    for it in (60, 299):
+        w = np.concatenate([np.asarray(A)[None], np.asarray(xs[it]), np.asarray(B)[None]])
+        seg_len = np.linalg.norm(np.diff(w, axis=0), axis=1)
+        n_points = int(np.sum(1 + np.ceil(seg_len / 0.1)))  # N per segment, SPEC §5
+        print(
+            f"    step {it:3d}: cost {float(costs[it]):.3f}, length {seg_len.sum():.3f} m, "
+            f"{n_points} sample points"
+        )
 axes[2].set(
     xlabel="gradient step", ylabel="path cost  sum |b-a| (1 + PDI)", title="cost during the descent"
 )
@@ -374,9 +382,13 @@ plt.show()
 # %% [markdown]
 # The SM bends the path away from its widening wedge, more strongly further ahead where the
 # wedge is wide; the GMR keeps a wider berth near the person, where its band is wider than the
-# SM's. The number of sample points `N = 1 + ceil(|b - a| / ds)` is piecewise constant in the
-# waypoints, so the cost has small jumps that the gradient does not see: the GMR's cost curve is
-# ragged once the path has settled.
+# SM's. The number of sample points `N = 1 + ceil(|b - a| / ds)` of a segment is piecewise
+# constant in its end points, so the cost jumps by about one point's danger whenever a segment
+# crosses a multiple of `ds`, and the gradient does not see the jumps. Once the path has settled
+# the descent keeps trading length between segments; the GMR path gains sample points at almost
+# the same length (printed above) and its cost creeps back up although every step follows the
+# gradient. A planner, which only evaluates given segments, is not affected; an optimiser of
+# waypoints would want a fixed `N` per segment or the GMM's exact line integral.
 #
 # The GMM's path danger is a line integral of a density rather than a sum of probabilities at
 # 0.1 m spacing, so on the same straight path it is more than an order of magnitude smaller
