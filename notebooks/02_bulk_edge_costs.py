@@ -194,8 +194,12 @@ def median_time(fn, repeats=5):
     return float(np.median(times))
 
 
-sizes = {"SM": [1_000, 3_000, 10_000, 30_000, 100_000], "GMR": [1_000, 10_000, 30_000]}
-bench_models = {"SM": sm, "GMR": models["gmr"]}
+sizes = {
+    "SM": [1_000, 3_000, 10_000, 30_000, 100_000],
+    "GMR": [1_000, 10_000, 30_000],
+    "GMM": [1_000, 10_000, 30_000],
+}
+bench_models = {"SM": sm, "GMR": models["gmr"], "GMM": models["gmm"]}
 rows = []
 for name, ns in sizes.items():
     for n in ns:
@@ -222,7 +226,9 @@ plt.show()
 # Small batches pay a fixed overhead per call (host-side padding, dispatch), so the rate grows
 # with the batch until the kernels dominate. The GMR is about ten times slower than the SM: every
 # sample point is a `K`-component mixture (16 components for the class-weighted model) instead of
-# one Gaussian. The timings were taken while this notebook ran, on whatever machine ran it.
+# one Gaussian. The GMM's path danger is a closed-form line integral per (segment, person) pair
+# (eq. PDI_GMM) plus a sampled correction for the union of several people. The timings were
+# taken while this notebook ran, on whatever machine ran it.
 #
 # ## 4. The same batch sharded over two devices
 #
