@@ -118,8 +118,14 @@ def danger_index(model: Model, q, eps=DEFAULT_EPS):
     check_last_dim("q", q, 2)
     check_finite("q", q)
     _check_eps(eps)
+    _model_kind(model)
     q = jnp.asarray(q)
     eps = jnp.asarray(eps, q.dtype if jnp.issubdtype(q.dtype, jnp.floating) else None)
+    return _danger_index_jit(model, q, eps)
+
+
+@jax.jit
+def _danger_index_jit(model, q, eps):
     return point_danger(model, q[..., 0], q[..., 1], eps)
 
 
@@ -290,10 +296,13 @@ def path_danger_index(
     _check_eps(eps)
     check_positive("ds", ds)
     a, b = jnp.broadcast_arrays(jnp.asarray(a), jnp.asarray(b))
-    kind = _model_kind(model)
-    if kind == "gmm":
+    _model_kind(model)
+    # jitted, so that eager calls reuse one compiled sample loop instead of retracing it
+    return _path_danger_index_jit(model, a, b, eps, ds, n_max=n_max)
+
+
+@functools.partial(jax.jit, static_argnames=("n_max",))
+def _path_danger_index_jit(model, a, b, eps, ds, n_max: int):
+    if _model_kind(model) == "gmm":
         return pdi_gmm_line(model, a, b)
     return pdi_points_sum(model, a[..., 0], a[..., 1], b[..., 0], b[..., 1], eps, ds, n_max)
-
-
-path_danger_index_jit = jax.jit(path_danger_index, static_argnames=("n_max",))
