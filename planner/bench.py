@@ -163,9 +163,11 @@ def tick_benchmark(
     dtype="float32",
     epsilon: float = 0.05,
     gamma: float | None = None,
+    rebuild_fraction: float | None = None,
 ) -> dict:
     """Grow a space-time graph to ``n_nodes`` nodes, then time ``n_ticks`` ticks of 0.1 s:
-    pedestrians move, ``set_humans`` re-costs and propagates, lazy ``reduce``, robot moves."""
+    pedestrians move, ``set_humans`` re-costs and propagates, lazy ``reduce``, robot moves.
+    ``rebuild_fraction`` (default: the planner's) picks how cost changes are propagated."""
     from planner.costs import DangerCost
 
     if model is None:
@@ -184,6 +186,7 @@ def tick_benchmark(
         epsilon=epsilon,
         seed=seed,
         gamma=gamma,
+        **({} if rebuild_fraction is None else {"rebuild_fraction": rebuild_fraction}),
     )
     engine = [0.0]
     inner = cost.pdi
