@@ -9,8 +9,8 @@
   values as the batch has sample points (target >= 0.5).
 - GMR and GMM PDI throughput (segment-human pairs per second).
 - ``em_vs_sklearn_k{3,6,9}``: 100 EM iterations on 20,000 points against scikit-learn's
-  ``GaussianMixture(tol=0, max_iter=100)`` from the same k-means labels (compile time apart;
-  target >= 5), with both log-likelihoods.
+  ``GaussianMixture(tol=0, max_iter=100)`` from the same k-means labels, both in float64
+  (compile time apart; target >= 5), with the difference of their log-likelihoods.
 - ``steady_state_compiles``: compilations during 600 edge-cost calls (a minute at 10 Hz) whose
   batch sizes change every call, after warm-up (target 0).
 """
@@ -142,22 +142,13 @@ def _class_gmm(k=6, seed=0):
 
 
 def bench_mixtures(n_edges: int, repeat: int, rng) -> dict:
+    """GMR and GMM edge costs (float32, union) through the public eager ``edge_costs``."""
     out = {}
     starts, ends = _segments(rng, n_edges)
+    s32, e32, h32 = (x.astype(np.float32) for x in (starts, ends, HUMANS))
     gmm = _class_gmm()
-    f32 = jnp.float32
     for name, model in (("gmr", GMR(gmm)), ("gmm", gmm)):
-        args = (
-            model,
-            jnp.asarray(starts, f32),
-            jnp.asarray(ends, f32),
-            jnp.asarray(HUMANS, f32),
-            jnp.ones(len(HUMANS), bool),
-            jnp.asarray(0.25, f32),
-            jnp.asarray(0.1, f32),
-            jnp.asarray(4.0, f32),
-        )
-        run = lambda a=args: _block(edge_costs_kernel(*a, combine="union", n_max=16))  # noqa: E731
+        run = lambda m=model: _block(edge_costs(m, s32, e32, h32, n_max=16))  # noqa: E731
         run()
         t = _median_time(run, repeat)
         out[f"pdi_{name}_f32_pairs_per_s"] = n_edges * len(HUMANS) / t
@@ -238,7 +229,8 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     out = {"machine": machine(), "quick": quick}
     out.update(bench_sm(sizes["n_edges"], sizes["n_numpy"], sizes["repeat"], rng))
     out.update(bench_mixtures(sizes["n_edges"], sizes["repeat"], rng))
-    out.update(bench_em(sizes["em_points"], (3, 6, 9), sizes["em_iter"], sizes["repeat"], rng))
+    with jax.enable_x64(True):  # EM in float64, as scikit-learn: equal log-likelihoods
+        out.update(bench_em(sizes["em_points"], (3, 6, 9), sizes["em_iter"], sizes["repeat"], rng))
     out.update(bench_steady_state(60 if quick else 600, rng))
     return out
 

@@ -410,7 +410,7 @@ def edge_costs(
         # compiles each kernel once.
         s = np.asarray(starts, dtype).reshape(-1, 2)
         en = np.asarray(ends, dtype).reshape(-1, 2)
-        h_pad = bucket_size(h, minimum=4)
+        h_pad = bucket_size(h, minimum=16)  # one human bucket covers a typical sensor range
         h_p = np.zeros((h_pad, 3), dtype)
         m_p = np.zeros((h_pad,), bool)
         h_p[:h] = np.asarray(humans, dtype)
