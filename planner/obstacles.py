@@ -108,6 +108,7 @@ class Polygon:
         self._circle = (c, float(np.max(np.linalg.norm(self.vertices - c, axis=1))))
 
     def bounding_circle(self) -> tuple[np.ndarray, float]:
+        """Centre and radius of a circle holding the obstacle (for spatial gating)."""
         return self._circle
 
     def _inside(self, p: np.ndarray) -> np.ndarray:
@@ -123,11 +124,14 @@ class Polygon:
         return (np.count_nonzero(crossings, axis=1) % 2) == 1
 
     def contains(self, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Points ``(N, 2)`` inside the polygon or within ``margin`` of it -> ``(N,)`` bool."""
         p = np.atleast_2d(np.asarray(p, dtype=float))
         d = point_segment_distance(p[:, None, :], self._a[None], self._b[None]).min(axis=1)
         return self._inside(p) | (d <= margin)
 
     def hits(self, a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Segments ``[a, b]`` (``(E, 2)`` each) meeting the polygon inflated by ``margin``
+        -> ``(E,)`` bool."""
         a = np.atleast_2d(np.asarray(a, dtype=float))
         b = np.atleast_2d(np.asarray(b, dtype=float))
         if a.shape[0] == 0:

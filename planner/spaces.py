@@ -69,6 +69,7 @@ class Euclidean2D:
         return np.ones(shape, dtype=bool)
 
     def in_bounds(self, x: np.ndarray) -> np.ndarray:
+        """Whether states ``(..., D)`` lie inside the bounds -> ``(...)`` bool."""
         q = self.spatial(np.asarray(x, dtype=float))
         return np.all((q >= self.bounds[:, 0]) & (q <= self.bounds[:, 1]), axis=-1)
 
@@ -102,6 +103,7 @@ class Euclidean2D:
         return self.unembed(e_u + (e_v - e_u) * (delta / d))
 
     def unembed(self, e: np.ndarray) -> np.ndarray:
+        """Inverse of ``embed``: metric coordinates back to states."""
         return np.asarray(e, dtype=float)
 
     def interpolate(self, v: np.ndarray, u: np.ndarray, s: float) -> np.ndarray:
@@ -141,6 +143,7 @@ class SpaceTime(Euclidean2D):
         return x
 
     def unembed(self, e: np.ndarray) -> np.ndarray:
+        """Inverse of ``embed``: ``(x, y, c_t t)`` back to ``(x, y, t)``."""
         x = np.array(e, dtype=float)
         x[..., 2] /= self.c_t
         return x
@@ -156,6 +159,7 @@ class SpaceTime(Euclidean2D):
         return (dt > 0.0) & (dq <= self.v_max * dt)
 
     def in_bounds(self, x):
+        """Spatially inside the bounds and ``0 <= t <= t_max`` -> ``(...)`` bool."""
         x = np.asarray(x, dtype=float)
         t = x[..., 2]
         return super().in_bounds(x) & (t >= 0.0) & (t <= self.t_max)
