@@ -25,6 +25,9 @@ Choices (see docs/rrtx.md):
   decreased cost as a removed obstacle (``update_lmc`` of the edge's tail, ``verify_queue``), an
   increased cost of a parent edge as a new obstacle on it (``verify_orphan`` of the child, then
   ``propagate_descendants``); increases of non-tree edges need no work.
+- A batch of cost changes touching more than ``rebuild_fraction`` of the live edges (walkers
+  whose future regions cover the graph) instead rebuilds the tree by one SciPy Dijkstra from
+  the root (``_rebuild_tree``): the state a full drain with epsilon = 0 reaches, at C speed.
 """
 
 from __future__ import annotations
