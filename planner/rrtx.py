@@ -850,15 +850,14 @@ class RRTX:
         self.orphan[:n] = False
         self.Vc.clear()
         self.n_rebuilds += 1
-        self._cull_all(live[~is_pe])
+        if np.any(self.max_run[:n] > self.radius()):  # else no running edge can be culled
+            self._cull_all(live[~is_pe])
 
     def _cull_all(self, cand: np.ndarray) -> None:
         """Alg 3 for every node at once: drop the running edges among ``cand`` (live edges,
         none of them a parent edge) that are longer than the ball radius. A rebuild processes
         every node, as a drain pops each one with its ``update_lmc`` (which culls first)."""
         r = self.radius()
-        if not np.any(self.max_run[: self.n] > r):
-            return
         drop = cand[~self.e_orig[cand] & (self.e_len[cand] > r)]
         if drop.size == 0:
             return
