@@ -452,7 +452,9 @@ class RRTX:
         rr = self.robot_radius
         circles = [h.bounding_circle() for h in self.humans]
         inb = self._edges_in_boxes([(c, r + rr) for c, r in circles])
-        hum, es = np.nonzero(inb)
+        rows = [np.flatnonzero(row) for row in inb]  # per row: cheaper than 2-D nonzero
+        es = np.concatenate(rows)
+        hum = np.repeat(np.arange(len(rows)), [r.size for r in rows])
         a, b = self._segments(es)
         cen = np.array([c for c, _ in circles])
         # in-radius about the centre: a segment that close to the centre surely hits
