@@ -31,8 +31,8 @@ from hrdanger.danger import (
     pdi_gmm_line,
     pdi_points_sum,
     point_danger,
-    sample_count,
     sample_points,
+    segment_samples,
 )
 from hrdanger.regions import DEFAULT_HORIZON, region_polygon, segment_hits_polygon_xy
 
@@ -166,12 +166,7 @@ def _pair_kernel(model, starts, ends, humans, c_idx, valid, eps, ds, n_active, c
             per_pair = pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max)
         pdi = seg(jnp.where(valid, per_pair, 0.0))
         return pdi / n_active if combine == "mean" else pdi
-    d_ln, d_lt = b_ln - a_ln, b_lt - a_lt
-    sq = d_ln * d_ln + d_lt * d_lt
-    pos = sq > 0
-    length = jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
-    n = sample_count(length, ds, n_max)
-    step = 1.0 / jnp.maximum(n - 1.0, 1.0)
+    d_ln, d_lt, length, n, step = segment_samples(a_ln, a_lt, b_ln, b_lt, ds, n_max)
     area = (2.0 * eps) ** 2
 
     def body(i, pdi):
@@ -226,17 +221,22 @@ def chunk_size(n: int) -> int:
     return LARGE_CHUNK if n >= 4 * LARGE_CHUNK else SMALL_CHUNK
 
 
-def _gate_chunks(poly, s, e, h_p, m_p):
-    """``(E, H_pad)`` gate of every pair, in fixed-size edge chunks."""
+def _edge_chunks(s, e):
+    """Yield ``(k, starts, ends)``: the edges in zero-padded chunks of the fixed size."""
     n = s.shape[0]
     c = chunk_size(n)
-    out = []
     for lo in range(0, max(n, 1), c):
         hi = min(lo + c, n)
         sc = np.zeros((c, 2), s.dtype)
         ec = np.zeros((c, 2), s.dtype)
         sc[: hi - lo], ec[: hi - lo] = s[lo:hi], e[lo:hi]
-        out.append((hi - lo, _gate_kernel(poly, sc, ec, h_p, m_p)))  # dispatched asynchronously
+        yield hi - lo, sc, ec
+
+
+def _gate_chunks(poly, s, e, h_p, m_p):
+    """``(E, H_pad)`` gate of every pair, in fixed-size edge chunks."""
+    # every chunk is dispatched before any is read back (JAX runs them asynchronously)
+    out = [(k, _gate_kernel(poly, sc, ec, h_p, m_p)) for k, sc, ec in _edge_chunks(s, e)]
     return np.concatenate([np.asarray(g)[:k] for k, g in out], axis=0)
 
 
@@ -297,20 +297,10 @@ def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
 
 def _dense_chunks(model, s, e, h_p, m_p, scalars, combine, n_max):
     """The dense kernel over fixed-size edge chunks (NumPy ``(cost, pdi)``)."""
-    n = s.shape[0]
-    c = chunk_size(n)
-    out = []
-    for lo in range(0, max(n, 1), c):
-        hi = min(lo + c, n)
-        sc = np.zeros((c, 2), s.dtype)
-        ec = np.zeros((c, 2), s.dtype)
-        sc[: hi - lo], ec[: hi - lo] = s[lo:hi], e[lo:hi]
-        out.append(
-            (
-                hi - lo,
-                edge_costs_kernel(model, sc, ec, h_p, m_p, *scalars, combine=combine, n_max=n_max),
-            )
-        )
+    out = [
+        (k, edge_costs_kernel(model, sc, ec, h_p, m_p, *scalars, combine=combine, n_max=n_max))
+        for k, sc, ec in _edge_chunks(s, e)
+    ]
     cost = np.concatenate([np.asarray(r[0])[:k] for k, r in out])
     pdi = np.concatenate([np.asarray(r[1])[:k] for k, r in out])
     return cost, pdi

@@ -181,6 +181,17 @@ def sample_points_xy(a_ln, a_lt, b_ln, b_lt, ds, n_max: int):
     return a_ln + t * d_ln, a_lt + t * d_lt, mask
 
 
+def segment_samples(a_ln, a_lt, b_ln, b_lt, ds, n_max: int):
+    """Direction, length, sample count ``N`` and parameter step ``1 / (N - 1)`` of segments
+    given by coordinate arrays; the length has a zero gradient at zero length."""
+    d_ln, d_lt = b_ln - a_ln, b_lt - a_lt
+    sq = d_ln * d_ln + d_lt * d_lt
+    pos = sq > 0
+    length = jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+    n = sample_count(length, ds, n_max)
+    return d_ln, d_lt, length, n, 1.0 / jnp.maximum(n - 1.0, 1.0)
+
+
 def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_axis=None):
     """``sum_i DI(x_i)`` over the uniform points of each segment (eq. PDI_lin_sto_model).
 
@@ -196,12 +207,7 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
     Returns:
       ``(...)`` path danger (the ``combine_axis`` removed when given).
     """
-    d_ln, d_lt = b_ln - a_ln, b_lt - a_lt
-    sq = d_ln * d_ln + d_lt * d_lt
-    pos = sq > 0
-    length = jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
-    n = sample_count(length, ds, n_max)
-    step = 1.0 / jnp.maximum(n - 1.0, 1.0)
+    d_ln, d_lt, _, n, step = segment_samples(a_ln, a_lt, b_ln, b_lt, ds, n_max)
 
     def body(i, total):
         t = i * step

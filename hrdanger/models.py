@@ -218,11 +218,16 @@ def combine_gmms(gmms: Sequence[GMM], counts) -> GMM:
 # ---------------------------------------------------------------------------------------------
 # Gaussian mixture regression (SPEC §4)
 # ---------------------------------------------------------------------------------------------
-def _calinon_and_total(beta, mean_k, var_k):
+def _summary_path(model, p_ln, kind: str):
+    """GMR summary mean and variance (Calinon's or the law of total variance), SPEC §4."""
+    if kind not in ("calinon", "total"):
+        raise ValueError(f"kind must be 'calinon' or 'total', got {kind!r}")
+    beta, mean_k, var_k = model.conditional(p_ln)
     mean = jnp.sum(beta * mean_k, axis=-1)
-    calinon = jnp.sum(beta**2 * var_k, axis=-1)
+    if kind == "calinon":
+        return mean, jnp.sum(beta**2 * var_k, axis=-1)
     total = jnp.sum(beta * (var_k + mean_k**2), axis=-1) - mean**2
-    return mean, calinon, jnp.maximum(total, 0.0)
+    return mean, jnp.maximum(total, 0.0)
 
 
 @jax.tree_util.register_dataclass
@@ -273,13 +278,7 @@ class GMR:
         ``kind="calinon"``: ``sum_k beta_k^2 shat_k^2`` (the paper's, Calinon 2007);
         ``kind="total"``: the law of total variance of the conditional mixture.
         """
-        beta, mean_k, var_k = self.conditional(p_ln)
-        mean, calinon, total = _calinon_and_total(beta, mean_k, var_k)
-        if kind == "calinon":
-            return mean, calinon
-        if kind == "total":
-            return mean, total
-        raise ValueError(f"kind must be 'calinon' or 'total', got {kind!r}")
+        return _summary_path(self, p_ln, kind)
 
 
 @jax.tree_util.register_dataclass
@@ -317,13 +316,7 @@ class MixtureGMR:
 
     def mean_var(self, p_ln, kind: str = "calinon"):
         """As :meth:`GMR.mean_var` over the flattened class-weighted mixture."""
-        beta, mean_k, var_k = self.conditional(p_ln)
-        mean, calinon, total = _calinon_and_total(beta, mean_k, var_k)
-        if kind == "calinon":
-            return mean, calinon
-        if kind == "total":
-            return mean, total
-        raise ValueError(f"kind must be 'calinon' or 'total', got {kind!r}")
+        return _summary_path(self, p_ln, kind)
 
 
 def _conditional_log_pdf(model, p_lt, p_ln):
