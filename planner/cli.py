@@ -314,6 +314,21 @@ def cmd_bench(args) -> int:
             raise
         print(f"bench: running {module} ...", file=sys.stderr, flush=True)
         merged.update(mod.run())
+    # SPEC §13's replay measurement: a BIWI Hotel replay with every pedestrian in range, on a
+    # 3,000-node graph (needs the dataset; skipped with a note when it is absent)
+    from planner import scenes
+
+    try:
+        data = scenes.resolve_data_dir(None)
+    except (CommandError, ValueError, FileNotFoundError) as e:
+        print(f"bench: Hotel replay ticks skipped ({e})", file=sys.stderr)
+    else:
+        from planner.simulation import RunConfig, tick_timing
+
+        print("bench: Hotel replay ticks (every pedestrian in range) ...", file=sys.stderr)
+        cfg = RunConfig(t0=640.0, time_limit=6.0)
+        replay = tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=3000)
+        merged.update({f"hotel_replay_{k}": v for k, v in replay.items()})
     print(json.dumps(merged, indent=2, default=float))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
