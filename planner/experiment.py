@@ -298,26 +298,8 @@ def run_experiment(
 
 # --- statistics --------------------------------------------------------------------------------
 
-SUMMARY_METRICS = (
-    "success",
-    "time_to_goal",
-    "path_length",
-    "path_length_ratio",
-    "min_clearance_center",
-    "min_clearance_surface",
-    "mean_clearance_surface",
-    "collisions",
-    "time_intimate",
-    "time_personal",
-    "time_not_moving",
-    "heading_change",
-    "path_irregularity",
-    "jerk",
-    "side_switches",
-    "tick_ms_median",
-    "tick_ms_p95",
-    "tick_ms_max",
-)
+# every SPEC §10 metric is summarised, in the order of metrics.json
+SUMMARY_METRICS = METRIC_NAMES
 COMPARISONS = (
     ("danger-sm", "length"),
     ("danger-gmr", "length"),
