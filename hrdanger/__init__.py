@@ -4,7 +4,7 @@
 ``vmap`` and ``grad`` and accepts leading batch dimensions. See ``SPEC.md`` §12 for the names.
 """
 
-from hrdanger.costs import COMBINE, bucket_size, edge_costs, union_probability
+from hrdanger.costs import COMBINE, bucket_size, edge_costs, union_probability, warm_up
 from hrdanger.danger import danger_index, path_danger_index, pdi_gmm_line
 from hrdanger.em import FitResult, GMMInit, fit_gmm
 from hrdanger.frames import from_human_frame, to_human_frame
@@ -42,6 +42,7 @@ __all__ = [
     "segment_hits_polygon",
     "to_human_frame",
     "union_probability",
+    "warm_up",
 ]
 
 __version__ = "0.1.0"

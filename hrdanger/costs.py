@@ -27,12 +27,11 @@ from hrdanger.danger import (
     DEFAULT_N_MAX,
     _model_kind,
     _safe_norm,
-    loop_unroll,
     pdi_gmm_line,
     pdi_points_sum,
     point_danger,
+    sample_count,
     sample_points,
-    segment_samples,
 )
 from hrdanger.regions import DEFAULT_HORIZON, region_polygon, segment_hits_polygon_xy
 
@@ -130,74 +129,220 @@ def _kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, combine, 
 edge_costs_kernel = jax.jit(_kernel, static_argnames=("combine", "n_max"))
 
 
-@jax.jit
-def _gate_kernel(poly, starts, ends, humans, human_mask):
-    """``(E, H)`` whether each segment meets each (counted) human's region."""
-    a_ln, a_lt, b_ln, b_lt = _frames_xy(starts[:, None, :], ends[:, None, :], humans[None])
-    return segment_hits_polygon_xy(a_ln, a_lt, b_ln, b_lt, poly) & human_mask[None, :]
+# ---------------------------------------------------------------------------------------------
+# Eager two-pass path: gate every pair, then evaluate the gated pairs grouped by edge.
+# ---------------------------------------------------------------------------------------------
+GATE_CHUNKS = (65536, 8192, 1024)  # edges per gate-kernel call, largest first
+GROUP_CHUNKS = (16384, 2048, 256)  # edge-human slots per group-kernel call
 
 
-def _pair_kernel(model, starts, ends, humans, c_idx, valid, eps, ds, n_active, combine, n_max):
-    """Path danger of the gated (edge, human) pairs only, reduced onto their edges.
+def _chunks(n: int, sizes=GATE_CHUNKS, per: int = 1):
+    """``(lo, hi, size)`` cuts of ``n`` items into fixed-size chunks of ``sizes[i] / per`` items:
+    the largest size that would be at least 7/8 full, the smallest for the rest. Every call
+    runs the same few compiled shapes per kernel, so a caller whose sizes change every step (a
+    replanner) compiles each kernel once per size."""
+    sizes = [max(c // per, 1) for c in sizes]
+    lo = 0
+    while lo < n:
+        rest = n - lo
+        size = next((c for c in sizes if rest >= c - c // 8), sizes[-1])
+        yield lo, min(lo + size, n), size
+        lo += size
+
+
+def _padded(x, lo, hi, size):
+    """``x[..., lo:hi]`` zero-padded along the last axis to ``size``."""
+    out = np.zeros(x.shape[:-1] + (size,), x.dtype)
+    out[..., : hi - lo] = x[..., lo:hi]
+    return out
+
+
+def _n_words(h_pad: int) -> int:
+    return (h_pad + 31) // 32
+
+
+@functools.partial(jax.jit, static_argnames=("n_max",))
+def _gate_kernel(poly, s_t, e_t, humans, human_mask, ds, n_max):
+    """Gate and group keys of a chunk of edges.
 
     Args:
-      starts, ends: ``(P, 2)`` the segment of each pair; humans ``(P, 3)`` its human.
-      c_idx: ``(P,)`` sorted index of the pair's edge among the edges that have pairs (there are
-        at most ``P`` of them, so the output has ``P`` slots and the kernel one static shape per
-        pair bucket); ``valid`` masks padding.
+      poly: ``(M, 2)`` region polygon (human frame); ``s_t, e_t (2, C)`` edge end points;
+        ``humans (H, 3)``, ``human_mask (H,)``; ``ds`` sample spacing.
 
     Returns:
-      ``(P,)`` PDI per edge slot. The union is accumulated as ``sum_h log(1 - DI_h)`` per sample
-      slot (a sorted segment sum over each edge's pairs), then ``1 - exp(.)``: exact for one
-      human to rounding.
+      ``key (C,)`` int32 ``count (n_max + 1) + N``: ``count`` the number of regions the edge
+      meets and ``N`` its sample count (eq. PDI_lin_sto_model, from the world-frame length);
+      ``bits (W, C)`` uint32, bit ``h`` of word ``h // 32`` set when the edge meets human
+      ``h``'s region; ``length (C,)`` the world-frame length.
     """
-    n_edges = starts.shape[0]
-    gmm = _model_kind(model) == "gmm"
-    a_ln, a_lt, b_ln, b_lt = _frames_xy(starts, ends, humans)  # (P,)
-    seg = functools.partial(
-        jax.ops.segment_sum, segment_ids=c_idx, num_segments=n_edges, indices_are_sorted=True
-    )
-    if gmm:  # closed-form line integral per pair (eq. PDI_GMM)
-        a = jnp.stack([a_ln, a_lt], -1)
-        b = jnp.stack([b_ln, b_lt], -1)
-        per_pair = pdi_gmm_line(model, a, b)
-    if combine != "union":
-        if not gmm:
-            per_pair = pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max)
-        pdi = seg(jnp.where(valid, per_pair, 0.0))
-        return pdi / n_active if combine == "mean" else pdi
-    d_ln, d_lt, length, n, step = segment_samples(a_ln, a_lt, b_ln, b_lt, ds, n_max)
+    h = humans.shape[0]
+    c, s = jnp.cos(humans[:, 2:3]), jnp.sin(humans[:, 2:3])  # (H, 1): rows are humans
+    ax, ay = s_t[0][None] - humans[:, 0:1], s_t[1][None] - humans[:, 1:2]
+    bx, by = e_t[0][None] - humans[:, 0:1], e_t[1][None] - humans[:, 1:2]
+    gate = (
+        segment_hits_polygon_xy(
+            c * ax + s * ay, -s * ax + c * ay, c * bx + s * by, -s * bx + c * by, poly
+        )
+        & human_mask[:, None]
+    )  # (H, C)
+    # static loops over the humans' rows: a reduction over the short human axis would not
+    # vectorise on the CPU (it ran 10x slower than the gate itself)
+    count = jnp.zeros(gate.shape[1], jnp.int32)
+    words = [jnp.zeros(gate.shape[1], jnp.uint32) for _ in range(_n_words(h))]
+    for i in range(h):
+        count = count + gate[i]
+        words[i // 32] = words[i // 32] | (gate[i].astype(jnp.uint32) << (i % 32))
+    bits = jnp.stack(words)
+    dx, dy = e_t[0] - s_t[0], e_t[1] - s_t[1]
+    length = jnp.sqrt(dx * dx + dy * dy)
+    n = sample_count(length, ds, n_max).astype(jnp.int32)
+    return count * (n_max + 1) + n, bits, length
+
+
+def _slots(bits, k: int):
+    """The first ``k`` set bits of each column of ``bits (W, C)``: ``k`` pairs ``(h, on)`` of
+    ``(C,)`` human indices (0 where the slot is empty) and masks."""
+    words = [bits[w] for w in range(bits.shape[0])]
+    slots = []
+    for _ in range(k):
+        h = jnp.zeros(words[0].shape, jnp.int32)
+        found = jnp.zeros(words[0].shape, bool)
+        for w, x in enumerate(words):
+            take = (x != 0) & ~found
+            low = x & (~x + jnp.uint32(1))  # lowest set bit
+            idx = 31 - jax.lax.clz(low).astype(jnp.int32)
+            h = jnp.where(take, 32 * w + idx, h)
+            words[w] = jnp.where(take, x & (x - jnp.uint32(1)), x)
+            found = found | take
+        slots.append((h, found))
+    return slots
+
+
+UNROLLED_K = (1, 2, 4)  # human slots unrolled in the group kernel; more take the looped one
+
+
+def _group_kernel(model, s_t, e_t, n, humans, bits, eps, n_hi, k_hi, k, combine):
+    """Path danger of a chunk of edges against up to ``k`` gated humans each.
+
+    Args:
+      s_t, e_t: ``(2, C)`` edge end points (world frame); ``n (C,)`` their sample counts.
+      humans: ``(H, 3)`` poses; ``bits (W, C)`` which humans each edge meets (``_gate_kernel``);
+        every edge of the chunk meets at most ``k`` (static) of them.
+      n_hi: the largest ``N`` of the chunk (traced): the sample loop runs that many slots, so
+        chunks of short edges do not pay for the longest one.
+      k_hi: the largest count of the chunk (traced), used when ``k`` is past ``UNROLLED_K``.
+      combine: ``"union"`` or ``"sum"`` over the edge's humans.
+
+    Returns:
+      ``(C,)`` PDI. Up to ``max(UNROLLED_K)`` humans, the human slots are separate ``(C,)``
+      arrays and the union a static product over them, so everything stays elementwise on the
+      edge axis (a ``(k, C)`` layout with row slices, or a segment sum per sample, both ran
+      several times slower on the CPU). Past that, an inner loop runs over ``k_hi`` slots of
+      stacked ``(k, C)`` frames: the same arithmetic, with a compile time that does not grow
+      with ``k``.
+    """
+    kind = _model_kind(model)
+    dtype = s_t.dtype
+    frames = []
+    for h, on in _slots(bits, k):
+        pose = humans[h]  # (C, 3)
+        c, s = jnp.cos(pose[:, 2]), jnp.sin(pose[:, 2])
+        ax, ay = s_t[0] - pose[:, 0], s_t[1] - pose[:, 1]
+        bx, by = e_t[0] - pose[:, 0], e_t[1] - pose[:, 1]
+        a_ln, a_lt = c * ax + s * ay, -s * ax + c * ay
+        # b - a in the human frame, as the dense kernel forms it (the same rounding)
+        frames.append((a_ln, a_lt, c * bx + s * by - a_ln, -s * bx + c * by - a_lt, on))
+    looped = k > max(UNROLLED_K)
+    if looped:
+        stacked = tuple(jnp.stack(x) for x in zip(*frames))  # 5 arrays (k, C)
+
+        def each_frame(fn, init):
+            """``fn(carry, frame)`` over the chunk's first ``k_hi`` human slots."""
+            row = lambda j: tuple(x[j] for x in stacked)  # noqa: E731
+            return jax.lax.fori_loop(0, k_hi, lambda j, c: fn(c, row(j)), init)
+    else:
+
+        def each_frame(fn, init):
+            for frame in frames:
+                init = fn(init, frame)
+            return init
+
+    n = n.astype(dtype)
+    step = 1.0 / jnp.maximum(n - 1.0, 1.0)
     area = (2.0 * eps) ** 2
+    zero = jnp.zeros(n.shape, dtype)
 
-    def body(i, pdi):
+    if kind == "gmm":
+
+        def line(total, frame):  # closed-form line integral (eq. PDI_GMM)
+            a_ln, a_lt, d_ln, d_lt, on = frame
+            a = jnp.stack([a_ln, a_lt], -1)
+            b = jnp.stack([a_ln + d_ln, a_lt + d_lt], -1)
+            return total + jnp.where(on, pdi_gmm_line(model, a, b), 0.0)
+
+        total = each_frame(line, zero)
+        if combine != "union" or k == 1:
+            return total
+        dx, dy = e_t[0] - s_t[0], e_t[1] - s_t[1]
+        length = jnp.sqrt(dx * dx + dy * dy)
+
+    def slot(i, acc):
         t = i * step
-        q_ln, q_lt = a_ln + t * d_ln, a_lt + t * d_lt
-        on = (i < n) & valid
-        if gmm:  # eps-box probabilities along the segment (see _kernel's GMM union)
-            p = jnp.minimum(area * model.pdf(jnp.stack([q_ln, q_lt], -1)), 1.0)
-        else:
-            p = point_danger(model, q_ln, q_lt, eps)
-        p = jnp.where(on, p, 0.0)
-        union = -jnp.expm1(seg(jnp.log1p(-p)))
-        if not gmm:
-            return pdi + union
-        # trapezoid weight of slot i (same n and length for every pair of one edge)
-        w = jnp.where((i == 0) | (i == n - 1), 0.5, 1.0) * step * length / area
-        w = jnp.where(on & (n > 1), w, 0.0)
-        w_edge = jax.ops.segment_max(w, c_idx, num_segments=n_edges, indices_are_sorted=True)
-        w_edge = jnp.maximum(w_edge, 0.0)  # empty slots give -inf
-        return pdi - (seg(w * p) - w_edge * union)  # minus the overlap correction of slot i
+        live = i < n
 
-    if gmm:
-        pdi = seg(jnp.where(valid, per_pair, 0.0))
-        pdi = jax.lax.fori_loop(0, n_max, body, pdi)
-        return jnp.maximum(pdi, 0.0)
-    pdi = jnp.zeros((n_edges,), a_ln.dtype)
-    return jax.lax.fori_loop(0, n_max, body, pdi, unroll=loop_unroll(model, n_max))
+        def point(carry, frame):  # carry: (sum p, union p, prod (1 - p)) at this sample
+            a_ln, a_lt, d_ln, d_lt, on = frame
+            q_ln, q_lt = a_ln + t * d_ln, a_lt + t * d_lt
+            if kind == "gmm":  # eps-box probabilities along the segment (see _kernel's GMM union)
+                p = jnp.minimum(area * model.pdf(jnp.stack([q_ln, q_lt], -1)), 1.0)
+            else:
+                p = point_danger(model, q_ln, q_lt, eps)
+            p = jnp.where(on & live, p, 0.0)
+            total, union, survive = carry
+            # the union as sum_h p_h prod_{h' < h} (1 - p_h'): non-negative terms, exact for one
+            return total + p, union + p * survive, survive * (1.0 - p)
+
+        total, union, _ = each_frame(point, (zero, zero, zero + 1.0))
+        if kind != "gmm":
+            return acc + (union if combine == "union" else total)
+        # minus the trapezoid quadrature of the overlap correction sum_h p_h - union(p)
+        w = jnp.where((i == 0) | (i == n - 1), 0.5, 1.0) * step * length / area
+        w = jnp.where(live & (n > 1), w, 0.0)
+        return acc - w * (total - union)
+
+    def body(j, acc):  # two slots per iteration: fewer loop trips, the same masks
+        return slot(2 * j + 1.0, slot(2.0 * j, acc))
+
+    out = jax.lax.fori_loop(0, (n_hi + 1) // 2, body, total if kind == "gmm" else zero)
+    return jnp.maximum(out, 0.0) if kind == "gmm" else out
+
+
+group_kernel = jax.jit(_group_kernel, static_argnames=("k", "combine"))
+
+
+def _slot_bucket(count: int, h_pad: int) -> int:
+    """Human slots of the group kernel for edges meeting ``count`` regions."""
+    return next((k for k in UNROLLED_K if count <= k), h_pad)
 
 
 _region_polygon_jit = jax.jit(region_polygon)
-pair_kernel = jax.jit(_pair_kernel, static_argnames=("combine", "n_max"))
+_POLYGONS: dict = {}
+
+
+def _gate_polygon(model, horizon, dtype) -> np.ndarray:
+    """The compacted region polygon of ``model`` at ``horizon``, cached by value: a replanner
+    asks for the same one thousands of times, and computing it costs a device round trip."""
+    leaves, treedef = jax.tree.flatten(model)
+    key = (treedef, np.dtype(dtype).str, float(horizon)) + tuple(
+        (np.shape(x), np.asarray(x).tobytes()) for x in leaves
+    )
+    poly = _POLYGONS.get(key)
+    if poly is None:
+        poly = _compact_polygon(np.asarray(_region_polygon_jit(model, horizon)).astype(dtype))
+        if len(_POLYGONS) > 64:
+            _POLYGONS.clear()
+        _POLYGONS[key] = poly
+    return poly
 
 
 def _compact_polygon(poly: np.ndarray) -> np.ndarray:
@@ -210,96 +355,197 @@ def _compact_polygon(poly: np.ndarray) -> np.ndarray:
     return np.concatenate([v, np.repeat(v[-1:], m - len(v), axis=0)])
 
 
-SMALL_CHUNK = 2048
-LARGE_CHUNK = 32768
-
-
-def chunk_size(n: int) -> int:
-    """Fixed batch size of the eager kernels: every call runs the same compiled kernel over
-    ``ceil(n / chunk)`` chunks, so a caller whose sizes change every step (a replanner) compiles
-    each kernel once, not once per size bucket. Two sizes keep small calls cheap."""
-    return LARGE_CHUNK if n >= 4 * LARGE_CHUNK else SMALL_CHUNK
-
-
-def _edge_chunks(s, e):
-    """Yield ``(k, starts, ends)``: the edges in zero-padded chunks of the fixed size."""
-    n = s.shape[0]
-    c = chunk_size(n)
-    for lo in range(0, max(n, 1), c):
-        hi = min(lo + c, n)
-        sc = np.zeros((c, 2), s.dtype)
-        ec = np.zeros((c, 2), s.dtype)
-        sc[: hi - lo], ec[: hi - lo] = s[lo:hi], e[lo:hi]
-        yield hi - lo, sc, ec
-
-
-def _gate_chunks(poly, s, e, h_p, m_p):
-    """``(E, H_pad)`` gate of every pair, in fixed-size edge chunks."""
-    # every chunk is dispatched before any is read back (JAX runs them asynchronously)
-    out = [(k, _gate_kernel(poly, sc, ec, h_p, m_p)) for k, sc, ec in _edge_chunks(s, e)]
-    return np.concatenate([np.asarray(g)[:k] for k, g in out], axis=0)
-
-
-def _pairs_into(model, s, e, h_p, eps, ds, n_active, n_max, pdi, e_idx, h_idx, combine):
-    """Evaluate sorted ``(edge, human)`` pairs chunk by chunk and write their edges' PDI."""
-    n = len(e_idx)
-    c = chunk_size(n)
-    lo, calls = 0, []
-    while lo < n:
-        hi = min(lo + c, n)
-        if hi < n:  # move the cut back to the first pair of the edge it would split
-            hi = max(int(np.searchsorted(e_idx, e_idx[hi], side="left")), lo + 1)
-        ei, hi_idx = e_idx[lo:hi], h_idx[lo:hi]
-        k = hi - lo
-        first = np.r_[True, ei[1:] != ei[:-1]]
-        ps = np.zeros((c, 2), s.dtype)
-        pe = np.zeros((c, 2), s.dtype)
-        ph = np.zeros((c, 3), s.dtype)
-        ci = np.full(c, c - 1, np.int32)  # padding pairs: masked, on the last slot
-        valid = np.zeros(c, bool)
-        ps[:k], pe[:k], ph[:k] = s[ei], e[ei], h_p[hi_idx]
-        ci[:k], valid[:k] = np.cumsum(first) - 1, True
-        out = pair_kernel(
-            model, ps, pe, ph, ci, valid, eps, ds, n_active, combine=combine, n_max=n_max
-        )  # dispatched asynchronously; read back below
-        calls.append((ei[first], out))
-        lo = hi
-    for edges, out in calls:
-        pdi[edges] = np.asarray(out)[: len(edges)]
-
-
 def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
     """Eager two-pass evaluation: gate every pair, then evaluate only the gated pairs.
 
-    Pairs are cut into fixed-size chunks that never split an edge's pairs, so the per-edge
-    union stays inside one kernel call. Returns NumPy ``(cost, pdi)`` of shape ``(E,)``.
+    1. ``_gate_kernel`` over fixed-size edge chunks returns per edge its length, which humans'
+       regions it meets (a bit set) and a key ``(count, N)``: the number of those humans and
+       the sample count.
+    2. As each gate chunk's result arrives, its gated edges are sorted by key (a radix sort on
+       the host), cut into groups of at most ``k`` humans (``UNROLLED_K``, then all) and
+       fixed-size chunks of ``C / k`` edges, gathered once, and dispatched to
+       ``group_kernel``, whose sample loop runs to each chunk's largest ``N`` only.
+
+    JAX runs the kernels asynchronously, so the host sorts and gathers one gate chunk while the
+    device evaluates the previous one. Returns NumPy ``(cost, pdi)`` of shape ``(E,)``.
     """
-    poly = np.asarray(_region_polygon_jit(model, horizon)).astype(s.dtype)
-    poly = _compact_polygon(poly)
-    gate = _gate_chunks(poly, s, e, h_p, m_p)
-    e_idx, h_idx = np.nonzero(gate)  # sorted by edge
-    pdi = np.zeros(s.shape[0], s.dtype)
-    n_active = np.asarray(max(int(m_p.sum()), 1), s.dtype)
-    run = (model, s, e, h_p, eps, ds, n_active, n_max, pdi)
-    if combine == "union" and len(e_idx):
-        # An edge gated by one human only has union = that human's PDI exactly: those (the
-        # majority) take the cheap summing kernel, the rest the log-domain union.
-        starts_ = np.r_[True, e_idx[1:] != e_idx[:-1]]
-        count = np.diff(np.r_[np.flatnonzero(starts_), len(e_idx)])
-        single = np.repeat(count == 1, count)
-        _pairs_into(*run, e_idx[single], h_idx[single], "sum")
-        _pairs_into(*run, e_idx[~single], h_idx[~single], "union")
-    else:
-        _pairs_into(*run, e_idx, h_idx, combine)
-    length = np.sqrt(np.sum((e - s) ** 2, axis=1, dtype=s.dtype))
+    dtype = s.dtype
+    poly = _gate_polygon(model, horizon, dtype)
+    n_edges = s.shape[0]
+    # one (5, E + 1) table: start, end, N; column E is a zero dummy that pads every chunk
+    table = np.zeros((5, n_edges + 1), dtype)
+    table[0:2, :n_edges], table[2:4, :n_edges] = s.T, e.T
+    bits = np.zeros((_n_words(h_p.shape[0]), n_edges + 1), np.uint32)
+    length = np.empty(n_edges, dtype)
+    gates = [
+        (
+            lo,
+            hi,
+            _gate_kernel(
+                poly,
+                _padded(table[0:2], lo, hi, c),
+                _padded(table[2:4], lo, hi, c),
+                h_p,
+                m_p,
+                ds,
+                n_max=n_max,
+            ),
+        )
+        for lo, hi, c in _chunks(n_edges, GATE_CHUNKS)
+    ]
+    calls, keys, first = [], [], 0
+    for lo, hi, (k_c, b_c, l_c) in gates:
+        keys.append(np.asarray(k_c)[: hi - lo])  # waits for this gate chunk only
+        bits[:, lo:hi] = np.asarray(b_c)[:, : hi - lo]
+        length[lo:hi] = np.asarray(l_c)[: hi - lo]
+        if hi - first >= GATE_CHUNKS[0] or hi == n_edges:
+            # Group whole large gate chunks on their own (the device evaluates one while the
+            # host sorts the next); smaller calls are grouped at once, so that their group
+            # chunks stay full (each kernel call has a fixed cost of about 0.1 ms).
+            key = np.concatenate(keys)
+            calls += _dispatch_groups(model, table, bits, first, key, h_p, eps, n_max, combine)
+            keys, first = [], hi
+    pdi = np.zeros(n_edges + 1, dtype)
+    for where, out in calls:
+        pdi[where] = np.asarray(out)
+    pdi = pdi[:n_edges]  # (the dummy column took every padding slot's zero)
+    if combine == "mean":
+        pdi /= np.asarray(max(int(m_p.sum()), 1), dtype)
     return length * (1 + pdi), pdi
+
+
+def _dispatch_groups(model, table, bits, lo, key, h_p, eps, n_max, combine):
+    """Sort, group and dispatch the gated edges ``lo .. lo + len(key)`` of ``table``; returns
+    ``(table columns (C,), pending PDI (C,))`` per group-kernel call."""
+    n_edges = table.shape[1] - 1
+    n = key % (n_max + 1)
+    table[4, lo : lo + len(key)] = n
+    h_pad = h_p.shape[0]
+    # int16 keys take NumPy's radix sort (several times faster than its int32 merge sort)
+    small = (h_pad + 1) * (n_max + 1) < 2**15
+    order = np.argsort(key.astype(np.int16 if small else np.int32), kind="stable")
+    count = key[order] // (n_max + 1)
+    cuts = [0] + [c for c in UNROLLED_K if c < h_pad] + [h_pad]
+    bounds = np.searchsorted(count, np.array(cuts) + 0.5)  # edges by slot bucket
+    plan, pieces, offset = [], [], 0  # (k, offset, size, n_hi, k_hi) per chunk
+    for j in range(len(cuts) - 1):
+        idx, cnt = order[bounds[j] : bounds[j + 1]], count[bounds[j] : bounds[j + 1]]
+        if not len(idx):
+            continue
+        k = _slot_bucket(int(cnt[0]), h_pad)
+        for a, b, c in _chunks(len(idx), GROUP_CHUNKS, per=k):
+            piece = np.full(c, n_edges, np.int64)  # padded with the dummy column
+            piece[: b - a] = idx[a:b] + lo
+            pieces.append(piece)
+            plan.append((k, offset, c, n[idx[a:b]].max(), cnt[b - 1]))
+            offset += c
+    if not plan:
+        return []
+    where = np.concatenate(pieces)
+    rows, rbits = table[:, where], bits[:, where]
+    kernel_combine = "union" if combine == "union" else "sum"
+    return [
+        (
+            where[o : o + c],
+            group_kernel(
+                model,
+                rows[0:2, o : o + c],
+                rows[2:4, o : o + c],
+                rows[4, o : o + c],
+                h_p,
+                rbits[:, o : o + c],
+                eps,
+                np.int32(n_hi),
+                np.int32(k_hi),
+                k=k,
+                combine=kernel_combine,
+            ),
+        )
+        for k, o, c, n_hi, k_hi in plan
+    ]
+
+
+def warm_up(
+    model,
+    n_humans: int = 1,
+    *,
+    dtype=None,
+    combine: str = "union",
+    horizon=DEFAULT_HORIZON,
+    n_max: int = DEFAULT_N_MAX,
+) -> int:
+    """Compile every kernel that eager :func:`edge_costs` calls with this configuration use.
+
+    Which kernels a call runs depends on its data (how many edges, how many humans' regions
+    each edge meets), so a replanner would otherwise compile a new variant in the middle of a
+    run the first time, say, an edge meets five regions. After ``warm_up`` nothing compiles
+    until the human bucket (``n_humans`` rounded up to a power of two, at least 16), the dtype,
+    ``combine``, ``n_max`` or the model's structure changes. Takes a few seconds.
+
+    Args:
+      model: the model that will be passed (only its type, structure and dtype matter).
+      n_humans: how many humans the calls will pass (its bucket is what matters).
+      dtype: float dtype of the calls' segments (default: JAX's default float).
+      combine, horizon, n_max: as for :func:`edge_costs`.
+
+    Returns:
+      The number of kernel variants run (each compiles once per process).
+    """
+    check_option("combine", combine, COMBINE)
+    check_positive("horizon", horizon)
+    dtype = np.dtype(jnp.zeros((), dtype).dtype)
+    _model_kind(model)
+    model = jax.tree.map(lambda x: np.asarray(x, dtype), model)  # as edge_costs passes them
+    eps, ds, horizon = (np.asarray(x, dtype) for x in (DEFAULT_EPS, DEFAULT_DS, horizon))
+    h_pad = bucket_size(n_humans, minimum=16)
+    h_p, m_p = np.zeros((h_pad, 3), dtype), np.zeros(h_pad, bool)
+    poly = _gate_polygon(model, horizon, dtype)
+    runs = []
+    for c in GATE_CHUNKS:  # the same argument types as _gated_costs passes
+        z = np.zeros((2, c), dtype)
+        runs.append(_gate_kernel(poly, z, z, h_p, m_p, ds, n_max=n_max))
+    kernel_combine = "union" if combine == "union" else "sum"
+    for k in sorted({_slot_bucket(count, h_pad) for count in range(1, h_pad + 1)}):
+        for size in GROUP_CHUNKS:
+            c = max(size // k, 1)
+            rows = np.zeros((5, c), dtype)
+            bits = np.zeros((_n_words(h_pad), c), np.uint32)
+            runs.append(
+                group_kernel(
+                    model,
+                    rows[0:2],
+                    rows[2:4],
+                    rows[4],
+                    h_p,
+                    bits,
+                    eps,
+                    np.int32(1),
+                    np.int32(1),
+                    k=k,
+                    combine=kernel_combine,
+                )
+            )
+    jax.block_until_ready(runs)
+    return len(runs)
 
 
 def _dense_chunks(model, s, e, h_p, m_p, scalars, combine, n_max):
     """The dense kernel over fixed-size edge chunks (NumPy ``(cost, pdi)``)."""
     out = [
-        (k, edge_costs_kernel(model, sc, ec, h_p, m_p, *scalars, combine=combine, n_max=n_max))
-        for k, sc, ec in _edge_chunks(s, e)
+        (
+            hi - lo,
+            edge_costs_kernel(
+                model,
+                _padded(s.T, lo, hi, c).T,
+                _padded(e.T, lo, hi, c).T,
+                h_p,
+                m_p,
+                *scalars,
+                combine=combine,
+                n_max=n_max,
+            ),
+        )
+        for lo, hi, c in _chunks(s.shape[0], GROUP_CHUNKS)
     ]
     cost = np.concatenate([np.asarray(r[0])[:k] for k, r in out])
     pdi = np.concatenate([np.asarray(r[1])[:k] for k, r in out])
@@ -389,11 +635,19 @@ def edge_costs(
     dtype = _float_dtype(starts)
     h = humans_shape[0]
     batch_shape = tuple(np.shape(starts)[:-1])
-    concrete = all(is_concrete(x) for x in (starts, ends, humans, human_mask))
+    leaves = (starts, ends, humans, human_mask, eps, ds, horizon, *jax.tree.leaves(model))
+    concrete = all(is_concrete(x) for x in leaves)
     if pad is None:
         pad = concrete and not (_is_sharded(starts) or _is_sharded(ends))
-    model = jax.tree.map(lambda x: jnp.asarray(x, dtype), model)
-    scalars = tuple(jnp.asarray(x, dtype) for x in (eps, ds, horizon))
+    if pad:
+        if not concrete:
+            raise ValueError("pad=True needs concrete inputs (not traced by jit, vmap or grad)")
+        # host (NumPy) leaves: converting them with jnp costs a dispatch each, every call
+        model = jax.tree.map(lambda x: np.asarray(x, dtype), model)
+        scalars = tuple(np.asarray(x, dtype) for x in (eps, ds, horizon))
+    else:
+        model = jax.tree.map(lambda x: jnp.asarray(x, dtype), model)
+        scalars = tuple(jnp.asarray(x, dtype) for x in (eps, ds, horizon))
     if pad:
         # Host-side chunking into fixed shapes (humans padded to a power-of-two bucket): no
         # eager XLA op sees the raw sizes, so a caller whose batch size changes every step

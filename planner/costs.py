@@ -54,8 +54,8 @@ class DangerCost:
         ``1 + ceil(L / ds) <= n_max``, i.e. for segments up to 6.3 m at ds = 0.1 m).
       dtype: float dtype of the engine call (``None``: JAX's default; float32 is faster).
 
-    ``hd.edge_costs`` pads each batch to power-of-two sizes, so a long run compiles a handful
-    of shapes and then nothing; the future regions (for the gates) are padded here likewise.
+    ``hd.edge_costs`` runs fixed-shape kernels, and the first call for each human bucket runs
+    ``hd.warm_up``, so a long run compiles everything up front and then nothing.
     """
 
     def __init__(
@@ -96,6 +96,7 @@ class DangerCost:
         self._poses = np.zeros((0, 3))
         self._gates: list[tuple[np.ndarray, float]] = []
         self._local_gate = None  # (centre, radius) of the region's circle in the human frame
+        self._warm: set[int] = set()  # human buckets whose engine kernels are compiled
 
     def set_humans(self, poses: np.ndarray) -> None:
         poses = np.asarray(poses, dtype=float)
@@ -133,8 +134,20 @@ class DangerCost:
         h = self._poses.shape[0]
         if e == 0 or h == 0:
             return np.zeros(e)
-        # hd.edge_costs pads E and H to power-of-two buckets and runs one jitted kernel.
         npdt = np.dtype(self.dtype.name)
+        bucket = self._hd.bucket_size(h, minimum=16)
+        if bucket not in self._warm:
+            # compile every engine kernel this configuration can need now, not in the middle
+            # of a replanning tick the first time an edge meets, say, five regions
+            self._hd.warm_up(
+                self.model,
+                h,
+                dtype=npdt,
+                combine=self.combine,
+                horizon=self.horizon,
+                n_max=self.n_max,
+            )
+            self._warm.add(bucket)
         _, pdi = self._hd.edge_costs(
             self.model,
             starts.astype(npdt),

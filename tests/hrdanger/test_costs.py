@@ -211,3 +211,63 @@ def test_gated_two_pass_equals_dense_kernel(scene, gmm3, combine):
         c2, p2 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=False)
         np.testing.assert_allclose(p1, p2, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(c1, c2, rtol=1e-12, atol=1e-15)
+
+
+@pytest.fixture
+def crowd(rng):
+    """A tight group of nine walkers: many edges meet five or more of their regions."""
+    e = 1500
+    starts = rng.uniform([-2, -2], [4, 4], (e, 2))
+    ends = starts + rng.normal(scale=0.7, size=(e, 2))
+    xy = rng.uniform(-0.8, 0.8, (9, 2))
+    humans = np.c_[xy, 0.3 + rng.normal(scale=0.15, size=9)]
+    return starts, ends, humans
+
+
+def _region_counts(model, starts, ends, humans):
+    poly = hd.region_polygon(model, 4.0)
+    hits = [
+        hd.segment_hits_polygon(
+            hd.to_human_frame(jnp.asarray(starts), jnp.asarray(h)),
+            hd.to_human_frame(jnp.asarray(ends), jnp.asarray(h)),
+            poly,
+        )
+        for h in humans
+    ]
+    return np.sum(np.stack(hits), axis=0)
+
+
+@pytest.mark.parametrize("combine", hd.COMBINE)
+def test_edges_meeting_many_regions_equal_dense_kernel(crowd, gmm3, combine):
+    # Edges meeting 1, 2, 3-4 regions run unrolled kernels, more a looped one: every group is
+    # exercised here and must give the dense kernel's numbers.
+    starts, ends, humans = crowd
+    for model in (SM, hd.GMR(gmm3), gmm3):
+        count = _region_counts(model, starts, ends, humans)
+        for lo, hi in ((1, 1), (2, 2), (3, 4), (5, 9)):
+            assert np.sum((count >= lo) & (count <= hi)) >= 20, (model, lo, hi)
+        c1, p1 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=True)
+        c2, p2 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=False)
+        np.testing.assert_allclose(p1, p2, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(c1, c2, rtol=1e-12, atol=1e-15)
+
+
+def test_union_of_many_humans_matches_numpy_reference(crowd):
+    starts, ends, humans = crowd
+    _, pdi = hd.edge_costs(SM, starts, ends, humans, combine="union")
+    _, rpdi = ref.edge_costs_sm(starts, ends, humans, combine="union")
+    np.testing.assert_allclose(pdi, rpdi, rtol=1e-10, atol=1e-12)
+
+
+def test_warm_up_leaves_nothing_to_compile(rng):
+    # n_max = 24 is used by no other test, so these kernels start cold in this process
+    n = hd.warm_up(SM, 5, dtype=np.float32, n_max=24)
+    assert n == len(hd.costs.GATE_CHUNKS) + 4 * len(hd.costs.GROUP_CHUNKS)
+    with count_compilations() as compiles:
+        for e in (3, 700, 5000, 40000):
+            starts = rng.uniform(-2, 2, (e, 2)).astype(np.float32)
+            ends = starts + rng.normal(scale=0.8, size=(e, 2)).astype(np.float32)
+            h = int(rng.integers(1, 17))
+            humans = np.c_[rng.uniform(-1, 1, (h, 2)), rng.uniform(-np.pi, np.pi, h)]
+            hd.edge_costs(SM, starts, ends, humans.astype(np.float32), n_max=24)
+    assert compiles() == 0
