@@ -12,7 +12,7 @@
   ``GaussianMixture(tol=0, max_iter=100)`` from the same k-means labels, both in float64
   (compile time apart; target >= 5), with the difference of their log-likelihoods.
 - ``steady_state_compiles``: compilations during 600 edge-cost calls (a minute at 10 Hz) whose
-  batch sizes change every call, after warm-up (target 0).
+  batch sizes change every call, after ``hrdanger.warm_up`` (target 0).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import numpy as np
 
 from hrdanger import reference
 from hrdanger.compiles import count_compilations
-from hrdanger.costs import edge_costs, edge_costs_kernel
+from hrdanger.costs import edge_costs, edge_costs_kernel, warm_up
 from hrdanger.em import fit_gmm
 from hrdanger.models import GMM, GMR, StochasticModel
 
@@ -196,20 +196,11 @@ def bench_em(n_points: int, ks, n_iter: int, repeat: int, rng) -> dict:
 
 
 def bench_steady_state(n_calls: int, rng) -> dict:
+    """Compilations over ``n_calls`` edge-cost calls whose edge count (1..4096), number of
+    humans (1..5) and poses change every call, after :func:`hrdanger.warm_up` (the documented
+    warm-up: it compiles every kernel variant the configuration can need)."""
     model = StochasticModel()
-    buckets = [64, 128, 256, 512, 1024, 2048, 4096]
-
-    def call():
-        m = int(rng.integers(1, 4097))
-        s, e = _segments(rng, m)
-        h = HUMANS[: int(rng.integers(1, 6))] + rng.normal(scale=0.05, size=3)
-        edge_costs(model, s.astype(np.float32), e.astype(np.float32), h)
-
-    for b in buckets:  # warm-up: every edge bucket, then the same random calls as measured
-        s, e = _segments(rng, b)
-        edge_costs(model, s.astype(np.float32), e.astype(np.float32), HUMANS)
-    for _ in range(n_calls // 2):
-        call()
+    warm_up(model, len(HUMANS), dtype=np.float32)
     with count_compilations() as n:
         for _ in range(n_calls):
             m = int(rng.integers(1, 4097))

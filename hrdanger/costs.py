@@ -136,18 +136,42 @@ GATE_CHUNKS = (65536, 8192, 1024)  # edges per gate-kernel call, largest first
 GROUP_CHUNKS = (16384, 2048, 256)  # edge-human slots per group-kernel call
 
 
+CHUNK_SLACK = 2048  # padding (edges, or edge-human slots) worth saving a kernel call
+
+
 def _chunks(n: int, sizes=GATE_CHUNKS, per: int = 1):
-    """``(lo, hi, size)`` cuts of ``n`` items into fixed-size chunks of ``sizes[i] / per`` items:
-    the largest size that would be at least 7/8 full, the smallest for the rest. Every call
-    runs the same few compiled shapes per kernel, so a caller whose sizes change every step (a
-    replanner) compiles each kernel once per size."""
-    sizes = [max(c // per, 1) for c in sizes]
+    """``(lo, hi, size)`` cuts of ``n`` items into fixed-size chunks of ``sizes[i] / per`` items.
+
+    The cut minimises the number of kernel calls plus the padding in units of ``CHUNK_SLACK``
+    slots (``per`` slots per item): every call has a fixed cost (dispatch, transfers: about
+    0.1 ms) worth about that much padded work. Every call runs one of the same few compiled
+    shapes, so a caller whose sizes change every step (a replanner) compiles each kernel once
+    per size."""
+    plan = _chunk_plan(n, tuple(sorted({max(c // per, 1) for c in sizes})), per)
     lo = 0
-    while lo < n:
-        rest = n - lo
-        size = next((c for c in sizes if rest >= c - c // 8), sizes[-1])
+    for size in plan:
         yield lo, min(lo + size, n), size
         lo += size
+
+
+@functools.lru_cache(maxsize=4096)
+def _chunk_plan(n: int, sizes: tuple, per: int) -> tuple:
+    """The chunk sizes of :func:`_chunks` for ``n`` items, largest first (dynamic programming
+    over the rest; the largest size is always taken while more than it remains)."""
+    if n <= 0:
+        return ()
+    if n > 2 * sizes[-1]:  # far more than the largest: full chunks of it
+        return (sizes[-1],) + _chunk_plan(n - sizes[-1], sizes, per)
+    best, best_cost = None, float("inf")
+    for c in sizes:
+        if c >= n:
+            cost, rest = 1 + (c - n) * per / CHUNK_SLACK, ()
+        else:
+            rest = _chunk_plan(n - c, sizes, per)
+            cost = 1 + len(rest) + (sum(rest) - (n - c)) * per / CHUNK_SLACK
+        if cost < best_cost:
+            best, best_cost = (c,) + rest, cost
+    return tuple(sorted(best, reverse=True))
 
 
 def _padded(x, lo, hi, size):
@@ -162,12 +186,13 @@ def _n_words(h_pad: int) -> int:
 
 
 @functools.partial(jax.jit, static_argnames=("n_max",))
-def _gate_kernel(poly, s_t, e_t, humans, human_mask, ds, n_max):
+def _gate_kernel(poly, rows, humans, n_humans, ds, n_max):
     """Gate and group keys of a chunk of edges.
 
     Args:
-      poly: ``(M, 2)`` region polygon (human frame); ``s_t, e_t (2, C)`` edge end points;
-        ``humans (H, 3)``, ``human_mask (H,)``; ``ds`` sample spacing.
+      poly: ``(M, 2)`` region polygon (human frame); ``rows (4, C)`` edge start and end points;
+        ``humans (H, 4)`` ``x, y, cos(theta), sin(theta)``, of which the first ``n_humans``
+        (traced) count; ``ds`` sample spacing.
 
     Returns:
       ``key (C,)`` int32 ``count (n_max + 1) + N``: ``count`` the number of regions the edge
@@ -175,28 +200,33 @@ def _gate_kernel(poly, s_t, e_t, humans, human_mask, ds, n_max):
       ``bits (W, C)`` uint32, bit ``h`` of word ``h // 32`` set when the edge meets human
       ``h``'s region; ``length (C,)`` the world-frame length.
     """
-    h = humans.shape[0]
-    c, s = jnp.cos(humans[:, 2:3]), jnp.sin(humans[:, 2:3])  # (H, 1): rows are humans
-    ax, ay = s_t[0][None] - humans[:, 0:1], s_t[1][None] - humans[:, 1:2]
-    bx, by = e_t[0][None] - humans[:, 0:1], e_t[1][None] - humans[:, 1:2]
-    gate = (
-        segment_hits_polygon_xy(
+    n_words = _n_words(humans.shape[0])
+    s_t, e_t = rows[0:2], rows[2:4]
+    shape = s_t.shape[1:]
+
+    def row(i, carry):
+        # one human's row per trip, elementwise over the edges; the loop runs over the humans
+        # present only, so the padding of the human bucket costs nothing
+        count, words = carry
+        x, y, c, s = humans[i, 0], humans[i, 1], humans[i, 2], humans[i, 3]
+        ax, ay = s_t[0] - x, s_t[1] - y
+        bx, by = e_t[0] - x, e_t[1] - y
+        hit = segment_hits_polygon_xy(
             c * ax + s * ay, -s * ax + c * ay, c * bx + s * by, -s * bx + c * by, poly
         )
-        & human_mask[:, None]
-    )  # (H, C)
-    # static loops over the humans' rows: a reduction over the short human axis would not
-    # vectorise on the CPU (it ran 10x slower than the gate itself)
-    count = jnp.zeros(gate.shape[1], jnp.int32)
-    words = [jnp.zeros(gate.shape[1], jnp.uint32) for _ in range(_n_words(h))]
-    for i in range(h):
-        count = count + gate[i]
-        words[i // 32] = words[i // 32] | (gate[i].astype(jnp.uint32) << (i % 32))
-    bits = jnp.stack(words)
+        bit = hit.astype(jnp.uint32) << (i % 32).astype(jnp.uint32)
+        words = tuple(jnp.where(i // 32 == w, wd | bit, wd) for w, wd in enumerate(words))
+        return count + hit, words
+
+    init = (
+        jnp.zeros(shape, jnp.int32),
+        tuple(jnp.zeros(shape, jnp.uint32) for _ in range(n_words)),
+    )
+    count, words = jax.lax.fori_loop(0, n_humans, row, init)
     dx, dy = e_t[0] - s_t[0], e_t[1] - s_t[1]
     length = jnp.sqrt(dx * dx + dy * dy)
     n = sample_count(length, ds, n_max).astype(jnp.int32)
-    return count * (n_max + 1) + n, bits, length
+    return count * (n_max + 1) + n, jnp.stack(words), length
 
 
 def _slots(bits, k: int):
@@ -221,13 +251,14 @@ def _slots(bits, k: int):
 UNROLLED_K = (1, 2, 4)  # human slots unrolled in the group kernel; more take the looped one
 
 
-def _group_kernel(model, s_t, e_t, n, humans, bits, eps, n_hi, k_hi, k, combine):
+def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
     """Path danger of a chunk of edges against up to ``k`` gated humans each.
 
     Args:
-      s_t, e_t: ``(2, C)`` edge end points (world frame); ``n (C,)`` their sample counts.
-      humans: ``(H, 3)`` poses; ``bits (W, C)`` which humans each edge meets (``_gate_kernel``);
-        every edge of the chunk meets at most ``k`` (static) of them.
+      rows: ``(5, C)`` the edges' world-frame start ``x, y``, end ``x, y`` and sample count.
+      bits: ``(W, C)`` which humans each edge meets (``_gate_kernel``); every edge of the chunk
+        meets at most ``k`` (static) of them.
+      humans: ``(H, 4)`` human ``x, y, cos(theta), sin(theta)``.
       n_hi: the largest ``N`` of the chunk (traced): the sample loop runs that many slots, so
         chunks of short edges do not pay for the longest one.
       k_hi: the largest count of the chunk (traced), used when ``k`` is past ``UNROLLED_K``.
@@ -242,11 +273,12 @@ def _group_kernel(model, s_t, e_t, n, humans, bits, eps, n_hi, k_hi, k, combine)
       with ``k``.
     """
     kind = _model_kind(model)
-    dtype = s_t.dtype
+    dtype = rows.dtype
+    s_t, e_t, n = rows[0:2], rows[2:4], rows[4]
     frames = []
     for h, on in _slots(bits, k):
-        pose = humans[h]  # (C, 3)
-        c, s = jnp.cos(pose[:, 2]), jnp.sin(pose[:, 2])
+        pose = humans[h]  # (C, 4)
+        c, s = pose[:, 2], pose[:, 3]
         ax, ay = s_t[0] - pose[:, 0], s_t[1] - pose[:, 1]
         bx, by = e_t[0] - pose[:, 0], e_t[1] - pose[:, 1]
         a_ln, a_lt = c * ax + s * ay, -s * ax + c * ay
@@ -267,7 +299,6 @@ def _group_kernel(model, s_t, e_t, n, humans, bits, eps, n_hi, k_hi, k, combine)
                 init = fn(init, frame)
             return init
 
-    n = n.astype(dtype)
     step = 1.0 / jnp.maximum(n - 1.0, 1.0)
     area = (2.0 * eps) ** 2
     zero = jnp.zeros(n.shape, dtype)
@@ -355,40 +386,54 @@ def _compact_polygon(poly: np.ndarray) -> np.ndarray:
     return np.concatenate([v, np.repeat(v[-1:], m - len(v), axis=0)])
 
 
+def _shared_args(model, h_p, eps, ds):
+    """The arguments every kernel call of one ``edge_costs`` call shares, on the device once
+    (passing them from the host would transfer them again for each call): the model, humans
+    as ``(H, 4)`` ``x, y, cos(theta), sin(theta)``, ``eps`` and ``ds``."""
+    return jax.device_put(model), _human_table(h_p), jax.device_put(eps), jax.device_put(ds)
+
+
+@jax.jit
+def _human_table(poses):
+    """``(H, 3)`` poses to ``(H, 4)`` ``x, y, cos(theta), sin(theta)``, with XLA's ``cos`` and
+    ``sin``: the dense kernel's, so both paths see the same frames to the last bit."""
+    return jnp.concatenate([poses[:, :2], jnp.cos(poses[:, 2:3]), jnp.sin(poses[:, 2:3])], 1)
+
+
 def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
     """Eager two-pass evaluation: gate every pair, then evaluate only the gated pairs.
 
     1. ``_gate_kernel`` over fixed-size edge chunks returns per edge its length, which humans'
        regions it meets (a bit set) and a key ``(count, N)``: the number of those humans and
        the sample count.
-    2. As each gate chunk's result arrives, its gated edges are sorted by key (a radix sort on
-       the host), cut into groups of at most ``k`` humans (``UNROLLED_K``, then all) and
-       fixed-size chunks of ``C / k`` edges, gathered once, and dispatched to
-       ``group_kernel``, whose sample loop runs to each chunk's largest ``N`` only.
+    2. The gated edges are sorted by key (a radix sort on the host), cut into groups of at
+       most ``k`` humans (``UNROLLED_K``, then all) and fixed-size chunks of ``C / k`` edges,
+       gathered once, and dispatched to ``group_kernel``, whose sample loop runs to each
+       chunk's largest ``N`` only.
 
-    JAX runs the kernels asynchronously, so the host sorts and gathers one gate chunk while the
-    device evaluates the previous one. Returns NumPy ``(cost, pdi)`` of shape ``(E,)``.
+    JAX runs the kernels asynchronously: for large calls the host sorts and gathers one large
+    gate chunk while the device evaluates the previous one. Returns NumPy ``(cost, pdi)`` of
+    shape ``(E,)``.
     """
     dtype = s.dtype
     poly = _gate_polygon(model, horizon, dtype)
     n_edges = s.shape[0]
+    # the counted humans first: the gate loops over them only, and bit h names row h of h_p
+    n_humans = int(m_p.sum())
+    h_p = np.concatenate([h_p[m_p], h_p[~m_p]])
+    shared = _shared_args(model, h_p, eps, ds)
     # one (5, E + 1) table: start, end, N; column E is a zero dummy that pads every chunk
     table = np.zeros((5, n_edges + 1), dtype)
     table[0:2, :n_edges], table[2:4, :n_edges] = s.T, e.T
     bits = np.zeros((_n_words(h_p.shape[0]), n_edges + 1), np.uint32)
     length = np.empty(n_edges, dtype)
+    _, humans, _, ds_ = shared
     gates = [
         (
             lo,
             hi,
             _gate_kernel(
-                poly,
-                _padded(table[0:2], lo, hi, c),
-                _padded(table[2:4], lo, hi, c),
-                h_p,
-                m_p,
-                ds,
-                n_max=n_max,
+                poly, _padded(table[0:4], lo, hi, c), humans, np.int32(n_humans), ds_, n_max=n_max
             ),
         )
         for lo, hi, c in _chunks(n_edges, GATE_CHUNKS)
@@ -401,26 +446,27 @@ def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
         if hi - first >= GATE_CHUNKS[0] or hi == n_edges:
             # Group whole large gate chunks on their own (the device evaluates one while the
             # host sorts the next); smaller calls are grouped at once, so that their group
-            # chunks stay full (each kernel call has a fixed cost of about 0.1 ms).
+            # chunks stay full (each kernel call has a fixed cost).
             key = np.concatenate(keys)
-            calls += _dispatch_groups(model, table, bits, first, key, h_p, eps, n_max, combine)
+            calls += _dispatch_groups(shared, table, bits, first, key, n_max, combine)
             keys, first = [], hi
     pdi = np.zeros(n_edges + 1, dtype)
     for where, out in calls:
         pdi[where] = np.asarray(out)
     pdi = pdi[:n_edges]  # (the dummy column took every padding slot's zero)
     if combine == "mean":
-        pdi /= np.asarray(max(int(m_p.sum()), 1), dtype)
+        pdi /= np.asarray(max(n_humans, 1), dtype)
     return length * (1 + pdi), pdi
 
 
-def _dispatch_groups(model, table, bits, lo, key, h_p, eps, n_max, combine):
+def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
     """Sort, group and dispatch the gated edges ``lo .. lo + len(key)`` of ``table``; returns
     ``(table columns (C,), pending PDI (C,))`` per group-kernel call."""
+    model, humans, eps, _ = shared
     n_edges = table.shape[1] - 1
     n = key % (n_max + 1)
     table[4, lo : lo + len(key)] = n
-    h_pad = h_p.shape[0]
+    h_pad = humans.shape[0]
     # int16 keys take NumPy's radix sort (several times faster than its int32 merge sort)
     small = (h_pad + 1) * (n_max + 1) < 2**15
     order = np.argsort(key.astype(np.int16 if small else np.int32), kind="stable")
@@ -449,11 +495,9 @@ def _dispatch_groups(model, table, bits, lo, key, h_p, eps, n_max, combine):
             where[o : o + c],
             group_kernel(
                 model,
-                rows[0:2, o : o + c],
-                rows[2:4, o : o + c],
-                rows[4, o : o + c],
-                h_p,
+                rows[:, o : o + c],
                 rbits[:, o : o + c],
+                humans,
                 eps,
                 np.int32(n_hi),
                 np.int32(k_hi),
@@ -498,12 +542,13 @@ def warm_up(
     model = jax.tree.map(lambda x: np.asarray(x, dtype), model)  # as edge_costs passes them
     eps, ds, horizon = (np.asarray(x, dtype) for x in (DEFAULT_EPS, DEFAULT_DS, horizon))
     h_pad = bucket_size(n_humans, minimum=16)
-    h_p, m_p = np.zeros((h_pad, 3), dtype), np.zeros(h_pad, bool)
     poly = _gate_polygon(model, horizon, dtype)
+    shared = _shared_args(model, np.zeros((h_pad, 3), dtype), eps, ds)
+    model, humans, eps, ds = shared
     runs = []
     for c in GATE_CHUNKS:  # the same argument types as _gated_costs passes
-        z = np.zeros((2, c), dtype)
-        runs.append(_gate_kernel(poly, z, z, h_p, m_p, ds, n_max=n_max))
+        rows = np.zeros((4, c), dtype)
+        runs.append(_gate_kernel(poly, rows, humans, np.int32(1), ds, n_max=n_max))
     kernel_combine = "union" if combine == "union" else "sum"
     for k in sorted({_slot_bucket(count, h_pad) for count in range(1, h_pad + 1)}):
         for size in GROUP_CHUNKS:
@@ -513,11 +558,9 @@ def warm_up(
             runs.append(
                 group_kernel(
                     model,
-                    rows[0:2],
-                    rows[2:4],
-                    rows[4],
-                    h_p,
+                    rows,
                     bits,
+                    humans,
                     eps,
                     np.int32(1),
                     np.int32(1),
