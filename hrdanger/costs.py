@@ -154,24 +154,34 @@ def _chunks(n: int, sizes=GATE_CHUNKS, per: int = 1):
         lo += size
 
 
-@functools.lru_cache(maxsize=4096)
 def _chunk_plan(n: int, sizes: tuple, per: int) -> tuple:
-    """The chunk sizes of :func:`_chunks` for ``n`` items, largest first (dynamic programming
-    over the rest; the largest size is always taken while more than it remains)."""
-    if n <= 0:
-        return ()
-    if n > 2 * sizes[-1]:  # far more than the largest: full chunks of it
-        return (sizes[-1],) + _chunk_plan(n - sizes[-1], sizes, per)
-    best, best_cost = None, float("inf")
-    for c in sizes:
-        if c >= n:
-            cost, rest = 1 + (c - n) * per / CHUNK_SLACK, ()
-        else:
-            rest = _chunk_plan(n - c, sizes, per)
-            cost = 1 + len(rest) + (sum(rest) - (n - c)) * per / CHUNK_SLACK
-        if cost < best_cost:
-            best, best_cost = (c,) + rest, cost
-    return tuple(sorted(best, reverse=True))
+    """The chunk sizes of :func:`_chunks` for ``n`` items (``sizes`` ascending), largest first:
+    full chunks of the largest size while more than two of them remain, then the cheapest
+    combination of counts for the rest (a small enumeration: the counts of all but the
+    smallest size, the smallest covering what is left)."""
+    head = []
+    while n > 2 * sizes[-1]:
+        head.append(sizes[-1])
+        n -= sizes[-1]
+    desc = sizes[::-1]
+    best, best_cost = (), float("inf")
+
+    def search(i, rest, counts):
+        nonlocal best, best_cost
+        if i == len(desc) - 1:
+            counts = counts + [-(-max(rest, 0) // desc[i])]
+            total = sum(k * c for k, c in zip(counts, desc))
+            cost = sum(counts) + (total - n) * per / CHUNK_SLACK
+            if cost < best_cost:
+                best_cost = cost
+                best = tuple(c for k, c in zip(counts, desc) for _ in range(k))
+            return
+        for k in range(-(-max(rest, 0) // desc[i]) + 1):
+            search(i + 1, rest - k * desc[i], counts + [k])
+
+    if n > 0:
+        search(0, n, [])
+    return tuple(head) + best
 
 
 def _padded(x, lo, hi, size):
@@ -390,7 +400,25 @@ def _shared_args(model, h_p, eps, ds):
     """The arguments every kernel call of one ``edge_costs`` call shares, on the device once
     (passing them from the host would transfer them again for each call): the model, humans
     as ``(H, 4)`` ``x, y, cos(theta), sin(theta)``, ``eps`` and ``ds``."""
-    return jax.device_put(model), _human_table(h_p), jax.device_put(eps), jax.device_put(ds)
+    model, eps, ds = _on_device((model, eps, ds))
+    return model, _human_table(h_p), eps, ds
+
+
+_ON_DEVICE: dict = {}
+
+
+def _on_device(tree):
+    """``jax.device_put(tree)``, cached by value: ``device_put`` costs about 0.2 ms a leaf in
+    Python, more than a small ``edge_costs`` call's kernels, and a replanner passes the same
+    model and scalars every time."""
+    leaves, treedef = jax.tree.flatten(tree)
+    key = (treedef,) + tuple((x.dtype.str, x.shape, x.tobytes()) for x in leaves)
+    out = _ON_DEVICE.get(key)
+    if out is None:
+        if len(_ON_DEVICE) > 64:
+            _ON_DEVICE.clear()
+        out = _ON_DEVICE[key] = jax.device_put(tree)
+    return out
 
 
 @jax.jit
@@ -620,6 +648,7 @@ def edge_costs(
     n_max: int = DEFAULT_N_MAX,
     pad: bool | None = None,
     gated: bool = True,
+    host: bool = False,
 ):
     """Danger-aware costs of world-frame straight segments (SPEC §5, §7).
 
@@ -650,6 +679,9 @@ def edge_costs(
         evaluate the SM/GMR danger of the gated pairs only (typically a fifth of them): the
         same numbers as the dense kernel at a fraction of the work. Under ``jit``/``grad`` and
         for sharded inputs the dense kernel runs.
+      host: on the padded path, return NumPy arrays instead of JAX arrays (the results are
+        assembled on the host; moving them to the device costs two transfers, which a caller
+        that reads them on the host, like a planner, does not need).
 
     Returns:
       ``(cost (...), pdi (...))``.
@@ -708,6 +740,8 @@ def edge_costs(
             cost, pdi = _dense_chunks(model, s, en, h_p, m_p, scalars, combine, n_max)
         cost = cost.reshape(batch_shape)
         pdi = pdi.reshape(batch_shape)
+        if host:
+            return cost, pdi
         # device_put, not jnp.asarray: the latter compiles a staging op for every new shape
         return jax.device_put(cost), jax.device_put(pdi)
     starts = jnp.asarray(starts, dtype).reshape(-1, 2)

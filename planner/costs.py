@@ -158,6 +158,7 @@ class DangerCost:
             combine=self.combine,
             horizon=self.horizon,
             n_max=self.n_max,
+            host=True,
         )
         return np.asarray(pdi, dtype=float)
 

@@ -271,3 +271,12 @@ def test_warm_up_leaves_nothing_to_compile(rng):
             humans = np.c_[rng.uniform(-1, 1, (h, 2)), rng.uniform(-np.pi, np.pi, h)]
             hd.edge_costs(SM, starts, ends, humans.astype(np.float32), n_max=24)
     assert compiles() == 0
+
+
+def test_host_results_are_numpy_and_equal(scene):
+    starts, ends, humans = scene
+    cost, pdi = hd.edge_costs(SM, starts, ends, humans)
+    cost_h, pdi_h = hd.edge_costs(SM, starts, ends, humans, host=True)
+    assert isinstance(cost_h, np.ndarray) and isinstance(pdi_h, np.ndarray)
+    np.testing.assert_array_equal(cost_h, np.asarray(cost))
+    np.testing.assert_array_equal(pdi_h, np.asarray(pdi))
