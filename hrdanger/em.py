@@ -14,7 +14,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.scipy.special import logsumexp
 
 from hrdanger._validate import check_finite, check_positive, is_concrete
 from hrdanger.models import GMM, _safe_log
@@ -54,22 +53,68 @@ class FitResult(NamedTuple):
         return -2.0 * n * self.log_likelihood + p * jnp.log(n)
 
 
-def _component_log_pdf_xy(gmm: GMM, x0, x1):
-    """``(n, K)`` component log-densities from coordinate columns, closed-form 2x2 algebra
-    written out per entry (3-9x faster than Cholesky solves on the CPU, TOOLING.md)."""
-    dx = x0[:, None] - gmm.means[:, 0]
-    dy = x1[:, None] - gmm.means[:, 1]
-    c11, c12, c22 = gmm.covs[:, 0, 0], gmm.covs[:, 0, 1], gmm.covs[:, 1, 1]
-    det = c11 * c22 - c12 * c12
-    maha = (c22 * dx * dx - 2.0 * c12 * dx * dy + c11 * dy * dy) / det
-    return -0.5 * (maha + jnp.log(det)) - jnp.log(2.0 * jnp.pi)
+def _component_rows(gmm: GMM, x0, x1):
+    """``K`` arrays ``(n,)``: ``log w_k + log N(x; mu_k, Sigma_k)`` from coordinate columns.
+
+    One row per component in a static loop, closed-form 2x2 algebra written out per entry
+    (3-9x faster than Cholesky solves on the CPU, TOOLING.md): every operation is elementwise
+    over the points and every reduction runs along them. The ``(n, K)`` layout, with its
+    reductions over the short component axis, ran 1.3-2x slower.
+    """
+    rows = []
+    for k in range(gmm.means.shape[0]):
+        dx = x0 - gmm.means[k, 0]
+        dy = x1 - gmm.means[k, 1]
+        c11, c12, c22 = gmm.covs[k, 0, 0], gmm.covs[k, 0, 1], gmm.covs[k, 1, 1]
+        det = c11 * c22 - c12 * c12
+        maha = (c22 * dx * dx - 2.0 * c12 * dx * dy + c11 * dy * dy) / det
+        log_w = _safe_log(gmm.weights[k])
+        rows.append(-0.5 * (maha + jnp.log(det)) - jnp.log(2.0 * jnp.pi) + log_w)
+    return rows
+
+
+def _log_sum_exp(rows):
+    """``log sum_k exp(rows_k)`` elementwise over a list of arrays (stable)."""
+    top = rows[0]
+    for r in rows[1:]:
+        top = jnp.maximum(top, r)
+    top = jnp.where(jnp.isfinite(top), top, 0.0)
+    total = jnp.exp(rows[0] - top)
+    for r in rows[1:]:
+        total = total + jnp.exp(r - top)
+    return top + jnp.log(total)
 
 
 def e_step(gmm: GMM, xi):
     """Mean log-likelihood and ``(n, K)`` log-responsibilities of ``xi (n, 2)``."""
-    comp = _component_log_pdf_xy(gmm, xi[:, 0], xi[:, 1]) + _safe_log(gmm.weights)
-    lse = logsumexp(comp, axis=-1)
-    return jnp.mean(lse), comp - lse[:, None]
+    rows = _component_rows(gmm, xi[:, 0], xi[:, 1])
+    lse = _log_sum_exp(rows)
+    return jnp.mean(lse), jnp.stack([r - lse for r in rows], axis=-1)
+
+
+def _em_step(gmm: GMM, x0, x1, reg_covar):
+    """One EM iteration in the per-component layout: the mean log-likelihood of ``gmm`` (its
+    E-step) and the M-step's mixture, the same formulas as :func:`e_step` and
+    :func:`m_step`."""
+    rows = _component_rows(gmm, x0, x1)
+    lse = _log_sum_exp(rows)
+    eps = jnp.finfo(x0.dtype).eps
+    nks, means, covs = [], [], []
+    for r in rows:
+        resp = jnp.exp(r - lse)
+        nk = jnp.sum(resp) + 10.0 * eps
+        m0, m1 = jnp.dot(resp, x0) / nk, jnp.dot(resp, x1) / nk
+        dx, dy = x0 - m0, x1 - m1  # centred per component: no raw-moment cancellation
+        c11 = jnp.sum(resp * dx * dx) / nk + reg_covar
+        c12 = jnp.sum(resp * dx * dy) / nk
+        c22 = jnp.sum(resp * dy * dy) / nk + reg_covar
+        nks.append(nk)
+        means.append(jnp.stack([m0, m1]))
+        covs.append(jnp.stack([jnp.stack([c11, c12]), jnp.stack([c12, c22])]))
+    nk = jnp.stack(nks)
+    return jnp.mean(lse), GMM(
+        weights=nk / jnp.sum(nk), means=jnp.stack(means), covs=jnp.stack(covs)
+    )
 
 
 def m_step(xi, resp, reg_covar) -> GMM:
@@ -133,16 +178,17 @@ def _em(gmm0: GMM, xi, tol, reg_covar, max_iter: int):
         _, _, it, conv, _ = state
         return (it < max_iter) & ~conv
 
+    x0, x1 = xi[:, 0], xi[:, 1]
+
     def body(state):
         gmm, prev, it, _, hist = state
-        ll, log_resp = e_step(gmm, xi)
-        gmm = m_step(xi, jnp.exp(log_resp), reg_covar)
+        ll, gmm = _em_step(gmm, x0, x1, reg_covar)
         conv = jnp.abs(ll - prev) < tol
         return gmm, ll, it + 1, conv, hist.at[it].set(ll)
 
     gmm, last, n_iter, conv, hist = jax.lax.while_loop(cond, body, state0)
     hist = jnp.where(jnp.arange(max_iter) < n_iter, hist, last)
-    ll, _ = e_step(gmm, xi)
+    ll = jnp.mean(_log_sum_exp(_component_rows(gmm, x0, x1)))
     return FitResult(gmm, ll, n_iter, conv, hist)
 
 
