@@ -4,7 +4,14 @@
 ``vmap`` and ``grad`` and accepts leading batch dimensions. See ``SPEC.md`` §12 for the names.
 """
 
-from hrdanger.costs import COMBINE, bucket_size, edge_costs, union_probability, warm_up
+from hrdanger.costs import (
+    COMBINE,
+    bucket_size,
+    edge_costs,
+    edge_costs_start,
+    union_probability,
+    warm_up,
+)
 from hrdanger.danger import danger_index, path_danger_index, pdi_gmm_line
 from hrdanger.em import FitResult, GMMInit, fit_gmm
 from hrdanger.frames import from_human_frame, to_human_frame
@@ -33,6 +40,7 @@ __all__ = [
     "covariance_recursion",
     "danger_index",
     "edge_costs",
+    "edge_costs_start",
     "fit_gmm",
     "from_human_frame",
     "future_region",

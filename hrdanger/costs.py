@@ -8,6 +8,7 @@ whose edge count changes every step triggers a bounded number of compilations.
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 
 import jax
@@ -133,7 +134,7 @@ edge_costs_kernel = jax.jit(_kernel, static_argnames=("combine", "n_max"))
 # Eager two-pass path: gate every pair, then evaluate the gated pairs grouped by edge.
 # ---------------------------------------------------------------------------------------------
 GATE_CHUNKS = (65536, 8192, 1024)  # edges per gate-kernel call, largest first
-GROUP_CHUNKS = (16384, 2048, 256)  # edge-human slots per group-kernel call
+GROUP_CHUNKS = (16384, 2048)  # edge-human slots per group-kernel call
 
 
 CHUNK_SLACK = 2048  # padding (edges, or edge-human slots) worth saving a kernel call
@@ -361,6 +362,38 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
 group_kernel = jax.jit(_group_kernel, static_argnames=("k", "combine"))
 
 
+DIRECT_CHUNKS = (128,)  # edges per call of the one-pass kernel for small calls
+
+
+def _direct_kernel(poly, model, rows, humans, n_humans, eps, ds, n_max, combine):
+    """Both passes in one kernel, for calls of at most ``DIRECT_CHUNKS[0]`` edges: the gate,
+    then the group kernel over every human slot (looped to the largest count). A replanner
+    adding one node costs a few dozen edges, where the two-pass path's host round trip
+    between the kernels costs more than the kernels (1.0 against about 0.2 ms).
+
+    Returns ``(length (C,), pdi (C,))``; the same arithmetic as the two-pass path.
+    """
+    key, bits, length = _gate_kernel(poly, rows, humans, n_humans, ds, n_max=n_max)
+    n = key % (n_max + 1)
+    count = key // (n_max + 1)
+    rows5 = jnp.concatenate([rows, n[None].astype(rows.dtype)], axis=0)
+    pdi = _group_kernel(
+        model,
+        rows5,
+        bits,
+        humans,
+        eps,
+        jnp.max(n),
+        jnp.max(count),
+        k=humans.shape[0],
+        combine=combine,
+    )
+    return length, pdi
+
+
+direct_kernel = jax.jit(_direct_kernel, static_argnames=("n_max", "combine"))
+
+
 def _slot_bucket(count: int, h_pad: int) -> int:
     """Human slots of the group kernel for edges meeting ``count`` regions."""
     return next((k for k in UNROLLED_K if count <= k), h_pad)
@@ -428,7 +461,7 @@ def _human_table(poses):
     return jnp.concatenate([poses[:, :2], jnp.cos(poses[:, 2:3]), jnp.sin(poses[:, 2:3])], 1)
 
 
-def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
+def _gated_start(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
     """Eager two-pass evaluation: gate every pair, then evaluate only the gated pairs.
 
     1. ``_gate_kernel`` over fixed-size edge chunks returns per edge its length, which humans'
@@ -440,8 +473,9 @@ def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
        chunk's largest ``N`` only.
 
     JAX runs the kernels asynchronously: for large calls the host sorts and gathers one large
-    gate chunk while the device evaluates the previous one. Returns NumPy ``(cost, pdi)`` of
-    shape ``(E,)``.
+    gate chunk while the device evaluates the previous one. Returns, once the group kernels
+    are dispatched, a function that waits for them and returns NumPy ``(cost, pdi)`` of shape
+    ``(E,)``.
     """
     dtype = s.dtype
     poly = _gate_polygon(model, horizon, dtype)
@@ -455,7 +489,38 @@ def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
     table[0:2, :n_edges], table[2:4, :n_edges] = s.T, e.T
     bits = np.zeros((_n_words(h_p.shape[0]), n_edges + 1), np.uint32)
     length = np.empty(n_edges, dtype)
-    _, humans, _, ds_ = shared
+    model_d, humans, eps_d, ds_ = shared
+    kernel_combine = "union" if combine == "union" else "sum"
+    if n_edges <= DIRECT_CHUNKS[0]:
+        calls = [
+            (
+                lo,
+                hi,
+                direct_kernel(
+                    poly,
+                    model_d,
+                    _padded(table[0:4], lo, hi, c),
+                    humans,
+                    np.int32(n_humans),
+                    eps_d,
+                    ds_,
+                    n_max=n_max,
+                    combine=kernel_combine,
+                ),
+            )
+            for lo, hi, c in _chunks(n_edges, DIRECT_CHUNKS)
+        ]
+
+        def finish_direct():
+            pdi = np.empty(n_edges, dtype)
+            for lo, hi, (l_c, p_c) in calls:
+                length[lo:hi] = np.asarray(l_c)[: hi - lo]
+                pdi[lo:hi] = np.asarray(p_c)[: hi - lo]
+            if combine == "mean":
+                pdi /= np.asarray(max(n_humans, 1), dtype)
+            return length * (1 + pdi), pdi
+
+        return finish_direct
     gates = [
         (
             lo,
@@ -478,13 +543,22 @@ def _gated_costs(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
             key = np.concatenate(keys)
             calls += _dispatch_groups(shared, table, bits, first, key, n_max, combine)
             keys, first = [], hi
-    pdi = np.zeros(n_edges + 1, dtype)
-    for where, out in calls:
-        pdi[where] = np.asarray(out)
-    pdi = pdi[:n_edges]  # (the dummy column took every padding slot's zero)
-    if combine == "mean":
-        pdi /= np.asarray(max(n_humans, 1), dtype)
-    return length * (1 + pdi), pdi
+
+    def finish():
+        pdi = np.zeros(n_edges + 1, dtype)
+        for where, out in calls:
+            pdi[where] = np.asarray(out)
+        pdi = pdi[:n_edges]  # (the dummy column took every padding slot's zero)
+        if combine == "mean":
+            pdi /= np.asarray(max(n_humans, 1), dtype)
+        return length * (1 + pdi), pdi
+
+    return finish
+
+
+def _gated_costs(*args):
+    """:func:`_gated_start`, waited for: NumPy ``(cost, pdi)``."""
+    return _gated_start(*args)()
 
 
 def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
@@ -573,18 +647,37 @@ def warm_up(
     poly = _gate_polygon(model, horizon, dtype)
     shared = _shared_args(model, np.zeros((h_pad, 3), dtype), eps, ds)
     model, humans, eps, ds = shared
-    runs = []
-    for c in GATE_CHUNKS:  # the same argument types as _gated_costs passes
-        rows = np.zeros((4, c), dtype)
-        runs.append(_gate_kernel(poly, rows, humans, np.int32(1), ds, n_max=n_max))
     kernel_combine = "union" if combine == "union" else "sum"
+    calls = []  # the same argument types as _gated_start passes
+    for c in GATE_CHUNKS:
+        rows = np.zeros((4, c), dtype)
+        calls.append(
+            functools.partial(_gate_kernel, poly, rows, humans, np.int32(1), ds, n_max=n_max)
+        )
+    for c in DIRECT_CHUNKS:
+        rows = np.zeros((4, c), dtype)
+        calls.append(
+            functools.partial(
+                direct_kernel,
+                poly,
+                model,
+                rows,
+                humans,
+                np.int32(1),
+                eps,
+                ds,
+                n_max=n_max,
+                combine=kernel_combine,
+            )
+        )
     for k in sorted({_slot_bucket(count, h_pad) for count in range(1, h_pad + 1)}):
         for size in GROUP_CHUNKS:
             c = max(size // k, 1)
             rows = np.zeros((5, c), dtype)
             bits = np.zeros((_n_words(h_pad), c), np.uint32)
-            runs.append(
-                group_kernel(
+            calls.append(
+                functools.partial(
+                    group_kernel,
                     model,
                     rows,
                     bits,
@@ -596,6 +689,9 @@ def warm_up(
                     combine=kernel_combine,
                 )
             )
+    # XLA compiles outside the GIL: two threads compile two variants at a time
+    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(lambda call: call(), calls))
     jax.block_until_ready(runs)
     return len(runs)
 
@@ -649,6 +745,7 @@ def edge_costs(
     pad: bool | None = None,
     gated: bool = True,
     host: bool = False,
+    _defer: bool = False,
 ):
     """Danger-aware costs of world-frame straight segments (SPEC §5, §7).
 
@@ -735,15 +832,22 @@ def edge_costs(
         h_p[:h] = np.asarray(humans, dtype)
         m_p[:h] = True if human_mask is None else np.asarray(human_mask, bool)
         if gated:
-            cost, pdi = _gated_costs(model, s, en, h_p, m_p, *scalars, combine, n_max)
+            finish = _gated_start(model, s, en, h_p, m_p, *scalars, combine, n_max)
         else:
-            cost, pdi = _dense_chunks(model, s, en, h_p, m_p, scalars, combine, n_max)
-        cost = cost.reshape(batch_shape)
-        pdi = pdi.reshape(batch_shape)
-        if host:
-            return cost, pdi
-        # device_put, not jnp.asarray: the latter compiles a staging op for every new shape
-        return jax.device_put(cost), jax.device_put(pdi)
+            dense = _dense_chunks(model, s, en, h_p, m_p, scalars, combine, n_max)
+            finish = lambda: dense  # noqa: E731
+
+        def result():
+            cost, pdi = finish()
+            cost, pdi = cost.reshape(batch_shape), pdi.reshape(batch_shape)
+            if host or _defer:
+                return cost, pdi
+            # device_put, not jnp.asarray: the latter compiles a staging op for every new shape
+            return jax.device_put(cost), jax.device_put(pdi)
+
+        return result if _defer else result()
+    if _defer:
+        raise ValueError("edge_costs_start needs concrete, unsharded inputs (the padded path)")
     starts = jnp.asarray(starts, dtype).reshape(-1, 2)
     ends = jnp.asarray(ends, dtype).reshape(-1, 2)
     humans = jnp.asarray(humans, dtype)
@@ -752,3 +856,14 @@ def edge_costs(
         model, starts, ends, humans, mask, *scalars, combine=combine, n_max=n_max
     )
     return cost.reshape(batch_shape), pdi.reshape(batch_shape)
+
+
+def edge_costs_start(model, starts, ends, humans, **kwargs):
+    """:func:`edge_costs` without waiting: the kernels are dispatched, and the returned
+    function waits for them and returns NumPy ``(cost, pdi)``.
+
+    JAX runs the kernels on its own threads, so a caller (a planner checking pedestrian
+    collisions, say) can do other work before it calls the function. The inputs must be
+    concrete and unsharded (the padded path); the keywords are those of :func:`edge_costs`.
+    """
+    return edge_costs(model, starts, ends, humans, **kwargs, _defer=True)

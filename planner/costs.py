@@ -6,6 +6,8 @@ edge cost ``d(v, u) (1 + PDI(pi(v, u)))`` itself (SPEC §7), with ``d`` the leng
 
 - ``set_humans(poses (H, 3))``: the humans whose danger the next calls measure;
 - ``pdi(starts (E, 2), ends (E, 2)) -> (E,)``: one batched evaluation (one engine call);
+- optionally ``pdi_start(starts, ends)``: the same call started, returning a function that waits
+  for it (the planner tests pedestrian collisions meanwhile);
 - ``gates() -> list[(centre (2,), radius)]``: circles outside which every PDI is exactly 0
   (the future position regions' bounding circles), so the planner re-costs only edges near them.
 
@@ -128,12 +130,17 @@ class DangerCost:
         return list(self._gates)
 
     def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        return self.pdi_start(starts, ends)()
+
+    def pdi_start(self, starts: np.ndarray, ends: np.ndarray):
+        """:meth:`pdi` without waiting: returns a function that waits for the engine and
+        returns the ``(E,)`` PDI, so the planner can test collisions while the kernels run."""
         starts = np.asarray(starts, dtype=float).reshape(-1, 2)
         ends = np.asarray(ends, dtype=float).reshape(-1, 2)
         e = starts.shape[0]
         h = self._poses.shape[0]
         if e == 0 or h == 0:
-            return np.zeros(e)
+            return lambda: np.zeros(e)
         npdt = np.dtype(self.dtype.name)
         bucket = self._hd.bucket_size(h, minimum=16)
         if bucket not in self._warm:
@@ -148,7 +155,7 @@ class DangerCost:
                 n_max=self.n_max,
             )
             self._warm.add(bucket)
-        _, pdi = self._hd.edge_costs(
+        finish = self._hd.edge_costs_start(
             self.model,
             starts.astype(npdt),
             ends.astype(npdt),
@@ -158,9 +165,8 @@ class DangerCost:
             combine=self.combine,
             horizon=self.horizon,
             n_max=self.n_max,
-            host=True,
         )
-        return np.asarray(pdi, dtype=float)
+        return lambda: np.asarray(finish()[1], dtype=float)
 
 
 class RadialDangerCost:

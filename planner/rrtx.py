@@ -818,7 +818,10 @@ class RRTX:
             # Blocked edges stay in it at weight inf, which Dijkstra never relaxes.
             live = np.flatnonzero(self.e_alive[:m])
             h = self.e_head[live]
-            live = live[np.argsort(h, kind="stable")]  # by Dijkstra row (the head)
+            # by Dijkstra row (the head); 16-bit keys take NumPy's radix sort (the topology
+            # changes every tick that adds a node, so this sort runs every tick)
+            key = h.astype(np.uint16) if n <= 1 << 16 else h
+            live = live[np.argsort(key, kind="stable")]
             indptr = np.zeros(n + 1, dtype=np.int32)
             np.cumsum(np.bincount(h, minlength=n), out=indptr[1:])
             t32 = self.e_tail[live].astype(np.int32)
@@ -911,14 +914,23 @@ class RRTX:
         self.humans = [HumanRect(p) for p in poses]
         self.cost.set_humans(poses)
 
-        # Blocking: only edges near a pedestrian (now) or blocked by one (before) can change.
-        hb_old = self._hblocked[self.e_alive[self._hblocked]]
-        hb_new = self._human_hits()
         # Danger: only edges near a future region (now; the engine gates exactly) or with a
-        # nonzero PDI (before).
+        # nonzero PDI (before). One engine call; it gates by the exact regions, the circles
+        # only pre-select. Started first: the pedestrian test below runs while its kernels do.
         pd_old = self._pdi_nz[self.e_alive[self._pdi_nz]]
         pd_new = np.flatnonzero(self._edges_in_boxes(self.cost.gates()).any(axis=0))
         pd_new = pd_new[~self.e_wait[pd_new]]
+        if pd_new.size:
+            a, b = self._segments(pd_new)
+            start = getattr(self.cost, "pdi_start", None)  # optional in the cost interface
+            if start is not None:
+                pending = start(a, b)
+            else:
+                values = self.cost.pdi(a, b)
+                pending = lambda: values  # noqa: E731
+        # Blocking: only edges near a pedestrian (now) or blocked by one (before) can change.
+        hb_old = self._hblocked[self.e_alive[self._hblocked]]
+        hb_new = self._human_hits()
         wait = np.flatnonzero(self.e_wait[: self.m])
         es = self._union([hb_old, hb_new, pd_old, pd_new, wait], self.m)
         if es.size:
@@ -926,9 +938,7 @@ class RRTX:
             self.e_hblock[hb_new] = True
             self.e_pdi[pd_old] = 0.0
             if pd_new.size:
-                a, b = self._segments(pd_new)
-                # One engine call; it gates by the exact regions, the circles only pre-select.
-                self.e_pdi[pd_new] = self.cost.pdi(a, b)
+                self.e_pdi[pd_new] = pending()
             self.last_recosted = int(pd_new.size)
             self._hblocked = hb_new
             self._pdi_nz = pd_new[self.e_pdi[pd_new] != 0.0]

@@ -239,17 +239,20 @@ def _region_counts(model, starts, ends, humans):
 
 @pytest.mark.parametrize("combine", hd.COMBINE)
 def test_edges_meeting_many_regions_equal_dense_kernel(crowd, gmm3, combine):
-    # Edges meeting 1, 2, 3-4 regions run unrolled kernels, more a looped one: every group is
-    # exercised here and must give the dense kernel's numbers.
+    # Edges meeting 1, 2, 3-4 regions run unrolled kernels, more a looped one, and small calls
+    # one kernel for both passes: every path is exercised here and must give the dense
+    # kernel's numbers.
     starts, ends, humans = crowd
     for model in (SM, hd.GMR(gmm3), gmm3):
         count = _region_counts(model, starts, ends, humans)
         for lo, hi in ((1, 1), (2, 2), (3, 4), (5, 9)):
             assert np.sum((count >= lo) & (count <= hi)) >= 20, (model, lo, hi)
-        c1, p1 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=True)
         c2, p2 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=False)
-        np.testing.assert_allclose(p1, p2, rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(c1, c2, rtol=1e-12, atol=1e-15)
+        # 1,500 edges take the two-pass path, 100 the one-pass kernel of small calls
+        for n in (1500, 100):
+            c1, p1 = hd.edge_costs(model, starts[:n], ends[:n], humans, combine=combine)
+            np.testing.assert_allclose(p1, p2[:n], rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(c1, c2[:n], rtol=1e-12, atol=1e-15)
 
 
 def test_union_of_many_humans_matches_numpy_reference(crowd):
@@ -262,7 +265,8 @@ def test_union_of_many_humans_matches_numpy_reference(crowd):
 def test_warm_up_leaves_nothing_to_compile(rng):
     # n_max = 24 is used by no other test, so these kernels start cold in this process
     n = hd.warm_up(SM, 5, dtype=np.float32, n_max=24)
-    assert n == len(hd.costs.GATE_CHUNKS) + 4 * len(hd.costs.GROUP_CHUNKS)
+    costs = hd.costs
+    assert n == len(costs.GATE_CHUNKS) + len(costs.DIRECT_CHUNKS) + 4 * len(costs.GROUP_CHUNKS)
     with count_compilations() as compiles:
         for e in (3, 700, 5000, 40000):
             starts = rng.uniform(-2, 2, (e, 2)).astype(np.float32)
@@ -280,3 +284,14 @@ def test_host_results_are_numpy_and_equal(scene):
     assert isinstance(cost_h, np.ndarray) and isinstance(pdi_h, np.ndarray)
     np.testing.assert_array_equal(cost_h, np.asarray(cost))
     np.testing.assert_array_equal(pdi_h, np.asarray(pdi))
+
+
+def test_edge_costs_start_returns_the_same_numbers_later(scene):
+    starts, ends, humans = scene
+    finish = hd.edge_costs_start(SM, starts, ends, humans, combine="sum")
+    cost, pdi = hd.edge_costs(SM, starts, ends, humans, combine="sum", host=True)
+    cost_s, pdi_s = finish()
+    np.testing.assert_array_equal(cost_s, cost)
+    np.testing.assert_array_equal(pdi_s, pdi)
+    with pytest.raises(ValueError, match="edge_costs_start needs concrete"):
+        jax.jit(lambda s: hd.edge_costs_start(SM, s, s + 1.0, humans))(jnp.asarray(starts))
