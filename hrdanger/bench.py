@@ -46,6 +46,17 @@ def _median_time(fn, repeat: int) -> float:
     return statistics.median(times)
 
 
+def _median_times(fns, repeat: int) -> list[float]:
+    """Median wall time of each of ``fns``, run in turn ``repeat`` times (interleaved)."""
+    times = [[] for _ in fns]
+    for _ in range(repeat):
+        for fn, ts in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+    return [statistics.median(ts) for ts in times]
+
+
 def _block(x):
     return jax.block_until_ready(x)
 
@@ -96,7 +107,6 @@ def bench_sm(n_edges: int, n_numpy: int, repeat: int, rng) -> dict:
     s32, e32, h32 = (x.astype(np.float32) for x in (starts, ends, HUMANS))
     run = lambda: _block(edge_costs(model, s32, e32, h32, ds=ds, n_max=n_max))  # noqa: E731
     run()
-    t_jax = _median_time(run, repeat)
 
     # same formulas in NumPy/SciPy (float64, on a slice: it is the slow side)
     s_np, e_np = starts[:n_numpy], ends[:n_numpy]
@@ -113,7 +123,10 @@ def bench_sm(n_edges: int, n_numpy: int, repeat: int, rng) -> dict:
     x = jnp.asarray(rng.uniform(-4, 4, n_pts), f32)
     erf = jax.jit(jax.scipy.special.erf)
     _block(erf(x))
-    t_erf = _median_time(lambda: _block(erf(x)), repeat)
+    # The two timed alternately, three times as often as the rest: the erf's own time varies
+    # by half from run to run on a two-core machine (XLA spreads it over the free cores), and
+    # interleaving exposes both to the same conditions.
+    t_jax, t_erf = _median_times([run, lambda: _block(erf(x))], 3 * repeat)
 
     jax_rate = n_edges / t_jax
     np_rate = n_numpy / t_np

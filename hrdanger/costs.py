@@ -134,28 +134,31 @@ edge_costs_kernel = jax.jit(_kernel, static_argnames=("combine", "n_max"))
 # Eager two-pass path: gate every pair, then evaluate the gated pairs grouped by edge.
 # ---------------------------------------------------------------------------------------------
 GATE_CHUNKS = (65536, 8192, 1024)  # edges per gate-kernel call, largest first
-GROUP_CHUNKS = (16384, 2048)  # edge-human slots per group-kernel call
+GROUP_CHUNKS = (16384, 2048, 256)  # edge-human slots per group-kernel call
 
 
 CHUNK_SLACK = 2048  # padding (edges, or edge-human slots) worth saving a kernel call
 
 
-def _chunks(n: int, sizes=GATE_CHUNKS, per: int = 1):
+def _chunks(n: int, sizes=GATE_CHUNKS, per: int = 1, slack: int = CHUNK_SLACK):
     """``(lo, hi, size)`` cuts of ``n`` items into fixed-size chunks of ``sizes[i] / per`` items.
 
-    The cut minimises the number of kernel calls plus the padding in units of ``CHUNK_SLACK``
-    slots (``per`` slots per item): every call has a fixed cost (dispatch, transfers: about
-    0.1 ms) worth about that much padded work. Every call runs one of the same few compiled
+    The cut minimises the number of kernel calls plus the padding in units of ``slack`` slots
+    (``per`` slots per item): every call has a fixed cost (dispatch, transfers: about 0.1 ms)
+    worth about ``CHUNK_SLACK`` padded SM slots, fewer for the mixtures, whose slots cost K
+    times more. Every call runs one of the same few compiled
     shapes, so a caller whose sizes change every step (a replanner) compiles each kernel once
     per size."""
-    plan = _chunk_plan(n, tuple(sorted({max(c // per, 1) for c in sizes})), per)
+    plan = _chunk_plan(
+        n, tuple(sorted({max(c // per, 1) for c in sizes})), per * CHUNK_SLACK / slack
+    )
     lo = 0
     for size in plan:
         yield lo, min(lo + size, n), size
         lo += size
 
 
-def _chunk_plan(n: int, sizes: tuple, per: int) -> tuple:
+def _chunk_plan(n: int, sizes: tuple, per: float) -> tuple:
     """The chunk sizes of :func:`_chunks` for ``n`` items (``sizes`` ascending), largest first:
     full chunks of the largest size while more than two of them remain, then the cheapest
     combination of counts for the rest (a small enumeration: the counts of all but the
@@ -566,6 +569,8 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
     ``(table columns (C,), pending PDI (C,))`` per group-kernel call."""
     model, humans, eps, _ = shared
     n_edges = table.shape[1] - 1
+    # a mixture's slot costs K Gaussians: padding is worth fewer slots than for the SM
+    slack = CHUNK_SLACK if _model_kind(model) == "sm" else CHUNK_SLACK // 8
     n = key % (n_max + 1)
     table[4, lo : lo + len(key)] = n
     h_pad = humans.shape[0]
@@ -581,7 +586,7 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
         if not len(idx):
             continue
         k = _slot_bucket(int(cnt[0]), h_pad)
-        for a, b, c in _chunks(len(idx), GROUP_CHUNKS, per=k):
+        for a, b, c in _chunks(len(idx), GROUP_CHUNKS, per=k, slack=slack):
             piece = np.full(c, n_edges, np.int64)  # padded with the dummy column
             piece[: b - a] = idx[a:b] + lo
             pieces.append(piece)

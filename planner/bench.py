@@ -189,15 +189,24 @@ def tick_benchmark(
         **({} if rebuild_fraction is None else {"rebuild_fraction": rebuild_fraction}),
     )
     engine = [0.0]
-    inner = cost.pdi
+    inner_start = cost.pdi_start
 
-    def timed_pdi(a, b):
+    # Engine time: the time spent inside engine calls (DangerCost.pdi goes through pdi_start
+    # too); the tick's call is started, then waited for after the pedestrian test.
+    def timed_start(a, b):
         t = time.perf_counter()
-        out = inner(a, b)
+        finish = inner_start(a, b)
         engine[0] += time.perf_counter() - t
-        return out
 
-    cost.pdi = timed_pdi
+        def timed_finish():
+            t = time.perf_counter()
+            out = finish()
+            engine[0] += time.perf_counter() - t
+            return out
+
+        return timed_finish
+
+    cost.pdi_start = timed_start
     t0 = time.perf_counter()
     while p.n < n_nodes:
         p.grow(100)
