@@ -2,8 +2,10 @@
 
 One call costs ``E`` segments against ``H`` humans: each segment is moved into each human's
 frame, gated by that human's future region, and the per-human dangers are combined by one of
-three named rules. Eager callers get padded, bucketed shapes (powers of two), so a planner
-whose edge count changes every step triggers a bounded number of compilations.
+three named rules. Eager (concrete) calls gate every pair first and evaluate only the gated
+ones, in fixed-size chunks, so a planner whose edge count changes every step compiles a
+bounded set of kernels (all of them up front with :func:`warm_up`); under ``jit``/``grad`` and
+for sharded inputs one dense kernel runs. The design and its measurements: ``docs/engine.md``.
 """
 
 from __future__ import annotations
@@ -406,6 +408,11 @@ _region_polygon_jit = jax.jit(region_polygon)
 _POLYGONS: dict = {}
 
 
+def _kernel_combine(combine: str) -> str:
+    """The group kernels' combination: ``"mean"`` is a ``"sum"`` divided on the host."""
+    return "union" if combine == "union" else "sum"
+
+
 def _gate_polygon(model, horizon, dtype) -> np.ndarray:
     """The compacted region polygon of ``model`` at ``horizon``, cached by value: a replanner
     asks for the same one thousands of times, and computing it costs a device round trip."""
@@ -493,7 +500,7 @@ def _gated_start(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
     bits = np.zeros((_n_words(h_p.shape[0]), n_edges + 1), np.uint32)
     length = np.empty(n_edges, dtype)
     model_d, humans, eps_d, ds_ = shared
-    kernel_combine = "union" if combine == "union" else "sum"
+    kernel_combine = _kernel_combine(combine)
     if n_edges <= DIRECT_CHUNKS[0]:
         calls = [
             (
@@ -596,7 +603,7 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
         return []
     where = np.concatenate(pieces)
     rows, rbits = table[:, where], bits[:, where]
-    kernel_combine = "union" if combine == "union" else "sum"
+    kernel_combine = _kernel_combine(combine)
     return [
         (
             where[o : o + c],
@@ -652,7 +659,7 @@ def warm_up(
     poly = _gate_polygon(model, horizon, dtype)
     shared = _shared_args(model, np.zeros((h_pad, 3), dtype), eps, ds)
     model, humans, eps, ds = shared
-    kernel_combine = "union" if combine == "union" else "sum"
+    kernel_combine = _kernel_combine(combine)
     calls = []  # the same argument types as _gated_start passes
     for c in GATE_CHUNKS:
         rows = np.zeros((4, c), dtype)
