@@ -79,6 +79,17 @@ def _ellipse(ax, mean, cov, n_sigma=3.0, **kw):
     ax.plot(mean[0] + pts[:, 0], mean[1] + pts[:, 1], **kw)
 
 
+def _save(fig, title: str, out: Path) -> Path:
+    """Title, lay out, write ``out`` (130 dpi) and close ``fig``; returns ``out``."""
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+    return out
+
+
 def fig1(eth, models, out: Path, n_paths: int = 80, duration: float = 13.0, seed: int = 0):
     import matplotlib.pyplot as plt
 
@@ -108,11 +119,9 @@ def fig1(eth, models, out: Path, n_paths: int = 80, duration: float = 13.0, seed
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", fontsize=8)
     axes[0].set_ylabel("p_lt [m]")
-    fig.suptitle("Fig. 1: linear stochastic model against real paths (human frame of the start)")
-    fig.tight_layout()
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
-    return out
+    return _save(
+        fig, "Fig. 1: linear stochastic model against real paths (human frame of the start)", out
+    )
 
 
 def fig4(eth, models, out: Path):
@@ -153,11 +162,9 @@ def fig4(eth, models, out: Path):
         ax.legend(loc="lower left" if c == "L" else "upper left", fontsize=8)
     for ax in axes[:, 0]:
         ax.set_ylabel("p_lt [m]")
-    fig.suptitle("Fig. 4: class GMMs and GMRs learned on BIWI ETH (4.8 s paths, human frame)")
-    fig.tight_layout()
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
-    return out
+    return _save(
+        fig, "Fig. 4: class GMMs and GMRs learned on BIWI ETH (4.8 s paths, human frame)", out
+    )
 
 
 def calibration_figure(hotel, models, out: Path):
@@ -203,11 +210,7 @@ def calibration_figure(hotel, models, out: Path):
     axes[2].legend(fontsize=7, ncol=2, markerscale=3)
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.suptitle("SM calibration: trained on ETH, checked on Hotel")
-    fig.tight_layout()
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
-    return out
+    return _save(fig, "SM calibration: trained on ETH, checked on Hotel", out)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
