@@ -413,20 +413,29 @@ def _kernel_combine(combine: str) -> str:
     return "union" if combine == "union" else "sum"
 
 
+def _by_value(cache: dict, tag, tree, make):
+    """``make()`` cached in ``cache`` under ``tag`` and the values of ``tree``'s (NumPy)
+    leaves; the cache is emptied past 64 entries."""
+    leaves, treedef = jax.tree.flatten(tree)
+    key = (tag, treedef) + tuple(
+        (np.asarray(x).dtype.str, np.shape(x), np.asarray(x).tobytes()) for x in leaves
+    )
+    out = cache.get(key)
+    if out is None:
+        if len(cache) > 64:
+            cache.clear()
+        out = cache[key] = make()
+    return out
+
+
 def _gate_polygon(model, horizon, dtype) -> np.ndarray:
     """The compacted region polygon of ``model`` at ``horizon``, cached by value: a replanner
     asks for the same one thousands of times, and computing it costs a device round trip."""
-    leaves, treedef = jax.tree.flatten(model)
-    key = (treedef, np.dtype(dtype).str, float(horizon)) + tuple(
-        (np.shape(x), np.asarray(x).tobytes()) for x in leaves
-    )
-    poly = _POLYGONS.get(key)
-    if poly is None:
-        poly = _compact_polygon(np.asarray(_region_polygon_jit(model, horizon)).astype(dtype))
-        if len(_POLYGONS) > 64:
-            _POLYGONS.clear()
-        _POLYGONS[key] = poly
-    return poly
+
+    def make():
+        return _compact_polygon(np.asarray(_region_polygon_jit(model, horizon)).astype(dtype))
+
+    return _by_value(_POLYGONS, (np.dtype(dtype).str, float(horizon)), model, make)
 
 
 def _compact_polygon(poly: np.ndarray) -> np.ndarray:
@@ -454,14 +463,7 @@ def _on_device(tree):
     """``jax.device_put(tree)``, cached by value: ``device_put`` costs about 0.2 ms a leaf in
     Python, more than a small ``edge_costs`` call's kernels, and a replanner passes the same
     model and scalars every time."""
-    leaves, treedef = jax.tree.flatten(tree)
-    key = (treedef,) + tuple((x.dtype.str, x.shape, x.tobytes()) for x in leaves)
-    out = _ON_DEVICE.get(key)
-    if out is None:
-        if len(_ON_DEVICE) > 64:
-            _ON_DEVICE.clear()
-        out = _ON_DEVICE[key] = jax.device_put(tree)
-    return out
+    return _by_value(_ON_DEVICE, None, tree, lambda: jax.device_put(tree))
 
 
 @jax.jit
@@ -564,11 +566,6 @@ def _gated_start(model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max):
         return length * (1 + pdi), pdi
 
     return finish
-
-
-def _gated_costs(*args):
-    """:func:`_gated_start`, waited for: NumPy ``(cost, pdi)``."""
-    return _gated_start(*args)()
 
 
 def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
