@@ -50,7 +50,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from hrdanger.models import GMM, GMR, StochasticModel
+from hrdanger.models import StochasticModel, lateral_mean_var, model_kind
+from hrdanger.numerics import LOG_2PI
 
 __all__ = [
     "CalibrationResult",
@@ -59,8 +60,6 @@ __all__ = [
     "calibrate_cv_scale",
     "robust_log_pdf",
 ]
-
-_LOG_2PI = float(np.log(2.0 * np.pi))
 
 
 def robust_log_pdf(x, var, outlier_weight, outlier_ratio):
@@ -72,8 +71,8 @@ def robust_log_pdf(x, var, outlier_weight, outlier_ratio):
       outlier_weight: ``pi`` in ``[0, 1]``.
       outlier_ratio: ``kappa`` >= 1.
     """
-    core = -0.5 * (x**2 / var + jnp.log(var) + _LOG_2PI)
-    wide = -0.5 * (x**2 / (outlier_ratio * var) + jnp.log(outlier_ratio * var) + _LOG_2PI)
+    core = -0.5 * (x**2 / var + jnp.log(var) + LOG_2PI)
+    wide = -0.5 * (x**2 / (outlier_ratio * var) + jnp.log(outlier_ratio * var) + LOG_2PI)
     return jnp.logaddexp(jnp.log1p(-outlier_weight) + core, jnp.log(outlier_weight) + wide)
 
 
@@ -305,11 +304,8 @@ def band_coverage(model, p_hf, n_sigma: float = 3.0, variance: str = "total"):
 @functools.partial(jax.jit, static_argnames=("n_sigma", "variance"))
 def _band(model, p, n_sigma: float, variance: str):
     # One compiled function: evaluated op by op, a GMR's conditional compiles every primitive.
-    if isinstance(model, StochasticModel):
-        mean, var = model.mean_var(p[..., 0])
-        inside = (jnp.abs(p[..., 1] - mean) <= n_sigma * jnp.sqrt(var)) & (p[..., 0] > 0)
-    else:
-        model = GMR(model) if isinstance(model, GMM) else model
-        mean, var = model.mean_var(p[..., 0], kind=variance)
-        inside = jnp.abs(p[..., 1] - mean) <= n_sigma * jnp.sqrt(var)
+    mean, var = lateral_mean_var(model, p[..., 0], variance)
+    inside = jnp.abs(p[..., 1] - mean) <= n_sigma * jnp.sqrt(var)
+    if model_kind(model) == "sm":  # the SM is not defined behind the person
+        inside = inside & (p[..., 0] > 0)
     return inside, n_sigma * jnp.sqrt(var)

@@ -17,26 +17,26 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hrdanger._validate import (
-    check_finite,
-    check_last_dim,
-    check_option,
-    check_positive,
-    is_concrete,
-)
 from hrdanger.danger import (
     DEFAULT_DS,
     DEFAULT_EPS,
     DEFAULT_N_MAX,
-    _model_kind,
-    _safe_norm,
     pdi_gmm_line,
     pdi_points_sum,
     point_danger,
     sample_count,
     sample_points,
 )
+from hrdanger.models import model_kind
+from hrdanger.numerics import safe_norm
 from hrdanger.regions import DEFAULT_HORIZON, region_polygon, segment_hits_polygon_xy
+from hrdanger.validation import (
+    check_finite,
+    check_last_dim,
+    check_option,
+    check_positive,
+    is_concrete,
+)
 
 
 def _frames_xy(starts, ends, humans):
@@ -88,12 +88,12 @@ def _trapezoid_weights(mask, n):
 
 def _kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, combine, n_max):
     """Unchecked kernel: ``starts, ends (E, 2)``, ``humans (H, 3)``, ``human_mask (H,)``."""
-    kind = _model_kind(model)
+    kind = model_kind(model)
     dtype = starts.dtype
     poly = region_polygon(model, horizon).astype(dtype)
     a_ln, a_lt, b_ln, b_lt = _frames_xy(starts[:, None, :], ends[:, None, :], humans[None])
     gate = segment_hits_polygon_xy(a_ln, a_lt, b_ln, b_lt, poly) & human_mask[None, :]  # (E, H)
-    length = _safe_norm(ends - starts)
+    length = safe_norm(ends - starts)
     n_active = jnp.maximum(jnp.sum(human_mask), 1).astype(dtype)
 
     if kind == "gmm":
@@ -288,7 +288,7 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
       stacked ``(k, C)`` frames: the same arithmetic, with a compile time that does not grow
       with ``k``.
     """
-    kind = _model_kind(model)
+    kind = model_kind(model)
     dtype = rows.dtype
     s_t, e_t, n = rows[0:2], rows[2:4], rows[4]
     frames = []
@@ -574,7 +574,7 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
     model, humans, eps, _ = shared
     n_edges = table.shape[1] - 1
     # a mixture's slot costs K Gaussians: padding is worth fewer slots than for the SM
-    slack = CHUNK_SLACK if _model_kind(model) == "sm" else CHUNK_SLACK // 8
+    slack = CHUNK_SLACK if model_kind(model) == "sm" else CHUNK_SLACK // 8
     n = key % (n_max + 1)
     table[4, lo : lo + len(key)] = n
     h_pad = humans.shape[0]
@@ -649,7 +649,7 @@ def warm_up(
     check_option("combine", combine, COMBINE)
     check_positive("horizon", horizon)
     dtype = np.dtype(jnp.zeros((), dtype).dtype)
-    _model_kind(model)
+    model_kind(model)
     model = jax.tree.map(lambda x: np.asarray(x, dtype), model)  # as edge_costs passes them
     eps, ds, horizon = (np.asarray(x, dtype) for x in (DEFAULT_EPS, DEFAULT_DS, horizon))
     h_pad = bucket_size(n_humans, minimum=16)

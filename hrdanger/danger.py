@@ -19,28 +19,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hrdanger._validate import check_finite, check_last_dim, check_positive
-from hrdanger.models import GMM, GMR, MixtureGMR, StochasticModel, _inv_det_2x2
+from hrdanger.models import GMM, Model, StochasticModel, model_kind
+from hrdanger.numerics import inv_det_2x2, safe_norm
 from hrdanger.special import centred_interval, normal_interval, std_normal_interval
+from hrdanger.validation import check_finite, check_last_dim, check_positive
 
 DEFAULT_EPS = 0.25
 DEFAULT_DS = 0.1
 DEFAULT_N_MAX = 64
 GL_NODES = 32
-
-Model = StochasticModel | GMR | MixtureGMR | GMM
-
-
-def _model_kind(model) -> str:
-    if isinstance(model, StochasticModel):
-        return "sm"
-    if isinstance(model, (GMR, MixtureGMR)):
-        return "gmr"
-    if isinstance(model, GMM):
-        return "gmm"
-    raise TypeError(
-        f"model must be a StochasticModel, GMR, MixtureGMR or GMM, got {type(model).__name__}"
-    )
 
 
 @functools.lru_cache(maxsize=8)
@@ -89,7 +76,7 @@ def _di_gmm_box(gmm: GMM, q_ln, q_lt, eps, n_nodes: int = GL_NODES):
 
 def point_danger(model, q_ln, q_lt, eps):
     """Unchecked DI at human-frame coordinates ``q_ln``, ``q_lt`` (broadcasting)."""
-    kind = _model_kind(model)
+    kind = model_kind(model)
     if kind == "sm":
         return _di_sm(model, q_ln, q_lt, eps)
     if kind == "gmr":
@@ -118,7 +105,7 @@ def danger_index(model: Model, q, eps=DEFAULT_EPS):
     check_last_dim("q", q, 2)
     check_finite("q", q)
     _check_eps(eps)
-    _model_kind(model)
+    model_kind(model)
     q = jnp.asarray(q)
     eps = jnp.asarray(eps, q.dtype if jnp.issubdtype(q.dtype, jnp.floating) else None)
     return _danger_index_jit(model, q, eps)
@@ -132,13 +119,6 @@ def _danger_index_jit(model, q, eps):
 # ---------------------------------------------------------------------------------------------
 # Path danger
 # ---------------------------------------------------------------------------------------------
-def _safe_norm(v):
-    """``|v|`` over the last axis with a zero (not NaN) gradient at ``v = 0``."""
-    sq = jnp.sum(v * v, axis=-1)
-    pos = sq > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
-
-
 def sample_count(length, ds, n_max: int):
     """``N = 1 + ceil(|b - a| / ds)`` capped at ``n_max`` (SPEC §5 choice)."""
     n = 1 + jnp.ceil(length / ds)
@@ -153,7 +133,7 @@ def sample_points(a, b, ds, n_max: int):
       ``length (...)``, ``n (...)``.
     """
     d = b - a
-    length = _safe_norm(d)
+    length = safe_norm(d)
     n = sample_count(length, ds, n_max)
     i = jnp.arange(n_max, dtype=a.dtype)
     t = i / jnp.maximum(n - 1.0, 1.0)[..., None]
@@ -227,7 +207,7 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
 def loop_unroll(model, n_max: int) -> int:
     """Unroll factor of the sample loop: the SM body is small, so unrolling it lets XLA fuse
     several samples per pass; the GMR/GMM bodies are K-wide and would bloat compilation."""
-    return min(n_max, 8) if isinstance(model, StochasticModel) else 1
+    return min(n_max, 8) if model_kind(model) == "sm" else 1
 
 
 def _union_static(p, axis: int):
@@ -256,7 +236,7 @@ def pdi_gmm_line(gmm: GMM, a, b):
     Returns:
       ``(...)`` path danger indices ``>= 0``.
     """
-    inv, det = _inv_det_2x2(gmm.covs)
+    inv, det = inv_det_2x2(gmm.covs)
     d = (b - a)[..., None, :]  # (..., 1, 2)
     u = a[..., None, :] - gmm.means  # (..., K, 2)
     Pd = jnp.einsum("kij,...kj->...ki", inv, jnp.broadcast_to(d, u.shape))
@@ -269,7 +249,7 @@ def pdi_gmm_line(gmm: GMM, a, b):
     m = jnp.maximum(C - B**2 / A_s, 0.0)
     z0 = B / sqA
     z1 = (A_s + B) / sqA
-    length = _safe_norm(b - a)[..., None]
+    length = safe_norm(b - a)[..., None]
     val = length / sqA * jnp.exp(-0.5 * m) / jnp.sqrt(2.0 * jnp.pi * det)
     val = val * std_normal_interval(z0, z1)
     val = jnp.where(ok, val, 0.0)
@@ -302,13 +282,13 @@ def path_danger_index(
     _check_eps(eps)
     check_positive("ds", ds)
     a, b = jnp.broadcast_arrays(jnp.asarray(a), jnp.asarray(b))
-    _model_kind(model)
+    model_kind(model)
     # jitted, so that eager calls reuse one compiled sample loop instead of retracing it
     return _path_danger_index_jit(model, a, b, eps, ds, n_max=n_max)
 
 
 @functools.partial(jax.jit, static_argnames=("n_max",))
 def _path_danger_index_jit(model, a, b, eps, ds, n_max: int):
-    if _model_kind(model) == "gmm":
+    if model_kind(model) == "gmm":
         return pdi_gmm_line(model, a, b)
     return pdi_points_sum(model, a[..., 0], a[..., 1], b[..., 0], b[..., 1], eps, ds, n_max)

@@ -15,8 +15,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hrdanger._validate import check_finite, check_positive, is_concrete
-from hrdanger.models import GMM, _safe_log
+from hrdanger.models import GMM
+from hrdanger.numerics import safe_log
+from hrdanger.validation import check_finite, check_positive, is_concrete
 
 
 class GMMInit(NamedTuple):
@@ -68,7 +69,7 @@ def _component_rows(gmm: GMM, x0, x1):
         c11, c12, c22 = gmm.covs[k, 0, 0], gmm.covs[k, 0, 1], gmm.covs[k, 1, 1]
         det = c11 * c22 - c12 * c12
         maha = (c22 * dx * dx - 2.0 * c12 * dx * dy + c11 * dy * dy) / det
-        log_w = _safe_log(gmm.weights[k])
+        log_w = safe_log(gmm.weights[k])
         rows.append(-0.5 * (maha + jnp.log(det)) - jnp.log(2.0 * jnp.pi) + log_w)
     return rows
 

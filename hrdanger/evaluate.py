@@ -40,7 +40,6 @@ at the last observation; standing people have no heading and no SM):
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import sys
 import time
@@ -57,7 +56,9 @@ from hrdanger.datasets import ANNOTATION_PERIOD, data_dir, load_biwi
 from hrdanger.fit import CALIBRATION_HORIZONS, EVAL_HORIZONS, HEADING_LAG, WALKING_SPEED
 from hrdanger.frames import from_human_frame, to_human_frame
 from hrdanger.modelio import load_models, load_summary
-from hrdanger.models import GMM, GMR, MixtureGMR, StochasticModel
+from hrdanger.models import as_gmr, model_kind
+from hrdanger.models import lateral_mean_var as model_mean_var
+from hrdanger.numerics import LOG_2PI, safe_log
 from hrdanger.preprocess import PredictionWindows, prediction_windows
 from hrdanger.regions import future_region
 
@@ -73,12 +74,7 @@ __all__ = [
 ]
 
 MODEL_NAMES = ("CV", "SM paper", "SM calibrated", "GMR", "GMM")
-_LOG_2PI = float(np.log(2.0 * np.pi))
 REGION_HORIZON = 4.0
-
-
-def _as_gmr(model):
-    return GMR(model) if isinstance(model, GMM) else model
 
 
 @jax.jit
@@ -88,24 +84,16 @@ def lateral_log_pdf(model, p_lt, p_ln):
     Computed in the log domain (a pdf far in the tails underflows to 0, its NLL to inf).
     """
     p_lt, p_ln = jnp.asarray(p_lt), jnp.asarray(p_ln)
-    if isinstance(model, StochasticModel):
+    if model_kind(model) == "sm":
         var = model.lateral_variance(p_ln)
-        return -0.5 * (p_lt**2 / var + jnp.log(var) + _LOG_2PI)
-    model = _as_gmr(model)
-    if not isinstance(model, (GMR, MixtureGMR)):
-        raise TypeError(f"model must be an hrdanger model, got {type(model).__name__}")
-    beta, mean, var = model.conditional(p_ln)
-    log_beta = jnp.where(beta > 0, jnp.log(jnp.where(beta > 0, beta, 1.0)), -jnp.inf)
-    comp = -0.5 * ((p_lt[..., None] - mean) ** 2 / var + jnp.log(var) + _LOG_2PI)
-    return logsumexp(log_beta + comp, axis=-1)
+        return -0.5 * (p_lt**2 / var + jnp.log(var) + LOG_2PI)
+    beta, mean, var = as_gmr(model).conditional(p_ln)
+    comp = -0.5 * ((p_lt[..., None] - mean) ** 2 / var + jnp.log(var) + LOG_2PI)
+    return logsumexp(safe_log(beta) + comp, axis=-1)
 
 
-@functools.partial(jax.jit, static_argnames="kind")
-def lateral_mean_var(model, p_ln, kind: str = "total"):
-    """Lateral mean and variance at ``p_ln`` (GMR-type models: ``kind`` of summary variance)."""
-    if isinstance(model, StochasticModel):
-        return model.mean_var(p_ln)
-    return _as_gmr(model).mean_var(p_ln, kind=kind)
+#: :func:`hrdanger.models.lateral_mean_var` compiled once per model (``variance`` static).
+lateral_mean_var = jax.jit(model_mean_var, static_argnames="variance")
 
 
 def points_in_convex_polygon(points, poly) -> np.ndarray:
@@ -205,7 +193,7 @@ def evaluate(
     }
     # CV density: lateral N(lt_CV(h), (c h)^2).
     var_cv = (c_cv * h) ** 2
-    nll_cv = 0.5 * ((p[..., 1] - cv_hf[..., 1]) ** 2 / var_cv + np.log(var_cv) + _LOG_2PI)
+    nll_cv = 0.5 * ((p[..., 1] - cv_hf[..., 1]) ** 2 / var_cv + np.log(var_cv) + LOG_2PI)
     res["nll_mean"]["CV"] = nll_cv.mean(0).tolist()
     res["nll_median"]["CV"] = np.median(nll_cv, 0).tolist()
     half_cv = 3.0 * c_cv * h
@@ -219,7 +207,7 @@ def evaluate(
         res["band_coverage"][name] = cov.tolist()
         res["band_half_width"][name] = half.tolist()
         variants = [(name, {})]
-        if not isinstance(model, StochasticModel):
+        if model_kind(model) != "sm":
             variants.append((f"{name} (total variance)", {"variance": "total"}))
         for label, kw in variants:
             poly = np.asarray(_region(model, jnp.asarray(w.pose), REGION_HORIZON, **kw))
@@ -243,7 +231,7 @@ def evaluate(
     for subset, ww in (("all", all_w), ("walking", w)):
         rows = {"CV": {"model_speed": _ade_fde(_cv_world(ww, times), ww.future)}}
         for name, model in named.items():
-            speed = float(model.v_ln) if isinstance(model, StochasticModel) else v_cal
+            speed = float(model.v_ln) if model_kind(model) == "sm" else v_cal
             rows[name] = {
                 "model_speed": _ade_fde(
                     _mean_path(model, ww, np.full(len(ww), speed), times), ww.future

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from hrdanger._validate import check_finite, check_last_dim
+from hrdanger.validation import check_finite, check_last_dim
 
 
 def to_human_frame(points, poses):

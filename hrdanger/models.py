@@ -15,20 +15,13 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.special import logsumexp
 
-from hrdanger._validate import check_finite, check_last_dim, check_positive, is_concrete
-
-_LOG_2PI = float(np.log(2.0 * np.pi))
+from hrdanger.numerics import LOG_2PI, inv_det_2x2, safe_log
+from hrdanger.validation import check_finite, check_last_dim, check_positive, is_concrete
 
 
 def _leaf_ok(x) -> bool:
     """True for values a constructor should validate (not tracers, not pytree placeholders)."""
     return isinstance(x, (int, float, np.ndarray, np.generic, jax.Array)) and is_concrete(x)
-
-
-def _safe_log(w):
-    """``log(w)`` with ``log(0) = -inf`` and a zero (not NaN) gradient at ``w = 0``."""
-    pos = w > 0
-    return jnp.where(pos, jnp.log(jnp.where(pos, w, 1.0)), -jnp.inf)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -123,16 +116,6 @@ def covariance_recursion(model: StochasticModel, n_steps: int) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # Gaussian mixture model (SPEC §3)
 # ---------------------------------------------------------------------------------------------
-def _inv_det_2x2(covs):
-    """Closed-form inverse and determinant of ``(..., 2, 2)`` symmetric matrices."""
-    a = covs[..., 0, 0]
-    b = covs[..., 0, 1]
-    d = covs[..., 1, 1]
-    det = a * d - b * b
-    inv = jnp.stack([jnp.stack([d, -b], -1), jnp.stack([-b, a], -1)], -2) / det[..., None, None]
-    return inv, det
-
-
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class GMM:
@@ -178,14 +161,14 @@ class GMM:
     def component_log_pdf(self, xi):
         """``(..., K)`` ``log N(xi; mu_k, Sigma_k)`` for ``xi`` of shape ``(..., 2)``."""
         xi = jnp.asarray(xi)
-        inv, det = _inv_det_2x2(jnp.asarray(self.covs))
+        inv, det = inv_det_2x2(jnp.asarray(self.covs))
         diff = xi[..., None, :] - self.means
         maha = jnp.einsum("...ki,kij,...kj->...k", diff, inv, diff)
-        return -0.5 * (maha + jnp.log(det)) - _LOG_2PI
+        return -0.5 * (maha + jnp.log(det)) - LOG_2PI
 
     def log_pdf(self, xi):
         """``(...)`` ``log f_GMM(xi)`` for ``xi (..., 2)``, by log-sum-exp."""
-        return logsumexp(self.component_log_pdf(xi) + _safe_log(self.weights), axis=-1)
+        return logsumexp(self.component_log_pdf(xi) + safe_log(self.weights), axis=-1)
 
     def pdf(self, xi):
         """``(...)`` ``f_GMM(xi)`` for ``xi (..., 2)``."""
@@ -254,7 +237,7 @@ class GMR:
         mu_ln, mu_lt = g.means[:, 0], g.means[:, 1]
         s_ln2, s_lnlt, s_lt2 = g.covs[:, 0, 0], g.covs[:, 0, 1], g.covs[:, 1, 1]
         d = p_ln[..., None] - mu_ln
-        log_w = _safe_log(g.weights) - 0.5 * (d**2 / s_ln2 + jnp.log(2.0 * jnp.pi * s_ln2))
+        log_w = safe_log(g.weights) - 0.5 * (d**2 / s_ln2 + jnp.log(2.0 * jnp.pi * s_ln2))
         beta = jnp.exp(log_w - logsumexp(log_w, axis=-1, keepdims=True))
         mean = mu_lt + s_lnlt / s_ln2 * d
         var = s_lt2 - s_lnlt**2 / s_ln2
@@ -323,7 +306,7 @@ def _conditional_log_pdf(model, p_lt, p_ln):
     beta, mean, var = model.conditional(p_ln)
     p_lt = jnp.asarray(p_lt)[..., None]
     comp = -0.5 * ((p_lt - mean) ** 2 / var + jnp.log(2.0 * jnp.pi * var))
-    return logsumexp(comp + _safe_log(beta), axis=-1)
+    return logsumexp(comp + safe_log(beta), axis=-1)
 
 
 def combine_gmrs(gmrs: Sequence[GMR], counts) -> MixtureGMR:
@@ -334,6 +317,51 @@ def combine_gmrs(gmrs: Sequence[GMR], counts) -> MixtureGMR:
     if is_concrete(counts):
         check_positive("counts", counts)
     return MixtureGMR(gmrs=tuple(gmrs), class_weights=counts / jnp.sum(counts))
+
+
+# ---------------------------------------------------------------------------------------------
+# The one dispatch on the model kind
+# ---------------------------------------------------------------------------------------------
+Model = StochasticModel | GMR | MixtureGMR | GMM
+
+_KINDS = ((StochasticModel, "sm"), ((GMR, MixtureGMR), "gmr"), (GMM, "gmm"))
+
+
+def model_kind(model) -> str:
+    """Which formulas of SPEC §5 apply to ``model``: the only place that maps model types to them.
+
+    Returns:
+      ``"sm"`` for a :class:`StochasticModel` (a Gaussian lateral density), ``"gmr"`` for a
+      :class:`GMR` or :class:`MixtureGMR` (a lateral mixture conditional on ``p_ln``), ``"gmm"``
+      for a :class:`GMM` (a bivariate density).
+
+    Raises:
+      TypeError: ``model`` is none of these.
+    """
+    for types, kind in _KINDS:
+        if isinstance(model, types):
+            return kind
+    raise TypeError(
+        f"model must be a StochasticModel, GMR, MixtureGMR or GMM, got {type(model).__name__}"
+    )
+
+
+def as_gmr(model):
+    """A mixture model as a lateral density conditional on ``p_ln``: a ``"gmr"`` model as it is,
+    a :class:`GMM` as the :class:`GMR` of itself (its exact conditional ``f_GMM(p_lt | p_ln)``)."""
+    return GMR(model) if model_kind(model) == "gmm" else model
+
+
+def lateral_mean_var(model, p_ln, variance: str = "total"):
+    """Mean and variance of the lateral position at ``p_ln (...)``, for any model.
+
+    SM: mean 0 and :meth:`StochasticModel.lateral_variance`; GMR, MixtureGMR and GMM (through
+    :func:`as_gmr`): the summary path of :meth:`GMR.mean_var` with the ``variance`` ``"total"``
+    (law of total variance) or ``"calinon"`` (SPEC §4).
+    """
+    if model_kind(model) == "sm":
+        return model.mean_var(p_ln)
+    return as_gmr(model).mean_var(p_ln, kind=variance)
 
 
 def check_human_frame_points(name: str, q) -> None:

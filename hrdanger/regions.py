@@ -12,9 +12,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from hrdanger._validate import check_finite, check_last_dim, check_option, check_positive
 from hrdanger.frames import from_human_frame
-from hrdanger.models import GMM, GMR, MixtureGMR, StochasticModel
+from hrdanger.models import lateral_mean_var, model_kind
+from hrdanger.validation import check_finite, check_last_dim, check_option, check_positive
 
 DEFAULT_HORIZON = 4.0
 DEFAULT_REGION_SPEED = 1.2
@@ -38,13 +38,7 @@ def region_mean_var(model, p_ln, variance: str = DEFAULT_REGION_VARIANCE):
     100 % and 57 % with the total variance; docs/results/evaluation.md). The gate would then
     zero the danger of a person about to turn.
     """
-    if isinstance(model, StochasticModel):
-        return model.mean_var(p_ln)
-    if isinstance(model, GMM):
-        model = GMR(model)
-    if isinstance(model, (GMR, MixtureGMR)):
-        return model.mean_var(p_ln, kind=variance)
-    raise TypeError(f"model must be an hrdanger model, got {type(model).__name__}")
+    return lateral_mean_var(model, p_ln, variance)
 
 
 def _cross(o, a, b):
@@ -99,7 +93,7 @@ def region_polygon(
     """
     check_option("variance", variance, ("calinon", "total"))
     if v_ln is None:
-        v_ln = model.v_ln if isinstance(model, StochasticModel) else DEFAULT_REGION_SPEED
+        v_ln = model.v_ln if model_kind(model) == "sm" else DEFAULT_REGION_SPEED
     horizon = jnp.asarray(horizon)
     if not jnp.issubdtype(horizon.dtype, jnp.floating):
         horizon = horizon.astype(jnp.result_type(float))
