@@ -6,6 +6,7 @@
 
 from hrdanger.costs import (
     COMBINE,
+    EdgeCostCache,
     bucket_size,
     edge_costs,
     edge_costs_start,
@@ -30,6 +31,7 @@ __all__ = [
     "COMBINE",
     "GMM",
     "GMR",
+    "EdgeCostCache",
     "FitResult",
     "GMMInit",
     "MixtureGMR",

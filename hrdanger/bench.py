@@ -32,7 +32,8 @@ import numpy as np
 
 from hrdanger import reference
 from hrdanger.compiles import count_compilations
-from hrdanger.costs import edge_costs, edge_costs_kernel, warm_up
+from hrdanger.costs import EdgeCostCache, edge_costs, warm_up
+from hrdanger.costs.kernels import dense_kernel
 from hrdanger.em import fit_gmm
 from hrdanger.models import GMM, GMR, StochasticModel
 
@@ -101,11 +102,12 @@ def bench_sm(n_edges: int, n_numpy: int, repeat: int, rng) -> dict:
         jnp.asarray(ds, f32),
         jnp.asarray(4.0, f32),
     )
-    dense = lambda: _block(edge_costs_kernel(*args, combine="union", n_max=n_max))  # noqa: E731
+    dense = lambda: _block(dense_kernel(*args, combine="union", n_max=n_max))  # noqa: E731
     dense()
     t_dense = _median_time(dense, repeat)
     s32, e32, h32 = (x.astype(np.float32) for x in (starts, ends, HUMANS))
-    run = lambda: _block(edge_costs(model, s32, e32, h32, ds=ds, n_max=n_max))  # noqa: E731
+    cache = EdgeCostCache()  # as a planner calls it
+    run = lambda: _block(edge_costs(model, s32, e32, h32, ds=ds, n_max=n_max, cache=cache))  # noqa: E731
     run()
 
     # same formulas in NumPy/SciPy (float64, on a slice: it is the slow side)
@@ -161,7 +163,8 @@ def bench_mixtures(n_edges: int, repeat: int, rng) -> dict:
     s32, e32, h32 = (x.astype(np.float32) for x in (starts, ends, HUMANS))
     gmm = _class_gmm()
     for name, model in (("gmr", GMR(gmm)), ("gmm", gmm)):
-        run = lambda m=model: _block(edge_costs(m, s32, e32, h32, n_max=16))  # noqa: E731
+        cache = EdgeCostCache()
+        run = lambda m=model, c=cache: _block(edge_costs(m, s32, e32, h32, n_max=16, cache=c))  # noqa: E731
         run()
         t = _median_time(run, repeat)
         out[f"pdi_{name}_f32_pairs_per_s"] = n_edges * len(HUMANS) / t
@@ -213,13 +216,14 @@ def bench_steady_state(n_calls: int, rng) -> dict:
     humans (1..5) and poses change every call, after :func:`hrdanger.warm_up` (the documented
     warm-up: it compiles every kernel variant the configuration can need)."""
     model = StochasticModel()
-    warm_up(model, len(HUMANS), dtype=np.float32)
+    cache = EdgeCostCache()
+    warm_up(model, len(HUMANS), dtype=np.float32, cache=cache)
     with count_compilations() as n:
         for _ in range(n_calls):
             m = int(rng.integers(1, 4097))
             s, e = _segments(rng, m)
             h = HUMANS[: int(rng.integers(1, 6))] + rng.normal(scale=0.05, size=3)
-            edge_costs(model, s.astype(np.float32), e.astype(np.float32), h)
+            edge_costs(model, s.astype(np.float32), e.astype(np.float32), h, cache=cache)
     return {"steady_state_compiles": n(), "steady_state_calls": n_calls}
 
 

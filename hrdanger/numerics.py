@@ -9,7 +9,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["LOG_2PI", "inv_det_2x2", "safe_log", "safe_norm"]
+__all__ = ["LOG_2PI", "bucket_size", "inv_det_2x2", "safe_log", "safe_norm"]
 
 #: ``log(2 pi)``, the normalising constant of the Gaussian log-densities.
 LOG_2PI = float(np.log(2.0 * np.pi))
@@ -36,3 +36,9 @@ def inv_det_2x2(covs):
     det = a * d - b * b
     inv = jnp.stack([jnp.stack([d, -b], -1), jnp.stack([-b, a], -1)], -2) / det[..., None, None]
     return inv, det
+
+
+def bucket_size(n: int, minimum: int = 64) -> int:
+    """Smallest power of two ``>= max(n, minimum)``: the padded batch size for ``n`` items."""
+    n = max(int(n), int(minimum), 1)
+    return 1 << (n - 1).bit_length()

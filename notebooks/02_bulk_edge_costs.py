@@ -173,7 +173,10 @@ plt.show()
 # (segment, person) pair against the regions, and evaluates the danger of the gated pairs only.
 # Timed here: the wall time of the whole call, `block_until_ready` on the result, median of five
 # calls (three for the larger batches) after a warm-up call that compiles; random segments up to
-# 1.5 m long in the same area, the same five people.
+# 1.5 m long in the same area, the same five people. The calls share an `hd.EdgeCostCache`, as a
+# planner's calls do: the caller holds it and passes it to every call with the same model, and
+# the region polygon and the model's copy on the device are then made once instead of every call
+# (about half a millisecond of host time; the numbers are the same with or without it).
 
 
 # %%
@@ -200,13 +203,14 @@ sizes = {
     "GMM": [1_000, 10_000, 30_000],
 }
 bench_models = {"SM": sm, "GMR": models["gmr"], "GMM": models["gmm"]}
+cache = hd.EdgeCostCache()
 rows = []
 for name, ns in sizes.items():
     for n in ns:
         s, e = random_segments(n, np.random.default_rng(n))
         model = bench_models[name]
         t = median_time(
-            lambda m=model, s=s, e=e: hd.edge_costs(m, s, e, humans),
+            lambda m=model, s=s, e=e: hd.edge_costs(m, s, e, humans, cache=cache),
             repeats=5 if n <= 10_000 else 3,
         )
         rows.append((name, n, t, n / t))

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 import hrdanger as hd
 from hrdanger import reference as ref
 from hrdanger.compiles import count_compilations
+from hrdanger.costs import schedule
 
 SM = hd.StochasticModel()
 
@@ -265,8 +266,8 @@ def test_union_of_many_humans_matches_numpy_reference(crowd):
 def test_warm_up_leaves_nothing_to_compile(rng):
     # n_max = 24 is used by no other test, so these kernels start cold in this process
     n = hd.warm_up(SM, 5, dtype=np.float32, n_max=24)
-    costs = hd.costs
-    assert n == len(costs.GATE_CHUNKS) + len(costs.DIRECT_CHUNKS) + 4 * len(costs.GROUP_CHUNKS)
+    expect = len(schedule.GATE_CHUNKS) + len(schedule.DIRECT_CHUNKS)
+    assert n == expect + 4 * len(schedule.GROUP_CHUNKS)
     with count_compilations() as compiles:
         for e in (3, 700, 5000, 40000):
             starts = rng.uniform(-2, 2, (e, 2)).astype(np.float32)
@@ -295,3 +296,29 @@ def test_edge_costs_start_returns_the_same_numbers_later(scene):
     np.testing.assert_array_equal(pdi_s, pdi)
     with pytest.raises(ValueError, match="edge_costs_start needs concrete"):
         jax.jit(lambda s: hd.edge_costs_start(SM, s, s + 1.0, humans))(jnp.asarray(starts))
+
+
+def test_cache_gives_the_same_numbers_and_remembers_what_is_warm(scene, gmm3):
+    starts, ends, humans = scene
+    cache = hd.EdgeCostCache()
+    for model in (SM, hd.GMR(gmm3), gmm3):
+        for n in (100, 3000):  # the one-pass and the two-pass path
+            c0, p0 = hd.edge_costs(model, starts[:n], ends[:n], humans, host=True)
+            for _ in range(2):  # the second call takes the polygon and device arguments kept
+                c1, p1 = hd.edge_costs(model, starts[:n], ends[:n], humans, host=True, cache=cache)
+                np.testing.assert_array_equal(c1, c0)
+                np.testing.assert_array_equal(p1, p0)
+            _, pdi_s = hd.edge_costs_start(model, starts[:n], ends[:n], humans, cache=cache)()
+            np.testing.assert_array_equal(pdi_s, p0)
+    f32 = dict(dtype=np.float32, n_max=24)  # the kernels of test_warm_up_leaves_nothing_to_compile
+    n = hd.warm_up(SM, 4, **f32, cache=cache)
+    assert n > 0
+    assert hd.warm_up(SM, 4, **f32, cache=cache) == 0  # warm: a lookup
+    assert hd.warm_up(SM, 9, **f32, cache=cache) == 0  # 9 humans: the same 16-human bucket
+    assert hd.warm_up(SM, 4, combine="sum", **f32, cache=cache) == n  # other kernels
+    assert hd.warm_up(SM, 4, combine="mean", **f32, cache=cache) == 0  # the "sum" kernels
+    assert hd.warm_up(SM, 4, **f32) == n  # no cache: it runs them again
+    cache.clear()
+    assert hd.warm_up(SM, 4, **f32, cache=cache) == n
+    with pytest.raises(ValueError, match="max_entries must be >= 1"):
+        hd.EdgeCostCache(max_entries=0)
