@@ -10,6 +10,7 @@ calls share is in the caller's :class:`~hrdanger.costs.cache.EdgeCostCache`.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import functools
 
 import jax
@@ -288,6 +289,10 @@ def warm_up(
     until the human bucket (``n_humans`` rounded up to a power of two, at least 16), the dtype,
     ``combine``, ``n_max``, the model's structure or the x64 mode changes. Takes a few seconds.
 
+    The kernels compile in two threads, each under the calling thread's JAX settings: a
+    ``with jax.enable_x64(True):`` block around the call reaches them (a new thread starts from
+    the global settings, and a kernel compiled there would be compiled again by the first call).
+
     Args:
       model: the model that will be passed (its type, structure and dtype select the kernels,
         its values the size of the region polygon).
@@ -360,9 +365,15 @@ def warm_up(
                     combine=kernel_combine,
                 )
             )
+    settings = _thread_settings()
+
+    def run(call):
+        with _entered(settings):
+            return call()
+
     # XLA compiles outside the GIL: two threads compile two variants at a time
     with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-        runs = list(pool.map(lambda call: call(), calls))
+        runs = list(pool.map(run, calls))
     jax.block_until_ready(runs)
     cache.mark_warm(config)
     return len(runs)
@@ -383,6 +394,25 @@ def _warm_config(treedef, leaves, horizon, h_pad: int, n_max: int, kernel_combin
         kernel_combine,
         bool(jax.config.jax_enable_x64),
     )
+
+
+# JAX's settings that a `with jax.enable_x64(...)` (or jax.default_matmul_precision, ...) block
+# sets for its own thread only: every one of them, since any may change what a kernel compiles to
+_THREAD_LOCAL_SETTINGS = tuple(s for s in vars(jax).values() if isinstance(s, type(jax.enable_x64)))
+
+
+def _thread_settings() -> list:
+    """The calling thread's value of each of JAX's thread-local settings."""
+    return [(setting, setting.value) for setting in _THREAD_LOCAL_SETTINGS]
+
+
+@contextlib.contextmanager
+def _entered(settings: list):
+    """Sets ``settings`` (from :func:`_thread_settings`) in the thread that enters it."""
+    with contextlib.ExitStack() as stack:
+        for setting, value in settings:
+            stack.enter_context(setting(value))
+        yield
 
 
 def _dense_chunks(model, s, e, h_p, m_p, scalars, combine, n_max):

@@ -298,6 +298,24 @@ def test_edge_costs_start_returns_the_same_numbers_later(scene):
         jax.jit(lambda s: hd.edge_costs_start(SM, s, s + 1.0, humans))(jnp.asarray(starts))
 
 
+@pytest.mark.parametrize("x64", [True, False], ids=["x64", "x32"])
+def test_warm_up_compiles_in_the_callers_x64_mode(rng, x64):
+    # `with jax.enable_x64(...)` sets the mode of its own thread; in one of the two cases it
+    # differs from the global mode, which warm_up's compile threads would start with, and
+    # every kernel would compile again at its first call.
+    dtype, n_max = (np.float64, 20) if x64 else (np.float32, 18)  # n_max: no other test's
+    with jax.enable_x64(x64):
+        n = hd.warm_up(SM, 3, dtype=dtype, n_max=n_max)
+        with count_compilations() as compiles:
+            for e in (5, 900, 9000):
+                starts = rng.uniform(-2, 2, (e, 2))
+                ends = starts + rng.normal(scale=0.8, size=(e, 2))
+                humans = np.c_[rng.uniform(-1, 1, (3, 2)), rng.uniform(-np.pi, np.pi, 3)]
+                hd.edge_costs(SM, *(x.astype(dtype) for x in (starts, ends, humans)), n_max=n_max)
+    assert n > 0
+    assert compiles() == 0
+
+
 def test_cache_gives_the_same_numbers_and_remembers_what_is_warm(scene, gmm3):
     starts, ends, humans = scene
     cache = hd.EdgeCostCache()
