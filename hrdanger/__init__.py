@@ -2,6 +2,10 @@
 
 ``import hrdanger as hd``. Models are JAX pytrees; every function works under ``jit``,
 ``vmap`` and ``grad`` and accepts leading batch dimensions. See ``SPEC.md`` §12 for the names.
+
+The fitted models ship with the package (:func:`load_models`). What needs a pedestrian dataset
+(the BIWI loader, fitting, evaluation) is the data layer :mod:`hrdanger.datasets`, which the
+engine never imports.
 """
 
 from hrdanger.costs import (
@@ -16,6 +20,7 @@ from hrdanger.costs import (
 from hrdanger.danger import danger_index, path_danger_index, pdi_gmm_line
 from hrdanger.em import FitResult, GMMInit, fit_gmm
 from hrdanger.frames import from_human_frame, to_human_frame
+from hrdanger.modelio import load_models
 from hrdanger.models import (
     GMM,
     GMR,
@@ -46,6 +51,7 @@ __all__ = [
     "fit_gmm",
     "from_human_frame",
     "future_region",
+    "load_models",
     "path_danger_index",
     "pdi_gmm_line",
     "region_polygon",
@@ -56,24 +62,3 @@ __all__ = [
 ]
 
 __version__ = "0.1.0"
-
-# --- BIWI data, fitted models (issue 3; hrdanger/datasets.py, preprocess.py, modelio.py) ---
-from hrdanger.datasets import (  # noqa: E402
-    BiwiSequence,
-    ResampledTrack,
-    Track,
-    data_dir,
-    load_biwi,
-    resample_track,
-)
-from hrdanger.modelio import load_models  # noqa: E402
-
-__all__ += [
-    "BiwiSequence",
-    "ResampledTrack",
-    "Track",
-    "data_dir",
-    "load_biwi",
-    "load_models",
-    "resample_track",
-]

@@ -1,9 +1,9 @@
 """Maximum-likelihood calibration of the linear stochastic model on real tracks (SPEC §6).
 
-Data: prediction windows (:func:`hrdanger.preprocess.prediction_windows`) of people walking at
-the last observation, and their true positions ``(p_ln, p_lt)`` in the human frame of the
-observed pose at horizons ``h`` (0.5 to 4 s by default; every window has every horizon, so each
-horizon has the same weight in the likelihood).
+Data: prediction windows (:func:`hrdanger.datasets.preprocess.prediction_windows`) of people
+walking at the last observation, and their true positions ``(p_ln, p_lt)`` in the human frame
+of the observed pose at horizons ``h`` (0.5 to 4 s by default; every window has every horizon,
+so each horizon has the same weight in the likelihood).
 
 Model. The SM of SPEC §2 says ``p_lt | p_ln ~ N(0, sigma_p^2(p_ln))`` with
 ``sigma_p^2 = dt^4 sigma2_lt (k-1) k (2k-1) / 6 + sigma2_v0 (k dt)^2``, ``k = p_ln / (v_ln dt)``.

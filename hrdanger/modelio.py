@@ -1,4 +1,4 @@
-"""Fitted model parameters on disk: ``models.npz`` + ``summary.json`` (written by ``hrdanger.fit``).
+"""Fitted model parameters on disk: ``models.npz`` + ``summary.json`` (written by ``hrnav fit``).
 
 The project commits the fitted files twice, byte for byte: in ``data/models/`` at the top of the
 repository (where ``hrnav fit`` writes them, next to the other generated data) and in
@@ -8,7 +8,7 @@ A test checks that the two copies are identical and that a refit from the data r
 
 ``models.npz`` holds plain arrays: ``sm_paper.<field>`` and ``sm_calibrated.<field>`` for the
 ``StochasticModel`` fields, ``gmm_<C>.weights|means|covs`` for each class ``C`` of
-``hrdanger.preprocess.CLASS_NAMES``, and ``counts`` (paths per class, same order). The combined
+:data:`CLASS_NAMES`, and ``counts`` (paths per class, same order). The combined
 GMM (SPEC §3) and GMR (SPEC §4) are rebuilt from these by ``hd.combine_gmms`` /
 ``hd.combine_gmrs``, so they can never disagree with the class models.
 """
@@ -26,10 +26,19 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrdanger.models import GMM, GMR, StochasticModel, combine_gmms, combine_gmrs
-from hrdanger.preprocess import CLASS_NAMES
 
-__all__ = ["MODEL_FILES", "load_models", "load_summary", "package_models_dir", "save_models"]
+__all__ = [
+    "CLASS_NAMES",
+    "MODEL_FILES",
+    "load_models",
+    "load_summary",
+    "package_models_dir",
+    "save_models",
+]
 
+#: The path classes of SPEC §9, straight, rightward and leftward, in the order of the model
+#: files (and of the labels of :func:`hrdanger.datasets.preprocess.classify_paths`).
+CLASS_NAMES = ("S", "R", "L")
 MODEL_FILES = ("models.npz", "summary.json")
 _SM_FIELDS = ("v_ln", "dt", "sigma2_lt", "var_min", "sigma2_v0")
 
@@ -86,7 +95,7 @@ def _models_dir(path: str | os.PathLike | None) -> Path:
     p = package_models_dir() if path is None else Path(path)
     if not (p / "models.npz").is_file():
         raise FileNotFoundError(
-            f"no fitted models in {str(p)!r} (models.npz missing); run `python -m hrdanger.fit`"
+            f"no fitted models in {str(p)!r} (models.npz missing); run `hrnav fit`"
         )
     return p
 

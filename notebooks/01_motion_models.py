@@ -95,7 +95,7 @@ print("max |closed form - recursion| over k = 0..40:", np.max(np.abs(closed - re
 # likelihood; the history shows it.
 
 # %%
-from hrdanger.preprocess import CLASS_NAMES, classify_paths  # noqa: E402
+from hrdanger.datasets.preprocess import CLASS_NAMES, classify_paths  # noqa: E402
 
 rng = np.random.default_rng(0)
 T_PATH, DT_PATH = 4.8, 0.1

@@ -11,7 +11,7 @@ import hrdanger as hd
 from hrdanger import modelio
 from hrdanger.calibrate import band_coverage, calibrate_cv_scale, calibrate_sm, robust_log_pdf
 from hrdanger.datasets import load_biwi
-from hrdanger.fit import EVAL_HORIZONS, calibration_windows
+from hrdanger.datasets.fit import EVAL_HORIZONS, calibration_windows
 
 
 def test_robust_log_pdf_matches_scipy():

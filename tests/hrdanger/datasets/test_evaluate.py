@@ -8,10 +8,10 @@ import pytest
 from scipy import stats
 
 import hrdanger as hd
-from hrdanger import evaluate as ev
 from hrdanger import modelio
+from hrdanger.datasets import evaluate as ev
 from hrdanger.datasets import load_biwi
-from hrdanger.preprocess import prediction_windows
+from hrdanger.datasets.preprocess import prediction_windows
 
 
 def test_points_in_convex_polygon_and_area_hand_worked():

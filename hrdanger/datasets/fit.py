@@ -1,9 +1,11 @@
-"""Learn the human-motion models from BIWI ETH: ``python -m hrdanger.fit --data-dir DIR``.
+"""Learn the human-motion models from BIWI ETH: ``hrnav fit --data-dir DIR``.
+
+(``python -m hrdanger.datasets.fit``.)
 
 Steps (SPEC §3, §4, §6, §9):
 
-1. Training paths from ETH (:func:`hrdanger.preprocess.training_paths`): 4.8 s windows in the
-   human frame, backward paths removed, classes straight / rightward / leftward.
+1. Training paths from ETH (:func:`hrdanger.datasets.preprocess.training_paths`): 4.8 s
+   windows in the human frame, backward paths removed, classes straight / rightward / leftward.
 2. One GMM per class by the engine's EM (``hd.fit_gmm``) from k-means initialisations, for
    ``K = 1 .. k_max``; for each ``K`` the best of ``n_init`` seeds (``0 .. n_init-1``). ``K`` is
    chosen by BIC (**choice**: annotation-level BIC, below). The combined GMM and the GMRs of
@@ -35,15 +37,11 @@ import numpy as np
 
 from hrdanger import calibrate as cal
 from hrdanger import modelio
-from hrdanger.datasets import ANNOTATION_PERIOD, data_dir, load_biwi
+from hrdanger.datasets.biwi import ANNOTATION_PERIOD, data_dir, load_biwi
+from hrdanger.datasets.preprocess import class_observations, prediction_windows, training_paths
 from hrdanger.em import FitResult, fit_gmm
+from hrdanger.modelio import CLASS_NAMES
 from hrdanger.models import GMR, StochasticModel, combine_gmms, combine_gmrs
-from hrdanger.preprocess import (
-    CLASS_NAMES,
-    class_observations,
-    prediction_windows,
-    training_paths,
-)
 
 __all__ = [
     "CALIBRATION_HORIZONS",
@@ -286,7 +284,7 @@ def combined_models(parts: dict) -> tuple:
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: fit, write ``models.npz`` + ``summary.json``; 0 on success."""
     parser = argparse.ArgumentParser(
-        prog="python -m hrdanger.fit",
+        prog="python -m hrdanger.datasets.fit",
         description="Fit the GMM/GMR models and calibrate the SM on BIWI ETH (SPEC §3, §4, §6).",
     )
     parser.add_argument(
@@ -317,7 +315,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=args.seed,
         )
     except (ValueError, FileNotFoundError) as e:
-        print(f"hrdanger.fit: {e}", file=sys.stderr)
+        print(f"hrdanger.datasets.fit: {e}", file=sys.stderr)
         return 2
     written = modelio.save_models(
         args.out,
@@ -336,7 +334,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     shutil.copyfile(p, pkg / p.name)
                 written += [pkg / p.name for p in written]
             except OSError as e:
-                print(f"hrdanger.fit: package copy skipped ({e})", file=sys.stderr)
+                print(f"hrdanger.datasets.fit: package copy skipped ({e})", file=sys.stderr)
     for p in written:
         print(p)
     return 0

@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hrdanger.datasets import (
+from hrdanger.datasets.biwi import (
     ANNOTATION_PERIOD,
     BiwiSequence,
     ResampledTrack,
@@ -36,6 +36,7 @@ from hrdanger.datasets import (
     track_spline,
 )
 from hrdanger.frames import to_human_frame
+from hrdanger.modelio import CLASS_NAMES
 
 __all__ = [
     "CLASS_NAMES",
@@ -48,8 +49,6 @@ __all__ = [
     "training_paths",
 ]
 
-#: Path classes of SPEC §9, in the order of ``TrainingPaths.labels``.
-CLASS_NAMES = ("S", "R", "L")
 CLASS_LONG_NAMES = {"S": "straight", "R": "rightward", "L": "leftward"}
 
 

@@ -1,8 +1,9 @@
-"""Evaluate the human-motion models on held-out BIWI Hotel: ``python -m hrdanger.evaluate``.
+"""Evaluate the human-motion models on held-out BIWI Hotel: ``hrnav evaluate``.
 
-Trained on ETH (``hrdanger.fit``), tested on Hotel, as the paper (SPEC §6). Windows: the
-20-annotation prediction windows of :func:`hrdanger.preprocess.prediction_windows` (8 observed,
-12 future at 0.4 s), pose at the last observation with the causal 0.8 s heading.
+(``python -m hrdanger.datasets.evaluate``.) Trained on ETH (:mod:`hrdanger.datasets.fit`),
+tested on Hotel, as the paper (SPEC §6). Windows: the 20-annotation prediction windows of
+:func:`hrdanger.datasets.preprocess.prediction_windows` (8 observed, 12 future at 0.4 s),
+pose at the last observation with the causal 0.8 s heading.
 
 Models:
 
@@ -52,14 +53,19 @@ import numpy as np
 from jax.scipy.special import logsumexp
 
 from hrdanger import calibrate as cal
-from hrdanger.datasets import ANNOTATION_PERIOD, data_dir, load_biwi
-from hrdanger.fit import CALIBRATION_HORIZONS, EVAL_HORIZONS, HEADING_LAG, WALKING_SPEED
+from hrdanger.datasets.biwi import ANNOTATION_PERIOD, data_dir, load_biwi
+from hrdanger.datasets.fit import (
+    CALIBRATION_HORIZONS,
+    EVAL_HORIZONS,
+    HEADING_LAG,
+    WALKING_SPEED,
+)
+from hrdanger.datasets.preprocess import PredictionWindows, prediction_windows
 from hrdanger.frames import from_human_frame, to_human_frame
 from hrdanger.modelio import load_models, load_summary
 from hrdanger.models import as_gmr, model_kind
 from hrdanger.models import lateral_mean_var as model_mean_var
 from hrdanger.numerics import LOG_2PI, safe_log
-from hrdanger.preprocess import PredictionWindows, prediction_windows
 from hrdanger.regions import future_region
 
 __all__ = [
@@ -295,8 +301,9 @@ def to_markdown(res: dict) -> str:
     out = [
         "# Model evaluation on BIWI Hotel (trained on ETH)",
         "",
-        "Written by `python -m hrdanger.evaluate --data-dir DIR` (`hrnav evaluate`); definitions",
-        "in the docstring of `hrdanger/evaluate.py` and in [docs/models.md](../models.md).",
+        "Written by `python -m hrdanger.datasets.evaluate --data-dir DIR` (`hrnav evaluate`);",
+        "definitions in the docstring of `hrdanger/datasets/evaluate.py` and in",
+        "[docs/models.md](../models.md).",
         f"Hotel prediction windows: {res['n_windows_all']} (8 observed + 12 future annotations,",
         f"stride 0.4 s); {res['n_windows_walking']} of people walking (>= 0.5 m/s) at the last",
         "observation. Probabilistic metrics use the walking windows; ADE/FDE all windows.",
@@ -384,7 +391,7 @@ def to_markdown(res: dict) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: evaluate, print the tables, write Markdown (and JSON); 0 on success."""
     parser = argparse.ArgumentParser(
-        prog="python -m hrdanger.evaluate",
+        prog="python -m hrdanger.datasets.evaluate",
         description="Evaluate SM, GMR, GMM and constant velocity on BIWI Hotel (SPEC §6).",
     )
     parser.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
@@ -403,7 +410,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         fitted = load_summary(args.models)["calibration"]["fitted"]
         res = evaluate(args.data_dir, models, fitted, quiet=args.quiet)
     except (ValueError, FileNotFoundError) as e:
-        print(f"hrdanger.evaluate: {e}", file=sys.stderr)
+        print(f"hrdanger.datasets.evaluate: {e}", file=sys.stderr)
         return 2
     md = to_markdown(res)
     print(md)

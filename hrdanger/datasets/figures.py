@@ -1,4 +1,4 @@
-"""The paper's model figures from the real data: ``python -m hrdanger.figures --data-dir DIR``.
+"""The paper's model figures from the real data (``python -m hrdanger.datasets.figures``).
 
 - ``fig1_rollouts.png`` (paper Fig. 1): 80 paths of the linear stochastic model over 13 s beside
   the real ETH paths of people leaving the building (tracks that start at the door in the east
@@ -23,12 +23,12 @@ import jax
 import numpy as np
 
 from hrdanger import calibrate as cal
-from hrdanger.datasets import data_dir, load_biwi, resample_track
-from hrdanger.fit import EVAL_HORIZONS, calibration_windows
+from hrdanger.datasets.biwi import data_dir, load_biwi, resample_track
+from hrdanger.datasets.fit import EVAL_HORIZONS, calibration_windows
+from hrdanger.datasets.preprocess import CLASS_LONG_NAMES, training_paths
 from hrdanger.frames import to_human_frame
-from hrdanger.modelio import load_models
+from hrdanger.modelio import CLASS_NAMES, load_models
 from hrdanger.models import StochasticModel
-from hrdanger.preprocess import CLASS_LONG_NAMES, CLASS_NAMES, training_paths
 
 __all__ = ["building_exit_paths", "fig1", "fig4", "calibration_figure", "main", "sm_rollouts"]
 
@@ -216,7 +216,8 @@ def calibration_figure(hotel, models, out: Path):
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: write the three figures; 0 on success."""
     parser = argparse.ArgumentParser(
-        prog="python -m hrdanger.figures", description="Model figures (paper Fig. 1, Fig. 4)."
+        prog="python -m hrdanger.datasets.figures",
+        description="Model figures (paper Fig. 1, Fig. 4).",
     )
     parser.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
     parser.add_argument("--models", default=None, help="models folder (default: the package's)")
@@ -231,7 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         models = load_models(args.models)
         eth, hotel = load_biwi("eth", root), load_biwi("hotel", root)
     except (ValueError, FileNotFoundError) as e:
-        print(f"hrdanger.figures: {e}", file=sys.stderr)
+        print(f"hrdanger.datasets.figures: {e}", file=sys.stderr)
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hrdanger.datasets import Track, load_biwi, resample_track
-from hrdanger.preprocess import (
+from hrdanger.datasets.preprocess import (
     CLASS_NAMES,
     class_observations,
     classify_paths,
