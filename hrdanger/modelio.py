@@ -1,10 +1,11 @@
 """Fitted model parameters on disk: ``models.npz`` + ``summary.json`` (written by ``hrnav fit``).
 
-The project commits the fitted files twice, byte for byte: in ``data/models/`` at the top of the
-repository (where ``hrnav fit`` writes them, next to the other generated data) and in
-``hrdanger/data/models/`` as package data, so that ``hd.load_models()`` finds them in an
-editable install, a normal (wheel) install and a source checkout alike, with no dataset present.
-A test checks that the two copies are identical and that a refit from the data reproduces them.
+The project commits the fitted files once, in ``data/models/`` at the top of the repository
+(where ``hrnav fit``, :mod:`hrdanger.datasets.fit`, writes them; ``data/README.md``). The
+package reaches them through its ``hrdanger/data`` link to ``../data`` and ships them as package
+data, so that ``hd.load_models()`` finds them in an editable install, a normal (wheel) install
+and a source checkout alike, with no dataset present. A test checks that a refit from the data
+reproduces them.
 
 ``models.npz`` holds plain arrays: ``sm_paper.<field>`` and ``sm_calibrated.<field>`` for the
 ``StochasticModel`` fields, ``gmm_<C>.weights|means|covs`` for each class ``C`` of
@@ -44,7 +45,8 @@ _SM_FIELDS = ("v_ln", "dt", "sigma2_lt", "var_min", "sigma2_v0")
 
 
 def package_models_dir() -> Path:
-    """``hrdanger/data/models`` inside the installed package."""
+    """``hrdanger/data/models`` inside the installed package (in a checkout, the link to the
+    top-level ``data/models``)."""
     return Path(str(resources.files("hrdanger") / "data" / "models"))
 
 

@@ -11,8 +11,10 @@ Steps (SPEC §3, §4, §6, §9):
    chosen by BIC (**choice**: annotation-level BIC, below). The combined GMM and the GMRs of
    SPEC §4 follow from the class GMMs and the class counts.
 3. The SM calibrated on ETH prediction windows (:mod:`hrdanger.calibrate`), checked on Hotel.
-4. ``models.npz`` and ``summary.json`` written to ``--out`` (default ``data/models``) and, unless
-   ``--no-package-copy``, copied into the package (:mod:`hrdanger.modelio`).
+4. ``models.npz`` and ``summary.json`` (:mod:`hrdanger.modelio`) written to ``--out`` only
+   (default ``data/models`` under the working directory; never into the installed package).
+   Run from the repository root, that is the committed copy, which the package ships through
+   its ``hrdanger/data`` link (``data/README.md``).
 
 Annotation-level BIC. The paths are sampled every 0.1 s, but BIWI annotates a position every
 0.4 s: three of every four points are spline interpolants and carry no information of their own.
@@ -26,7 +28,6 @@ written to the summary.
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -292,11 +293,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=None,
         help="BIWI folder with seq_eth/ and seq_hotel/ (default: $HRDANGER_DATA)",
     )
-    parser.add_argument("--out", default="data/models", help="output folder (default data/models)")
     parser.add_argument(
-        "--no-package-copy",
-        action="store_true",
-        help="do not copy the results into the package's hrdanger/data/models",
+        "--out",
+        default="data/models",
+        help="output folder, relative to the working directory (default data/models)",
     )
     parser.add_argument("--k-max", type=int, default=EM_SETTINGS["k_max"], help="largest K tried")
     parser.add_argument("--n-init", type=int, default=EM_SETTINGS["n_init"], help="EM seeds per K")
@@ -325,16 +325,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         counts=parts["counts"],
         summary=summary,
     )
-    if not args.no_package_copy:
-        pkg = modelio.package_models_dir()
-        if pkg.resolve() != Path(args.out).resolve():
-            try:
-                pkg.mkdir(parents=True, exist_ok=True)
-                for p in written:
-                    shutil.copyfile(p, pkg / p.name)
-                written += [pkg / p.name for p in written]
-            except OSError as e:
-                print(f"hrdanger.datasets.fit: package copy skipped ({e})", file=sys.stderr)
     for p in written:
         print(p)
     return 0

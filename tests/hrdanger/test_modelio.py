@@ -24,6 +24,8 @@ def summary():
 
 
 def test_committed_copies_identical_and_loadable():
+    # one committed copy: the package's data/models is the top-level one, through a link
+    assert modelio.package_models_dir().resolve() == COMMITTED.resolve()
     for name in modelio.MODEL_FILES:
         assert filecmp.cmp(COMMITTED / name, modelio.package_models_dir() / name, shallow=False)
     m = hd.load_models()

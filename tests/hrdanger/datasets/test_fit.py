@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import filecmp
 import json
-import shutil
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -35,8 +33,10 @@ def summary():
 # ---- the command line, no dataset needed -----------------------------------------------------
 
 
-def test_main_writes_output_and_package_copy(tmp_path, monkeypatch, capsys):
-    """The command line's file handling, with the (minutes-long) fit replaced by a stub."""
+def test_main_writes_only_to_out(tmp_path, monkeypatch, capsys):
+    """The command line's file handling, with the (minutes-long) fit replaced by a stub: the
+    files go to ``--out`` (by default ``data/models`` under the working directory), never into
+    the installed package."""
     g = hd.GMM(weights=jnp.array([1.0]), means=jnp.zeros((1, 2)), covs=jnp.eye(2)[None])
     parts = {
         "sm_paper": hd.StochasticModel(),
@@ -51,17 +51,20 @@ def test_main_writes_output_and_package_copy(tmp_path, monkeypatch, capsys):
         return parts, {"stub": True}
 
     monkeypatch.setattr(fit, "fit_models", stub)
+    # a write into the package would land here, not in the committed copy behind the link
     monkeypatch.setattr(modelio, "package_models_dir", lambda: tmp_path / "pkg")
     out = tmp_path / "out"
     assert fit.main(["--data-dir", "D", "--out", str(out), "--k-max", "3", "--quiet"]) == 0
     assert seen["root"] == "D" and seen["k_max"] == 3 and seen["n_init"] == 3
-    for name in modelio.MODEL_FILES:
-        assert filecmp.cmp(out / name, tmp_path / "pkg" / name, shallow=False)
     assert float(modelio.load_models(out)["sm_calibrated"].v_ln) == 1.4
-    assert str(out / "models.npz") in capsys.readouterr().out
-    shutil.rmtree(tmp_path / "pkg")
-    assert fit.main(["--out", str(tmp_path / "o2"), "--no-package-copy", "--quiet"]) == 0
+    assert capsys.readouterr().out.split() == [str(out / n) for n in modelio.MODEL_FILES]
+    assert not (tmp_path / "pkg").exists()
+    assert fit.main(["--out", str(tmp_path / "o2"), "--quiet"]) == 0
     assert not (tmp_path / "pkg").exists() and (tmp_path / "o2" / "summary.json").is_file()
+    monkeypatch.chdir(tmp_path / "o2")
+    assert fit.main(["--quiet"]) == 0
+    assert (tmp_path / "o2" / "data" / "models" / "summary.json").is_file()
+    assert not (tmp_path / "pkg").exists()
 
 
 def test_main_rejects_a_missing_data_dir(tmp_path, capsys):
