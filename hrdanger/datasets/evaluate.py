@@ -404,14 +404,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--json", default=None, help="also write the numbers as JSON here")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
-    jax.config.update("jax_enable_x64", True)
-    try:
-        models = load_models(args.models)
-        fitted = load_summary(args.models)["calibration"]["fitted"]
-        res = evaluate(args.data_dir, models, fitted, quiet=args.quiet)
-    except (ValueError, FileNotFoundError) as e:
-        print(f"hrdanger.datasets.evaluate: {e}", file=sys.stderr)
-        return 2
+    with jax.enable_x64(True):  # the models as fitted, in float64
+        try:
+            models = load_models(args.models)
+            fitted = load_summary(args.models)["calibration"]["fitted"]
+            res = evaluate(args.data_dir, models, fitted, quiet=args.quiet)
+        except (ValueError, FileNotFoundError) as e:
+            print(f"hrdanger.datasets.evaluate: {e}", file=sys.stderr)
+            return 2
     md = to_markdown(res)
     print(md)
     if args.out != "-":

@@ -223,25 +223,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--models", default=None, help="models folder (default: the package's)")
     parser.add_argument("--out", default="docs/figures", help="output folder")
     args = parser.parse_args(argv)
-    jax.config.update("jax_enable_x64", True)
     import matplotlib
 
     matplotlib.use("Agg")
-    try:
-        root = data_dir(args.data_dir)
-        models = load_models(args.models)
-        eth, hotel = load_biwi("eth", root), load_biwi("hotel", root)
-    except (ValueError, FileNotFoundError) as e:
-        print(f"hrdanger.datasets.figures: {e}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    for p in (
-        fig1(eth, models, out / "fig1_rollouts.png"),
-        fig4(eth, models, out / "fig4_gmm_gmr.png"),
-        calibration_figure(hotel, models, out / "calibration.png"),
-    ):
-        print(p)
+    with jax.enable_x64(True):  # the models as fitted, in float64
+        try:
+            root = data_dir(args.data_dir)
+            models = load_models(args.models)
+            eth, hotel = load_biwi("eth", root), load_biwi("hotel", root)
+        except (ValueError, FileNotFoundError) as e:
+            print(f"hrdanger.datasets.figures: {e}", file=sys.stderr)
+            return 2
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        for p in (
+            fig1(eth, models, out / "fig1_rollouts.png"),
+            fig4(eth, models, out / "fig4_gmm_gmr.png"),
+            calibration_figure(hotel, models, out / "calibration.png"),
+        ):
+            print(p)
     return 0
 
 

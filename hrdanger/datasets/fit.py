@@ -16,6 +16,8 @@ Steps (SPEC §3, §4, §6, §9):
    Run from the repository root, that is the committed copy, which the package ships through
    its ``hrdanger/data`` link (``data/README.md``).
 
+The fit runs in float64 (``jax.enable_x64`` around it), as the committed models were made.
+
 Annotation-level BIC. The paths are sampled every 0.1 s, but BIWI annotates a position every
 0.4 s: three of every four points are spline interpolants and carry no information of their own.
 The usual BIC, ``-2 n LL + p log n`` with ``n`` the number of points, counts each annotation four
@@ -305,26 +307,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.k_max < 1 or args.n_init < 1:
         parser.error(f"--k-max and --n-init must be >= 1, got {args.k_max} and {args.n_init}")
-    jax.config.update("jax_enable_x64", True)
-    try:
-        parts, summary = fit_models(
-            args.data_dir,
-            quiet=args.quiet,
-            k_max=args.k_max,
-            n_init=args.n_init,
-            seed=args.seed,
+    with jax.enable_x64(True):
+        try:
+            parts, summary = fit_models(
+                args.data_dir,
+                quiet=args.quiet,
+                k_max=args.k_max,
+                n_init=args.n_init,
+                seed=args.seed,
+            )
+        except (ValueError, FileNotFoundError) as e:
+            print(f"hrdanger.datasets.fit: {e}", file=sys.stderr)
+            return 2
+        written = modelio.save_models(
+            args.out,
+            sm_paper=parts["sm_paper"],
+            sm_calibrated=parts["sm_calibrated"],
+            class_gmms=parts["class_gmms"],
+            counts=parts["counts"],
+            summary=summary,
         )
-    except (ValueError, FileNotFoundError) as e:
-        print(f"hrdanger.datasets.fit: {e}", file=sys.stderr)
-        return 2
-    written = modelio.save_models(
-        args.out,
-        sm_paper=parts["sm_paper"],
-        sm_calibrated=parts["sm_calibrated"],
-        class_gmms=parts["class_gmms"],
-        counts=parts["counts"],
-        summary=summary,
-    )
     for p in written:
         print(p)
     return 0

@@ -1,8 +1,25 @@
+"""The engine's tests (and the data layer's, below) run in float64.
+
+The formulas are compared with SciPy, scikit-learn and ``gmr`` at 1e-12, which float32 cannot
+reach; the float32 paths are exercised by passing float32 arrays explicitly. The rest of the
+suite runs JAX's default float32 (``tests/conftest.py``). ``jax.enable_x64`` is a thread-local
+setting, entered here once per test module, before the module's own fixtures are built (so a
+module-scoped fixture computes in float64 too); a module-level constant is built before any
+fixture, so the tests build their float64 arrays inside the tests or in fixtures.
+"""
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import hrdanger as hd
+
+
+@pytest.fixture(scope="module", autouse=True)
+def float64():
+    with jax.enable_x64(True):
+        yield
 
 
 @pytest.fixture

@@ -155,6 +155,16 @@ def test_gradient_matches_finite_differences(gmm3):
         np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-8)
 
 
+@pytest.fixture(scope="module")
+def gmm2():
+    """A two-component mixture, built in the module's float64 (a fixture, not a constant)."""
+    return hd.GMM(
+        jnp.array([0.6, 0.4]),
+        jnp.array([[1.0, 0.0], [3.0, 0.5]]),
+        jnp.array([[[0.3, 0.05], [0.05, 0.08]], [[0.6, -0.1], [-0.1, 0.2]]]),
+    )
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     q_ln=st.floats(-5, 10),
@@ -162,26 +172,19 @@ def test_gradient_matches_finite_differences(gmm3):
     eps=st.floats(0.01, 1.0),
     s2=st.floats(0.01, 3.0),
 )
-def test_di_is_a_probability(q_ln, q_lt, eps, s2):
+def test_di_is_a_probability(gmm2, q_ln, q_lt, eps, s2):
     model = hd.StochasticModel(sigma2_lt=s2)
     q = jnp.array([q_ln, q_lt])
-    for m in (model, hd.GMR(_G), _G):
+    for m in (model, hd.GMR(gmm2), gmm2):
         di = float(hd.danger_index(m, q, eps=eps))
         assert 0.0 <= di <= 1.0
 
 
-_G = hd.GMM(
-    jnp.array([0.6, 0.4]),
-    jnp.array([[1.0, 0.0], [3.0, 0.5]]),
-    jnp.array([[[0.3, 0.05], [0.05, 0.08]], [[0.6, -0.1], [-0.1, 0.2]]]),
-)
-
-
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-6, 6), min_size=4, max_size=4))
-def test_pdi_is_non_negative(xs):
+def test_pdi_is_non_negative(gmm2, xs):
     a, b = jnp.array(xs[:2]), jnp.array(xs[2:])
-    for m in (SM, hd.GMR(_G), _G):
+    for m in (SM, hd.GMR(gmm2), gmm2):
         assert float(hd.path_danger_index(m, a, b)) >= 0.0
 
 
