@@ -17,7 +17,14 @@ from hrdanger.costs import (
     union_probability,
     warm_up,
 )
-from hrdanger.danger import danger_index, path_danger_index, pdi_gmm_line
+from hrdanger.danger import (
+    DEFAULT_DS,
+    DEFAULT_EPS,
+    DEFAULT_N_MAX,
+    danger_index,
+    path_danger_index,
+    pdi_gmm_line,
+)
 from hrdanger.em import FitResult, GMMInit, fit_gmm
 from hrdanger.frames import from_human_frame, to_human_frame
 from hrdanger.modelio import load_models
@@ -30,10 +37,19 @@ from hrdanger.models import (
     combine_gmrs,
     covariance_recursion,
 )
-from hrdanger.regions import future_region, region_polygon, segment_hits_polygon
+from hrdanger.regions import (
+    DEFAULT_HORIZON,
+    future_region,
+    region_polygon,
+    segment_hits_polygon,
+)
 
 __all__ = [
     "COMBINE",
+    "DEFAULT_DS",
+    "DEFAULT_EPS",
+    "DEFAULT_HORIZON",
+    "DEFAULT_N_MAX",
     "GMM",
     "GMR",
     "EdgeCostCache",
