@@ -1,17 +1,15 @@
 """Shared test setup.
 
 Two CPU devices are made visible before JAX starts so that the sharding tests can run in
-process, and float64 is enabled so that formulas can be compared with SciPy at 1e-12; the
-float32 paths are exercised by passing float32 arrays explicitly.
+process. The suite runs JAX's default dtype (float32), as users do; the engine's tests switch
+float64 on for themselves (``tests/hrdanger/conftest.py``) to compare formulas with SciPy at
+1e-12.
 """
 
 import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
 
-import jax  # noqa: E402
-
-jax.config.update("jax_enable_x64", True)
 
 import pathlib  # noqa: E402
 
