@@ -14,17 +14,18 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from planner.constants import HUMAN_DEPTH, HUMAN_WIDTH
+
 __all__ = [
     "Disc",
     "Polygon",
     "HumanRect",
     "points_in_collision",
     "segments_in_collision",
+    "human_pair_hits",
     "point_segment_distance",
+    "human_rect_vertices",
 ]
-
-HUMAN_WIDTH = 0.5  # m, across the walking direction (shoulder width, SPEC §8)
-HUMAN_DEPTH = 0.3  # m, along the walking direction
 
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -54,6 +55,37 @@ def _segments_cross(a, b, c, d) -> np.ndarray:
     proper = (denom != 0.0) & (t >= 0.0) & (t <= 1.0) & (u >= 0.0) & (u <= 1.0)
     # Parallel (or degenerate) pairs are caught by the endpoint-distance test of the callers.
     return proper
+
+
+def _inside(p: np.ndarray, pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    """Even-odd point-in-polygon test of points ``p (N, 2)`` against polygons with edges
+    ``pa -> pb`` (``(1, V, 2)``: one polygon for all points, or ``(N, V, 2)``: one per point)."""
+    py = p[:, None, 1]
+    px = p[:, None, 0]
+    straddle = (pa[..., 1] > py) != (pb[..., 1] > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xint = pa[..., 0] + (py - pa[..., 1]) * (pb[..., 0] - pa[..., 0]) / (
+            pb[..., 1] - pa[..., 1]
+        )
+    crossings = straddle & (px < xint)
+    return (np.count_nonzero(crossings, axis=1) % 2) == 1
+
+
+def _polygon_hits(
+    a: np.ndarray, b: np.ndarray, pa: np.ndarray, pb: np.ndarray, margin: float
+) -> np.ndarray:
+    """Segments ``[a, b]`` (``(E, 2)`` each) meeting polygons with edges ``pa -> pb``
+    (``(1, V, 2)`` or ``(E, V, 2)``, as :func:`_inside`) inflated by ``margin`` -> ``(E,)``.
+    Elementwise operations only, so one pair gives the same bits in any batch."""
+    sa = a[:, None, :]
+    sb = b[:, None, :]
+    cross = _segments_cross(sa, sb, pa, pb).any(axis=1)
+    # Not crossing: the distance between two segments is attained at an endpoint.
+    d = np.minimum(
+        np.minimum(point_segment_distance(sa, pa, pb), point_segment_distance(sb, pa, pb)),
+        np.minimum(point_segment_distance(pa, sa, sb), point_segment_distance(pb, sa, sb)),
+    ).min(axis=1)
+    return cross | (d <= margin) | _inside(a, pa, pb)
 
 
 class Disc:
@@ -111,23 +143,11 @@ class Polygon:
         """Centre and radius of a circle holding the obstacle (for spatial gating)."""
         return self._circle
 
-    def _inside(self, p: np.ndarray) -> np.ndarray:
-        """Even-odd point-in-polygon test, ``p (N, 2)`` -> ``(N,)``."""
-        a = self._a[None]
-        b = self._b[None]
-        py = p[:, None, 1]
-        px = p[:, None, 0]
-        straddle = (a[..., 1] > py) != (b[..., 1] > py)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xint = a[..., 0] + (py - a[..., 1]) * (b[..., 0] - a[..., 0]) / (b[..., 1] - a[..., 1])
-        crossings = straddle & (px < xint)
-        return (np.count_nonzero(crossings, axis=1) % 2) == 1
-
     def contains(self, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Points ``(N, 2)`` inside the polygon or within ``margin`` of it -> ``(N,)`` bool."""
         p = np.atleast_2d(np.asarray(p, dtype=float))
         d = point_segment_distance(p[:, None, :], self._a[None], self._b[None]).min(axis=1)
-        return self._inside(p) | (d <= margin)
+        return _inside(p, self._a[None], self._b[None]) | (d <= margin)
 
     def hits(self, a: np.ndarray, b: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Segments ``[a, b]`` (``(E, 2)`` each) meeting the polygon inflated by ``margin``
@@ -141,21 +161,8 @@ class Polygon:
         maybe = point_segment_distance(c, a, b) <= rad + margin
         out = np.zeros(a.shape[0], dtype=bool)
         if np.any(maybe):
-            out[maybe] = self._hits(a[maybe], b[maybe], margin)
+            out[maybe] = _polygon_hits(a[maybe], b[maybe], self._a[None], self._b[None], margin)
         return out
-
-    def _hits(self, a: np.ndarray, b: np.ndarray, margin: float) -> np.ndarray:
-        pa = self._a[None]
-        pb = self._b[None]
-        sa = a[:, None, :]
-        sb = b[:, None, :]
-        cross = _segments_cross(sa, sb, pa, pb).any(axis=1)
-        # Not crossing: the distance between two segments is attained at an endpoint.
-        d = np.minimum(
-            np.minimum(point_segment_distance(sa, pa, pb), point_segment_distance(sb, pa, pb)),
-            np.minimum(point_segment_distance(pa, sa, sb), point_segment_distance(pb, sa, sb)),
-        ).min(axis=1)
-        return cross | (d <= margin) | self._inside(a)
 
     def __repr__(self) -> str:
         return f"Polygon(vertices={self.vertices.tolist()})"
@@ -210,4 +217,43 @@ def segments_in_collision(
     out = np.zeros(a.shape[0], dtype=bool)
     for ob in obstacles:
         out |= ob.hits(a, b, robot_radius)
+    return out
+
+
+def human_pair_hits(
+    a: np.ndarray, b: np.ndarray, which: np.ndarray, humans: Sequence[HumanRect], margin: float
+) -> np.ndarray:
+    """Segment-pedestrian pairs in one batch: ``(k,)`` bool, whether segment ``[a[i], b[i]]``
+    (``(k, 2)`` each) meets the rectangle ``humans[which[i]]`` inflated by ``margin``.
+
+    The same flags, bit for bit, as ``humans[which[i]].hits(a[i], b[i], margin)`` and so as
+    :func:`segments_in_collision`: the same elementwise operations (bounding-circle pre-filter,
+    edge crossings, end point distances, even-odd containment) on per-pair vertex arrays
+    ``(k, 4, 2)``. A pair is a hit without the full test when the segment passes within
+    ``margin + in-radius`` of the rectangle's centre, less 1e-7 m: it then comes within
+    ``margin`` of the rectangle with the in-radius (0.15 m for a pedestrian) to spare, far beyond
+    rounding. Callers choose the pairs (e.g. by overlapping bounding boxes): every segment
+    against every rectangle is ``which = np.repeat(np.arange(H), E)`` with tiled segments.
+    """
+    a = np.asarray(a, dtype=float).reshape(-1, 2)
+    b = np.asarray(b, dtype=float).reshape(-1, 2)
+    which = np.asarray(which, dtype=np.int64)
+    if which.size == 0:
+        return np.zeros(0, dtype=bool)
+    circles = [h.bounding_circle() for h in humans]
+    cen = np.array([c for c, _ in circles])
+    rad = np.array([r for _, r in circles])
+    # in-radius about the centre (a rectangle holds the disc of that radius about its centre)
+    inr = np.array(
+        [point_segment_distance(c, h._a, h._b).min() for (c, _), h in zip(circles, humans)]
+    )
+    d0 = point_segment_distance(cen[which], a, b)
+    sure = d0 <= margin + inr[which] - 1e-7
+    maybe = (d0 <= rad[which] + margin) & ~sure  # Polygon.hits's own exact pre-filter
+    out = sure
+    if np.any(maybe):
+        w = which[maybe]
+        pa = np.stack([h._a for h in humans])[w]  # (P, 4, 2) vertices
+        pb = np.stack([h._b for h in humans])[w]  # their successors
+        out[maybe] = _polygon_hits(a[maybe], b[maybe], pa, pb, margin)
     return out

@@ -6,7 +6,7 @@ import pytest
 from matplotlib.path import Path
 
 from planner import Disc, HumanRect, Polygon
-from planner.obstacles import points_in_collision, segments_in_collision
+from planner.obstacles import human_pair_hits, points_in_collision, segments_in_collision
 
 R = 0.2
 BENCH = [(-0.618, -10.065), (-0.719, -7.755), (-1.306, -7.737), (-1.301, -10.015)]
@@ -55,6 +55,28 @@ def test_segment_checks_match_dense_sampling():
     assert np.all(got[hit_lo])
     assert not np.any(got[sure & ~hit_hi])
     assert hit_lo.sum() > 100 and (~hit_hi).sum() > 100
+
+
+def test_batched_pedestrian_hits_equal_the_obstacle_test():
+    """``human_pair_hits`` (every segment-pedestrian pair in one batch) gives, pair by pair,
+    the flags of ``HumanRect.hits`` and so of ``segments_in_collision``, bit for bit; the
+    segments pass through, near and beside the rectangles, and inside them."""
+    rng = np.random.default_rng(4)
+    humans = [HumanRect(p) for p in np.c_[rng.uniform(0, 4, (6, 2)), rng.uniform(-3, 3, 6)]]
+    a = rng.uniform(-1, 5, (3000, 2))
+    b = a + rng.normal(0, 0.8, a.shape)
+    b[:200] = a[:200]  # points
+    a[200:300] = np.array([h.pose[:2] for h in humans])[rng.integers(0, 6, 100)]  # from inside
+    e, h = a.shape[0], len(humans)
+    which = np.repeat(np.arange(h), e)
+    got = human_pair_hits(np.tile(a, (h, 1)), np.tile(b, (h, 1)), which, humans, R)
+    want = np.concatenate([hum.hits(a, b, R) for hum in humans])
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(
+        got.reshape(h, e).any(axis=0), segments_in_collision(a, b, humans, R)
+    )
+    assert 200 < want.sum() < want.size - 200
+    assert human_pair_hits(a[:0], b[:0], which[:0], humans, R).shape == (0,)
 
 
 def test_disc_hits_by_hand():
