@@ -2,31 +2,69 @@
 
 The planner asks a cost object for the PDI of batches of *spatial* segments and forms the
 edge cost ``d(v, u) (1 + PDI(pi(v, u)))`` itself (SPEC §7), with ``d`` the length of the space
-(Euclidean, or the space-time length of SPEC §8). A cost object has:
+(Euclidean, or the space-time length of SPEC §8). A cost object is a :class:`CostModel`:
 
 - ``set_humans(poses (H, 3))``: the humans whose danger the next calls measure;
 - ``pdi(starts (E, 2), ends (E, 2)) -> (E,)``: one batched evaluation (one engine call);
-- optionally ``pdi_start(starts, ends)``: the same call started, returning a function that waits
-  for it (the planner tests pedestrian collisions meanwhile);
+- ``pdi_start(starts, ends)``: the same call started, returning a function that waits for it
+  (the planner tests pedestrian collisions meanwhile); costs computed on the host compute at
+  once and return the values;
 - ``gates() -> list[(centre (2,), radius)]``: circles outside which every PDI is exactly 0
   (the future position regions' bounding circles), so the planner re-costs only edges near them.
 
 ``DangerCost`` is the danger-aware cost of the paper, computed by ``hrdanger.edge_costs``
 (region gating and the several-humans combination happen there). ``RadialDangerCost`` is a
 small NumPy stand-in with the same interface (a Gaussian bump around each human, cut off
-outside a disc), for tests and demos that should not need JAX.
+outside a disc), for tests and demos that need no danger engine.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Protocol
+
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["LengthCost", "DangerCost", "RadialDangerCost"]
+import hrdanger as hd
+from hrdanger.costs import COMBINE
+from hrdanger.danger import DEFAULT_DS, DEFAULT_EPS, DEFAULT_N_MAX
+from hrdanger.regions import DEFAULT_HORIZON
+from planner.obstacles import point_segment_distance
+
+__all__ = ["CostModel", "LengthCost", "DangerCost", "RadialDangerCost", "gated_pdi"]
 
 
-def _bucket(n: int, minimum: int) -> int:
-    """Next power of two >= max(n, minimum): padded shapes so ``jit`` compiles a few times."""
-    return max(minimum, 1 << max(0, int(n - 1).bit_length()))
+class CostModel(Protocol):
+    """What the planner asks of an edge cost (module docstring); segments ``(E, 2)`` each."""
+
+    def set_humans(self, poses: np.ndarray) -> None:
+        """The humans ``(H, 3)`` (world frame ``x, y, theta``) of the next evaluations."""
+
+    def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """``(E,)`` path danger index of the segments ``[starts[i], ends[i]]``."""
+
+    def pdi_start(self, starts: np.ndarray, ends: np.ndarray) -> Callable[[], np.ndarray]:
+        """:meth:`pdi` started: a function that waits for the ``(E,)`` values and returns them."""
+
+    def gates(self) -> list[tuple[np.ndarray, float]]:
+        """``(centre (2,), radius)`` circles outside which every segment's PDI is exactly 0."""
+
+
+def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """``(E,)`` PDI of segments, with one ``cost.pdi`` call for those that come near a gate
+    circle (the others are exactly 0 by the gates' definition)."""
+    out = np.zeros(starts.shape[0])
+    gates = cost.gates()
+    if not gates or starts.shape[0] == 0:
+        return out
+    near = np.zeros(starts.shape[0], dtype=bool)
+    for c, r in gates:
+        near |= point_segment_distance(c, starts, ends) <= r
+    if np.any(near):
+        out[near] = cost.pdi(starts[near], ends[near])
+    return out
 
 
 class LengthCost:
@@ -38,6 +76,10 @@ class LengthCost:
     def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
         return np.zeros(np.shape(starts)[0])
 
+    def pdi_start(self, starts: np.ndarray, ends: np.ndarray) -> Callable[[], np.ndarray]:
+        values = self.pdi(starts, ends)
+        return lambda: values
+
     def gates(self) -> list[tuple[np.ndarray, float]]:
         return []
 
@@ -47,10 +89,11 @@ class DangerCost:
 
     Args:
       model: an ``hrdanger`` motion model (``StochasticModel``, ``GMM``, ``GMR``, ``MixtureGMR``).
-      eps: vicinity radius of the danger index (0.25 m).
-      ds: discretisation step of the PDI sum (0.1 m).
-      combine: several humans, ``"union"`` (default), ``"sum"`` or ``"mean"`` (SPEC §5).
-      horizon: future-region horizon ``T_R`` (4 s).
+      eps: vicinity radius of the danger index (the engine's default, 0.25 m).
+      ds: discretisation step of the PDI sum (the engine's default, 0.1 m).
+      combine: several humans, one of the engine's ``COMBINE``: ``"union"`` (default), ``"sum"``
+        or ``"mean"`` (SPEC §5).
+      horizon: future-region horizon ``T_R`` (the engine's default, 4 s).
       n_max: static cap on the sample points per segment (a constant, so that the engine's
         kernels compile for few shapes; the PDI does not depend on it while
         ``1 + ceil(L / ds) <= n_max``, i.e. for segments up to 6.3 m at ds = 0.1 m).
@@ -63,24 +106,19 @@ class DangerCost:
     def __init__(
         self,
         model,
-        eps: float = 0.25,
-        ds: float = 0.1,
-        combine: str = "union",
-        horizon: float = 4.0,
-        n_max: int = 64,
+        eps: float = DEFAULT_EPS,
+        ds: float = DEFAULT_DS,
+        combine: str = COMBINE[0],
+        horizon: float = DEFAULT_HORIZON,
+        n_max: int = DEFAULT_N_MAX,
         dtype=None,
     ):
-        import jax
-        import jax.numpy as jnp
-
-        import hrdanger as hd
-
         if not (np.isfinite(eps) and eps >= 0):
             raise ValueError(f"eps must be finite and >= 0, got {eps!r}")
         if not (np.isfinite(ds) and ds > 0):
             raise ValueError(f"ds must be > 0, got {ds!r}")
-        if combine not in ("union", "sum", "mean"):
-            raise ValueError(f"combine must be 'union', 'sum' or 'mean', got {combine!r}")
+        if combine not in COMBINE:
+            raise ValueError(f"combine must be one of {', '.join(COMBINE)}, got {combine!r}")
         if int(n_max) < 2:
             raise ValueError(f"n_max must be >= 2, got {n_max!r}")
         if not (np.isfinite(horizon) and horizon > 0):
@@ -88,12 +126,10 @@ class DangerCost:
         self.model = model
         self.eps, self.ds, self.combine, self.horizon, self.n_max = eps, ds, combine, horizon, n_max
         self.dtype = jnp.zeros(()).dtype if dtype is None else jnp.dtype(dtype)
-        self._jnp = jnp
 
         def _regions(poses):
             return hd.future_region(model, poses, horizon=horizon)
 
-        self._hd = hd
         self._regions = jax.jit(_regions)
         self._poses = np.zeros((0, 3))
         self._gates: list[tuple[np.ndarray, float]] = []
@@ -114,7 +150,7 @@ class DangerCost:
             if self._local_gate is None:
                 # The region is one polygon in the human frame, moved to each pose (SPEC §5):
                 # its bounding circle is computed once and moved along with the poses.
-                poly = np.asarray(self._regions(self._jnp.zeros((1, 3), self.dtype)))[0]
+                poly = np.asarray(self._regions(jnp.zeros((1, 3), self.dtype)))[0]
                 poly = poly.astype(float)
                 lo, hi = poly.min(axis=0), poly.max(axis=0)
                 c = 0.5 * (lo + hi)
@@ -132,7 +168,7 @@ class DangerCost:
     def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
         return self.pdi_start(starts, ends)()
 
-    def pdi_start(self, starts: np.ndarray, ends: np.ndarray):
+    def pdi_start(self, starts: np.ndarray, ends: np.ndarray) -> Callable[[], np.ndarray]:
         """:meth:`pdi` without waiting: returns a function that waits for the engine and
         returns the ``(E,)`` PDI, so the planner can test collisions while the kernels run."""
         starts = np.asarray(starts, dtype=float).reshape(-1, 2)
@@ -142,11 +178,11 @@ class DangerCost:
         if e == 0 or h == 0:
             return lambda: np.zeros(e)
         npdt = np.dtype(self.dtype.name)
-        bucket = self._hd.bucket_size(h, minimum=16)
+        bucket = hd.bucket_size(h, minimum=16)
         if bucket not in self._warm:
             # compile every engine kernel this configuration can need now, not in the middle
             # of a replanning tick the first time an edge meets, say, five regions
-            self._hd.warm_up(
+            hd.warm_up(
                 self.model,
                 h,
                 dtype=npdt,
@@ -155,7 +191,7 @@ class DangerCost:
                 n_max=self.n_max,
             )
             self._warm.add(bucket)
-        finish = self._hd.edge_costs_start(
+        finish = hd.edge_costs_start(
             self.model,
             starts.astype(npdt),
             ends.astype(npdt),
@@ -175,7 +211,7 @@ class RadialDangerCost:
     a segment that misses the disc of radius ``cutoff`` around every human (the gating)."""
 
     def __init__(
-        self, weight: float = 1.0, sigma: float = 0.5, cutoff: float = 1.5, ds: float = 0.1
+        self, weight: float = 1.0, sigma: float = 0.5, cutoff: float = 1.5, ds: float = DEFAULT_DS
     ):
         self.weight, self.sigma, self.cutoff, self.ds = weight, sigma, cutoff, ds
         self._poses = np.zeros((0, 3))
@@ -186,9 +222,11 @@ class RadialDangerCost:
     def gates(self) -> list[tuple[np.ndarray, float]]:
         return [(p[:2].copy(), self.cutoff) for p in self._poses]
 
-    def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-        from planner.obstacles import point_segment_distance
+    def pdi_start(self, starts: np.ndarray, ends: np.ndarray) -> Callable[[], np.ndarray]:
+        values = self.pdi(starts, ends)
+        return lambda: values
 
+    def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
         a = np.asarray(starts, dtype=float).reshape(-1, 2)
         b = np.asarray(ends, dtype=float).reshape(-1, 2)
         out = np.zeros(a.shape[0])
