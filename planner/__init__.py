@@ -1,11 +1,12 @@
 """RRTX replanning with danger-aware edge costs (SPEC §7, §8).
 
 ``from planner import RRTX, Euclidean2D, SpaceTime, Disc, Polygon, HumanRect, DangerCost``.
+The simulation (``planner.sim``) and the command line (``planner.app``) build on these.
 """
 
-from planner.costs import DangerCost, LengthCost, RadialDangerCost
+from planner.costs import CostModel, DangerCost, LengthCost, RadialDangerCost
 from planner.obstacles import Disc, HumanRect, Polygon
-from planner.rrtx import RRTX, check_invariants
+from planner.rrtx import RRTX
 from planner.spaces import Euclidean2D, SpaceTime
 
 __all__ = [
@@ -18,5 +19,5 @@ __all__ = [
     "DangerCost",
     "LengthCost",
     "RadialDangerCost",
-    "check_invariants",
+    "CostModel",
 ]

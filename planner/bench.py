@@ -268,7 +268,7 @@ def tick_benchmark(
         if np.any(np.array(compiled) == 0)
         else float("nan"),
         "tick_nodes": int(p.n),
-        "tick_edges": int(np.count_nonzero(p.e_alive[: p.m])),
+        "tick_edges": int(p.snapshot()["edges"].shape[0]),
         "nodes_per_s": float(p.n / grow_s),
     }
 

@@ -31,7 +31,7 @@ import hrdanger as hd
 from hrdanger.costs import COMBINE
 from hrdanger.danger import DEFAULT_DS, DEFAULT_EPS, DEFAULT_N_MAX
 from hrdanger.regions import DEFAULT_HORIZON
-from planner.obstacles import point_segment_distance
+from planner.obstacles import check_poses, point_segment_distance
 
 __all__ = ["CostModel", "LengthCost", "DangerCost", "RadialDangerCost", "gated_pdi"]
 
@@ -137,13 +137,7 @@ class DangerCost:
         self._warm: set[int] = set()  # human buckets whose engine kernels are compiled
 
     def set_humans(self, poses: np.ndarray) -> None:
-        poses = np.asarray(poses, dtype=float)
-        if poses.size == 0:
-            poses = poses.reshape(0, 3)
-        if poses.ndim != 2 or poses.shape[1] != 3:
-            raise ValueError(f"human poses must have shape (H, 3), got {poses.shape}")
-        if not np.all(np.isfinite(poses)):
-            raise ValueError(f"human poses must be finite, got {poses!r}")
+        poses = check_poses(poses)
         self._poses = poses
         self._gates = []
         if poses.shape[0]:

@@ -25,6 +25,7 @@ __all__ = [
     "human_pair_hits",
     "point_segment_distance",
     "human_rect_vertices",
+    "check_poses",
 ]
 
 
@@ -180,6 +181,19 @@ class HumanRect(Polygon):
             raise ValueError(f"HumanRect pose must be 3 finite numbers (x, y, theta), got {pose!r}")
         self.pose = pose
         super().__init__(human_rect_vertices(pose[None], width, depth)[0])
+
+
+def check_poses(poses) -> np.ndarray:
+    """Pedestrian poses (the argument of the ``set_humans`` methods) as a finite ``(H, 3)``
+    float array of ``(x, y, theta)`` rows; an empty input is ``(0, 3)``."""
+    poses = np.asarray(poses, dtype=float)
+    if poses.size == 0:
+        poses = poses.reshape(0, 3)
+    if poses.ndim != 2 or poses.shape[1] != 3:
+        raise ValueError(f"set_humans: poses must have shape (H, 3), got {poses.shape}")
+    if not np.all(np.isfinite(poses)):
+        raise ValueError(f"set_humans: poses must be finite, got {poses!r}")
+    return poses
 
 
 def human_rect_vertices(

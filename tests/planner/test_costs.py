@@ -69,3 +69,18 @@ def test_radial_stand_in_by_hand_and_gated():
 def test_length_cost():
     a, b = _segments(7)
     assert np.all(LengthCost().pdi(a, b) == 0.0) and LengthCost().gates() == []
+
+
+def test_danger_gates_hold_every_future_region():
+    """The gate circles (the region's circle moved with each pose) contain every vertex of
+    the engine's world-frame future region at that pose, float32 cost included."""
+    rng = np.random.default_rng(3)
+    poses = np.c_[rng.uniform(-20, 20, (9, 2)), rng.uniform(-np.pi, np.pi, 9)]
+    for dtype in ("float32", None):
+        cost = DangerCost(hd.StochasticModel(sigma2_v0=0.05), dtype=dtype)
+        cost.set_humans(poses)
+        regions = np.asarray(hd.future_region(cost.model, poses, horizon=cost.horizon))
+        assert len(cost.gates()) == len(poses)
+        for (c, r), poly in zip(cost.gates(), regions):
+            far = np.linalg.norm(poly - c, axis=1).max()
+            assert far < r <= far * (1 + 1e-4) + 1e-3  # holds the region, and not loosely

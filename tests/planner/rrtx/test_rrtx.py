@@ -18,11 +18,14 @@ from planner import (
     DangerCost,
     Disc,
     Euclidean2D,
+    HumanRect,
     Polygon,
     RadialDangerCost,
     SpaceTime,
-    check_invariants,
 )
+from planner.obstacles import segments_in_collision
+from planner.rrtx.humans import human_hit_edges
+from planner.rrtx.invariants import check_invariants
 
 BOUNDS = ((0.0, 10.0), (0.0, 10.0))
 
@@ -147,13 +150,14 @@ def test_rebuild_and_propagation_agree_in_lazy_mode(space):
             p.set_humans(poses, time=0.1 * k)
             p.reduce()
             check_invariants(p)
-            want = dijkstra(p.snapshot())
+            snap = p.snapshot()
+            want, lmc = dijkstra(snap), snap["lmc"]
             # the rebuild is exact; propagation is epsilon-consistent along the robot's path
-            assert p.lmc[p.v_bot] >= want[p.v_bot] * (1 - 1e-12)
+            assert lmc[p.v_bot] >= want[p.v_bot] * (1 - 1e-12)
             if p.rebuild_fraction == 0.0:
-                np.testing.assert_array_equal(np.isinf(p.lmc[: p.n]), np.isinf(want))
+                np.testing.assert_array_equal(np.isinf(lmc), np.isinf(want))
                 f = np.isfinite(want)
-                assert np.all(np.abs(p.lmc[: p.n][f] - want[f]) <= 1e-9 * (1 + want[f]))
+                assert np.all(np.abs(lmc[f] - want[f]) <= 1e-9 * (1 + want[f]))
     assert ps["rebuild"].n_rebuilds == 4 and ps["propagate"].n_rebuilds == 0
 
 
@@ -164,13 +168,14 @@ def test_unchanged_costs_are_skipped():
     poses = np.array([[4.0, 4.0, 0.3], [6.0, 7.0, 2.0]])
     p.set_humans(poses, time=0.0)
     p.reduce(drain=True)
-    before = {k: getattr(p, k)[: p.n].copy() for k in ("g", "lmc", "parent")}
+    before = {k: p.snapshot()[k] for k in ("g", "lmc", "parent")}
     n_rebuilds = p.n_rebuilds
     p.set_humans(poses.copy(), time=0.1)
     assert p.n_rebuilds == n_rebuilds
     p.reduce(drain=True)
+    after = p.snapshot()
     for k, v in before.items():
-        np.testing.assert_array_equal(getattr(p, k)[: p.n], v)
+        np.testing.assert_array_equal(after[k], v)
     check_invariants(p, drained=True)
 
 
@@ -182,10 +187,12 @@ def test_rebuild_keeps_the_waiting_chain_and_cut_off_nodes():
     p.update_obstacles(add=[wall])
     assert p.n_rebuilds == 1
     check_invariants(p, drained=True)
-    assert np.all(p.lmc[p.goal_nodes] == 0.0)
-    assert np.all(p.parent[p.goal_nodes[1:]] == p.goal_nodes[:-1])
-    below = p.X[: p.n, 1] < 5.0 - p.robot_radius
-    assert np.all(np.isinf(p.lmc[: p.n][below])) and np.all(p.parent[: p.n][below] == -1)
+    s = p.snapshot()
+    goal_nodes = s["goal_nodes"]
+    assert np.all(s["lmc"][goal_nodes] == 0.0)
+    assert np.all(s["parent"][goal_nodes[1:]] == goal_nodes[:-1])
+    below = s["states"][:, 1] < 5.0 - p.robot_radius
+    assert np.all(np.isinf(s["lmc"][below])) and np.all(s["parent"][below] == -1)
     assert_optimal(p)
 
 
@@ -197,8 +204,9 @@ def test_lazy_mode_keeps_the_robot_node_optimal(space):
     for _ in range(3):
         p.set_humans(np.c_[rng.uniform(2, 8, (4, 2)), rng.uniform(-3, 3, 4)])
         check_invariants(p)
-        want = dijkstra(p.snapshot())[p.v_bot]
-        assert p.lmc[p.v_bot] == pytest.approx(want, rel=1e-9)
+        snap = p.snapshot()
+        want = dijkstra(snap)[p.v_bot]
+        assert snap["lmc"][p.v_bot] == pytest.approx(want, rel=1e-9)
 
 
 def test_static_run_never_raises_the_robot_cost():
@@ -241,7 +249,7 @@ def test_new_target_when_the_robot_node_is_cut_off():
     p.reduce()
     p.move_robot(0.3)  # between two nodes
     old = p.v_bot
-    blocker = Disc(p.X[old, :2], 0.05)
+    blocker = Disc(p.snapshot()["states"][old, :2], 0.05)
     p.update_obstacles(add=[blocker])
     check_invariants(p)
     assert p.v_bot != old and np.isfinite(p.path_cost())
@@ -375,24 +383,30 @@ def test_random_scenes(seed, spacetime, rebuild, ops):
 
 
 def _corruptions():
+    # White-box: each breaks one invariant in the planner's private graph (p._graph).
     def cost(p):
-        e = int(np.flatnonzero(p.e_alive[: p.m] & np.isfinite(p.e_cost[: p.m]))[5])
-        p.e_cost[e] *= 1.01
+        G = p._graph
+        e = int(np.flatnonzero(G.alive[: G.m] & np.isfinite(G.cost[: G.m]))[5])
+        G.cost[e] *= 1.01
 
     def parent(p):
-        v = int(np.flatnonzero(p.parent[: p.n] >= 0)[3])
-        p.children[p.parent[v]].discard(v)
+        G = p._graph
+        v = int(np.flatnonzero(G.parent[: G.n] >= 0)[3])
+        G.children[G.parent[v]].discard(v)
 
     def lmc(p):
-        v = int(np.flatnonzero(p.parent[: p.n] >= 0)[7])
-        p.lmc[v] -= 1.0
+        G = p._graph
+        v = int(np.flatnonzero(G.parent[: G.n] >= 0)[7])
+        G.lmc[v] -= 1.0
 
     def queue(p):
-        p.inq[int(np.flatnonzero(~p.inq[: p.n])[2])] = True
+        G = p._graph
+        G.in_queue[int(np.flatnonzero(~G.in_queue[: G.n])[2])] = True
 
     def neighbours(p):
-        e = int(np.flatnonzero(p.e_orig[: p.m])[4])
-        p.e_alive[e] = False
+        G = p._graph
+        e = int(np.flatnonzero(G.original[: G.m])[4])
+        G.alive[e] = False
 
     return {"cost": cost, "parent": parent, "lmc": lmc, "queue": queue, "neighbours": neighbours}
 
@@ -414,60 +428,48 @@ def test_propagate_descendants(space):
     parent, V_c is empty, and the subtree's out-neighbours and parents are queued with g = inf."""
     p = make(SPACES[space], seed=2, n=300)
     p.reduce(drain=True)
-    kids = np.flatnonzero(p.parent[: p.n] >= 0)
+    G = p._graph  # white-box: the children sets, N+ and V_c are the planner's private state
+    kids = np.flatnonzero(G.parent[: G.n] >= 0)
     sizes = []
     for v in kids[:50]:
         stack, sub = [int(v)], set()
         while stack:
             u = stack.pop()
             sub.add(u)
-            stack += list(p.children[u])
+            stack += list(G.children[u])
         sizes.append((len(sub), int(v), sub))
     _, v, sub = max(sizes)
     assert len(sub) > 3
     nbrs = set()
     for u in sub:
-        nbrs |= set(p.e_head[p._out(u)].tolist())
-        nbrs.add(int(p.parent[u]))
+        nbrs |= set(G.head[G.n_plus(u)].tolist())
+        nbrs.add(int(G.parent[u]))
     nbrs -= sub
     p.verify_orphan(v)
     p.propagate_descendants()
-    assert not p.Vc and not p.orphan[: p.n].any()
+    assert not p._Vc and not G.orphan[: G.n].any()
     for u in sub:
-        assert p.g[u] == np.inf and p.lmc[u] == np.inf and p.parent[u] == -1
-        assert not p.children[u] and not p.inq[u]
+        assert G.g[u] == np.inf and G.lmc[u] == np.inf and G.parent[u] == -1
+        assert not G.children[u] and not G.in_queue[u]
     for u in nbrs:
-        assert p.inq[u] and p.g[u] == np.inf
+        assert G.in_queue[u] and G.g[u] == np.inf
     assert_optimal(p)  # and the queue repairs it all
 
 
 def test_batched_pedestrian_hits_equal_the_obstacle_test():
-    """``_human_hits`` (all edge-pedestrian pairs in one batch) flags exactly the live edges
-    that ``segments_in_collision`` finds against the pedestrian rectangles."""
-    from planner.obstacles import segments_in_collision
-
+    """``human_hit_edges`` (the edge-pedestrian pairs whose boxes overlap, in one batch) flags
+    exactly the live edges that ``segments_in_collision`` finds against the rectangles."""
     p = make(SPACES["spacetime"], seed=8, n=400)
+    G = p._graph
     rng = np.random.default_rng(2)
     for k in range(10):
         poses = np.c_[rng.uniform(0, 10, (k % 5 + 1, 2)), rng.uniform(-3, 3, k % 5 + 1)]
         p.set_humans(poses)
-        live = np.flatnonzero(p.e_alive[: p.m])
-        a, b = p._segments(live)
-        want = live[segments_in_collision(a, b, p.humans, p.robot_radius)]
+        humans = [HumanRect(q) for q in poses]
+        live = G.live_edges()
+        a, b = G.segments(live)
+        want = live[segments_in_collision(a, b, humans, p.robot_radius)]
         assert want.size > 0
-        np.testing.assert_array_equal(p._human_hits(), want)
-
-
-def test_danger_gates_hold_every_future_region():
-    """The gate circles (the region's circle moved with each pose) contain every vertex of
-    the engine's world-frame future region at that pose, float32 cost included."""
-    rng = np.random.default_rng(3)
-    poses = np.c_[rng.uniform(-20, 20, (9, 2)), rng.uniform(-np.pi, np.pi, 9)]
-    for dtype in ("float32", None):
-        cost = DangerCost(hd.StochasticModel(sigma2_v0=0.05), dtype=dtype)
-        cost.set_humans(poses)
-        regions = np.asarray(hd.future_region(cost.model, poses, horizon=cost.horizon))
-        assert len(cost.gates()) == len(poses)
-        for (c, r), poly in zip(cost.gates(), regions):
-            far = np.linalg.norm(poly - c, axis=1).max()
-            assert far < r <= far * (1 + 1e-4) + 1e-3  # holds the region, and not loosely
+        np.testing.assert_array_equal(human_hit_edges(G, humans, p.robot_radius), want)
+        # and those are the edges the planner holds blocked by pedestrians
+        np.testing.assert_array_equal(live[G.human_hit[live]], want)
