@@ -19,7 +19,7 @@
 # notebook runs one short simulation of SPEC §10 through the Python API of the `planner`
 # package, plots its metrics, and saves a [rerun](https://rerun.io) recording of it.
 #
-# The scene is the embedded **sidewalk** (`planner.scenes.sidewalk`): a synthetic 7 m x 14 m
+# The scene is the embedded **sidewalk** (`planner.sim.scenes.sidewalk`): a synthetic 7 m x 14 m
 # sidewalk with the furniture of the BIWI Hotel scene (a bench and three 0.2 m poles) and seeded
 # pedestrian streams, so no dataset is needed. Every tick (SPEC §10):
 #
@@ -44,10 +44,10 @@ from matplotlib.patches import Circle, Rectangle
 from matplotlib.patches import Polygon as PolygonPatch
 
 import hrdanger as hd
-from planner.metrics import INTIMATE, PERSONAL, rectangle_surface_distance
-from planner.scenes import sidewalk
-from planner.simulation import RunConfig, simulate
-from planner.viewer import DangerField, RerunViewer, closed_rectangles
+from planner.sim.metrics import INTIMATE, PERSONAL, rectangle_surface_distance
+from planner.sim.scenes import sidewalk
+from planner.sim.simulation import RunConfig, simulate
+from planner.sim.viewer import DangerField, RerunViewer, closed_rectangles
 
 plt.rcParams.update({"figure.dpi": 80, "savefig.dpi": 80, "font.size": 10})
 T_START = time.perf_counter()
@@ -223,7 +223,7 @@ plt.show()
 # ## 5. Snapshots: the danger field the planner sees
 #
 # At three moments, the union danger field `1 - prod_h (1 - DI_h)` of the sensed pedestrians
-# (SPEC §5, the SM danger index on a 0.1 m grid, `planner.viewer.DangerField`, as in the rerun
+# (SPEC §5, the SM danger index on a 0.1 m grid, `planner.sim.viewer.DangerField`, as in the rerun
 # recording), their future regions (dashed, `hd.future_region`, 4 s), their rectangles, the
 # robot with its 4 m sensor range and the plan it holds. Unsensed pedestrians are grey. The field
 # is drawn everywhere, but the planner's edge costs use it only inside the regions (SPEC §5): far

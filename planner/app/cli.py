@@ -3,10 +3,11 @@
 - ``hrnav simulate``: one run of SPEC §10; with no arguments the embedded synthetic sidewalk with
   the danger-aware SM cost (no dataset needed). Writes ``trajectory.csv``, ``metrics.json`` and,
   with ``--rerun save``, ``recording.rrd`` into ``--out``, and prints the metrics.
-- ``hrnav experiment``: the many-scenario comparison of SPEC §10 (:mod:`planner.experiment`).
-- ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of ``hrdanger.fit`` and
-  ``hrdanger.evaluate`` (their own options follow the subcommand).
-- ``hrnav bench``: the benchmarks of SPEC §13 (``hrdanger.bench.run`` and ``planner.bench.run``).
+- ``hrnav experiment``: the many-scenario comparison of SPEC §10 (:mod:`planner.app.experiment`).
+- ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the engine's command
+  modules (:data:`ENGINE_COMMANDS`; their own options follow the subcommand).
+- ``hrnav bench``: the benchmarks of SPEC §13 (the engine's ``run`` and
+  :func:`planner.app.bench.run`).
 
 Bad input exits with status 2 and one line ``hrnav <command>: error: <reason>``.
 """
@@ -17,12 +18,24 @@ import argparse
 import importlib
 import json
 import math
-import os
 import re
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+
+from planner.app import bench as planner_bench
+from planner.app import experiment
+from planner.app.jax_cache import setup_jax_cache
+from planner.sim import scenes, simulation, viewer
+
+#: The engine's command modules, imported by name when their command runs (each has
+#: ``main(argv)``; the bench module also ``run()``).
+ENGINE_COMMANDS = {
+    "fit": "hrdanger.fit",
+    "evaluate": "hrdanger.evaluate",
+    "bench": "hrdanger.bench",
+}
 
 
 class CommandError(Exception):
@@ -74,20 +87,6 @@ def _count(text: str) -> int:
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {text!r}")
     return v
-
-
-def setup_jax_cache() -> None:
-    """Persistent XLA compilation cache for the command line (``HRNAV_JAX_CACHE``, default
-    ``~/.cache/hrnav/jax``; ``off`` disables it): the danger kernels compile once per machine
-    instead of once per run."""
-    where = os.environ.get("HRNAV_JAX_CACHE", str(Path.home() / ".cache" / "hrnav" / "jax"))
-    if where.lower() == "off":
-        return
-    import jax
-
-    jax.config.update("jax_compilation_cache_dir", where)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
 class Progress:
@@ -162,8 +161,6 @@ def _add_simulate(sub) -> None:
 
 
 def cmd_simulate(args) -> int:
-    from planner import scenes, simulation, viewer
-
     if args.rerun not in viewer.RERUN_MODES:
         raise CommandError(
             f"--rerun must be one of {', '.join(viewer.RERUN_MODES)}; got {args.rerun!r}"
@@ -236,12 +233,10 @@ def format_metrics(metrics: dict) -> str:
 
 
 def _add_experiment(sub) -> None:
-    from planner import experiment
-
     p = sub.add_parser(
         "experiment",
         help="many crossings, danger-aware (SM, GMR, GMM) vs length-only; tables and figures",
-        description="Run the scenario set of planner.experiment on BIWI Hotel (resumable: "
+        description="Run the scenario set of planner.app.experiment on BIWI Hotel (resumable: "
         "finished runs in the results CSV are skipped), then write the summary and figures.",
     )
     p.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
@@ -262,8 +257,6 @@ def _add_experiment(sub) -> None:
 
 
 def cmd_experiment(args) -> int:
-    from planner import experiment
-
     costs = [c for c in args.costs.split(",") if c]
     bad = [c for c in costs if c not in experiment.COST_LABELS]
     if bad or not costs:
@@ -292,42 +285,41 @@ def cmd_experiment(args) -> int:
 # --- fit, evaluate, bench ----------------------------------------------------------------------
 
 
-def _delegate(module: str, argv: Sequence[str]) -> int:
+def _engine_module(command: str):
+    """The engine's module of ``command`` (:data:`ENGINE_COMMANDS`), imported by name."""
+    module = ENGINE_COMMANDS[command]
     try:
-        mod = importlib.import_module(module)
+        return importlib.import_module(module)
     except ModuleNotFoundError as e:
         if e.name and module.startswith(e.name):
             raise CommandError(f"{module} is not available in this installation") from None
         raise
-    rc = mod.main(list(argv))
+
+
+def _delegate(command: str, argv: Sequence[str]) -> int:
+    rc = _engine_module(command).main(list(argv))
     return int(rc or 0)
 
 
 def cmd_bench(args) -> int:
     merged: dict = {}
-    for module in ("hrdanger.bench", "planner.bench"):
-        try:
-            mod = importlib.import_module(module)
-        except ModuleNotFoundError as e:
-            if e.name and module.startswith(e.name):
-                raise CommandError(f"{module} is not available in this installation") from None
-            raise
-        print(f"bench: running {module} ...", file=sys.stderr, flush=True)
-        merged.update(mod.run())
+    engine = _engine_module("bench")
+    for name, run in (
+        (ENGINE_COMMANDS["bench"], engine.run),
+        (planner_bench.__name__, planner_bench.run),
+    ):
+        print(f"bench: running {name} ...", file=sys.stderr, flush=True)
+        merged.update(run())
     # SPEC §13's replay measurement: a BIWI Hotel replay with every pedestrian in range, on a
     # 3,000-node graph (needs the dataset; skipped with a note when it is absent)
-    from planner import scenes
-
     try:
         data = scenes.resolve_data_dir(None)
     except (CommandError, ValueError, FileNotFoundError) as e:
         print(f"bench: Hotel replay ticks skipped ({e})", file=sys.stderr)
     else:
-        from planner.simulation import RunConfig, tick_timing
-
         print("bench: Hotel replay ticks (every pedestrian in range) ...", file=sys.stderr)
-        cfg = RunConfig(t0=640.0, time_limit=6.0)
-        replay = tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=3000)
+        cfg = simulation.RunConfig(t0=640.0, time_limit=6.0)
+        replay = simulation.tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=3000)
         merged.update({f"hotel_replay_{k}": v for k, v in replay.items()})
     print(json.dumps(merged, indent=2, default=float))
     if args.json:
@@ -346,17 +338,18 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     _add_simulate(sub)
     _add_experiment(sub)
-    for name, module, text in (
-        ("fit", "hrdanger.fit", "fit the GMM/GMR and calibrate the SM (writes data/models/)"),
-        ("evaluate", "hrdanger.evaluate", "evaluate the motion models on held-out tracks"),
+    for name, text in (
+        ("fit", "fit the GMM/GMR and calibrate the SM (writes data/models/)"),
+        ("evaluate", "evaluate the motion models on held-out tracks"),
     ):
         p = sub.add_parser(name, help=text, add_help=False, description=text)
-        p.add_argument("args", nargs=argparse.REMAINDER, help=f"options of {module}")
-        p.set_defaults(func=lambda a, m=module: _delegate(m, a.args))
+        p.add_argument("args", nargs=argparse.REMAINDER, help=f"options of {ENGINE_COMMANDS[name]}")
+        p.set_defaults(func=lambda a, c=name: _delegate(c, a.args))
     p = sub.add_parser(
         "bench",
         help="the benchmarks of SPEC §13",
-        description="Run hrdanger.bench.run() and planner.bench.run() and print their figures.",
+        description=f"Run {ENGINE_COMMANDS['bench']}.run() and {planner_bench.__name__}.run() "
+        "and print their figures.",
     )
     p.add_argument("--json", default=None, metavar="FILE", help="also write the figures here")
     p.set_defaults(func=cmd_bench)
@@ -389,12 +382,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv:
         argv = ["simulate"]  # the quick start: `hrnav` alone runs the embedded default
-    delegated = {"fit": "hrdanger.fit", "evaluate": "hrdanger.evaluate"}
-    if argv[0] in delegated:
+    if argv[0] in ("fit", "evaluate"):
         # Those parse their own options (argparse's REMAINDER drops a leading option such as
         # --help or --data-dir, so they are handed over before parsing).
         try:
-            return _delegate(delegated[argv[0]], argv[1:])
+            return _delegate(argv[0], argv[1:])
         except (CommandError, ValueError, FileNotFoundError) as e:
             message = str(e).splitlines()[0] if str(e) else type(e).__name__
             print(f"hrnav {argv[0]}: error: {message}", file=sys.stderr)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner import metrics as m
+from planner.sim import metrics as m
 
 DT = 0.1
 

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from planner import Disc, Polygon
-from planner.bench import main, visibility_optimum
-from planner.scenes_static import HOTEL_BENCH, HOTEL_POLES, hotel_from_map, hotel_obstacles
+from planner.app.bench import main, visibility_optimum
 
 
 def test_visibility_optimum_around_one_disc_by_hand():
@@ -24,18 +23,6 @@ def test_visibility_optimum_around_one_disc_by_hand():
 def test_visibility_optimum_straight_when_free():
     sq = Polygon([(5.0, 5.0), (6.0, 5.0), (6.0, 6.0), (5.0, 6.0)])
     assert visibility_optimum((0, 0), (3, 4), [sq], 0.2) == pytest.approx(5.0, rel=1e-12)
-
-
-def test_hotel_copy_matches_map_xml(biwi_dir):
-    obs = hotel_from_map(biwi_dir / "seq_hotel" / "map.xml")
-    polys = [o for o in obs if isinstance(o, Polygon)]
-    discs = [o for o in obs if isinstance(o, Disc)]
-    assert len(polys) == 1 and len(discs) == 3
-    np.testing.assert_allclose(sorted(map(tuple, polys[0].vertices)), sorted(HOTEL_BENCH), atol=0)
-    for d, (c, r) in zip(discs, HOTEL_POLES):
-        np.testing.assert_allclose(d.center, c, atol=0)
-        assert d.radius == r
-    assert len(hotel_obstacles()) == 4
 
 
 @pytest.mark.slow

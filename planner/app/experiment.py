@@ -34,8 +34,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
-from planner.metrics import METRIC_NAMES
+from planner.app import figures as figs
+from planner.app.jax_cache import setup_jax_cache
+from planner.sim import scenes, simulation
+from planner.sim.metrics import METRIC_NAMES
 
 COST_LABELS = ("length", "danger-sm", "danger-gmr", "danger-gmm")
 SLOW_COSTS = ("danger-gmm",)
@@ -135,6 +139,8 @@ _DATA_DIR = None
 
 def _worker_init(data_dir: str | None) -> None:
     """One JAX thread per worker, the persistent compile cache, the scene loaded once."""
+    # JAX is imported by now, but XLA reads its flags when the backend starts (the first
+    # computation), which comes after this initializer.
     os.environ["XLA_FLAGS"] = (
         os.environ.get("XLA_FLAGS", "")
         + " --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
@@ -143,24 +149,18 @@ def _worker_init(data_dir: str | None) -> None:
         os.environ[var] = "1"
     global _DATA_DIR
     _DATA_DIR = data_dir
-    from planner.cli import setup_jax_cache
-
     setup_jax_cache()
 
 
 def _scene():
     global _SCENE
     if _SCENE is None:
-        from planner import scenes
-
         _SCENE = scenes.biwi_hotel(_DATA_DIR)
     return _SCENE
 
 
 def run_one(job: tuple[Scenario, str, float, int]) -> dict:
     """One run of the experiment: a CSV row (an ``error`` column instead of a crash)."""
-    from planner import simulation
-
     sc, cost, time_limit, n_init = job
     row = {
         "pair": sc.pair,
@@ -235,8 +235,6 @@ def run_experiment(
 
     Returns the rows of ``results.csv`` for the chosen costs.
     """
-    from planner import scenes, simulation
-
     scene = scenes.biwi_hotel(data_dir)  # fails early, in one line, on a bad --data-dir
     data_dir = str(scenes.resolve_data_dir(data_dir))
     for cost in costs:
@@ -289,8 +287,6 @@ def run_experiment(
     summary = summarize(rows, costs)
     (out_dir / "summary.md").write_text(summary)
     if docs_dir is not None and figures:
-        from planner import figures as figs
-
         figs.experiment_figures(scene, rows, Path(docs_dir) / "figures", n_init=n_init)
     print(f"experiment: wrote {results_csv} and {out_dir / 'summary.md'}", file=sys.stderr)
     return rows
@@ -319,8 +315,6 @@ def _value(row: dict, metric: str) -> float:
 
 def mean_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, int]:
     """Mean and half-width of the two-sided Student-t interval of the finite values of ``x``."""
-    from scipy import stats
-
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     n = x.size
@@ -338,8 +332,6 @@ def paired(a: np.ndarray, b: np.ndarray) -> dict:
     Returns the mean difference and its 95 % t interval half-width, the paired t-test p-value
     and the Wilcoxon signed-rank p-value (``nan`` when every difference is 0 or n < 2).
     """
-    from scipy import stats
-
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     ok = np.isfinite(a) & np.isfinite(b)
     d = a[ok] - b[ok]

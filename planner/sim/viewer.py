@@ -1,6 +1,6 @@
 """The rerun viewer of a simulation (SPEC §10, §12 ``--rerun off|save|spawn|serve``).
 
-:class:`RerunViewer` is a simulation observer (:class:`planner.simulation.Observer`). It logs on
+:class:`RerunViewer` is a simulation observer (:class:`planner.sim.simulation.Observer`). It logs on
 the ``sim_time`` timeline (seconds from the start of the run):
 
 - ``world/static/*``: the bench polygons and the poles (static, logged once), start and goal;
@@ -21,10 +21,17 @@ frame, the whole scene in view), the two plots below it, and the time cursor fol
 from __future__ import annotations
 
 import math
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+
+import hrdanger as hd
+from planner.obstacles import human_rect_vertices
 
 RERUN_MODES = ("off", "save", "spawn", "serve")
 APP_ID = "hrnav"
@@ -35,8 +42,6 @@ _ORANGE = (240, 140, 40)
 
 def closed_rectangles(poses: np.ndarray) -> np.ndarray:
     """Pedestrian rectangles as closed strips ``(H, 5, 2)`` (rerun draws no rotated boxes)."""
-    from planner.obstacles import human_rect_vertices
-
     if len(poses) == 0:
         return np.zeros((0, 5, 2))
     v = human_rect_vertices(np.asarray(poses, dtype=float).reshape(-1, 3))
@@ -61,11 +66,6 @@ class DangerField:
     """
 
     def __init__(self, model, bounds, cell: float = 0.1, eps: float = 0.25):
-        import jax
-        import jax.numpy as jnp
-
-        import hrdanger as hd
-
         x0, x1, y0, y1 = bounds
         self.cell = float(cell)
         self.origin = np.array([x0, y0])
@@ -86,8 +86,6 @@ class DangerField:
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         """``(rows, cols)`` danger of humans at ``poses (H, 3)``; rows go along +y."""
-        import jax.numpy as jnp
-
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         h = len(poses)
         if h == 0:
@@ -175,8 +173,6 @@ class RerunViewer:
     def start(self, scene, config, planner, model) -> None:
         import rerun as rr
 
-        import hrdanger as hd
-
         rec = rr.RecordingStream(APP_ID, recording_id=f"{scene.name}-{config.cost}-{config.seed}")
         rec.set_log_time_enabled(False)  # a saved run is deterministic
         bp = blueprint(scene)
@@ -197,8 +193,6 @@ class RerunViewer:
         draw_model = model if model is not None else hd.StochasticModel()
         if self.heatmap_cell > 0:
             self._field = DangerField(draw_model, scene.bounds, cell=self.heatmap_cell)
-        import jax
-
         self._regions = jax.jit(lambda p: hd.future_region(draw_model, p))
 
         # Swap the axes: world y runs across the view and world x down it, as in the BIWI
@@ -317,9 +311,6 @@ def save_screenshot(rrd: str | Path, png: str | Path, t: float | None = None, po
     Needs a Vulkan driver (a software one works: Debian ``mesa-vulkan-drivers`` and
     ``libvulkan1``). The viewer is started with the ``rerun`` executable beside this Python.
     """
-    import sys
-    import time as _time
-
     import rerun.experimental as rx
 
     exe = Path(sys.executable).parent / "rerun"
@@ -331,7 +322,7 @@ def save_screenshot(rrd: str | Path, png: str | Path, t: float | None = None, po
         state = client.get_state()
         end = state.recordings[0].timelines[0].end / 1e9 if state.recordings else 0.0
         client.set_time("sim_time", duration=end if t is None else t, play_state="paused")
-        _time.sleep(2.0)  # let the software rasteriser paint the chunks it fetched
+        time.sleep(2.0)  # let the software rasteriser paint the chunks it fetched
         client.save_screenshot(str(Path(png).resolve()))
     finally:
         client.quit()

@@ -11,6 +11,11 @@ Two scenes:
 Time in a scene is the *scene clock*: seconds since the sequence's first annotated frame (BIWI,
 frames at 25 fps) or since the synthetic streams began. Pedestrian states are held on a 0.1 s grid
 of that clock (the planner's period).
+
+The static Hotel map of the planner benchmark (``HOTEL_BOUNDS``, ``hotel_obstacles``) is here too:
+a hand-written copy of the obstacle coordinates of ``seq_hotel/map.xml`` (world frame, metres),
+the bench quadrilateral (its four lines) and three poles of radius 0.2 m, with
+``hotel_from_map`` reading the same obstacles from a ``map.xml`` for checking.
 """
 
 from __future__ import annotations
@@ -18,10 +23,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from hrdanger.datasets import load_biwi, resample_track
+from planner.obstacles import Disc, Polygon
 
 #: Tick of the simulation and of the pedestrian grid (s), SPEC §10.
 DT = 0.1
@@ -156,8 +165,6 @@ class Scene:
 
     def obstacles(self) -> list:
         """The static obstacles as planner objects (``planner.obstacles.Polygon`` / ``Disc``)."""
-        from planner.obstacles import Disc, Polygon
-
         out: list = [Polygon(p) for p in self.polygons]
         out += [Disc((x, y), r) for x, y, r in np.asarray(self.circles).reshape(-1, 3)]
         return out
@@ -354,8 +361,6 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
     the video. The default run crosses the sidewalk at ``t0 = 378 s``, the busiest moment on its
     line.
     """
-    from hrdanger.datasets import load_biwi, resample_track
-
     path = resolve_data_dir(data_dir)
     seq = load_biwi("hotel", data_dir=path)
     tracks = list(seq.tracks.values())
@@ -406,3 +411,42 @@ def load_scene(name: str, data_dir: str | os.PathLike | None = None, seed: int =
     if name == "biwi-hotel":
         return biwi_hotel(data_dir)
     raise ValueError(f"--scene must be one of {', '.join(SCENE_NAMES)}; got {name!r}")
+
+
+# --- The static Hotel map (a hand copy of seq_hotel/map.xml) ------------------------------------
+
+HOTEL_BOUNDS = ((-3.3, 4.4), (-10.3, 4.3))
+HOTEL_BENCH = ((-0.618, -10.065), (-0.719, -7.755), (-1.306, -7.737), (-1.301, -10.015))
+HOTEL_POLES = (((-0.957, -5.126), 0.2), ((-0.819, -1.760), 0.2), ((-0.857, 1.917), 0.2))
+
+
+def hotel_obstacles() -> list:
+    """The bench polygon and the three pole discs (not yet inflated by the robot radius)."""
+    return [Polygon(HOTEL_BENCH)] + [Disc(c, r) for c, r in HOTEL_POLES]
+
+
+def hotel_from_map(path: str | os.PathLike | None = None) -> list:
+    """Obstacles read from ``map.xml``: each ``<Lines>`` loop as a polygon, each circle a disc.
+
+    ``path`` defaults to ``$HRDANGER_DATA/seq_hotel/map.xml``."""
+    if path is None:
+        root = os.environ.get("HRDANGER_DATA")
+        if not root:
+            raise ValueError("hotel_from_map: no path given and HRDANGER_DATA is not set")
+        path = Path(root) / "seq_hotel" / "map.xml"
+    tree = ET.parse(path)
+    out = []
+    for lines in tree.iter():
+        if lines.tag.endswith("Lines"):
+            pts = [
+                (float(ln.get("x1")), float(ln.get("y1")))
+                for ln in lines
+                if ln.tag.endswith("Line")
+            ]
+            if len(pts) >= 3:
+                out.append(Polygon(pts))
+        elif lines.tag.endswith("Circle"):
+            out.append(
+                Disc((float(lines.get("x")), float(lines.get("y"))), float(lines.get("radius")))
+            )
+    return out

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from planner import scenes
+from planner import Disc, Polygon
+from planner.sim import scenes
 
 
 def test_crowd_state_matches_per_track_lookup():
@@ -107,3 +108,17 @@ def test_biwi_hotel_scene(biwi_dir):
         np.testing.assert_allclose(poses[ids == row[1], :2][0], row[[2, 4]], atol=1e-9)
     assert scene.crowd.t_last == pytest.approx((raw[:, 0].max() - f0) / 25.0, abs=0.05)
     assert scene.world_to_image is not None and scene.reference_image is not None
+
+
+def test_hotel_copy_matches_map_xml(biwi_dir):
+    obs = scenes.hotel_from_map(biwi_dir / "seq_hotel" / "map.xml")
+    polys = [o for o in obs if isinstance(o, Polygon)]
+    discs = [o for o in obs if isinstance(o, Disc)]
+    assert len(polys) == 1 and len(discs) == 3
+    np.testing.assert_allclose(
+        sorted(map(tuple, polys[0].vertices)), sorted(scenes.HOTEL_BENCH), atol=0
+    )
+    for d, (c, r) in zip(discs, scenes.HOTEL_POLES):
+        np.testing.assert_allclose(d.center, c, atol=0)
+        assert d.radius == r
+    assert len(scenes.hotel_obstacles()) == 4

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from planner import experiment as ex
-from planner import figures as figs
-from planner import scenes
+from planner.app import experiment as ex
+from planner.sim import scenes
+from planner.sim.simulation import OUTCOMES
 
 
 @pytest.fixture(scope="module")
@@ -103,53 +103,10 @@ def test_tiny_experiment_is_resumable(tmp_path, biwi_dir):
         figures=False,
     )
     rows = ex.run_experiment(**kw)
-    assert len(rows) == 2 and all(r["outcome"] in ex_outcomes() for r in rows)
+    assert len(rows) == 2 and all(r["outcome"] in OUTCOMES for r in rows)
     with open(out / "results.csv") as f:
         first = list(csv.reader(f))
     ex.run_experiment(**kw)  # everything is done: nothing is run again
     with open(out / "results.csv") as f:
         assert list(csv.reader(f)) == first
     assert "| min_clearance_center |" in (out / "summary.md").read_text()
-
-
-def ex_outcomes():
-    from planner.simulation import OUTCOMES
-
-    return OUTCOMES
-
-
-def test_pick_crossing_rule():
-    rows = [
-        {"pair": 0, "cost": "length", "success": True, "min_clearance_center": 0.9},
-        {"pair": 1, "cost": "length", "success": False, "min_clearance_center": 0.1},
-        {"pair": 2, "cost": "length", "success": True, "min_clearance_center": 0.4},
-        {"pair": 2, "cost": "danger-sm", "success": True, "min_clearance_center": 0.05},
-        {"pair": 3, "cost": "length", "success": True, "min_clearance_center": None},
-    ]
-    # Closest successful length-only run; the danger-aware result plays no part.
-    assert figs.pick_crossing(rows) == 2
-    assert figs.pick_crossing(rows[1:2]) is None
-
-
-def test_figures_render(tmp_path):
-    from planner import simulation as sim
-
-    scene = scenes.sidewalk(seed=0)
-    runs = []
-    for goal in ((3.0, -1.0), (2.0, -1.0)):
-        cfg = sim.RunConfig(start=(3.0, -9.0), goal=goal, cost="length", time_limit=3.0)
-        cfg = cfg.resolve(scene)
-        shots = figs.SnapshotObserver()
-        runs.append(
-            (
-                sim.simulate(
-                    scene, cfg, planner=sim.StraightLinePlanner(cfg.start, cfg.goal), observer=shots
-                ),
-                shots,
-            )
-        )
-    p2 = figs.fig2b(runs[0][0], runs[1][0], tmp_path / "fig2b.png")
-    p3 = figs.fig3(scene, runs[1][1].shots, runs[1][0].config, tmp_path / "fig3.png")
-    assert [s["t"] for s in runs[1][1].shots] == pytest.approx([0.7, 1.5, 2.1])
-    for p in (p2, p3):
-        assert p.stat().st_size > 10_000

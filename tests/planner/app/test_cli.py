@@ -3,14 +3,16 @@
 import csv
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from planner import cli
-from planner.metrics import METRIC_NAMES
+from planner.app import cli
+from planner.sim import scenes
+from planner.sim.metrics import METRIC_NAMES
 
 
 def run_cli(capsys, *argv):
@@ -94,8 +96,6 @@ def read_trajectory(path):
 def test_simulate_biwi_replay_end_to_end(capsys, tmp_path, biwi_dir):
     from rerun.chunk import RrdReader
 
-    from planner import scenes
-
     out = tmp_path / "run"
     argv = ["simulate", "--scene", "biwi-hotel", "--data-dir", str(biwi_dir), "--t0", "30"]
     argv += ["--time-limit", "3", "--nodes", "400", "--cost", "length", "--rerun", "save"]
@@ -118,9 +118,9 @@ def test_simulate_biwi_replay_end_to_end(capsys, tmp_path, biwi_dir):
 @pytest.mark.slow
 def test_default_run_needs_no_arguments_and_no_dataset(tmp_path):
     # The README's quick start, as a user runs it: `hrnav` with no arguments, no HRDANGER_DATA.
-    env = {k: v for k, v in __import__("os").environ.items() if k != "HRDANGER_DATA"}
+    env = {k: v for k, v in os.environ.items() if k != "HRDANGER_DATA"}
     proc = subprocess.run(
-        [sys.executable, "-m", "planner.cli"],
+        [sys.executable, "-m", "planner.app.cli"],
         cwd=tmp_path,
         env=env,
         capture_output=True,

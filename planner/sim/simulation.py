@@ -31,8 +31,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from planner import metrics as metrics_mod
-from planner.scenes import DT, Scene
+import hrdanger as hd
+from planner.costs import DangerCost
+from planner.rrtx import RRTX
+from planner.sim import metrics as metrics_mod
+from planner.sim.scenes import DT, Scene
+from planner.spaces import SpaceTime
 
 SENSOR_RADIUS = 4.0
 V_MAX = 2.0
@@ -154,7 +158,7 @@ class RunResult:
       tick_ms: ``(T,)`` planning time of each tick (ms).
       grow_s: seconds spent growing the initial graph.
       time_no_path: seconds the robot had no path to the goal.
-      metrics: the SPEC §10 metrics (:func:`planner.metrics.compute_metrics`).
+      metrics: the SPEC §10 metrics (:func:`planner.sim.metrics.compute_metrics`).
     """
 
     scene: str
@@ -211,22 +215,12 @@ def load_danger_model(name: str):
     ``gmr`` and ``gmm`` are the fitted models of ``data/models`` (``hrnav fit``); a missing fit is
     a ``ValueError`` that says how to make it.
     """
-    import hrdanger as hd
-
     if name not in MODELS:
         raise ValueError(f"--model must be one of {', '.join(MODELS)}; got {name!r}")
-    loader = getattr(hd, "load_models", None)
-    if loader is None:
-        try:
-            from hrdanger.modelio import load_models as loader
-        except ImportError:
-            loader = None
-    models = {}
-    if loader is not None:
-        try:
-            models = loader()
-        except (FileNotFoundError, KeyError, ValueError, OSError):
-            models = {}  # no fitted models yet: the SM falls back to the paper's parameters
+    try:
+        models = hd.load_models()
+    except (FileNotFoundError, KeyError, ValueError, OSError):
+        models = {}  # no fitted models yet: the SM falls back to the paper's parameters
     if name == "sm":
         return models.get("sm_paper", hd.StochasticModel())
     if name not in models:
@@ -236,10 +230,6 @@ def load_danger_model(name: str):
 
 def make_planner(scene: Scene, config: RunConfig, model=None):
     """RRTX in the space-time of SPEC §8 for ``config`` (resolved), with the run's cost."""
-    from planner.costs import DangerCost
-    from planner.rrtx import RRTX
-    from planner.spaces import SpaceTime
-
     x0, x1, y0, y1 = scene.bounds
     space = SpaceTime(((x0, x1), (y0, y1)), t_max=config.t_max, v_max=config.v_max)
     cost = None if config.cost == "length" else DangerCost(model)
@@ -369,7 +359,7 @@ def simulate(
     """Runs one simulation of SPEC §10 and returns its :class:`RunResult`.
 
     Args:
-      scene: the map and the crowd (:mod:`planner.scenes`).
+      scene: the map and the crowd (:mod:`planner.sim.scenes`).
       config: the run; ``None`` is the scene's default danger-aware SM run.
       planner: a planner with the RRTX interface (``grow``, ``set_humans``, ``reduce``, ``path``,
         ``move_robot``, ``robot``/``snapshot``); by default :func:`make_planner`.

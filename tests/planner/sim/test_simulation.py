@@ -1,15 +1,16 @@
 """The simulation loop of SPEC §10: with a stand-in planner (fast) and with RRTX (end to end)."""
 
 import csv
+import dataclasses
 import json
 import math
 
 import numpy as np
 import pytest
 
-from planner import scenes
-from planner import simulation as sim
-from planner.metrics import METRIC_NAMES
+from planner.sim import scenes
+from planner.sim import simulation as sim
+from planner.sim.metrics import METRIC_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -163,8 +164,6 @@ def test_tick_timing_every_pedestrian_in_range(biwi_dir):
 
 
 def test_rrtx_unreachable_goal_waits_and_reports(sidewalk):
-    import dataclasses
-
     # A closed box of four walls around the goal: no path exists; the robot must wait, not crash.
     gx, gy, h, w = 2.0, 0.0, 1.0, 0.1
     walls = (

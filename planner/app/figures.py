@@ -17,6 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.sim import simulation
+from planner.sim.viewer import closed_rectangles
+
 SNAPSHOT_TIMES = (0.7, 1.5, 2.1)  # s, the instants of the paper's Fig. 3
 
 
@@ -120,8 +123,6 @@ def fig3(scene, shots: list[dict], config, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from planner.viewer import closed_rectangles
-
     n = len(shots)
     fig, axes = plt.subplots(2, n, figsize=(4.2 * n, 7.0), squeeze=False)
     to_px = scene.world_to_image
@@ -182,8 +183,6 @@ def fig3(scene, shots: list[dict], config, path: Path) -> Path:
 
 def experiment_figures(scene, rows: list[dict], fig_dir: Path, n_init: int = 2000) -> list[Path]:
     """Re-runs the picked crossing (length-only and SM) and draws Fig. 2b and Fig. 3."""
-    from planner import simulation
-
     pair = pick_crossing(rows)
     if pair is None:
         return []

@@ -1,4 +1,4 @@
-"""Planner benchmarks (SPEC §13): ``python -m planner.bench [--json FILE] [--quick]``.
+"""Planner benchmarks (SPEC §13): ``python -m planner.app.bench [--json FILE] [--quick]``.
 
 - ``rrtx_vs_ompl_time_ratio``: on the static 2-D Hotel scene, the wall time OMPL's RRT* (Python
   bindings, Python validity callback) needs to reach a path within 0.2% of the optimum, over
@@ -19,11 +19,14 @@ import json
 import sys
 import time
 
+import jax
 import numpy as np
 
+import hrdanger as hd
+from planner.costs import DangerCost
 from planner.obstacles import Disc, points_in_collision, segments_in_collision
 from planner.rrtx import RRTX
-from planner.scenes_static import HOTEL_BOUNDS, hotel_obstacles
+from planner.sim.scenes import HOTEL_BOUNDS, hotel_obstacles
 from planner.spaces import Euclidean2D, SpaceTime
 
 __all__ = ["run", "main", "visibility_optimum", "HOTEL_START", "HOTEL_GOAL"]
@@ -168,11 +171,7 @@ def tick_benchmark(
     """Grow a space-time graph to ``n_nodes`` nodes, then time ``n_ticks`` ticks of 0.1 s:
     pedestrians move, ``set_humans`` re-costs and propagates, lazy ``reduce``, robot moves.
     ``rebuild_fraction`` (default: the planner's) picks how cost changes are propagated."""
-    from planner.costs import DangerCost
-
     if model is None:
-        import hrdanger as hd
-
         model = hd.StochasticModel()
     rng = np.random.default_rng(seed)
     space = SpaceTime(HOTEL_BOUNDS, t_max=30.0)
@@ -213,8 +212,6 @@ def tick_benchmark(
     grow_s = time.perf_counter() - t0
     pos, speed = _walkers(n_humans, rng)
     (_, _), (y0, y1) = HOTEL_BOUNDS
-    import jax
-
     compiles = [0]
 
     def on_event(name, *args, **kwargs):
@@ -325,7 +322,9 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m planner.bench", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m planner.app.bench", description=__doc__.split("\n")[0]
+    )
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--seeds", type=int, default=10, help="seeds of the static comparison")
     ap.add_argument("--time-limit", type=float, default=60.0, help="per planner and seed [s]")

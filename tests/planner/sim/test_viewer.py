@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import scenes, viewer
-from planner import simulation as sim
+import hrdanger as hd
+from planner.sim import scenes, viewer
+from planner.sim import simulation as sim
 
 ENTITIES = {
     "/world/static/obstacles",
@@ -85,8 +86,6 @@ def test_recorded_clearance_is_the_metric_clearance(recorded):
 
 
 def test_danger_field_is_the_union_of_danger_indices():
-    import hrdanger as hd
-
     model = hd.StochasticModel()
     field = viewer.DangerField(model, (-1.0, 3.0, -1.0, 1.0), cell=0.25)
     poses = np.array([[0.0, 0.0, 0.0], [1.0, 0.5, np.pi / 2]])
