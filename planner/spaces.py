@@ -22,6 +22,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from planner.constants import T_MAX, V_MAX
+
 __all__ = ["Euclidean2D", "SpaceTime"]
 
 
@@ -43,7 +45,7 @@ class Euclidean2D:
     dim = 2
     is_spacetime = False
 
-    def __init__(self, bounds: Sequence[Sequence[float]], v_max: float = 2.0):
+    def __init__(self, bounds: Sequence[Sequence[float]], v_max: float = V_MAX):
         self.bounds = _check_bounds(bounds)
         if not (np.isfinite(v_max) and v_max > 0):
             raise ValueError(f"v_max must be > 0, got {v_max!r}")
@@ -128,7 +130,7 @@ class SpaceTime(Euclidean2D):
     is_spacetime = True
     gamma_factor = 1.1
 
-    def __init__(self, bounds, t_max: float = 30.0, v_max: float = 2.0, c_t: float = 1.0):
+    def __init__(self, bounds, t_max: float = T_MAX, v_max: float = V_MAX, c_t: float = 1.0):
         super().__init__(bounds, v_max=v_max)
         if not (np.isfinite(t_max) and t_max > 0):
             raise ValueError(f"t_max must be > 0, got {t_max!r}")

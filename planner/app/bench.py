@@ -23,6 +23,7 @@ import jax
 import numpy as np
 
 import hrdanger as hd
+from planner.constants import ROBOT_RADIUS, T_MAX, TICK
 from planner.costs import DangerCost
 from planner.obstacles import Disc, points_in_collision, segments_in_collision
 from planner.rrtx import RRTX
@@ -33,7 +34,6 @@ __all__ = ["run", "main", "visibility_optimum", "HOTEL_START", "HOTEL_GOAL"]
 
 HOTEL_START = (0.5, -10.0)  # across the whole sidewalk, past the bench and a pole
 HOTEL_GOAL = (-2.0, 4.0)
-ROBOT_RADIUS = 0.2
 TOLERANCE = 0.002  # a path within 0.2% of the optimum
 _OMPL_SEEDED = False
 
@@ -174,7 +174,7 @@ def tick_benchmark(
     if model is None:
         model = hd.StochasticModel()
     rng = np.random.default_rng(seed)
-    space = SpaceTime(HOTEL_BOUNDS, t_max=30.0)
+    space = SpaceTime(HOTEL_BOUNDS, t_max=T_MAX)
     cost = DangerCost(model, dtype=dtype)
     p = RRTX(
         space,
@@ -223,7 +223,7 @@ def tick_benchmark(
     rebuilds0 = 0
     for k in range(n_ticks + warmup):
         compiles[0] = 0
-        pos[:, 1] += 0.1 * speed
+        pos[:, 1] += TICK * speed
         flip = (pos[:, 1] < y0 + 0.5) | (pos[:, 1] > y1 - 0.5)
         speed[flip] *= -1.0
         theta = np.where(speed > 0, np.pi / 2, -np.pi / 2)
@@ -236,7 +236,7 @@ def tick_benchmark(
         # XLA's included, so it can exceed the wall time on an idle machine).
         c = time.process_time()
         t = time.perf_counter()
-        p.set_humans(poses, time=0.1 * k)
+        p.set_humans(poses, time=TICK * k)
         p.reduce(drain=False)
         dt = time.perf_counter() - t
         dc = time.process_time() - c
@@ -246,7 +246,7 @@ def tick_benchmark(
             eng.append(engine[0])
             recosted.append(p.last_recosted)
             compiled.append(compiles[0])
-        p.move_robot(0.1)
+        p.move_robot(TICK)
     times = np.array(times) * 1e3
     cpu = np.array(cpu) * 1e3
     return {

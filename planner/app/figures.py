@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.constants import TICK
 from planner.sim import simulation
+from planner.sim.metrics import INTIMATE, PERSONAL
 from planner.sim.viewer import closed_rectangles
 
 SNAPSHOT_TIMES = (0.7, 1.5, 2.1)  # s, the instants of the paper's Fig. 3
@@ -26,7 +28,7 @@ SNAPSHOT_TIMES = (0.7, 1.5, 2.1)  # s, the instants of the paper's Fig. 3
 class SnapshotObserver:
     """Keeps the tree, the plan and the pedestrians at the ticks nearest to ``times``."""
 
-    def __init__(self, times=SNAPSHOT_TIMES, dt: float = 0.1):
+    def __init__(self, times=SNAPSHOT_TIMES, dt: float = TICK):
         self.ticks = {int(round(t / dt)): t for t in times}
         self.shots: list[dict] = []
 
@@ -96,10 +98,10 @@ def fig2b(length_result, danger_result, path: Path) -> Path:
             continue
         d = np.linalg.norm(res.ped_pose[:, cols[0], :2] - res.xy, axis=1)
         ax.plot(res.t, d, color=color, label=f"{label}: min {np.nanmin(d):.2f} m")
-    ax.axhline(0.45, color="0.5", ls=":", lw=1)
-    ax.axhline(1.2, color="0.5", ls="--", lw=1)
-    ax.text(0.02, 0.47, "intimate 0.45 m", transform=ax.get_yaxis_transform(), fontsize=7)
-    ax.text(0.02, 1.22, "personal 1.2 m", transform=ax.get_yaxis_transform(), fontsize=7)
+    for zone, name, ls in ((INTIMATE, "intimate", ":"), (PERSONAL, "personal", "--")):
+        ax.axhline(zone, color="0.5", ls=ls, lw=1)
+        label = f"{name} {zone:g} m"
+        ax.text(0.02, zone + 0.02, label, transform=ax.get_yaxis_transform(), fontsize=7)
     cfg = length_result.config
     ax.set_title(
         f"Robot-pedestrian distance, pedestrian {ped}; BIWI Hotel t0 = {cfg.t0:.1f} s",

@@ -17,18 +17,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-#: Robot disc radius (m), SPEC §8.
-ROBOT_RADIUS = 0.2
-#: Pedestrian rectangle (m): 0.3 m along the walking direction, 0.5 m shoulder width (SPEC §8, §10).
-PED_LENGTH = 0.3
-PED_WIDTH = 0.5
+from planner.constants import GOAL_TOLERANCE, HUMAN_DEPTH, HUMAN_WIDTH, ROBOT_RADIUS
+
 #: Hall's proxemic zones (centre-to-centre distance, m), SPEC §10.
 INTIMATE = 0.45
 PERSONAL = 1.2
 #: Speed under which the robot counts as not moving (m/s), SPEC §10.
 STOP_SPEED = 0.05
-#: Distance to the goal under which a run has arrived (m), SPEC §10.
-GOAL_TOLERANCE = 0.2
 #: A pedestrian counts as "near the planned path" for side switches within this distance (m).
 SIDE_NEAR = 2.0
 #: Prediction horizon (s) over which a plan that ends early is held at its last point.
@@ -145,8 +140,8 @@ def rectangle_surface_distance(
     points: np.ndarray,
     poses: np.ndarray,
     robot_radius: float = ROBOT_RADIUS,
-    length: float = PED_LENGTH,
-    width: float = PED_WIDTH,
+    length: float = HUMAN_DEPTH,
+    width: float = HUMAN_WIDTH,
 ) -> np.ndarray:
     """Signed surface distance between a robot disc and oriented pedestrian rectangles (m).
 

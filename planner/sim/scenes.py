@@ -30,10 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from hrdanger.datasets import load_biwi, resample_track
+from planner.constants import ROBOT_RADIUS, TICK
 from planner.obstacles import Disc, Polygon
 
-#: Tick of the simulation and of the pedestrian grid (s), SPEC §10.
-DT = 0.1
 #: BIWI videos run at 25 fps; frame numbers count video frames.
 BIWI_FPS = 25.0
 SCENE_NAMES = ("sidewalk", "biwi-hotel")
@@ -61,11 +60,11 @@ class Crowd:
     xy: np.ndarray
     heading: np.ndarray
     velocity: np.ndarray
-    dt: float = DT
+    dt: float = TICK
 
     @staticmethod
     def from_tracks(
-        tracks: list[tuple[int, float, np.ndarray, np.ndarray, np.ndarray]], dt: float = DT
+        tracks: list[tuple[int, float, np.ndarray, np.ndarray, np.ndarray]], dt: float = TICK
     ) -> Crowd:
         """Packs ``(ped_id, t_first, xy (T,2), heading (T,), velocity (T,2))`` tracks.
 
@@ -179,7 +178,9 @@ class Scene:
             & (points[..., 1] <= y1 - margin)
         )
 
-    def check_free(self, point: np.ndarray, name: str, robot_radius: float = 0.2) -> np.ndarray:
+    def check_free(
+        self, point: np.ndarray, name: str, robot_radius: float = ROBOT_RADIUS
+    ) -> np.ndarray:
         """Returns ``point`` as a float array, or raises ``ValueError`` naming ``name``.
 
         A robot disc of ``robot_radius`` centred there must lie inside the map and clear of the
@@ -286,7 +287,7 @@ def synthetic_crowd(
     duration: float = 120.0,
     rate_along: float = 0.25,
     rate_across: float = 0.03,
-    dt: float = DT,
+    dt: float = TICK,
 ) -> Crowd:
     """Pedestrian streams of the embedded sidewalk, deterministic by ``seed``.
 
@@ -368,7 +369,7 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
         raise ValueError(f"--data-dir {str(path)!r}: seq_hotel holds no tracks")
     packed = []
     for tr in tracks:
-        res = resample_track(tr, dt=DT)
+        res = resample_track(tr, dt=TICK)
         # Track and resampled times are on the sequence clock (seconds since the first annotated
         # frame), which is the scene clock.
         packed.append(

@@ -32,16 +32,13 @@ from typing import Any, Protocol
 import numpy as np
 
 import hrdanger as hd
+from planner.constants import GOAL_TOLERANCE, ROBOT_RADIUS, SENSOR_RADIUS, T_MAX, TICK, V_MAX
 from planner.costs import DangerCost
 from planner.rrtx import RRTX
 from planner.sim import metrics as metrics_mod
-from planner.sim.scenes import DT, Scene
+from planner.sim.scenes import Scene
 from planner.spaces import SpaceTime
 
-SENSOR_RADIUS = 4.0
-V_MAX = 2.0
-ROBOT_RADIUS = 0.2
-GOAL_TOLERANCE = 0.2
 COSTS = ("danger", "length")
 MODELS = ("sm", "gmr", "gmm")
 OUTCOMES = ("goal", "collision", "time_limit")
@@ -71,11 +68,11 @@ class RunConfig:
     n_init: int = 2000
     samples_per_tick: int = 5
     sensor_radius: float = SENSOR_RADIUS
-    dt: float = DT
+    dt: float = TICK
     v_max: float = V_MAX
     robot_radius: float = ROBOT_RADIUS
     goal_tolerance: float = GOAL_TOLERANCE
-    t_max: float = 30.0
+    t_max: float = T_MAX
     epsilon: float = 0.05
 
     def resolve(self, scene: Scene) -> RunConfig:

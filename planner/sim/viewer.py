@@ -31,6 +31,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import hrdanger as hd
+from hrdanger.danger import DEFAULT_EPS
+from planner.constants import ROBOT_RADIUS
 from planner.obstacles import human_rect_vertices
 
 RERUN_MODES = ("off", "save", "spawn", "serve")
@@ -65,7 +67,7 @@ class DangerField:
     Humans are padded to a power of two (masked), so a run compiles a few shapes only.
     """
 
-    def __init__(self, model, bounds, cell: float = 0.1, eps: float = 0.25):
+    def __init__(self, model, bounds, cell: float = 0.1, eps: float = DEFAULT_EPS):
         x0, x1, y0, y1 = bounds
         self.cell = float(cell)
         self.origin = np.array([x0, y0])
@@ -287,7 +289,9 @@ class RerunViewer:
         else:
             rec.log("world/path", rr.Clear(recursive=False))
         self._trace.append(state.robot)
-        rec.log("world/robot", rr.Points2D([state.robot], radii=0.2, colors=[(230, 40, 60)]))
+        rec.log(
+            "world/robot", rr.Points2D([state.robot], radii=ROBOT_RADIUS, colors=[(230, 40, 60)])
+        )
         if len(self._trace) > 1:
             rec.log(
                 "world/trajectory",

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from planner.constants import HUMAN_DEPTH, HUMAN_WIDTH
 from planner.sim import metrics as m
 
 DT = 0.1
@@ -96,7 +97,7 @@ def test_pedestrian_turned_sideways_changes_surface_distance():
     assert d == pytest.approx(0.65, abs=1e-12)
 
 
-def brute_rectangle_distance(point, pose, length=m.PED_LENGTH, width=m.PED_WIDTH):
+def brute_rectangle_distance(point, pose, length=HUMAN_DEPTH, width=HUMAN_WIDTH):
     """Distance to a dense sampling of the rectangle's boundary, negative inside."""
     s = np.linspace(-0.5, 0.5, 2001)
     hl, hw = 0.5 * length, 0.5 * width
