@@ -9,7 +9,9 @@
 - ``hrnav bench``: the benchmarks of SPEC §13 (the engine's ``run`` and
   :func:`planner.app.bench.run`).
 
-Bad input exits with status 2 and one line ``hrnav <command>: error: <reason>``.
+Bad input exits with status 2 and one line ``hrnav <command>: error: <reason>``. The library
+names the parameter that was wrong (``cost must be one of ...``); the command line says the
+option that sets it instead (``--cost must be one of ...``, :data:`OPTIONS`).
 """
 
 from __future__ import annotations
@@ -35,6 +37,30 @@ ENGINE_COMMANDS = {
     "fit": "hrdanger.fit",
     "evaluate": "hrdanger.evaluate",
     "bench": "hrdanger.bench",
+}
+
+#: Per command, the option that sets each library parameter: a library error that starts with
+#: the parameter's name is reported with the option's.
+OPTIONS = {
+    "simulate": {
+        "scene": "--scene",
+        "data_dir": "--data-dir",
+        "start": "--start",
+        "goal": "--goal",
+        "t0": "--t0",
+        "time_limit": "--time-limit",
+        "cost": "--cost",
+        "model": "--model",
+        "n_init": "--nodes",
+        "sensor_radius": "--sensor-radius",
+        "mode": "--rerun",
+    },
+    "experiment": {
+        "data_dir": "--data-dir",
+        "n_pairs": "--pairs",
+        "time_limit": "--time-limit",
+        "n_init": "--nodes",
+    },
 }
 
 
@@ -376,6 +402,13 @@ def _join_negative_values(argv: list[str]) -> list[str]:
     return out
 
 
+def option_wording(message: str, command: str) -> str:
+    """``message`` with its leading parameter name replaced by the option of ``command`` that
+    sets it (``time_limit must be ...`` -> ``--time-limit must be ...``), else unchanged."""
+    name, sep, rest = message.partition(" ")
+    return OPTIONS.get(command, {}).get(name, name) + sep + rest
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hrnav`` console script; returns the exit status."""
     parser = build_parser()
@@ -398,7 +431,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.func(args)
     except (CommandError, ValueError, FileNotFoundError) as e:
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
-        print(f"{prog}: error: {message}", file=sys.stderr)
+        print(f"{prog}: error: {option_wording(message, args.command)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)

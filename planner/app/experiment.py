@@ -99,7 +99,9 @@ def draw_scenarios(scene, n_pairs: int = N_PAIRS, seed: int = 0, time_limit: flo
     x0, x1, y0, y1 = scene.bounds
     t_lo, t_hi = scene.crowd.t_first + 5.0, scene.crowd.t_last - time_limit - 5.0
     if t_hi <= t_lo:
-        raise ValueError(f"the {scene.name} sequence is too short for a {time_limit:g} s limit")
+        raise ValueError(
+            f"time_limit {time_limit:g} s is too long for the {scene.name} sequence (5 s margins)"
+        )
     out = []
     for i in range(n_pairs):
         rng = np.random.default_rng([seed, i])

@@ -347,10 +347,10 @@ def resolve_data_dir(data_dir: str | os.PathLike | None) -> Path:
     if data_dir is None:
         data_dir = os.environ.get("HRDANGER_DATA")
         if not data_dir:
-            raise ValueError("--data-dir is needed for biwi-hotel (or set HRDANGER_DATA)")
+            raise ValueError("data_dir is needed for biwi-hotel (or set HRDANGER_DATA); got None")
     path = Path(data_dir)
     if not (path / "seq_hotel" / "obsmat.txt").is_file():
-        raise ValueError(f"--data-dir {str(path)!r} holds no seq_hotel/obsmat.txt (BIWI dataset)")
+        raise ValueError(f"data_dir {str(path)!r} holds no seq_hotel/obsmat.txt (BIWI dataset)")
     return path
 
 
@@ -366,7 +366,7 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
     seq = load_biwi("hotel", data_dir=path)
     tracks = list(seq.tracks.values())
     if not tracks:
-        raise ValueError(f"--data-dir {str(path)!r}: seq_hotel holds no tracks")
+        raise ValueError(f"data_dir {str(path)!r}: seq_hotel holds no tracks")
     packed = []
     for tr in tracks:
         res = resample_track(tr, dt=TICK)
@@ -405,13 +405,13 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
     )
 
 
-def load_scene(name: str, data_dir: str | os.PathLike | None = None, seed: int = 0) -> Scene:
+def load_scene(scene: str, data_dir: str | os.PathLike | None = None, seed: int = 0) -> Scene:
     """A scene by name (``sidewalk`` or ``biwi-hotel``); ``ValueError`` on an unknown name."""
-    if name == "sidewalk":
+    if scene == "sidewalk":
         return sidewalk(seed=seed)
-    if name == "biwi-hotel":
+    if scene == "biwi-hotel":
         return biwi_hotel(data_dir)
-    raise ValueError(f"--scene must be one of {', '.join(SCENE_NAMES)}; got {name!r}")
+    raise ValueError(f"scene must be one of {', '.join(SCENE_NAMES)}; got {scene!r}")
 
 
 # --- The static Hotel map (a hand copy of seq_hotel/map.xml) ------------------------------------
@@ -433,7 +433,7 @@ def hotel_from_map(path: str | os.PathLike | None = None) -> list:
     if path is None:
         root = os.environ.get("HRDANGER_DATA")
         if not root:
-            raise ValueError("hotel_from_map: no path given and HRDANGER_DATA is not set")
+            raise ValueError("path is needed when HRDANGER_DATA is not set; got None")
         path = Path(root) / "seq_hotel" / "map.xml"
     tree = ET.parse(path)
     out = []

@@ -77,32 +77,32 @@ class RunConfig:
 
     def resolve(self, scene: Scene) -> RunConfig:
         """This config with the scene's defaults filled in, checked; ``ValueError`` names the
-        offending option and its value."""
+        offending field and its value."""
         if self.cost not in COSTS:
-            raise ValueError(f"--cost must be one of {', '.join(COSTS)}; got {self.cost!r}")
+            raise ValueError(f"cost must be one of {', '.join(COSTS)}; got {self.cost!r}")
         if self.model not in MODELS:
-            raise ValueError(f"--model must be one of {', '.join(MODELS)}; got {self.model!r}")
+            raise ValueError(f"model must be one of {', '.join(MODELS)}; got {self.model!r}")
         start = scene.check_free(
-            scene.start if self.start is None else self.start, "--start", self.robot_radius
+            scene.start if self.start is None else self.start, "start", self.robot_radius
         )
         goal = scene.check_free(
-            scene.goal if self.goal is None else self.goal, "--goal", self.robot_radius
+            scene.goal if self.goal is None else self.goal, "goal", self.robot_radius
         )
         t0 = scene.t0 if self.t0 is None else float(self.t0)
         lo, hi = scene.crowd.t_first, scene.crowd.t_last
         if not (math.isfinite(t0) and 0.0 <= t0 <= hi):
             raise ValueError(
-                f"--t0 must be a time in [0, {hi:.1f}] s of the {scene.name} sequence; got {t0!r}"
+                f"t0 must be a time in [0, {hi:.1f}] s of the {scene.name} sequence; got {t0!r}"
             )
         del lo
         limit = scene.time_limit if self.time_limit is None else float(self.time_limit)
         if not (math.isfinite(limit) and 0.0 < limit < self.t_max):
             raise ValueError(
-                f"time limit must be in (0, {self.t_max:g}) s (the space-time horizon); "
+                f"time_limit must be in (0, {self.t_max:g}) s (the space-time horizon); "
                 f"got {limit!r}"
             )
         if not (self.sensor_radius > 0):  # inf is allowed: every pedestrian in range
-            raise ValueError(f"--sensor-radius must be > 0; got {self.sensor_radius!r}")
+            raise ValueError(f"sensor_radius must be > 0; got {self.sensor_radius!r}")
         for name in ("n_init", "samples_per_tick"):
             value = getattr(self, name)
             if not (isinstance(value, int | np.integer) and value >= 0):
@@ -206,23 +206,23 @@ class RunResult:
             f.write("\n")
 
 
-def load_danger_model(name: str):
+def load_danger_model(model: str):
     """The motion model of the danger cost: ``sm`` (the paper's parameters), ``gmr``, ``gmm``.
 
     ``gmr`` and ``gmm`` are the fitted models of ``data/models`` (``hrnav fit``); a missing fit is
     a ``ValueError`` that says how to make it.
     """
-    if name not in MODELS:
-        raise ValueError(f"--model must be one of {', '.join(MODELS)}; got {name!r}")
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {', '.join(MODELS)}; got {model!r}")
     try:
         models = hd.load_models()
     except (FileNotFoundError, KeyError, ValueError, OSError):
         models = {}  # no fitted models yet: the SM falls back to the paper's parameters
-    if name == "sm":
+    if model == "sm":
         return models.get("sm_paper", hd.StochasticModel())
-    if name not in models:
-        raise ValueError(f"--model {name} needs the fitted models of data/models: run `hrnav fit`")
-    return models[name]
+    if model not in models:
+        raise ValueError(f"model {model!r} needs the fitted models of data/models: run `hrnav fit`")
+    return models[model]
 
 
 def make_planner(scene: Scene, config: RunConfig, model=None):

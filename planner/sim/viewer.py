@@ -159,9 +159,9 @@ class RerunViewer:
         web_port: int = 9090,
     ):
         if mode not in RERUN_MODES[1:]:
-            raise ValueError(f"--rerun must be one of {', '.join(RERUN_MODES)}; got {mode!r}")
+            raise ValueError(f"mode must be one of {', '.join(RERUN_MODES[1:])}; got {mode!r}")
         if mode == "save" and path is None:
-            raise ValueError("RerunViewer(mode='save') needs a path")
+            raise ValueError("path must be a file for mode 'save'; got None")
         self.mode, self.path = mode, None if path is None else Path(path)
         self.heatmap_cell = heatmap_cell
         self.graph_every = max(1, int(graph_every))

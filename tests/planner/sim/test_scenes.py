@@ -66,23 +66,23 @@ def test_polygon_signed_distance_unit_square():
 def test_check_free_names_the_argument():
     scene = scenes.sidewalk()
     pole = scene.circles[0, :2]
-    with pytest.raises(ValueError, match=r"--start .* inside a static obstacle"):
-        scene.check_free(pole, "--start")
-    with pytest.raises(ValueError, match=r"--goal .* outside the map"):
-        scene.check_free((50.0, 0.0), "--goal")
-    with pytest.raises(ValueError, match="--goal must be two finite numbers"):
-        scene.check_free((np.nan, 0.0), "--goal")
-    np.testing.assert_array_equal(scene.check_free(scene.start, "--start"), scene.start)
-    scene.check_free(scene.goal, "--goal")
+    with pytest.raises(ValueError, match=r"^start .* inside a static obstacle"):
+        scene.check_free(pole, "start")
+    with pytest.raises(ValueError, match=r"^goal .* outside the map"):
+        scene.check_free((50.0, 0.0), "goal")
+    with pytest.raises(ValueError, match="^goal must be two finite numbers"):
+        scene.check_free((np.nan, 0.0), "goal")
+    np.testing.assert_array_equal(scene.check_free(scene.start, "start"), scene.start)
+    scene.check_free(scene.goal, "goal")
 
 
 def test_load_scene_unknown_name():
-    with pytest.raises(ValueError, match="--scene must be one of"):
+    with pytest.raises(ValueError, match="^scene must be one of"):
         scenes.load_scene("mall")
 
 
 def test_biwi_missing_data_dir(tmp_path):
-    with pytest.raises(ValueError, match="holds no seq_hotel/obsmat.txt"):
+    with pytest.raises(ValueError, match="^data_dir .* holds no seq_hotel/obsmat.txt"):
         scenes.biwi_hotel(tmp_path)
 
 
@@ -93,8 +93,8 @@ def test_biwi_hotel_scene(biwi_dir):
     assert 7.0 < x1 - x0 < 8.5 and 14.0 < y1 - y0 < 15.5  # "about 7 m x 14 m", SPEC §10
     assert len(scene.polygons) == 1 and scene.circles.shape == (3, 3)
     np.testing.assert_allclose(scene.circles[:, 2], 0.2)
-    scene.check_free(scene.start, "--start")
-    scene.check_free(scene.goal, "--goal")
+    scene.check_free(scene.start, "start")
+    scene.check_free(scene.goal, "goal")
     # The replay passes through the annotations: at an annotated frame, a pedestrian's pose is its
     # obsmat row (frame numbers at 25 fps from the first annotated frame).
     raw = np.loadtxt(biwi_dir / "seq_hotel" / "obsmat.txt")

@@ -92,15 +92,15 @@ def test_outputs_written(sidewalk, tmp_path):
 
 
 def test_bad_config(sidewalk):
-    with pytest.raises(ValueError, match="--cost must be one of"):
+    with pytest.raises(ValueError, match="^cost must be one of"):
         sim.RunConfig(cost="fast").resolve(sidewalk)
-    with pytest.raises(ValueError, match="--model must be one of"):
+    with pytest.raises(ValueError, match="^model must be one of"):
         sim.RunConfig(model="lstm").resolve(sidewalk)
-    with pytest.raises(ValueError, match="--t0 must be a time in"):
+    with pytest.raises(ValueError, match="^t0 must be a time in"):
         sim.RunConfig(t0=-3.0).resolve(sidewalk)
-    with pytest.raises(ValueError, match="--start .* inside a static obstacle"):
+    with pytest.raises(ValueError, match="^start .* inside a static obstacle"):
         sim.RunConfig(start=tuple(sidewalk.circles[1, :2])).resolve(sidewalk)
-    with pytest.raises(ValueError, match="time limit"):
+    with pytest.raises(ValueError, match="^time_limit"):
         sim.RunConfig(time_limit=math.inf).resolve(sidewalk)
 
 

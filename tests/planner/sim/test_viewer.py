@@ -99,7 +99,7 @@ def test_danger_field_is_the_union_of_danger_indices():
 
 
 def test_bad_mode():
-    with pytest.raises(ValueError, match="--rerun must be one of"):
+    with pytest.raises(ValueError, match="^mode must be one of"):
         viewer.RerunViewer("web")
 
 
