@@ -237,7 +237,7 @@ def run_experiment(
 
     Returns the rows of ``results.csv`` for the chosen costs.
     """
-    scene = scenes.biwi_hotel(data_dir)  # fails early, in one line, on a bad --data-dir
+    scene = scenes.biwi_hotel(data_dir)  # fails early, in one line, on a bad data_dir
     data_dir = str(scenes.resolve_data_dir(data_dir))
     for cost in costs:
         if cost.startswith("danger-") and cost != "danger-sm":
