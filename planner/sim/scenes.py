@@ -11,6 +11,11 @@ Two scenes:
 Time in a scene is the *scene clock*: seconds since the sequence's first annotated frame (BIWI,
 frames at 25 fps) or since the synthetic streams began. Pedestrian states are held on a 0.1 s grid
 of that clock (the planner's period).
+
+The static Hotel map of the planner benchmark (``HOTEL_BOUNDS``, ``hotel_obstacles``) is here too:
+a hand-written copy of the obstacle coordinates of ``seq_hotel/map.xml`` (world frame, metres),
+the bench quadrilateral (its four lines) and three poles of radius 0.2 m, with
+``hotel_from_map`` reading the same obstacles from a ``map.xml`` for checking.
 """
 
 from __future__ import annotations
@@ -18,13 +23,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-#: Tick of the simulation and of the pedestrian grid (s), SPEC §10.
-DT = 0.1
+from hrdanger.datasets import load_biwi, resample_track
+from planner.constants import ROBOT_RADIUS, TICK
+from planner.obstacles import Disc, Polygon
+
 #: BIWI videos run at 25 fps; frame numbers count video frames.
 BIWI_FPS = 25.0
 SCENE_NAMES = ("sidewalk", "biwi-hotel")
@@ -52,11 +60,11 @@ class Crowd:
     xy: np.ndarray
     heading: np.ndarray
     velocity: np.ndarray
-    dt: float = DT
+    dt: float = TICK
 
     @staticmethod
     def from_tracks(
-        tracks: list[tuple[int, float, np.ndarray, np.ndarray, np.ndarray]], dt: float = DT
+        tracks: list[tuple[int, float, np.ndarray, np.ndarray, np.ndarray]], dt: float = TICK
     ) -> Crowd:
         """Packs ``(ped_id, t_first, xy (T,2), heading (T,), velocity (T,2))`` tracks.
 
@@ -156,8 +164,6 @@ class Scene:
 
     def obstacles(self) -> list:
         """The static obstacles as planner objects (``planner.obstacles.Polygon`` / ``Disc``)."""
-        from planner.obstacles import Disc, Polygon
-
         out: list = [Polygon(p) for p in self.polygons]
         out += [Disc((x, y), r) for x, y, r in np.asarray(self.circles).reshape(-1, 3)]
         return out
@@ -172,7 +178,9 @@ class Scene:
             & (points[..., 1] <= y1 - margin)
         )
 
-    def check_free(self, point: np.ndarray, name: str, robot_radius: float = 0.2) -> np.ndarray:
+    def check_free(
+        self, point: np.ndarray, name: str, robot_radius: float = ROBOT_RADIUS
+    ) -> np.ndarray:
         """Returns ``point`` as a float array, or raises ``ValueError`` naming ``name``.
 
         A robot disc of ``robot_radius`` centred there must lie inside the map and clear of the
@@ -279,7 +287,7 @@ def synthetic_crowd(
     duration: float = 120.0,
     rate_along: float = 0.25,
     rate_across: float = 0.03,
-    dt: float = DT,
+    dt: float = TICK,
 ) -> Crowd:
     """Pedestrian streams of the embedded sidewalk, deterministic by ``seed``.
 
@@ -339,10 +347,10 @@ def resolve_data_dir(data_dir: str | os.PathLike | None) -> Path:
     if data_dir is None:
         data_dir = os.environ.get("HRDANGER_DATA")
         if not data_dir:
-            raise ValueError("--data-dir is needed for biwi-hotel (or set HRDANGER_DATA)")
+            raise ValueError("data_dir is needed for biwi-hotel (or set HRDANGER_DATA); got None")
     path = Path(data_dir)
     if not (path / "seq_hotel" / "obsmat.txt").is_file():
-        raise ValueError(f"--data-dir {str(path)!r} holds no seq_hotel/obsmat.txt (BIWI dataset)")
+        raise ValueError(f"data_dir {str(path)!r} holds no seq_hotel/obsmat.txt (BIWI dataset)")
     return path
 
 
@@ -354,16 +362,14 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
     the video. The default run crosses the sidewalk at ``t0 = 378 s``, the busiest moment on its
     line.
     """
-    from hrdanger.datasets import load_biwi, resample_track
-
     path = resolve_data_dir(data_dir)
     seq = load_biwi("hotel", data_dir=path)
     tracks = list(seq.tracks.values())
     if not tracks:
-        raise ValueError(f"--data-dir {str(path)!r}: seq_hotel holds no tracks")
+        raise ValueError(f"data_dir {str(path)!r}: seq_hotel holds no tracks")
     packed = []
     for tr in tracks:
-        res = resample_track(tr, dt=DT)
+        res = resample_track(tr, dt=TICK)
         # Track and resampled times are on the sequence clock (seconds since the first annotated
         # frame), which is the scene clock.
         packed.append(
@@ -399,10 +405,49 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
     )
 
 
-def load_scene(name: str, data_dir: str | os.PathLike | None = None, seed: int = 0) -> Scene:
+def load_scene(scene: str, data_dir: str | os.PathLike | None = None, seed: int = 0) -> Scene:
     """A scene by name (``sidewalk`` or ``biwi-hotel``); ``ValueError`` on an unknown name."""
-    if name == "sidewalk":
+    if scene == "sidewalk":
         return sidewalk(seed=seed)
-    if name == "biwi-hotel":
+    if scene == "biwi-hotel":
         return biwi_hotel(data_dir)
-    raise ValueError(f"--scene must be one of {', '.join(SCENE_NAMES)}; got {name!r}")
+    raise ValueError(f"scene must be one of {', '.join(SCENE_NAMES)}; got {scene!r}")
+
+
+# --- The static Hotel map (a hand copy of seq_hotel/map.xml) ------------------------------------
+
+HOTEL_BOUNDS = ((-3.3, 4.4), (-10.3, 4.3))
+HOTEL_BENCH = ((-0.618, -10.065), (-0.719, -7.755), (-1.306, -7.737), (-1.301, -10.015))
+HOTEL_POLES = (((-0.957, -5.126), 0.2), ((-0.819, -1.760), 0.2), ((-0.857, 1.917), 0.2))
+
+
+def hotel_obstacles() -> list:
+    """The bench polygon and the three pole discs (not yet inflated by the robot radius)."""
+    return [Polygon(HOTEL_BENCH)] + [Disc(c, r) for c, r in HOTEL_POLES]
+
+
+def hotel_from_map(path: str | os.PathLike | None = None) -> list:
+    """Obstacles read from ``map.xml``: each ``<Lines>`` loop as a polygon, each circle a disc.
+
+    ``path`` defaults to ``$HRDANGER_DATA/seq_hotel/map.xml``."""
+    if path is None:
+        root = os.environ.get("HRDANGER_DATA")
+        if not root:
+            raise ValueError("path is needed when HRDANGER_DATA is not set; got None")
+        path = Path(root) / "seq_hotel" / "map.xml"
+    tree = ET.parse(path)
+    out = []
+    for lines in tree.iter():
+        if lines.tag.endswith("Lines"):
+            pts = [
+                (float(ln.get("x1")), float(ln.get("y1")))
+                for ln in lines
+                if ln.tag.endswith("Line")
+            ]
+            if len(pts) >= 3:
+                out.append(Polygon(pts))
+        elif lines.tag.endswith("Circle"):
+            out.append(
+                Disc((float(lines.get("x")), float(lines.get("y"))), float(lines.get("radius")))
+            )
+    return out

@@ -3,14 +3,16 @@
 import csv
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from planner import cli
-from planner.metrics import METRIC_NAMES
+from planner.app import cli
+from planner.sim import scenes
+from planner.sim.metrics import METRIC_NAMES
 
 
 def run_cli(capsys, *argv):
@@ -51,6 +53,7 @@ def test_help(capsys, argv):
         (["simulate", "--rerun", "web"], "--rerun must be one of off, save, spawn, serve"),
         (["simulate", "--scene", "mall"], "--scene must be one of sidewalk, biwi-hotel"),
         (["simulate", "--t0", "1e6"], "--t0 must be a time in"),
+        (["simulate", "--time-limit", "100"], "--time-limit must be in (0, 30) s"),
         (["simulate", "--data-dir", "x"], "--data-dir is only for --scene biwi-hotel"),
         (["experiment", "--costs", "length,fast"], "--costs must be a subset"),
         (["frobnicate"], "invalid choice"),
@@ -94,8 +97,6 @@ def read_trajectory(path):
 def test_simulate_biwi_replay_end_to_end(capsys, tmp_path, biwi_dir):
     from rerun.chunk import RrdReader
 
-    from planner import scenes
-
     out = tmp_path / "run"
     argv = ["simulate", "--scene", "biwi-hotel", "--data-dir", str(biwi_dir), "--t0", "30"]
     argv += ["--time-limit", "3", "--nodes", "400", "--cost", "length", "--rerun", "save"]
@@ -118,9 +119,9 @@ def test_simulate_biwi_replay_end_to_end(capsys, tmp_path, biwi_dir):
 @pytest.mark.slow
 def test_default_run_needs_no_arguments_and_no_dataset(tmp_path):
     # The README's quick start, as a user runs it: `hrnav` with no arguments, no HRDANGER_DATA.
-    env = {k: v for k, v in __import__("os").environ.items() if k != "HRDANGER_DATA"}
+    env = {k: v for k, v in os.environ.items() if k != "HRDANGER_DATA"}
     proc = subprocess.run(
-        [sys.executable, "-m", "planner.cli"],
+        [sys.executable, "-m", "planner.app.cli"],
         cwd=tmp_path,
         env=env,
         capture_output=True,

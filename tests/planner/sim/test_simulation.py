@@ -1,15 +1,16 @@
 """The simulation loop of SPEC §10: with a stand-in planner (fast) and with RRTX (end to end)."""
 
 import csv
+import dataclasses
 import json
 import math
 
 import numpy as np
 import pytest
 
-from planner import scenes
-from planner import simulation as sim
-from planner.metrics import METRIC_NAMES
+from planner.sim import scenes
+from planner.sim import simulation as sim
+from planner.sim.metrics import METRIC_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -91,15 +92,15 @@ def test_outputs_written(sidewalk, tmp_path):
 
 
 def test_bad_config(sidewalk):
-    with pytest.raises(ValueError, match="--cost must be one of"):
+    with pytest.raises(ValueError, match="^cost must be one of"):
         sim.RunConfig(cost="fast").resolve(sidewalk)
-    with pytest.raises(ValueError, match="--model must be one of"):
+    with pytest.raises(ValueError, match="^model must be one of"):
         sim.RunConfig(model="lstm").resolve(sidewalk)
-    with pytest.raises(ValueError, match="--t0 must be a time in"):
+    with pytest.raises(ValueError, match="^t0 must be a time in"):
         sim.RunConfig(t0=-3.0).resolve(sidewalk)
-    with pytest.raises(ValueError, match="--start .* inside a static obstacle"):
+    with pytest.raises(ValueError, match="^start .* inside a static obstacle"):
         sim.RunConfig(start=tuple(sidewalk.circles[1, :2])).resolve(sidewalk)
-    with pytest.raises(ValueError, match="time limit"):
+    with pytest.raises(ValueError, match="^time_limit"):
         sim.RunConfig(time_limit=math.inf).resolve(sidewalk)
 
 
@@ -163,8 +164,6 @@ def test_tick_timing_every_pedestrian_in_range(biwi_dir):
 
 
 def test_rrtx_unreachable_goal_waits_and_reports(sidewalk):
-    import dataclasses
-
     # A closed box of four walls around the goal: no path exists; the robot must wait, not crash.
     gx, gy, h, w = 2.0, 0.0, 1.0, 0.1
     walls = (

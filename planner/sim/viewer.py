@@ -1,6 +1,6 @@
 """The rerun viewer of a simulation (SPEC §10, §12 ``--rerun off|save|spawn|serve``).
 
-:class:`RerunViewer` is a simulation observer (:class:`planner.simulation.Observer`). It logs on
+:class:`RerunViewer` is a simulation observer (:class:`planner.sim.simulation.Observer`). It logs on
 the ``sim_time`` timeline (seconds from the start of the run):
 
 - ``world/static/*``: the bench polygons and the poles (static, logged once), start and goal;
@@ -21,10 +21,19 @@ frame, the whole scene in view), the two plots below it, and the time cursor fol
 from __future__ import annotations
 
 import math
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+
+import hrdanger as hd
+from hrdanger.danger import DEFAULT_EPS
+from planner.constants import ROBOT_RADIUS
+from planner.obstacles import human_rect_vertices
 
 RERUN_MODES = ("off", "save", "spawn", "serve")
 APP_ID = "hrnav"
@@ -35,8 +44,6 @@ _ORANGE = (240, 140, 40)
 
 def closed_rectangles(poses: np.ndarray) -> np.ndarray:
     """Pedestrian rectangles as closed strips ``(H, 5, 2)`` (rerun draws no rotated boxes)."""
-    from planner.obstacles import human_rect_vertices
-
     if len(poses) == 0:
         return np.zeros((0, 5, 2))
     v = human_rect_vertices(np.asarray(poses, dtype=float).reshape(-1, 3))
@@ -60,12 +67,7 @@ class DangerField:
     Humans are padded to a power of two (masked), so a run compiles a few shapes only.
     """
 
-    def __init__(self, model, bounds, cell: float = 0.1, eps: float = 0.25):
-        import jax
-        import jax.numpy as jnp
-
-        import hrdanger as hd
-
+    def __init__(self, model, bounds, cell: float = 0.1, eps: float = DEFAULT_EPS):
         x0, x1, y0, y1 = bounds
         self.cell = float(cell)
         self.origin = np.array([x0, y0])
@@ -86,8 +88,6 @@ class DangerField:
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         """``(rows, cols)`` danger of humans at ``poses (H, 3)``; rows go along +y."""
-        import jax.numpy as jnp
-
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         h = len(poses)
         if h == 0:
@@ -159,9 +159,9 @@ class RerunViewer:
         web_port: int = 9090,
     ):
         if mode not in RERUN_MODES[1:]:
-            raise ValueError(f"--rerun must be one of {', '.join(RERUN_MODES)}; got {mode!r}")
+            raise ValueError(f"mode must be one of {', '.join(RERUN_MODES[1:])}; got {mode!r}")
         if mode == "save" and path is None:
-            raise ValueError("RerunViewer(mode='save') needs a path")
+            raise ValueError("path must be a file for mode 'save'; got None")
         self.mode, self.path = mode, None if path is None else Path(path)
         self.heatmap_cell = heatmap_cell
         self.graph_every = max(1, int(graph_every))
@@ -174,8 +174,6 @@ class RerunViewer:
     # -- Observer ------------------------------------------------------------------------------
     def start(self, scene, config, planner, model) -> None:
         import rerun as rr
-
-        import hrdanger as hd
 
         rec = rr.RecordingStream(APP_ID, recording_id=f"{scene.name}-{config.cost}-{config.seed}")
         rec.set_log_time_enabled(False)  # a saved run is deterministic
@@ -197,8 +195,6 @@ class RerunViewer:
         draw_model = model if model is not None else hd.StochasticModel()
         if self.heatmap_cell > 0:
             self._field = DangerField(draw_model, scene.bounds, cell=self.heatmap_cell)
-        import jax
-
         self._regions = jax.jit(lambda p: hd.future_region(draw_model, p))
 
         # Swap the axes: world y runs across the view and world x down it, as in the BIWI
@@ -293,7 +289,9 @@ class RerunViewer:
         else:
             rec.log("world/path", rr.Clear(recursive=False))
         self._trace.append(state.robot)
-        rec.log("world/robot", rr.Points2D([state.robot], radii=0.2, colors=[(230, 40, 60)]))
+        rec.log(
+            "world/robot", rr.Points2D([state.robot], radii=ROBOT_RADIUS, colors=[(230, 40, 60)])
+        )
         if len(self._trace) > 1:
             rec.log(
                 "world/trajectory",
@@ -317,9 +315,6 @@ def save_screenshot(rrd: str | Path, png: str | Path, t: float | None = None, po
     Needs a Vulkan driver (a software one works: Debian ``mesa-vulkan-drivers`` and
     ``libvulkan1``). The viewer is started with the ``rerun`` executable beside this Python.
     """
-    import sys
-    import time as _time
-
     import rerun.experimental as rx
 
     exe = Path(sys.executable).parent / "rerun"
@@ -331,7 +326,7 @@ def save_screenshot(rrd: str | Path, png: str | Path, t: float | None = None, po
         state = client.get_state()
         end = state.recordings[0].timelines[0].end / 1e9 if state.recordings else 0.0
         client.set_time("sim_time", duration=end if t is None else t, play_state="paused")
-        _time.sleep(2.0)  # let the software rasteriser paint the chunks it fetched
+        time.sleep(2.0)  # let the software rasteriser paint the chunks it fetched
         client.save_screenshot(str(Path(png).resolve()))
     finally:
         client.quit()

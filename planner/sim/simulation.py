@@ -31,13 +31,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from planner import metrics as metrics_mod
-from planner.scenes import DT, Scene
+import hrdanger as hd
+from planner.constants import GOAL_TOLERANCE, ROBOT_RADIUS, SENSOR_RADIUS, T_MAX, TICK, V_MAX
+from planner.costs import DangerCost
+from planner.rrtx import RRTX
+from planner.sim import metrics as metrics_mod
+from planner.sim.scenes import Scene
+from planner.spaces import SpaceTime
 
-SENSOR_RADIUS = 4.0
-V_MAX = 2.0
-ROBOT_RADIUS = 0.2
-GOAL_TOLERANCE = 0.2
 COSTS = ("danger", "length")
 MODELS = ("sm", "gmr", "gmm")
 OUTCOMES = ("goal", "collision", "time_limit")
@@ -67,41 +68,41 @@ class RunConfig:
     n_init: int = 2000
     samples_per_tick: int = 5
     sensor_radius: float = SENSOR_RADIUS
-    dt: float = DT
+    dt: float = TICK
     v_max: float = V_MAX
     robot_radius: float = ROBOT_RADIUS
     goal_tolerance: float = GOAL_TOLERANCE
-    t_max: float = 30.0
+    t_max: float = T_MAX
     epsilon: float = 0.05
 
     def resolve(self, scene: Scene) -> RunConfig:
         """This config with the scene's defaults filled in, checked; ``ValueError`` names the
-        offending option and its value."""
+        offending field and its value."""
         if self.cost not in COSTS:
-            raise ValueError(f"--cost must be one of {', '.join(COSTS)}; got {self.cost!r}")
+            raise ValueError(f"cost must be one of {', '.join(COSTS)}; got {self.cost!r}")
         if self.model not in MODELS:
-            raise ValueError(f"--model must be one of {', '.join(MODELS)}; got {self.model!r}")
+            raise ValueError(f"model must be one of {', '.join(MODELS)}; got {self.model!r}")
         start = scene.check_free(
-            scene.start if self.start is None else self.start, "--start", self.robot_radius
+            scene.start if self.start is None else self.start, "start", self.robot_radius
         )
         goal = scene.check_free(
-            scene.goal if self.goal is None else self.goal, "--goal", self.robot_radius
+            scene.goal if self.goal is None else self.goal, "goal", self.robot_radius
         )
         t0 = scene.t0 if self.t0 is None else float(self.t0)
         lo, hi = scene.crowd.t_first, scene.crowd.t_last
         if not (math.isfinite(t0) and 0.0 <= t0 <= hi):
             raise ValueError(
-                f"--t0 must be a time in [0, {hi:.1f}] s of the {scene.name} sequence; got {t0!r}"
+                f"t0 must be a time in [0, {hi:.1f}] s of the {scene.name} sequence; got {t0!r}"
             )
         del lo
         limit = scene.time_limit if self.time_limit is None else float(self.time_limit)
         if not (math.isfinite(limit) and 0.0 < limit < self.t_max):
             raise ValueError(
-                f"time limit must be in (0, {self.t_max:g}) s (the space-time horizon); "
+                f"time_limit must be in (0, {self.t_max:g}) s (the space-time horizon); "
                 f"got {limit!r}"
             )
         if not (self.sensor_radius > 0):  # inf is allowed: every pedestrian in range
-            raise ValueError(f"--sensor-radius must be > 0; got {self.sensor_radius!r}")
+            raise ValueError(f"sensor_radius must be > 0; got {self.sensor_radius!r}")
         for name in ("n_init", "samples_per_tick"):
             value = getattr(self, name)
             if not (isinstance(value, int | np.integer) and value >= 0):
@@ -154,7 +155,7 @@ class RunResult:
       tick_ms: ``(T,)`` planning time of each tick (ms).
       grow_s: seconds spent growing the initial graph.
       time_no_path: seconds the robot had no path to the goal.
-      metrics: the SPEC §10 metrics (:func:`planner.metrics.compute_metrics`).
+      metrics: the SPEC §10 metrics (:func:`planner.sim.metrics.compute_metrics`).
     """
 
     scene: str
@@ -205,41 +206,27 @@ class RunResult:
             f.write("\n")
 
 
-def load_danger_model(name: str):
+def load_danger_model(model: str):
     """The motion model of the danger cost: ``sm`` (the paper's parameters), ``gmr``, ``gmm``.
 
     ``gmr`` and ``gmm`` are the fitted models of ``data/models`` (``hrnav fit``); a missing fit is
     a ``ValueError`` that says how to make it.
     """
-    import hrdanger as hd
-
-    if name not in MODELS:
-        raise ValueError(f"--model must be one of {', '.join(MODELS)}; got {name!r}")
-    loader = getattr(hd, "load_models", None)
-    if loader is None:
-        try:
-            from hrdanger.modelio import load_models as loader
-        except ImportError:
-            loader = None
-    models = {}
-    if loader is not None:
-        try:
-            models = loader()
-        except (FileNotFoundError, KeyError, ValueError, OSError):
-            models = {}  # no fitted models yet: the SM falls back to the paper's parameters
-    if name == "sm":
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {', '.join(MODELS)}; got {model!r}")
+    try:
+        models = hd.load_models()
+    except (FileNotFoundError, KeyError, ValueError, OSError):
+        models = {}  # no fitted models yet: the SM falls back to the paper's parameters
+    if model == "sm":
         return models.get("sm_paper", hd.StochasticModel())
-    if name not in models:
-        raise ValueError(f"--model {name} needs the fitted models of data/models: run `hrnav fit`")
-    return models[name]
+    if model not in models:
+        raise ValueError(f"model {model!r} needs the fitted models of data/models: run `hrnav fit`")
+    return models[model]
 
 
 def make_planner(scene: Scene, config: RunConfig, model=None):
     """RRTX in the space-time of SPEC §8 for ``config`` (resolved), with the run's cost."""
-    from planner.costs import DangerCost
-    from planner.rrtx import RRTX
-    from planner.spaces import SpaceTime
-
     x0, x1, y0, y1 = scene.bounds
     space = SpaceTime(((x0, x1), (y0, y1)), t_max=config.t_max, v_max=config.v_max)
     cost = None if config.cost == "length" else DangerCost(model)
@@ -369,7 +356,7 @@ def simulate(
     """Runs one simulation of SPEC §10 and returns its :class:`RunResult`.
 
     Args:
-      scene: the map and the crowd (:mod:`planner.scenes`).
+      scene: the map and the crowd (:mod:`planner.sim.scenes`).
       config: the run; ``None`` is the scene's default danger-aware SM run.
       planner: a planner with the RRTX interface (``grow``, ``set_humans``, ``reduce``, ``path``,
         ``move_robot``, ``robot``/``snapshot``); by default :func:`make_planner`.

@@ -1,4 +1,4 @@
-"""Planner benchmarks (SPEC §13): ``python -m planner.bench [--json FILE] [--quick]``.
+"""Planner benchmarks (SPEC §13): ``python -m planner.app.bench [--json FILE] [--quick]``.
 
 - ``rrtx_vs_ompl_time_ratio``: on the static 2-D Hotel scene, the wall time OMPL's RRT* (Python
   bindings, Python validity callback) needs to reach a path within 0.2% of the optimum, over
@@ -19,18 +19,21 @@ import json
 import sys
 import time
 
+import jax
 import numpy as np
 
+import hrdanger as hd
+from planner.constants import ROBOT_RADIUS, T_MAX, TICK
+from planner.costs import DangerCost
 from planner.obstacles import Disc, points_in_collision, segments_in_collision
 from planner.rrtx import RRTX
-from planner.scenes_static import HOTEL_BOUNDS, hotel_obstacles
+from planner.sim.scenes import HOTEL_BOUNDS, hotel_obstacles
 from planner.spaces import Euclidean2D, SpaceTime
 
 __all__ = ["run", "main", "visibility_optimum", "HOTEL_START", "HOTEL_GOAL"]
 
 HOTEL_START = (0.5, -10.0)  # across the whole sidewalk, past the bench and a pole
 HOTEL_GOAL = (-2.0, 4.0)
-ROBOT_RADIUS = 0.2
 TOLERANCE = 0.002  # a path within 0.2% of the optimum
 _OMPL_SEEDED = False
 
@@ -168,14 +171,10 @@ def tick_benchmark(
     """Grow a space-time graph to ``n_nodes`` nodes, then time ``n_ticks`` ticks of 0.1 s:
     pedestrians move, ``set_humans`` re-costs and propagates, lazy ``reduce``, robot moves.
     ``rebuild_fraction`` (default: the planner's) picks how cost changes are propagated."""
-    from planner.costs import DangerCost
-
     if model is None:
-        import hrdanger as hd
-
         model = hd.StochasticModel()
     rng = np.random.default_rng(seed)
-    space = SpaceTime(HOTEL_BOUNDS, t_max=30.0)
+    space = SpaceTime(HOTEL_BOUNDS, t_max=T_MAX)
     cost = DangerCost(model, dtype=dtype)
     p = RRTX(
         space,
@@ -213,8 +212,6 @@ def tick_benchmark(
     grow_s = time.perf_counter() - t0
     pos, speed = _walkers(n_humans, rng)
     (_, _), (y0, y1) = HOTEL_BOUNDS
-    import jax
-
     compiles = [0]
 
     def on_event(name, *args, **kwargs):
@@ -226,7 +223,7 @@ def tick_benchmark(
     rebuilds0 = 0
     for k in range(n_ticks + warmup):
         compiles[0] = 0
-        pos[:, 1] += 0.1 * speed
+        pos[:, 1] += TICK * speed
         flip = (pos[:, 1] < y0 + 0.5) | (pos[:, 1] > y1 - 0.5)
         speed[flip] *= -1.0
         theta = np.where(speed > 0, np.pi / 2, -np.pi / 2)
@@ -239,7 +236,7 @@ def tick_benchmark(
         # XLA's included, so it can exceed the wall time on an idle machine).
         c = time.process_time()
         t = time.perf_counter()
-        p.set_humans(poses, time=0.1 * k)
+        p.set_humans(poses, time=TICK * k)
         p.reduce(drain=False)
         dt = time.perf_counter() - t
         dc = time.process_time() - c
@@ -249,7 +246,7 @@ def tick_benchmark(
             eng.append(engine[0])
             recosted.append(p.last_recosted)
             compiled.append(compiles[0])
-        p.move_robot(0.1)
+        p.move_robot(TICK)
     times = np.array(times) * 1e3
     cpu = np.array(cpu) * 1e3
     return {
@@ -268,7 +265,7 @@ def tick_benchmark(
         if np.any(np.array(compiled) == 0)
         else float("nan"),
         "tick_nodes": int(p.n),
-        "tick_edges": int(np.count_nonzero(p.e_alive[: p.m])),
+        "tick_edges": int(p.snapshot()["edges"].shape[0]),
         "nodes_per_s": float(p.n / grow_s),
     }
 
@@ -325,7 +322,9 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m planner.bench", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m planner.app.bench", description=__doc__.split("\n")[0]
+    )
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--seeds", type=int, default=10, help="seeds of the static comparison")
     ap.add_argument("--time-limit", type=float, default=60.0, help="per planner and seed [s]")

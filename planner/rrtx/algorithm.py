@@ -1,0 +1,788 @@
+"""RRTX (Otte & Frazzoli, IJRR 35(7), 2016) in the plane and in space-time (SPEC §8).
+
+The module reads like the paper: ``extend`` (Alg 2), ``cull_neighbors`` (Alg 3),
+``rewire_neighbors`` (Alg 4), ``reduce_inconsistency`` (Alg 5), ``find_parent`` (Alg 6),
+``update_obstacles`` (Alg 8), ``propagate_descendants`` (Alg 9), ``verify_orphan`` (Alg 10),
+``remove_obstacle`` (Alg 11), ``add_new_obstacle`` (Alg 12), ``verify_queue`` (Alg 13),
+``update_lmc`` (Alg 14); Alg 1 (the main loop) is ``grow`` plus ``move_robot``.
+
+The graph (nodes, edges, neighbour sets) is a :class:`~planner.rrtx.storage.Graph` the planner
+keeps private and exports through :meth:`RRTX.snapshot`. Python runs the queue logic; edge
+geometry, collision checks and costs are batched, the pedestrians' blocking and re-costing in
+:mod:`planner.rrtx.humans`, the Dijkstra rebuild in :mod:`planner.rrtx.rebuild`.
+
+Choices (see docs/rrtx.md):
+- Culling removes an edge from both of its ends, so ``N+`` and ``N-`` always describe one edge
+  set (the paper removes ``v`` from ``Nr-(u)`` only, which misses edges ``extend`` put in
+  ``N0-(u)``). Culling compares the edge's geometric length with the ball radius, not its current
+  cost, so a running edge blocked for a moment by a pedestrian is not lost for good.
+- ``extend`` stores every near edge that is a feasible move, blocked ones with cost ``inf`` (the
+  paper stores collision-free ones only), so edges come back when a pedestrian walks on.
+- A new node's ``g`` is set to its ``lmc`` right after its first ``rewire_neighbors``.
+- Changes of edge cost (danger moving with the humans) are propagated as obstacle changes: a
+  decreased cost as a removed obstacle (``update_lmc`` of the edge's tail, ``verify_queue``), an
+  increased cost of a parent edge as a new obstacle on it (``verify_orphan`` of the child, then
+  ``propagate_descendants``); increases of non-tree edges need no work.
+- A batch of cost changes touching more than ``rebuild_fraction`` of the live edges (walkers
+  whose future regions cover the graph) instead rebuilds the tree by one SciPy Dijkstra from
+  the root (``_rebuild_tree``): the state a full drain with epsilon = 0 reaches, at C speed.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from planner.constants import ROBOT_RADIUS
+from planner.costs import CostModel, LengthCost, gated_pdi
+from planner.obstacles import (
+    Disc,
+    HumanRect,
+    Polygon,
+    check_poses,
+    points_in_collision,
+    segments_in_collision,
+)
+from planner.rrtx.humans import apply_humans
+from planner.rrtx.rebuild import ShortestPathTree, cull_all
+from planner.rrtx.storage import Graph, index_union
+from planner.spaces import Euclidean2D, SpaceTime
+
+__all__ = ["RRTX"]
+
+INF = math.inf
+#: Default largest ball radius and steering distance ``delta`` (m): in the plane, in space-time.
+DELTA_PLANE = 2.0
+DELTA_SPACETIME = 4.0
+#: Spacing in time of the root copies at the goal (s), as Otte's code.
+WAIT_STEP = 2.0
+
+
+def _static_hits(a: np.ndarray, b: np.ndarray, obstacles, robot_radius: float) -> np.ndarray:
+    """``(E,)`` int32: the number of ``obstacles`` each segment ``[a, b]`` touches."""
+    out = np.zeros(a.shape[0], dtype=np.int32)
+    for ob in obstacles:
+        out += ob.hits(a, b, robot_radius)
+    return out
+
+
+def _near(obstacles: list, x: np.ndarray, reach: float, robot_radius: float) -> list:
+    """The obstacles whose inflated bounding circle comes within ``reach`` of ``x``: the
+    only ones a point at ``x`` or a segment from ``x`` no longer than ``reach`` can touch."""
+    out = []
+    for ob in obstacles:
+        c, rad = ob.bounding_circle()
+        if (c[0] - x[0]) ** 2 + (c[1] - x[1]) ** 2 <= (rad + robot_radius + reach) ** 2:
+            out.append(ob)
+    return out
+
+
+class RRTX:
+    """RRTX rooted at the goal, with the robot's target node ``v_bot``.
+
+    Args:
+      space: ``Euclidean2D`` or ``SpaceTime``.
+      start: the robot's start position ``(x, y)`` (in space-time at ``t = t_max``).
+      goal: the goal position ``(x, y)`` (the root; in space-time at ``t = 0`` plus waiting copies).
+      obstacles: static ``Disc`` / ``Polygon`` obstacles (inflated by ``robot_radius``).
+      cost: ``None`` (length) or a :class:`~planner.costs.CostModel` giving the PDI of segments.
+      epsilon: consistency tolerance of ``reduce_inconsistency`` (0 drains exactly).
+      seed: seed of the sampler.
+      robot_radius: radius of the robot disc (0.2 m, SPEC §8).
+      delta: largest ball radius and steering distance (default: 2 m in 2-D, 4 m in space-time).
+      gamma: ball constant of ``r = min(delta, gamma (log n / n)^(1/D))`` (default: OMPL's).
+      wait_step: spacing in time of the root copies at the goal (space-time; 2 s as Otte).
+      start_bias: probability of sampling the start while it is not in the graph.
+      rebuild_fraction: a batch of cost changes touching more than this fraction of the live
+        edges rebuilds the tree by one Dijkstra from the root (``_rebuild_tree``) instead of
+        propagating the changes node by node (0: always, ``inf``: never).
+
+    Public state besides the settings above: ``robot_state`` (the robot's state ``(D,)``),
+    ``v_bot`` (its target node, -1 until the start is in the graph), ``n`` (the number of
+    nodes) and the counters ``n_rebuilds`` (tree rebuilds), ``last_recosted`` (edges whose PDI
+    the last ``set_humans`` computed) and ``n_samples``. The graph itself is read through
+    :meth:`snapshot`.
+    """
+
+    def __init__(
+        self,
+        space: Euclidean2D | SpaceTime,
+        start: Sequence[float],
+        goal: Sequence[float],
+        obstacles: Iterable[Disc | Polygon] = (),
+        cost: CostModel | None = None,
+        epsilon: float = 0.01,
+        seed: int | None = 0,
+        robot_radius: float = ROBOT_RADIUS,
+        delta: float | None = None,
+        gamma: float | None = None,
+        wait_step: float = WAIT_STEP,
+        start_bias: float = 0.1,
+        rebuild_fraction: float = 0.1,
+    ):
+        self.space = space
+        self._dim = space.dim
+        self._st = bool(space.is_spacetime)
+        if not (np.isfinite(epsilon) and epsilon >= 0):
+            raise ValueError(f"epsilon must be finite and >= 0, got {epsilon!r}")
+        if not (np.isfinite(robot_radius) and robot_radius >= 0):
+            raise ValueError(f"robot_radius must be finite and >= 0, got {robot_radius!r}")
+        self.epsilon = float(epsilon)
+        if not (rebuild_fraction >= 0):  # inf allowed (never rebuild); NaN refused
+            raise ValueError(f"rebuild_fraction must be >= 0, got {rebuild_fraction!r}")
+        self.rebuild_fraction = float(rebuild_fraction)
+        self.n_rebuilds = 0  # tree rebuilds so far (for benchmarks and tests)
+        self.robot_radius = float(robot_radius)
+        default_delta = DELTA_SPACETIME if self._st else DELTA_PLANE
+        self.delta = float(delta if delta is not None else default_delta)
+        if not self.delta > 0:
+            raise ValueError(f"delta must be > 0, got {delta!r}")
+        self.gamma = float(gamma if gamma is not None else space.default_gamma())
+        self.start_bias = float(start_bias)
+        self._rng = np.random.default_rng(seed)
+        self.cost: CostModel = cost if cost is not None else LengthCost()
+        self._obstacles: list = list(obstacles)
+        for ob in self._obstacles:
+            if not isinstance(ob, Disc | Polygon):
+                raise ValueError(f"obstacles must be Disc or Polygon, got {ob!r}")
+        self._humans: list[HumanRect] = []
+
+        q_start = self._check_point("start", start)
+        q_goal = self._check_point("goal", goal)
+        if self._st:
+            self._start_state = np.array([q_start[0], q_start[1], space.t_max])
+            root_state = np.array([q_goal[0], q_goal[1], 0.0])
+            if np.linalg.norm(q_start - q_goal) > space.v_max * space.t_max:
+                raise ValueError(
+                    f"goal {tuple(q_goal)} is farther from start {tuple(q_start)} than "
+                    f"v_max * t_max = {space.v_max * space.t_max} m"
+                )
+        else:
+            self._start_state = q_start.copy()
+            root_state = q_goal.copy()
+
+        self._graph = Graph(self._dim)
+        self._tree = ShortestPathTree()
+        # The queue Q (Alg 10, 13): a heap of (key, version, node), see verify_queue.
+        self._Q: list = []
+        self._n_queued = 0  # nodes in Q (the heap also holds stale entries)
+        self._Vc: set[int] = set()  # the orphans V_c
+
+        # The root, and in space-time its copies at the goal chained by zero-cost waits.
+        G = self._graph
+        self._root = G.add_node(root_state, space.embed(root_state))
+        G.g[self._root] = G.lmc[self._root] = 0.0
+        self._goal_nodes = [self._root]
+        if self._st:
+            t_last = space.t_max - np.linalg.norm(q_start - q_goal) / space.v_max
+            q = root_state[None, :2]  # every wait is the zero-length segment at the goal
+            k = 1
+            while k * wait_step < t_last:
+                x = np.array([q_goal[0], q_goal[1], k * wait_step])
+                c = G.add_node(x, space.embed(x))
+                prev = self._goal_nodes[-1]
+                e = G.add_edges(
+                    np.array([c]),
+                    np.array([prev]),
+                    np.array([0.0]),
+                    np.array([True]),
+                    static_hits=_static_hits(q, q, self._obstacles, self.robot_radius),
+                    human_hit=np.array([False]),  # no pedestrians yet
+                    pdi=np.zeros(1),
+                    waiting=True,
+                )[0]
+                G.g[c] = G.lmc[c] = 0.0
+                G.make_parent(c, prev, e)
+                self._goal_nodes.append(c)
+                k += 1
+
+        self.robot_state = self._start_state.copy()
+        self.v_bot = -1  # the robot's target node; -1 until the start is in the graph
+        self._robot_stuck = False  # no free feasible move to any connected node
+        self.last_recosted = 0  # edges whose PDI the last set_humans recomputed
+        self.n_samples = 0
+
+    @property
+    def n(self) -> int:
+        """The number of nodes in the graph."""
+        return self._graph.n
+
+    # ======================================================================================
+    # Helpers
+    # ======================================================================================
+    def _check_point(self, name: str, p) -> np.ndarray:
+        q = np.asarray(p, dtype=float).reshape(-1)
+        if q.shape != (2,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"{name} must be two finite numbers (x, y), got {p!r}")
+        if not bool(Euclidean2D.in_bounds(self.space, q)):
+            raise ValueError(
+                f"{name} {tuple(q)} is outside the bounds {self.space.bounds.tolist()}"
+            )
+        if points_in_collision(q[None], self._obstacles, self.robot_radius)[0]:
+            raise ValueError(
+                f"{name} {tuple(q)} is inside an obstacle (inflated by robot_radius="
+                f"{self.robot_radius})"
+            )
+        return q
+
+    # ======================================================================================
+    # The queue (Alg 10, 13) with keys (min(g, lmc), g), lazy deletion by version
+    # ======================================================================================
+    def key(self, v: int) -> tuple[float, float]:
+        """The queue key ``(min(g, lmc), g)`` of ``v``, compared lexicographically."""
+        G = self._graph
+        g = float(G.g[v])
+        return (min(g, float(G.lmc[v])), g)
+
+    def verify_queue(self, v: int) -> None:
+        """Alg 13: insert ``v`` into Q, or update its key if it is there."""
+        G = self._graph
+        if not G.in_queue[v]:
+            G.in_queue[v] = True
+            self._n_queued += 1
+        ver = int(G.queue_version[v]) + 1
+        G.queue_version[v] = ver
+        g = float(G.g[v])
+        lmc = float(G.lmc[v])
+        heapq.heappush(self._Q, (lmc if lmc < g else g, g, ver, v))
+        if len(self._Q) > 4 * self._n_queued + 1024:
+            # Lazy deletion leaves stale entries; drop them once they dominate the heap.
+            qver, inq = G.queue_version, G.in_queue
+            self._Q = [q for q in self._Q if inq[q[3]] and q[2] == qver[q[3]]]
+            heapq.heapify(self._Q)
+
+    def _remove_from_queue(self, v: int) -> None:
+        G = self._graph
+        if G.in_queue[v]:
+            G.in_queue[v] = False
+            self._n_queued -= 1
+            G.queue_version[v] += 1
+
+    def verify_orphan(self, v: int) -> None:
+        """Alg 10: take ``v`` out of Q and into the orphan set V_c."""
+        self._remove_from_queue(v)
+        self._Vc.add(v)
+        self._graph.orphan[v] = True
+
+    def _top(self):
+        Q = self._Q
+        G = self._graph
+        while Q:
+            k1, k2, ver, v = Q[0]
+            if G.in_queue[v] and ver == G.queue_version[v]:
+                return (k1, k2), v
+            heapq.heappop(Q)
+        return None, -1
+
+    def _pop(self) -> int:
+        _, v = self._top()
+        heapq.heappop(self._Q)
+        G = self._graph
+        G.in_queue[v] = False
+        self._n_queued -= 1
+        G.queue_version[v] += 1
+        return v
+
+    def _clear_queue(self) -> None:
+        """Q and V_c emptied (every heap entry goes stale)."""
+        G, n = self._graph, self._graph.n
+        self._Q = []
+        G.in_queue[:n] = False
+        G.queue_version[:n] += 1
+        self._n_queued = 0
+        G.orphan[:n] = False
+        self._Vc.clear()
+
+    # ======================================================================================
+    # The algorithms
+    # ======================================================================================
+    def radius(self) -> float:
+        """Ball radius ``r = min(delta, gamma (log n / n)^(1/D))``, n counting the new node."""
+        n = self._graph.n + 1
+        return min(self.delta, self.gamma * (math.log(n) / n) ** (1.0 / self._dim))
+
+    def find_parent(self, lmc_cand: np.ndarray) -> int:
+        """Alg 6 on the candidates ``d(v, u) + lmc(u)`` of the near set (``inf`` where the
+        move is infeasible or blocked): the index of the best, or -1 when none is finite."""
+        if lmc_cand.size == 0:
+            return -1
+        i = int(np.argmin(lmc_cand))
+        return i if lmc_cand[i] < INF else -1
+
+    def extend(self, x: np.ndarray, r: float) -> int:
+        """Alg 2: add ``x`` with the near set of radius ``r`` if it finds a parent; returns
+        the new node's id or -1. All near edges are checked and costed in one batch."""
+        G = self._graph
+        near = G.node_index.query_ball(self.space.embed(x), r)
+        if near.size == 0:
+            return -1
+        U = G.states[near]
+        fwd = self.space.valid_move(x, U)  # x -> u, the new node's out-edges
+        bwd = self.space.valid_move(U, x)  # u -> x, its in-edges
+        keep = fwd | bwd
+        if not np.any(keep):
+            return -1
+        near, U, fwd, bwd = near[keep], U[keep], fwd[keep], bwd[keep]
+        d = self.space.distance(U, x)  # the embedded metric is symmetric
+        a = U[:, :2]
+        b = np.broadcast_to(x[:2], a.shape)
+        reach = float(np.sqrt(np.max(np.sum((a - x[:2]) ** 2, axis=1))))
+        rr = self.robot_radius
+        sblock = _static_hits(a, b, _near(self._obstacles, x, reach, rr), rr)
+        hblock = segments_in_collision(a, b, _near(self._humans, x, reach, rr), rr)
+        pdi = gated_pdi(self.cost, a, b)
+        blocked = (sblock > 0) | hblock
+        cost = np.where(blocked, INF, d * (1.0 + pdi))
+        cand = np.where(fwd, cost + G.lmc[near], INF)
+        i = self.find_parent(cand)
+        if i < 0:
+            return -1
+        v = G.add_node(x, self.space.embed(x))
+        nf = int(np.count_nonzero(fwd))
+        nb = int(np.count_nonzero(bwd))
+        # v -> u: N0+(v), N-(u); u -> v: Nr+(u), N0-(v) (Alg 2 lines 6-8).
+        tails = np.concatenate([np.full(nf, v), near[bwd]])
+        heads = np.concatenate([near[fwd], np.full(nb, v)])
+        orig = np.concatenate([np.ones(nf, bool), np.zeros(nb, bool)])
+        sel = np.concatenate([np.flatnonzero(fwd), np.flatnonzero(bwd)])
+        es = G.add_edges(
+            tails,
+            heads,
+            d[sel],
+            orig,
+            static_hits=sblock[sel],
+            human_hit=hblock[sel],
+            pdi=pdi[sel],
+        )
+        e_par = int(es[int(np.flatnonzero(np.flatnonzero(fwd) == i)[0])])
+        G.lmc[v] = cand[i]
+        G.make_parent(v, int(near[i]), e_par)
+        return v
+
+    def cull_neighbors(self, v: int, r: float) -> None:
+        """Alg 3: drop running out-edges of ``v`` longer than ``r``, except its parent edge.
+        The edge leaves both ends' neighbour sets (see the module docstring)."""
+        G = self._graph
+        if G.max_running[v] <= r:
+            return
+        es = G.n_plus(v)
+        drop = ~G.original[es] & (G.length[es] > r) & (es != G.parent_edge[v])
+        if np.any(drop):
+            G.cull(v, es[~drop], es[drop])
+        else:
+            G.update_max_running(v, es)
+
+    def rewire_neighbors(self, v: int) -> None:
+        """Alg 4: offer ``v`` as parent to its in-neighbours ``N-(v) \\ {p(v)}``."""
+        G = self._graph
+        if not G.g[v] > G.lmc[v] + self.epsilon:
+            return
+        self.cull_neighbors(v, self.radius())
+        es = G.n_minus(v)
+        if es.size == 0:
+            return
+        lmc = G.lmc
+        tails = G.tail[es]
+        cand = G.cost[es] + lmc[v]
+        better = (lmc[tails] > cand) & (tails != G.parent[v])
+        if not np.any(better):
+            return
+        eps = self.epsilon
+        g, inq, make_parent = G.g, G.in_queue, G.make_parent
+        for e, u, c in zip(es[better].tolist(), tails[better].tolist(), cand[better].tolist()):
+            lmc[u] = c
+            make_parent(u, v, e)
+            if g[u] > c + eps or inq[u]:
+                self.verify_queue(u)
+
+    def update_lmc(self, v: int) -> None:
+        """Alg 14: ``lmc(v) = min over u in N+(v) \\ V_c, p(u) != v, of d(v, u) + lmc(u)``.
+        The root keeps ``lmc = 0`` (it is queued with ``g = inf`` as an orphan's neighbour)."""
+        if v == self._root:
+            return
+        self.cull_neighbors(v, self.radius())
+        G = self._graph
+        es = G.n_plus(v)
+        if es.size == 0:
+            return
+        heads = G.head[es]
+        cand = G.cost[es] + G.lmc[heads]
+        cand[G.orphan[heads] | (G.parent[heads] == v)] = INF
+        i = int(np.argmin(cand))
+        # The current parent is a candidate and lmc(v) >= d(v, p) + lmc(p), so this never
+        # raises lmc(v); a node without a finite candidate keeps lmc = inf.
+        if cand[i] < INF:
+            G.make_parent(v, int(heads[i]), int(es[i]))
+            G.lmc[v] = cand[i]
+
+    def reduce_inconsistency(self, drain: bool = False) -> None:
+        """Alg 5: pop Q while it holds work the robot's node depends on (or until empty when
+        ``drain``): a popped node that is more than epsilon inconsistent gets ``update_lmc``
+        and ``rewire_neighbors``; then ``g <- lmc``."""
+        eps = self.epsilon
+        G = self._graph
+        while True:
+            k, top = self._top()
+            if top < 0:
+                return
+            b = self.v_bot
+            if not drain and b >= 0:
+                kb = self.key(b)
+                if not (k < kb or G.lmc[b] != G.g[b] or G.g[b] == INF or G.in_queue[b]):
+                    return
+            v = self._pop()
+            if G.g[v] > G.lmc[v] + eps:
+                self.update_lmc(v)
+                self.rewire_neighbors(v)
+            G.g[v] = G.lmc[v]
+
+    def propagate_descendants(self) -> np.ndarray:
+        """Alg 9: orphan the subtrees of V_c, queue their other neighbours (``N+`` and
+        parents) with ``g = inf``, set ``g = lmc = inf`` in the subtrees and detach them; V_c is
+        then empty. Returns the orphaned nodes."""
+        Vc = self._Vc
+        if not Vc:
+            return np.zeros(0, dtype=np.int64)
+        G = self._graph
+        stack = list(Vc)
+        while stack:
+            v = stack.pop()
+            for c in G.children[v]:
+                if not G.orphan[c]:
+                    G.orphan[c] = True
+                    Vc.add(c)
+                    stack.append(c)
+        orph = np.fromiter(Vc, dtype=np.int64, count=len(Vc))
+        heads = [G.head[G.n_plus(v)] for v in Vc]
+        heads.append(G.parent[orph][G.parent[orph] >= 0])
+        nb = index_union(heads, G.n)
+        nb = nb[~G.orphan[nb]]  # each neighbour queued once, however many orphans share it
+        G.g[nb] = INF
+        for u in nb.tolist():
+            self.verify_queue(u)
+        for v in Vc:
+            self._remove_from_queue(v)
+            G.detach(v)
+            G.children[v].clear()
+        G.g[orph] = INF
+        G.lmc[orph] = INF
+        G.orphan[orph] = False
+        Vc.clear()
+        return orph
+
+    # -- obstacles (Alg 8, 11, 12) ---------------------------------------------------------
+    def _hit_edges(self, ob) -> np.ndarray:
+        G = self._graph
+        c, rad = ob.bounding_circle()
+        es = G.edges_near(c, rad + self.robot_radius)
+        if es.size == 0:
+            return es
+        a, b = G.segments(es)
+        return es[ob.hits(a, b, self.robot_radius)]
+
+    def add_new_obstacle(self, ob) -> None:
+        """Alg 12: block the edges ``ob`` hits (cost inf, length kept); a child whose parent
+        edge is blocked becomes an orphan."""
+        self._obstacles.append(ob)
+        es = self._hit_edges(ob)
+        if es.size == 0:
+            return
+        G = self._graph
+        G.static_hits[es] += 1
+        self._costs_changed(es, G.cost_values(es))
+
+    def remove_obstacle(self, ob) -> None:
+        """Alg 11: edges no longer blocked by any obstacle get their cost back; their tails
+        get ``update_lmc`` and are queued when inconsistent."""
+        for i, o in enumerate(self._obstacles):
+            if o is ob:
+                del self._obstacles[i]
+                break
+        else:
+            raise ValueError(f"remove: {ob!r} is not one of the planner's obstacles")
+        es = self._hit_edges(ob)
+        if es.size == 0:
+            return
+        G = self._graph
+        G.static_hits[es] -= 1
+        self._costs_changed(es, G.cost_values(es))
+
+    def _costs_changed(self, es: np.ndarray, new: np.ndarray) -> None:
+        """Store new costs for edges ``es``: increases of parent edges are handled as Alg 12
+        (verify_orphan, then propagate_descendants), decreases as Alg 11 (update_lmc of the
+        tail, verify_queue). The caller runs ``reduce_inconsistency``.
+
+        Edges whose cost is bit-identical need no work. A batch that changes more than
+        ``rebuild_fraction`` of the live edges (pedestrians whose future regions cover most of
+        the graph) rebuilds the tree at once (``_rebuild_tree``): propagating it node by node
+        would orphan and reconnect most of the tree in Python anyway."""
+        G = self._graph
+        old = G.cost[es]
+        changed = new != old  # inf == inf: a blocked edge that stays blocked is no change
+        if not np.any(changed):
+            return
+        es, old, new = es[changed], old[changed], new[changed]
+        G.cost[es] = new
+        if es.size > self.rebuild_fraction * np.count_nonzero(G.alive[: G.m]):
+            self._rebuild_tree()
+            return
+        # Increases first, with their orphans propagated, so that update_lmc below never
+        # sees a stale lmc of a node whose path just got dearer (it could then raise a
+        # node's lmc above its children's, which no later step repairs).
+        inc = new > old
+        if np.any(inc):
+            ei = es[inc]
+            tails = G.tail[ei]
+            for v in tails[G.parent_edge[tails] == ei].tolist():
+                self.verify_orphan(v)
+            orphaned = self.propagate_descendants()
+        else:
+            orphaned = np.zeros(0, dtype=np.int64)
+        dec = new < old
+        if np.any(dec):
+            # Nodes orphaned just now need no update_lmc: every out-neighbour of theirs is
+            # queued with g = inf and rewires into them when popped (Alg 9, 4).
+            mask = np.zeros(G.n, dtype=bool)
+            mask[G.tail[es[dec]]] = True
+            mask[orphaned] = False
+            for v in np.flatnonzero(mask).tolist():
+                self.update_lmc(v)
+                if G.lmc[v] != G.g[v] or G.in_queue[v]:
+                    self.verify_queue(v)
+
+    def _rebuild_tree(self) -> None:
+        """The shortest-path tree of the current costs (:mod:`planner.rrtx.rebuild`):
+        ``g = lmc =`` the shortest-path cost, parents the Dijkstra predecessors, Q and V_c
+        empty. This is where RRTX's propagation ends after a full drain with epsilon = 0
+        (every invariant holds, exactly consistent), reached in one batch. Then every node's
+        running edges are culled: dropping non-tree edges keeps it a shortest-path tree."""
+        G = self._graph
+        non_tree = self._tree.rebuild(G, self._root)
+        self._clear_queue()
+        self.n_rebuilds += 1
+        r = self.radius()
+        if np.any(G.max_running[: G.n] > r):  # else no running edge can be culled
+            cull_all(G, non_tree, r)
+
+    def update_obstacles(self, add: Iterable = (), remove: Iterable = ()) -> None:
+        """Alg 8: remove vanished obstacles and reduce; add new ones, propagate the orphans,
+        queue the robot's node and reduce; re-target the robot if its node is cut off."""
+        add, remove = list(add), list(remove)
+        for ob in add:
+            if not isinstance(ob, Disc | Polygon):
+                raise ValueError(f"add: obstacles must be Disc or Polygon, got {ob!r}")
+        for ob in remove:
+            self.remove_obstacle(ob)
+        if remove:
+            self.reduce_inconsistency()
+        for ob in add:
+            self.add_new_obstacle(ob)
+        if add:
+            self.propagate_descendants()
+            if self.v_bot >= 0:
+                self.verify_queue(self.v_bot)
+            self.reduce_inconsistency()
+        self._update_robot_target()
+
+    def set_humans(self, poses: np.ndarray, time: float | None = None) -> None:
+        """Pedestrians at ``poses (H, 3)`` (world frame, observed at ``time``): their rectangles
+        become the moving obstacles (blocking all future times until the next call, SPEC §8)
+        and the danger cost's inputs. Every edge whose cost changes (near the old or new
+        rectangles, near the new future regions, or with a nonzero PDI before) is re-costed
+        in one batch (:func:`planner.rrtx.humans.apply_humans`), and the changes are
+        propagated (module docstring)."""
+        poses = check_poses(poses)
+        self._humans = [HumanRect(p) for p in poses]
+        self.cost.set_humans(poses)
+        G = self._graph
+        es, recosted = apply_humans(G, self.cost, self._humans, self.robot_radius)
+        if es.size:
+            self.last_recosted = recosted
+            self._costs_changed(es, G.cost_values(es))
+        self.propagate_descendants()
+        if self.v_bot >= 0:
+            self.verify_queue(self.v_bot)
+        self.reduce_inconsistency()
+        self._update_robot_target()
+
+    # -- the robot ------------------------------------------------------------------------
+    def _robot_edge_ok(self, u: int) -> bool:
+        x = self.robot_state
+        y = self._graph.states[u]
+        if np.array_equal(x, y):
+            return True
+        if not bool(self.space.valid_move(x, y)):
+            return False
+        obs = self._obstacles + self._humans
+        return not bool(segments_in_collision(x[None, :2], y[None, :2], obs, self.robot_radius)[0])
+
+    def _update_robot_target(self) -> None:
+        """A new target when the robot's node is cut off (lmc inf) or its edge is blocked:
+        the node minimising ``d(robot, u) (1 + PDI) + lmc(u)`` over feasible free moves, in a
+        ball of radius ``max(r, d(robot, v_bot))`` doubled up to the whole space (Otte)."""
+        b = self.v_bot
+        if b < 0:
+            return
+        self._robot_stuck = False
+        G = self._graph
+        if G.lmc[b] < INF and self._robot_edge_ok(b):
+            return
+        x = self.robot_state
+        rr = max(self.radius(), float(self.space.distance(x, G.states[b])))
+        lo, hi = self.space.bounds[:, 0], self.space.bounds[:, 1]
+        span = float(np.linalg.norm(hi - lo))
+        if self._st:
+            span += self.space.c_t * self.space.t_max
+        obs = self._obstacles + self._humans
+        while True:
+            near = G.node_index.query_ball(self.space.embed(x), rr)
+            near = near[np.isfinite(G.lmc[near])]
+            near = near[self.space.valid_move(x, G.states[near])]
+            if near.size:
+                U = G.states[near]
+                a = np.repeat(x[None, :2], near.size, axis=0)
+                free = ~segments_in_collision(a, U[:, :2], obs, self.robot_radius)
+                near, U, a = near[free], U[free], a[free]
+            if near.size:
+                d = self.space.distance(x, U)
+                score = d * (1.0 + gated_pdi(self.cost, a, U[:, :2])) + G.lmc[near]
+                self.v_bot = int(near[int(np.argmin(score))])
+                return
+            if rr >= span:
+                # Nothing reachable: the robot waits (path() is empty) and retries later.
+                self._robot_stuck = True
+                return
+            rr *= 2.0
+
+    def move_robot(self, dt: float) -> None:
+        """Advance the robot by ``dt`` seconds along its path (Alg 1's robot update): in
+        space-time by time along each edge (the edge's own speed), in the plane at ``v_max``.
+        A robot without a path stays where it is (in space-time its clock still runs)."""
+        if not (np.isfinite(dt) and dt >= 0):
+            raise ValueError(f"dt must be finite and >= 0, got {dt!r}")
+        G = self._graph
+        b = self.v_bot
+        if b < 0 or not G.lmc[b] < INF or self._robot_stuck:
+            if self._st:
+                self.robot_state[2] = max(0.0, self.robot_state[2] - dt)
+            return
+        rem = dt
+        while rem > 0:
+            b = self.v_bot
+            y = G.states[b]
+            if self._st:
+                span = self.robot_state[2] - y[2]
+                step = rem
+            else:
+                span = float(np.linalg.norm(y - self.robot_state))
+                step = rem * self.space.v_max
+            if step >= span:
+                self.robot_state = y.copy()
+                rem -= span if self._st else span / self.space.v_max
+                if G.parent[b] < 0:
+                    return  # at the root (or a disconnected node): stay
+                self.v_bot = int(G.parent[b])
+            else:
+                s = step / span if span > 0 else 1.0
+                self.robot_state = self.space.interpolate(self.robot_state, y, s)
+                rem = 0.0
+
+    # ======================================================================================
+    # Public loop and inspection
+    # ======================================================================================
+    def _sample(self) -> tuple[np.ndarray | None, bool]:
+        if self.v_bot < 0 and self._rng.random() < self.start_bias:
+            return self._start_state.copy(), True
+        x = self.space.sample(self._rng, self.robot_state, self._graph.states[self._root])
+        return x, False
+
+    def grow(self, n: int) -> int:
+        """Alg 1's sampling loop for ``n`` samples; returns the number of nodes added."""
+        if n < 0:
+            raise ValueError(f"grow: n must be >= 0, got {n!r}")
+        G = self._graph
+        rr = self.robot_radius
+        added = 0
+        for _ in range(int(n)):
+            self.n_samples += 1
+            r = self.radius()
+            x, is_start = self._sample()
+            if x is None:
+                continue
+            j, dj = G.node_index.nearest(self.space.embed(x))
+            if dj <= 1e-9:
+                continue
+            if not is_start and dj > self.delta:
+                x = self.space.steer(x, G.states[j], self.delta)
+            if not bool(self.space.in_bounds(x)):
+                continue
+            obs = _near(self._obstacles, x, 0.0, rr) + _near(self._humans, x, 0.0, rr)
+            if obs and points_in_collision(x[None, :2], obs, rr)[0]:
+                continue
+            v = self.extend(x, r)
+            if v < 0:
+                continue
+            added += 1
+            self.rewire_neighbors(v)
+            G.g[v] = G.lmc[v]
+            if is_start:
+                self.v_bot = v
+            self.reduce_inconsistency()
+        return added
+
+    def reduce(self, drain: bool = False) -> None:
+        """Run ``reduce_inconsistency``: lazily by default (until the robot's node is
+        consistent and nothing cheaper is queued, as in the paper's main loop, which is what a
+        replanning tick needs), or to an empty queue with ``drain=True``."""
+        self.reduce_inconsistency(drain=drain)
+        self._update_robot_target()
+
+    def path(self) -> np.ndarray:
+        """States ``(k, D)`` from the robot along the tree to the root; empty when the robot
+        has no path to the goal."""
+        G = self._graph
+        b = self.v_bot
+        if b < 0 or not G.lmc[b] < INF or self._robot_stuck:
+            return np.zeros((0, self._dim))
+        out = [self.robot_state.copy()]
+        v = b
+        for _ in range(G.n + 1):
+            if not np.array_equal(G.states[v], out[-1]):
+                out.append(G.states[v].copy())
+            if v == self._root:
+                return np.array(out)
+            v = int(G.parent[v])
+            if v < 0:
+                return np.zeros((0, self._dim))
+        raise RuntimeError("path: parent pointers form a cycle")
+
+    def path_cost(self) -> float:
+        """``lmc`` of the robot's node (inf without a path)."""
+        return float(self._graph.lmc[self.v_bot]) if self.v_bot >= 0 else INF
+
+    def snapshot(self) -> dict:
+        """The graph as arrays (copies; OMPL's ``PlannerData``): ``states (n, D)``, ``g``,
+        ``lmc``, ``parent`` (-1 for none), ``edges (m, 2)`` (child-side, parent-side) of every
+        live edge with ``edge_cost`` (inf where blocked), ``edge_length``, ``edge_pdi``,
+        ``root``, ``robot`` (``v_bot``), ``robot_state``, ``in_queue``, ``goal_nodes``."""
+        G = self._graph
+        n = G.n
+        live = G.live_edges()
+        return {
+            "states": G.states[:n].copy(),
+            "g": G.g[:n].copy(),
+            "lmc": G.lmc[:n].copy(),
+            "parent": G.parent[:n].copy(),
+            "edges": np.stack([G.tail[live], G.head[live]], axis=1),
+            "edge_cost": G.cost[live].copy(),
+            "edge_length": G.length[live].copy(),
+            "edge_pdi": G.pdi[live].copy(),
+            "root": self._root,
+            "robot": self.v_bot,
+            "robot_state": self.robot_state.copy(),
+            "in_queue": G.in_queue[:n].copy(),
+            "goal_nodes": np.array(self._goal_nodes),
+        }
