@@ -1,7 +1,8 @@
 """hrdanger: a JAX danger-field engine for robots sharing space with people.
 
 ``import hrdanger as hd``. Models are JAX pytrees; every function works under ``jit``,
-``vmap`` and ``grad`` and accepts leading batch dimensions. See ``SPEC.md`` §12 for the names.
+``vmap`` and ``grad`` and accepts leading batch dimensions. ``docs/method.md`` §12 lists the
+names.
 
 The fitted models ship with the package (:func:`load_models`). What needs a pedestrian dataset
 (the BIWI loader, fitting, evaluation) is the data layer :mod:`hrdanger.datasets`, which the

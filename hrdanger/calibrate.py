@@ -1,11 +1,11 @@
-"""Maximum-likelihood calibration of the linear stochastic model on real tracks (SPEC §6).
+"""Maximum-likelihood calibration of the linear stochastic model on real tracks (method §6).
 
 Data: prediction windows (:func:`hrdanger.datasets.preprocess.prediction_windows`) of people
 walking at the last observation, and their true positions ``(p_ln, p_lt)`` in the human frame
 of the observed pose at horizons ``h`` (0.5 to 4 s by default; every window has every horizon,
 so each horizon has the same weight in the likelihood).
 
-Model. The SM of SPEC §2 says ``p_lt | p_ln ~ N(0, sigma_p^2(p_ln))`` with
+Model. The SM of method §2 says ``p_lt | p_ln ~ N(0, sigma_p^2(p_ln))`` with
 ``sigma_p^2 = dt^4 sigma2_lt (k-1) k (2k-1) / 6 + sigma2_v0 (k dt)^2``, ``k = p_ln / (v_ln dt)``.
 Real lateral offsets are heavy-tailed (people who turn, stop or were annotated badly), and a
 plain Gaussian likelihood fitted to them has a band four times wider than most people need. So
@@ -24,7 +24,7 @@ every horizon already has the same number of points, and it cannot remove the ou
 Why ``sigma2_v0``. With the paper's certain initial state the variance grows like ``t^3``
 (about 0.13 m at 1 s); real people drift sideways from the start because the observed heading
 is off by a few degrees, a lateral velocity that is uncertain at ``t = 0``: the variance term
-``sigma2_v0 t^2`` (SPEC §2 extension) grows linearly in standard deviation, as the data do.
+``sigma2_v0 t^2`` (method §2 extension) grows linearly in standard deviation, as the data do.
 
 Longitudinal speed. Lateral data alone identify only ``sigma2_lt / v_ln^3`` and
 ``sigma2_v0 / v_ln^2``, so ``v_ln`` comes from the longitudinal positions, with the same robust
@@ -32,7 +32,7 @@ likelihood: ``p_ln - v_ln h ~ (1 - pi_ln) N(0, (s_ln h)^2) + pi_ln N(0, kappa_ln
 The joint likelihood of ``(p_ln, p_lt)`` is the product of the two terms.
 
 Points with ``p_ln <= 0`` (the person turned back) carry no lateral likelihood: the SM is not
-defined behind the person (SPEC §2 gives it zero danger there). They are counted and reported,
+defined behind the person (method §2 gives it zero danger there). They are counted and reported,
 and count as misses in the coverage.
 
 The optimiser is optax: Adam on unconstrained parameters (logs and logits), then L-BFGS with a

@@ -24,7 +24,7 @@ def compile_count() -> int:
     """Number of XLA backend compilations in this process since the counter was installed.
 
     The listener is installed on first use. The event also fires on persistent-cache hits
-    (TOOLING.md), so leave the persistent compilation cache off when counting.
+    (JAX 0.10), so leave the persistent compilation cache off when counting.
     """
     global _installed
     if not _installed:

@@ -1,4 +1,4 @@
-"""Danger index (DI) and path danger index (PDI) of SPEC §5, in the human frame.
+"""Danger index (DI) and path danger index (PDI) of method §5, in the human frame.
 
 ``danger_index`` and ``path_danger_index`` dispatch on the model's type:
 
@@ -7,7 +7,7 @@
 - :class:`~hrdanger.models.GMR` / :class:`~hrdanger.models.MixtureGMR` — interval mass of
   ``f_GMR(p_lt | q_ln)`` (eq. DI_GMR), summed over sample points likewise.
 - :class:`~hrdanger.models.GMM` — box mass of the bivariate ``f_GMM`` (eq. DI_GMM with the
-  erratum of SPEC §5) by Gauss-Legendre along ``ln``; PDI is the exact line integral of the
+  erratum of method §5) by Gauss-Legendre along ``ln``; PDI is the exact line integral of the
   density (eq. PDI_GMM), in closed form.
 """
 
@@ -89,7 +89,7 @@ def _check_eps(eps):
 
 
 def danger_index(model: Model, q, eps=DEFAULT_EPS):
-    """Danger index of robot positions ``q`` given in the human frame (SPEC §5).
+    """Danger index of robot positions ``q`` given in the human frame (method §5).
 
     The probability that the human is in the ``eps``-vicinity of ``q``: an interval mass of the
     lateral density for SM and GMR, a box mass of the bivariate density for GMM.
@@ -120,7 +120,7 @@ def _danger_index_jit(model, q, eps):
 # Path danger
 # ---------------------------------------------------------------------------------------------
 def sample_count(length, ds, n_max: int):
-    """``N = 1 + ceil(|b - a| / ds)`` capped at ``n_max`` (SPEC §5 choice)."""
+    """``N = 1 + ceil(|b - a| / ds)`` capped at ``n_max`` (method §5 choice)."""
     n = 1 + jnp.ceil(length / ds)
     return jnp.clip(n, 1, n_max)
 
@@ -182,7 +182,7 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
     Args:
       a_ln, a_lt, b_ln, b_lt: ``(...)`` human-frame end points.
       combine_axis: if given, the per-point danger is first combined over this axis of the batch
-        as a union ``1 - prod (1 - DI)`` (see :func:`hrdanger.costs.union_probability`).
+        as a union ``1 - prod (1 - DI)`` (see :func:`union_probability`).
 
     Returns:
       ``(...)`` path danger (the ``combine_axis`` removed when given).
@@ -194,7 +194,7 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
         di = point_danger(model, a_ln + t * d_ln, a_lt + t * d_lt, eps)
         di = jnp.where(i < n, di, 0.0)
         if combine_axis is not None:
-            di = _union_static(di, combine_axis)
+            di = union_probability(di, combine_axis)
         return total + di
 
     shape = (
@@ -210,8 +210,14 @@ def loop_unroll(model, n_max: int) -> int:
     return min(n_max, 8) if model_kind(model) == "sm" else 1
 
 
-def _union_static(p, axis: int):
-    """``sum_h p_h prod_{h' < h} (1 - p_h')`` along ``axis`` by a static loop (exact for one)."""
+def union_probability(p, axis: int):
+    """``1 - prod_h (1 - p_h)`` along ``axis`` as ``sum_h p_h prod_{h' < h} (1 - p_h')``.
+
+    Every term is non-negative, so small probabilities keep full relative precision and a
+    single human gives back exactly its own ``p``.
+    """
+    # A static Python loop over the (small) human axis: elementwise and fused by XLA, where a
+    # cumprod would lower to a slow windowed reduction.
     p = jnp.moveaxis(p, axis, 0)
     union = p[0]
     survive = 1.0 - p[0]
@@ -259,7 +265,7 @@ def pdi_gmm_line(gmm: GMM, a, b):
 def path_danger_index(
     model: Model, a, b, eps=DEFAULT_EPS, ds=DEFAULT_DS, n_max: int = DEFAULT_N_MAX
 ):
-    """Path danger index of straight segments from ``a`` to ``b`` in the human frame (SPEC §5).
+    """Path danger index of straight segments from ``a`` to ``b`` in the human frame (method §5).
 
     - SM, GMR: ``PDI = sum_{i=1..N} DI(x_i)`` over ``N = 1 + ceil(|b - a| / ds)`` uniformly
       spaced points from ``a`` to ``b``, ``N`` capped at ``n_max`` (paper eq. PDI_lin_sto_model).

@@ -1,4 +1,4 @@
-"""Expectation-maximisation for bivariate GMMs (SPEC §3), jit-compiled end to end.
+"""Expectation-maximisation for bivariate GMMs (method §3), jit-compiled end to end.
 
 The E-step works in the log domain (log-sum-exp responsibilities) with closed-form 2x2
 inverses and determinants; the M-step follows scikit-learn's ``GaussianMixture`` exactly
@@ -58,7 +58,7 @@ def _component_rows(gmm: GMM, x0, x1):
     """``K`` arrays ``(n,)``: ``log w_k + log N(x; mu_k, Sigma_k)`` from coordinate columns.
 
     One row per component in a static loop, closed-form 2x2 algebra written out per entry
-    (3-9x faster than Cholesky solves on the CPU, TOOLING.md): every operation is elementwise
+    (3-9x faster than Cholesky solves on this CPU, measured): every operation is elementwise
     over the points and every reduction runs along them. The ``(n, K)`` layout, with its
     reductions over the short component axis, ran 1.3-2x slower.
     """
@@ -208,7 +208,7 @@ def fit_gmm(
     reg_covar=1e-6,
     init="kmeans",
 ) -> FitResult:
-    """Fit a bivariate GMM by EM (SPEC §3; Calinon 2007).
+    """Fit a bivariate GMM by EM (method §3; Calinon 2007).
 
     Args:
       xi: ``(n, 2)`` observations ``(p_ln, p_lt)``.

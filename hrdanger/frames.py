@@ -1,4 +1,4 @@
-"""World frame <-> human frame (SPEC §1)."""
+"""World frame <-> human frame (method §1)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ def to_human_frame(points, poses):
     """Express world points in the frame of humans at ``poses``.
 
     ``q_ln = cos(theta) (x - x_h) + sin(theta) (y - y_h)``,
-    ``q_lt = -sin(theta) (x - x_h) + cos(theta) (y - y_h)`` (SPEC §1).
+    ``q_lt = -sin(theta) (x - x_h) + cos(theta) (y - y_h)`` (method §1).
 
     Args:
       points: ``(..., 2)`` world positions ``(x, y)``.

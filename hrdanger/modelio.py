@@ -10,7 +10,7 @@ reproduces them.
 ``models.npz`` holds plain arrays: ``sm_paper.<field>`` and ``sm_calibrated.<field>`` for the
 ``StochasticModel`` fields, ``gmm_<C>.weights|means|covs`` for each class ``C`` of
 :data:`CLASS_NAMES`, and ``counts`` (paths per class, same order). The combined
-GMM (SPEC §3) and GMR (SPEC §4) are rebuilt from these by ``hd.combine_gmms`` /
+GMM (method §3) and GMR (method §4) are rebuilt from these by ``hd.combine_gmms`` /
 ``hd.combine_gmrs``, so they can never disagree with the class models.
 """
 
@@ -37,7 +37,7 @@ __all__ = [
     "save_models",
 ]
 
-#: The path classes of SPEC §9, straight, rightward and leftward, in the order of the model
+#: The path classes of method §9, straight, rightward and leftward, in the order of the model
 #: files (and of the labels of :func:`hrdanger.datasets.preprocess.classify_paths`).
 CLASS_NAMES = ("S", "R", "L")
 MODEL_FILES = ("models.npz", "summary.json")

@@ -1,7 +1,7 @@
-"""Human-motion models of the paper as JAX pytrees: SM (SPEC §2), GMM (§3), GMR (§4).
+"""Human-motion models of the paper as JAX pytrees: SM (method §2), GMM (§3), GMR (§4).
 
 Every field is an array leaf, so models pass through ``jit``/``vmap``/``grad`` and can be
-calibrated by gradient descent. Constructors check concrete values (SPEC §11); under a
+calibrated by gradient descent. Constructors check concrete values (method §11); under a
 transform the values are tracers and are not inspected.
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 from jax.scipy.special import logsumexp
 
 from hrdanger.numerics import LOG_2PI, inv_det_2x2, safe_log
-from hrdanger.validation import check_finite, check_last_dim, check_positive, is_concrete
+from hrdanger.validation import check_finite, check_positive, is_concrete
 
 
 def _leaf_ok(x) -> bool:
@@ -25,7 +25,7 @@ def _leaf_ok(x) -> bool:
 
 
 # ---------------------------------------------------------------------------------------------
-# Linear stochastic model (SPEC §2)
+# Linear stochastic model (method §2)
 # ---------------------------------------------------------------------------------------------
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
@@ -33,14 +33,14 @@ class StochasticModel:
     """Linear stochastic model: constant longitudinal speed, random-walk lateral velocity.
 
     ``x_lt(k+1) = A x_lt(k) + G w(k)``, ``A = [[1, dt], [0, 1]]``, ``G = [0, dt]^T``,
-    ``w ~ N(0, sigma2_lt)`` (paper eq. linear_model with the erratum of SPEC §2), and
+    ``w ~ N(0, sigma2_lt)`` (paper eq. linear_model with the erratum of method §2), and
     ``Sigma_lt(0) = diag(0, sigma2_v0)``.
 
     Attributes:
       v_ln: longitudinal walking speed [m/s] (paper: 1.2).
       dt: model time step [s] (paper: 0.1).
       sigma2_lt: variance of the lateral acceleration noise ``w`` (paper: 0.5).
-      var_min: floor of the lateral position variance [m^2] (SPEC §2 choice).
+      var_min: floor of the lateral position variance [m^2] (method §2 choice).
       sigma2_v0: initial lateral-velocity variance [m^2/s^2] (extension; 0 is the paper).
     """
 
@@ -74,7 +74,7 @@ class StochasticModel:
         )
 
     def lateral_variance(self, p_ln):
-        """Lateral position variance at longitudinal position ``p_ln`` (SPEC §2).
+        """Lateral position variance at longitudinal position ``p_ln`` (method §2).
 
         Args:
           p_ln: ``(...)`` longitudinal positions in the human frame [m].
@@ -90,6 +90,12 @@ class StochasticModel:
         """``f_SM(p_lt | p_ln) = N(p_lt; 0, sigma_p^2(p_ln))`` (paper eq. pdf_lat_gauss)."""
         var = self.lateral_variance(p_ln)
         return jnp.exp(-0.5 * p_lt**2 / var) / jnp.sqrt(2.0 * jnp.pi * var)
+
+    def log_pdf(self, p_lt, p_ln):
+        """``log f_SM(p_lt | p_ln)``, the same API as :meth:`GMR.log_pdf` (no underflow in the
+        tails)."""
+        var = self.lateral_variance(p_ln)
+        return -0.5 * (jnp.asarray(p_lt) ** 2 / var + jnp.log(2.0 * jnp.pi * var))
 
     def mean_var(self, p_ln):
         """Mean (0) and variance of the lateral position at ``p_ln``; same API as :class:`GMR`."""
@@ -114,12 +120,12 @@ def covariance_recursion(model: StochasticModel, n_steps: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------
-# Gaussian mixture model (SPEC §3)
+# Gaussian mixture model (method §3)
 # ---------------------------------------------------------------------------------------------
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class GMM:
-    """Bivariate Gaussian mixture ``f_GMM(xi) = sum_k gamma_k N(xi; mu_k, Sigma_k)`` (SPEC §3).
+    """Bivariate Gaussian mixture ``f_GMM(xi) = sum_k gamma_k N(xi; mu_k, Sigma_k)`` (method §3).
 
     Attributes:
       weights: ``(K,)`` priors ``gamma_k`` (non-negative, summing to 1; zeros allowed).
@@ -176,7 +182,7 @@ class GMM:
 
 
 def combine_gmms(gmms: Sequence[GMM], counts) -> GMM:
-    """All class components in one GMM (paper eq. GMM_all_three, SPEC §3).
+    """All class components in one GMM (paper eq. GMM_all_three, method §3).
 
     ``gamma_i = eta(i) n_c(i) / n``: each component keeps its in-class prior ``eta`` scaled by
     the share of paths of its class.
@@ -199,10 +205,10 @@ def combine_gmms(gmms: Sequence[GMM], counts) -> GMM:
 
 
 # ---------------------------------------------------------------------------------------------
-# Gaussian mixture regression (SPEC §4)
+# Gaussian mixture regression (method §4)
 # ---------------------------------------------------------------------------------------------
 def _summary_path(model, p_ln, kind: str):
-    """GMR summary mean and variance (Calinon's or the law of total variance), SPEC §4."""
+    """GMR summary mean and variance (Calinon's or the law of total variance), method §4."""
     if kind not in ("calinon", "total"):
         raise ValueError(f"kind must be 'calinon' or 'total', got {kind!r}")
     beta, mean_k, var_k = model.conditional(p_ln)
@@ -216,12 +222,12 @@ def _summary_path(model, p_ln, kind: str):
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class GMR:
-    """Gaussian mixture regression of ``p_lt`` on ``p_ln`` from a bivariate GMM (SPEC §4).
+    """Gaussian mixture regression of ``p_lt`` on ``p_ln`` from a bivariate GMM (method §4).
 
     ``f_GMR(p_lt | p_ln) = sum_k beta_k(p_ln) N(p_lt; phat_lt,k(p_ln), shat_lt,k^2)`` with
     ``phat = mu_lt + s_lnlt / s_ln^2 (p_ln - mu_ln)``, ``shat^2 = s_lt^2 - s_lnlt^2 / s_ln^2``
     and ``beta_k`` the posterior of component ``k`` given ``p_ln`` (log domain) — paper
-    eq. pdf_GMR with the errata of SPEC §4.
+    eq. pdf_GMR with the errata of method §4.
     """
 
     gmm: GMM
@@ -256,7 +262,7 @@ class GMR:
         )
 
     def mean_var(self, p_ln, kind: str = "calinon"):
-        """Summary path: mean ``sum_k beta_k phat_k`` and a variance (SPEC §4).
+        """Summary path: mean ``sum_k beta_k phat_k`` and a variance (method §4).
 
         ``kind="calinon"``: ``sum_k beta_k^2 shat_k^2`` (the paper's, Calinon 2007);
         ``kind="total"``: the law of total variance of the conditional mixture.
@@ -269,7 +275,7 @@ class GMR:
 class MixtureGMR:
     """Class-weighted mixture of GMRs: ``f(p_lt | p_ln) = sum_c w_c f_GMR,c(p_lt | p_ln)``.
 
-    The reading of paper eq. pdf_GMR_all_three chosen in SPEC §4, with ``w_c = n_c / n``.
+    The reading of paper eq. pdf_GMR_all_three chosen in method §4, with ``w_c = n_c / n``.
 
     Attributes:
       gmrs: tuple of class :class:`GMR` models.
@@ -310,7 +316,7 @@ def _conditional_log_pdf(model, p_lt, p_ln):
 
 
 def combine_gmrs(gmrs: Sequence[GMR], counts) -> MixtureGMR:
-    """Class-weighted GMR combination of SPEC §4 with weights ``n_c / n``."""
+    """Class-weighted GMR combination of method §4 with weights ``n_c / n``."""
     counts = jnp.asarray(counts)
     if len(gmrs) != counts.shape[0]:
         raise ValueError(f"counts must have one entry per GMR ({len(gmrs)}), got {counts.shape}")
@@ -328,7 +334,7 @@ _KINDS = ((StochasticModel, "sm"), ((GMR, MixtureGMR), "gmr"), (GMM, "gmm"))
 
 
 def model_kind(model) -> str:
-    """Which formulas of SPEC §5 apply to ``model``: the only place that maps model types to them.
+    """Which formulas of method §5 apply to ``model``: the only place that maps model types to them.
 
     Returns:
       ``"sm"`` for a :class:`StochasticModel` (a Gaussian lateral density), ``"gmr"`` for a
@@ -357,13 +363,8 @@ def lateral_mean_var(model, p_ln, variance: str = "total"):
 
     SM: mean 0 and :meth:`StochasticModel.lateral_variance`; GMR, MixtureGMR and GMM (through
     :func:`as_gmr`): the summary path of :meth:`GMR.mean_var` with the ``variance`` ``"total"``
-    (law of total variance) or ``"calinon"`` (SPEC §4).
+    (law of total variance) or ``"calinon"`` (method §4).
     """
     if model_kind(model) == "sm":
         return model.mean_var(p_ln)
     return as_gmr(model).mean_var(p_ln, kind=variance)
-
-
-def check_human_frame_points(name: str, q) -> None:
-    check_last_dim(name, q, 2)
-    check_finite(name, q)

@@ -1,8 +1,9 @@
 """Independent NumPy/SciPy implementations of the engine's formulas.
 
-Written from SPEC §2-5 without reusing the JAX code: the tests compare the engine with these
-(and with scikit-learn / ``gmr`` / ``scipy.integrate`` directly), and ``hrdanger.bench`` times
-:func:`edge_costs_sm` as the vectorised NumPy baseline. Float64 throughout.
+Written from method §2-5 without reusing the JAX code: the tests compare the engine with these
+(and with scikit-learn / ``gmr`` / ``scipy.integrate`` directly), and the engine benchmark
+(``planner.app.engine_bench``) times :func:`edge_costs_sm` as the vectorised NumPy baseline.
+Float64 throughout.
 """
 
 from __future__ import annotations
@@ -91,7 +92,7 @@ def segments_hit_convex(a, b, poly):
 def edge_costs_sm(
     starts, ends, humans, eps=0.25, ds=0.1, n_max=64, horizon=4.0, combine="union", **params
 ):
-    """Vectorised NumPy SM edge costs (SPEC §5, §7): region gating, union / sum / mean.
+    """Vectorised NumPy SM edge costs (method §5, §7): region gating, union / sum / mean.
 
     Args:
       starts, ends: ``(E, 2)`` world segments; humans: ``(H, 3)`` poses.

@@ -1,4 +1,4 @@
-"""Future position regions (SPEC §5) and the segment test that gates the danger.
+"""Future position regions (method §5) and the segment test that gates the danger.
 
 The region ``R(q_h, theta_h)`` is the convex hull of the positions whose lateral coordinate is
 within ``n_sigma`` standard deviations of the model's mean, for ``p_ln`` in ``[0, v_ln T_R]``.
@@ -25,13 +25,13 @@ DEFAULT_REGION_VARIANCE = "total"
 
 
 def region_mean_var(model, p_ln, variance: str = DEFAULT_REGION_VARIANCE):
-    """Mean and variance of the lateral position that shape the region (SPEC §5 choice).
+    """Mean and variance of the lateral position that shape the region (method §5 choice).
 
     SM: mean 0 and ``lateral_variance``; GMR/MixtureGMR: the GMR mean path with the law-of-total-
     variance variance (default, ``"total"``) or Calinon's ``sum beta^2 shat^2`` (``"calinon"``);
     GMM: the GMR of that GMM.
 
-    Why ``"total"`` by default (a change of SPEC §5's choice, docs/engine.md): Calinon's summary
+    Why ``"total"`` by default (a change of method §5's choice, docs/engine.md): Calinon's summary
     ignores the spread between the components' means, so for the class-weighted GMR of straight,
     rightward and leftward walkers its 3-sigma band stays near the straight path and misses the
     turning branches (on Hotel it holds 67 % of true positions at 1 s and 25 % at 4 s, against
@@ -118,7 +118,7 @@ def future_region(
     n_sigma: float = 3.0,
     variance: str = DEFAULT_REGION_VARIANCE,
 ):
-    """Future position region ``R(q_h, theta_h)`` in the world frame (SPEC §5).
+    """Future position region ``R(q_h, theta_h)`` in the world frame (method §5).
 
     Args:
       model: any hrdanger model.

@@ -10,7 +10,7 @@ _INV_SQRT2 = 0.7071067811865476
 
 
 def std_normal_interval(z_lo, z_hi):
-    """``Phi(z_hi) - Phi(z_lo)`` for ``z_lo <= z_hi``, accurate in both tails (SPEC §5).
+    """``Phi(z_hi) - Phi(z_lo)`` for ``z_lo <= z_hi``, accurate in both tails (method §5).
 
     The interval is reflected so that its centre is non-negative, then
     ``0.5 (erfc(a / sqrt 2) - erfc(b / sqrt 2))`` with ``a = |c| - h``, ``b = |c| + h``. When both
@@ -69,7 +69,7 @@ def erfc_any(x):
 
 
 def centred_interval(q, eps, var):
-    """``P(|X - q| <= eps)`` for ``X ~ N(0, var)``: the SM danger index of SPEC §5.
+    """``P(|X - q| <= eps)`` for ``X ~ N(0, var)``: the SM danger index of method §5.
 
     Symmetric in ``q``, so the limits ``(|q| - eps, |q| + eps)`` already have a non-negative
     centre: two ``erfc`` and no branch, the hot path of the SM path danger index.

@@ -1,4 +1,4 @@
-"""Input checks that name the argument and its value (SPEC §11).
+"""Input checks that name the argument and its value (method §11).
 
 Value checks run only on concrete arrays: under ``jit`` the values are tracers and cannot be
 inspected, so a jitted caller is responsible for its own inputs (shape checks still run, since

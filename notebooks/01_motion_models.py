@@ -21,13 +21,13 @@
 # of `hrdanger`, draws their danger fields around a walking person, and uses `jit`, `vmap` and
 # `grad` on them.
 #
-# | model | what it predicts | SPEC |
+# | model | what it predicts | method |
 # |---|---|---|
 # | **SM**, linear stochastic model | constant walking speed, random-walk lateral velocity | §2 |
 # | **GMM**, Gaussian mixture model | a density of the positions `(p_ln, p_lt)` of paths | §3 |
 # | **GMR**, Gaussian mixture regression | the lateral density given `p_ln` | §4 |
 #
-# Everything is in the **human frame** (SPEC §1): origin at the person, `ln` along the walking
+# Everything is in the **human frame** (method §1): origin at the person, `ln` along the walking
 # direction, `lt` to the person's left. Nothing here needs the BIWI dataset: the fitted models
 # ship with the package (`hd.load_models()`), and the EM demo uses synthetic paths.
 
@@ -41,7 +41,7 @@ import numpy as np
 import optax
 from matplotlib.patches import Ellipse, Polygon, Rectangle
 
-# The accuracy targets of SPEC §13 are stated in float64; this notebook works in float64.
+# The accuracy targets of method §13 are stated in float64; this notebook works in float64.
 jax.config.update("jax_enable_x64", True)
 
 import hrdanger as hd  # noqa: E402
@@ -51,7 +51,7 @@ T_START = time.perf_counter()
 print("jax", jax.__version__, "| hrdanger", hd.__version__, "| devices", jax.devices())
 
 # %% [markdown]
-# ## 1. The linear stochastic model (SM, SPEC §2)
+# ## 1. The linear stochastic model (SM, method §2)
 #
 # Longitudinally the person walks at a constant `v_ln = 1.2 m/s`; laterally the state
 # `x_lt = [p_lt, v_lt]` follows `x_lt(k+1) = A x_lt(k) + G w(k)` with `A = [[1, dt], [0, 1]]`
@@ -63,7 +63,7 @@ print("jax", jax.__version__, "| hrdanger", hd.__version__, "| devices", jax.dev
 #
 # so the lateral density at longitudinal position `p_ln` is `N(p_lt; 0, sigma_p^2(p_ln))`
 # (paper eq. pdf_lat_gauss), floored at `var_min`. The model is a JAX pytree whose fields are its
-# parameters. `hd.load_models()` also holds an SM calibrated on BIWI ETH (SPEC §6): there the
+# parameters. `hd.load_models()` also holds an SM calibrated on BIWI ETH (method §6): there the
 # data chose an initial lateral-velocity variance `sigma2_v0` (a heading error, variance growing
 # as `(k dt)^2`) over the paper's noise `sigma2_lt`, which it drove to about zero.
 
@@ -77,17 +77,17 @@ print(
     {f: float(getattr(sm_cal, f)) for f in ("v_ln", "sigma2_lt", "sigma2_v0")},
 )
 
-# The closed form agrees with the covariance recursion at every integer step (SPEC §2).
+# The closed form agrees with the covariance recursion at every integer step (method §2).
 rec = hd.covariance_recursion(sm, 40)[:, 0, 0]
 k = np.arange(41)
 closed = np.asarray(sm.position_variance_steps(jnp.asarray(k, float)))
 print("max |closed form - recursion| over k = 0..40:", np.max(np.abs(closed - rec)))
 
 # %% [markdown]
-# ## 2. GMM and GMR fitted by EM (SPEC §3, §4)
+# ## 2. GMM and GMR fitted by EM (method §3, §4)
 #
 # The data-driven models start from paths in the human frame: windows of 4.8 s that start at
-# the origin heading along `+ln` (SPEC §9), split into three classes by their final lateral
+# the origin heading along `+ln` (method §9), split into three classes by their final lateral
 # offset — straight (S, `|p_lt(end)| < 0.5 m`), rightward (R) and leftward (L). Here we make
 # synthetic paths of that kind (a walking speed around 1.3 m/s, a quadratic lateral drift to a
 # random final offset, a little noise), drop time, and fit one GMM per class with `hd.fit_gmm`:
@@ -119,7 +119,7 @@ paths = np.concatenate(
         for r in [(-0.3, 0.3), (-1.8, -0.7), (0.7, 1.8)]  # S, R, L
     ]
 )
-labels = classify_paths(paths)  # SPEC §9's rule recovers the classes
+labels = classify_paths(paths)  # method §9's rule recovers the classes
 counts = np.bincount(labels, minlength=3)
 print("paths per class", dict(zip(CLASS_NAMES, counts.tolist())))
 
@@ -137,7 +137,7 @@ for c, name in enumerate(CLASS_NAMES):
     assert np.all(np.diff(hist) >= -1e-12), "EM decreased the likelihood"
 
 # %% [markdown]
-# The class GMRs condition `p_lt` on `p_ln` (SPEC §4, with the paper's errata fixed):
+# The class GMRs condition `p_lt` on `p_ln` (method §4, with the paper's errata fixed):
 # `phat_lt,k = mu_lt,k + s_lnlt,k / s_ln,k^2 (p_ln - mu_ln,k)`,
 # `shat_lt,k^2 = s_lt,k^2 - s_lnlt,k^2 / s_ln,k^2`, and weights `beta_k(p_ln)` the posterior of
 # each component given `p_ln`. The summary path (mean `sum_k beta_k phat_k`, variance
@@ -202,7 +202,7 @@ fig.tight_layout()
 plt.show()
 
 # %% [markdown]
-# ## 3. Danger fields around a walking person (SPEC §5)
+# ## 3. Danger fields around a walking person (method §5)
 #
 # For a robot position `q = (q_ln, q_lt)` in the human frame and `eps = 0.25 m` (half a
 # shoulder width):
@@ -217,7 +217,7 @@ plt.show()
 #   position when it reaches `q_ln`, so its values are an order of magnitude smaller: each panel
 #   has its own colour scale.
 #
-# On top, the **future position region** `R` of SPEC §5 (`hd.future_region`, horizon 4 s): the
+# On top, the **future position region** `R` of method §5 (`hd.future_region`, horizon 4 s): the
 # convex hull of the positions within 3 standard deviations of the mean lateral position, for
 # `p_ln` in `[0, v_ln T_R]`. The planner computes a segment's danger only where it meets `R`.
 # `hd.danger_index` over a 151 x 121 grid is one `jit`-compiled call per model.
@@ -238,7 +238,7 @@ pose0 = jnp.zeros(3)  # a person at the origin walking along +x: world frame = h
 
 
 def draw_person(ax, color="lime"):
-    """The person's 0.3 m x 0.5 m rectangle (SPEC §8) and its walking direction."""
+    """The person's 0.3 m x 0.5 m rectangle (method §8) and its walking direction."""
     ax.add_patch(Rectangle((-0.15, -0.25), 0.3, 0.5, fc="none", ec=color, lw=1.5))
     ax.annotate("", (1.0, 0), (0, 0), arrowprops=dict(arrowstyle="-|>", color=color, lw=1.5))
 
@@ -300,7 +300,7 @@ plt.show()
 
 # %% [markdown]
 # **`grad` through the path danger.** The planner's edge cost is `|b - a| (1 + PDI)`
-# (eq. cost_func, SPEC §7), where for SM and GMR `PDI = sum_i DI(x_i)` over points `ds = 0.1 m`
+# (eq. cost_func, method §7), where for SM and GMR `PDI = sum_i DI(x_i)` over points `ds = 0.1 m`
 # apart along the segment (eq. PDI_lin_sto_model) and for the GMM it is the line integral of the
 # density (eq. PDI_GMM, in closed form). Summed over the segments of a polyline this is a smooth
 # function of the waypoints, so gradient descent (Adam, from `optax`) on the interior waypoints
@@ -317,7 +317,7 @@ inner0 = A + (B - A) * jnp.linspace(0.0, 1.0, n_inner + 2)[1:-1, None]
 
 
 def polyline_cost(inner, model):
-    """sum over segments of |b - a| (1 + PDI(a, b)) in the person's frame (SPEC §5, §7)."""
+    """sum over segments of |b - a| (1 + PDI(a, b)) in the person's frame (method §5, §7)."""
     w = jnp.concatenate([A[None], inner, B[None]])
     a, b = w[:-1], w[1:]
     pdi = hd.path_danger_index(model, hd.to_human_frame(a, pose0), hd.to_human_frame(b, pose0))
@@ -367,7 +367,7 @@ for ax, (name, (costs, xs)) in zip(axes[:2], descended.items()):
     for it in (60, 299):
         w = np.concatenate([np.asarray(A)[None], np.asarray(xs[it]), np.asarray(B)[None]])
         seg_len = np.linalg.norm(np.diff(w, axis=0), axis=1)
-        n_points = int(np.sum(1 + np.ceil(seg_len / 0.1)))  # N per segment, SPEC §5
+        n_points = int(np.sum(1 + np.ceil(seg_len / 0.1)))  # N per segment, method §5
         print(
             f"    step {it:3d}: cost {float(costs[it]):.3f}, length {seg_len.sum():.3f} m, "
             f"{n_points} sample points"

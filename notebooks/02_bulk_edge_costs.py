@@ -17,10 +17,10 @@
 # A sampling-based planner asks for the cost of thousands of graph edges at every replanning
 # step. The paper's danger-aware cost of an edge from `a` to `b` is
 #
-# `cost(a, b) = |b - a| (1 + PDI(a, b))`   (eq. cost_func, SPEC §7),
+# `cost(a, b) = |b - a| (1 + PDI(a, b))`   (eq. cost_func, method §7),
 #
 # with the path danger index `PDI` of the straight segment against the people in sensing range
-# (SPEC §5). `hd.edge_costs` computes it for `E` world-frame segments against `H` people in one
+# (method §5). `hd.edge_costs` computes it for `E` world-frame segments against `H` people in one
 # call: each segment is moved into each person's frame, **gated** by that person's future region
 # `R` (a segment that misses every region costs exactly its length), and the per-person dangers
 # are combined by one of three named rules. This notebook shows the three rules side by side,
@@ -57,7 +57,7 @@ print("jax", jax.__version__, "| default float:", jnp.zeros(()).dtype, "| device
 # The edges of a random geometric graph (nodes uniform in an 11 m x 10 m area, every pair closer
 # than 0.55 m joined), as an RRT-style planner would hold, and five people: two walking side by
 # side (their danger fields overlap), one walking the other way, and two crossing. The model is
-# the SM with the paper's parameters (SPEC §2); everything is float32, the planner's dtype.
+# the SM with the paper's parameters (method §2); everything is float32, the planner's dtype.
 
 # %%
 models = hd.load_models()
@@ -81,13 +81,13 @@ humans = np.array(
 print(f"{len(starts)} edges, {len(humans)} people")
 
 # %% [markdown]
-# ## 2. Three ways to combine several people (SPEC §5)
+# ## 2. Three ways to combine several people (method §5)
 #
 # With `DI_h(x)` the danger index of person `h` at a sample point `x` of the segment (the points
 # `x_1 = a, ..., x_N = b`, `ds = 0.1 m` apart, eq. PDI_lin_sto_model):
 #
 # - `"union"` (the default): the probability of being near *any* of them,
-#   `PDI = sum_i [1 - prod_h (1 - DI_h(x_i))]` — the paper's "normalised PDI" in SPEC's reading;
+#   `PDI = sum_i [1 - prod_h (1 - DI_h(x_i))]` — the paper's "normalised PDI" as method §5 reads it;
 # - `"sum"`: `PDI = sum_h PDI_h`, which counts two people walking together twice;
 # - `"mean"`: `sum_h PDI_h / H`, which dilutes one dangerous person by the harmless ones in range.
 #

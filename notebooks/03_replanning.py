@@ -15,13 +15,13 @@
 # # 03 · Replanning among people
 #
 # The paper's robot replans every 0.1 s with RRTX (Otte & Frazzoli 2016) in space-time, with
-# the danger-aware edge cost `|b - a| (1 + PDI)` of the people it senses (SPEC §7, §8). This
-# notebook runs one short simulation of SPEC §10 through the Python API of the `planner`
+# the danger-aware edge cost `|b - a| (1 + PDI)` of the people it senses (method §7, §8). This
+# notebook runs one short simulation of method §10 through the Python API of the `planner`
 # package, plots its metrics, and saves a [rerun](https://rerun.io) recording of it.
 #
 # The scene is the embedded **sidewalk** (`planner.sim.scenes.sidewalk`): a synthetic 7 m x 14 m
 # sidewalk with the furniture of the BIWI Hotel scene (a bench and three 0.2 m poles) and seeded
-# pedestrian streams, so no dataset is needed. Every tick (SPEC §10):
+# pedestrian streams, so no dataset is needed. Every tick (method §10):
 #
 # 1. the robot senses the pedestrians whose centre is within 4 m;
 # 2. their 0.5 m x 0.3 m rectangles block the space-time graph until the next observation, and the
@@ -58,7 +58,7 @@ T_START = time.perf_counter()
 # `RunConfig` holds one run: start and goal (the scene's defaults cross the sidewalk diagonally
 # through a gap in the line of poles, about 13 m), the start time on the scene clock (20 s, when
 # the streams have filled the sidewalk), the cost (`"danger"`, or `"length"` for the baseline)
-# and the motion model of the danger (`"sm"`, the paper's SM of SPEC §2). We grow 1,500 nodes
+# and the motion model of the danger (`"sm"`, the paper's SM of method §2). We grow 1,500 nodes
 # before the start and keep the run short: a 10 s time limit.
 #
 # The `RerunViewer` observer streams every tick to an `.rrd` file in a temporary folder.
@@ -81,9 +81,9 @@ print(
 )
 
 # %% [markdown]
-# ## 2. Metrics (SPEC §10)
+# ## 2. Metrics (method §10)
 #
-# `result.metrics` holds the metrics of SPEC §10 (after SocNavBench, SEAN 2.0 and HuNavSim):
+# `result.metrics` holds the metrics of method §10 (after SocNavBench, SEAN 2.0 and HuNavSim):
 # success and time to goal, path length and its ratio to the straight line, clearance to the
 # pedestrians (centre to centre, and surface to surface: robot disc to rectangle), collisions,
 # time in the intimate (< 0.45 m) and personal (< 1.2 m) zones, time not moving, heading
@@ -180,8 +180,8 @@ plt.show()
 #
 # Clearance to the nearest pedestrian in the scene (ground truth, sensed or not), centre to
 # centre and surface to surface, with Hall's intimate and personal zones (centre-to-centre,
-# SPEC §10); the robot's speed, with its maximum of 2 m/s; and the planning time of every tick
-# (SPEC §13's real-time budget is 100 ms at 10 Hz).
+# method §10); the robot's speed, with its maximum of 2 m/s; and the planning time of every tick
+# (method §13's real-time budget is 100 ms at 10 Hz).
 
 # %%
 n_t = len(result.t)
@@ -223,10 +223,10 @@ plt.show()
 # ## 5. Snapshots: the danger field the planner sees
 #
 # At three moments, the union danger field `1 - prod_h (1 - DI_h)` of the sensed pedestrians
-# (SPEC §5, the SM danger index on a 0.1 m grid, `planner.sim.viewer.DangerField`, as in the rerun
+# (method §5, the SM danger index on a 0.1 m grid, `planner.sim.viewer.DangerField`, as in the rerun
 # recording), their future regions (dashed, `hd.future_region`, 4 s), their rectangles, the
 # robot with its 4 m sensor range and the plan it holds. Unsensed pedestrians are grey. The field
-# is drawn everywhere, but the planner's edge costs use it only inside the regions (SPEC §5): far
+# is drawn everywhere, but the planner's edge costs use it only inside the regions (method §5): far
 # ahead of a person the SM's wedge still shows a danger of 0.1-0.2 that no edge cost sees.
 
 # %%

@@ -1,4 +1,4 @@
-"""RRTX replanning with danger-aware edge costs (SPEC §7, §8).
+"""RRTX replanning with danger-aware edge costs (method §7, §8).
 
 ``from planner import RRTX, Euclidean2D, SpaceTime, Disc, Polygon, HumanRect, DangerCost``.
 The simulation (``planner.sim``) and the command line (``planner.app``) build on these.

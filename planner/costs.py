@@ -1,8 +1,8 @@
 """Edge costs of the planner: path length, or length weighted by the path danger index.
 
 The planner asks a cost object for the PDI of batches of *spatial* segments and forms the
-edge cost ``d(v, u) (1 + PDI(pi(v, u)))`` itself (SPEC §7), with ``d`` the length of the space
-(Euclidean, or the space-time length of SPEC §8). A cost object is a :class:`CostModel`:
+edge cost ``d(v, u) (1 + PDI(pi(v, u)))`` itself (method §7), with ``d`` the length of the space
+(Euclidean, or the space-time length of method §8). A cost object is a :class:`CostModel`:
 
 - ``set_humans(poses (H, 3))``: the humans whose danger the next calls measure;
 - ``pdi(starts (E, 2), ends (E, 2)) -> (E,)``: one batched evaluation (one engine call);
@@ -28,9 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import hrdanger as hd
-from hrdanger.costs import COMBINE
-from hrdanger.danger import DEFAULT_DS, DEFAULT_EPS, DEFAULT_N_MAX
-from hrdanger.regions import DEFAULT_HORIZON
+from hrdanger import COMBINE, DEFAULT_DS, DEFAULT_EPS, DEFAULT_HORIZON, DEFAULT_N_MAX
 from planner.obstacles import check_poses, point_segment_distance
 
 __all__ = ["CostModel", "LengthCost", "DangerCost", "RadialDangerCost", "gated_pdi"]
@@ -85,14 +83,14 @@ class LengthCost:
 
 
 class DangerCost:
-    """PDI of world-frame segments from ``hrdanger.edge_costs`` (SPEC §5, §7).
+    """PDI of world-frame segments from ``hrdanger.edge_costs`` (method §5, §7).
 
     Args:
       model: an ``hrdanger`` motion model (``StochasticModel``, ``GMM``, ``GMR``, ``MixtureGMR``).
       eps: vicinity radius of the danger index (the engine's default, 0.25 m).
       ds: discretisation step of the PDI sum (the engine's default, 0.1 m).
       combine: several humans, one of the engine's ``COMBINE``: ``"union"`` (default), ``"sum"``
-        or ``"mean"`` (SPEC §5).
+        or ``"mean"`` (method §5).
       horizon: future-region horizon ``T_R`` (the engine's default, 4 s).
       n_max: static cap on the sample points per segment (a constant, so that the engine's
         kernels compile for few shapes; the PDI does not depend on it while
@@ -134,7 +132,9 @@ class DangerCost:
         self._poses = np.zeros((0, 3))
         self._gates: list[tuple[np.ndarray, float]] = []
         self._local_gate = None  # (centre, radius) of the region's circle in the human frame
-        self._warm: set[int] = set()  # human buckets whose engine kernels are compiled
+        # the engine's caches (region polygon, device-side arguments, warmed kernels), held
+        # here so that every call of this cost reuses them
+        self._cache = hd.EdgeCostCache()
 
     def set_humans(self, poses: np.ndarray) -> None:
         poses = check_poses(poses)
@@ -142,7 +142,7 @@ class DangerCost:
         self._gates = []
         if poses.shape[0]:
             if self._local_gate is None:
-                # The region is one polygon in the human frame, moved to each pose (SPEC §5):
+                # The region is one polygon in the human frame, moved to each pose (method §5):
                 # its bounding circle is computed once and moved along with the poses.
                 poly = np.asarray(self._regions(jnp.zeros((1, 3), self.dtype)))[0]
                 poly = poly.astype(float)
@@ -172,19 +172,18 @@ class DangerCost:
         if e == 0 or h == 0:
             return lambda: np.zeros(e)
         npdt = np.dtype(self.dtype.name)
-        bucket = hd.bucket_size(h, minimum=16)
-        if bucket not in self._warm:
-            # compile every engine kernel this configuration can need now, not in the middle
-            # of a replanning tick the first time an edge meets, say, five regions
-            hd.warm_up(
-                self.model,
-                h,
-                dtype=npdt,
-                combine=self.combine,
-                horizon=self.horizon,
-                n_max=self.n_max,
-            )
-            self._warm.add(bucket)
+        # compile every engine kernel this configuration can need now, not in the middle of a
+        # replanning tick the first time an edge meets, say, five regions (returns at once
+        # when this human bucket is warm)
+        hd.warm_up(
+            self.model,
+            h,
+            dtype=npdt,
+            combine=self.combine,
+            horizon=self.horizon,
+            n_max=self.n_max,
+            cache=self._cache,
+        )
         finish = hd.edge_costs_start(
             self.model,
             starts.astype(npdt),
@@ -195,13 +194,14 @@ class DangerCost:
             combine=self.combine,
             horizon=self.horizon,
             n_max=self.n_max,
+            cache=self._cache,
         )
         return lambda: np.asarray(finish()[1], dtype=float)
 
 
 class RadialDangerCost:
     """NumPy stand-in danger: ``PDI = sum_i w exp(-|x_i - h|^2 / (2 s^2))`` over the sample
-    points ``x_i`` of SPEC §5 (``N = 1 + ceil(L / ds)``), summed over humans, and exactly 0 for
+    points ``x_i`` of method §5 (``N = 1 + ceil(L / ds)``), summed over humans, and exactly 0 for
     a segment that misses the disc of radius ``cutoff`` around every human (the gating)."""
 
     def __init__(

@@ -1,7 +1,7 @@
-"""Obstacles of the planar workspace and batched collision checks (SPEC §8).
+"""Obstacles of the planar workspace and batched collision checks (method §8).
 
 Every obstacle is checked against the robot disc: a point is in collision when it lies within
-``robot_radius`` of the obstacle (the obstacle inflated by the robot radius, SPEC §8 **choice**
+``robot_radius`` of the obstacle (the obstacle inflated by the robot radius, method §8 **choice**
 0.2 m), a straight segment when any of its points is. All checks take batches of points or
 segments as NumPy arrays; there is no per-edge Python loop.
 
@@ -171,7 +171,7 @@ class Polygon:
 
 class HumanRect(Polygon):
     """A pedestrian as a rectangle: ``width`` (0.5 m) across and ``depth`` (0.3 m) along the
-    walking direction ``theta`` of its pose ``(x, y, theta)`` (SPEC §8)."""
+    walking direction ``theta`` of its pose ``(x, y, theta)`` (method §8)."""
 
     def __init__(
         self, pose: Sequence[float], width: float = HUMAN_WIDTH, depth: float = HUMAN_DEPTH

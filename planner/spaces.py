@@ -1,4 +1,4 @@
-"""State spaces of the planner: the plane and the space-time of SPEC §8.
+"""State spaces of the planner: the plane and the space-time of method §8.
 
 A space knows its states' dimension ``D``, how to sample, the length ``d(v, u)`` of the
 trajectory from a state ``v`` to a state ``u`` closer to the goal (the direction of tree edges:
@@ -6,7 +6,7 @@ child to parent) and whether that trajectory is a feasible move. The RRTX code i
 both spaces and asks only these questions.
 
 - ``Euclidean2D``: states ``(x, y)``; every move is feasible; ``d`` is the Euclidean length.
-- ``SpaceTime``: states ``(x, y, t)`` with ``t`` the time to go (SPEC §8 **choice**, as Otte's
+- ``SpaceTime``: states ``(x, y, t)`` with ``t`` the time to go (method §8 **choice**, as Otte's
   code: the robot starts at ``t = t_max`` and ``t`` counts down). A move ``v -> u`` is feasible
   iff ``t_u < t_v`` and ``|q_u - q_v| <= v_max (t_v - t_u)``;
   ``d(v, u) = sqrt(|q_u - q_v|^2 + (c_t (t_v - t_u))^2)`` (``c_t`` = 1 m/s).
@@ -39,7 +39,7 @@ def _check_bounds(bounds) -> np.ndarray:
 class Euclidean2D:
     """The plane inside ``bounds = ((x0, x1), (y0, y1))``; the robot moves at ``v_max`` (m/s).
 
-    ``v_max`` sets only how fast ``RRTX.move_robot`` advances along the path (2 m/s, SPEC §10).
+    ``v_max`` sets only how fast ``RRTX.move_robot`` advances along the path (2 m/s, method §10).
     """
 
     dim = 2
@@ -117,13 +117,13 @@ class Euclidean2D:
 
 
 class SpaceTime(Euclidean2D):
-    """Space-time ``(x, y, t)`` of SPEC §8 with countdown time ``t in [0, t_max]``.
+    """Space-time ``(x, y, t)`` of method §8 with countdown time ``t in [0, t_max]``.
 
     Args:
       bounds: spatial bounds ``((x0, x1), (y0, y1))``.
-      t_max: the robot's initial time to go (30 s, SPEC §8 **choice**).
+      t_max: the robot's initial time to go (30 s, method §8 **choice**).
       v_max: speed limit (2 m/s).
-      c_t: weight of time in the edge length (1 m/s, SPEC §8 **choice**: waiting costs time).
+      c_t: weight of time in the edge length (1 m/s, method §8 **choice**: waiting costs time).
     """
 
     dim = 3

@@ -1,4 +1,4 @@
-"""World-frame edge costs in bulk (SPEC §5, §7): ``cost = |b - a| (1 + PDI)``.
+"""World-frame edge costs in bulk (method §5, §7): ``cost = |b - a| (1 + PDI)``.
 
 One call costs ``E`` segments against ``H`` humans: each segment is moved into each human's
 frame, gated by that human's future region, and the per-human dangers are combined by one of
@@ -15,8 +15,9 @@ compiles a bounded set of kernels (all of them up front with :func:`warm_up`); u
 """
 
 from hrdanger.costs.cache import EdgeCostCache
-from hrdanger.costs.kernels import COMBINE, union_probability
+from hrdanger.costs.kernels import COMBINE
 from hrdanger.costs.schedule import edge_costs, edge_costs_start, warm_up
+from hrdanger.danger import union_probability
 from hrdanger.numerics import bucket_size
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""The pure jitted kernels of the edge costs (SPEC §5, §7); the host side is ``schedule``.
+"""The pure jitted kernels of the edge costs (method §5, §7); the host side is ``schedule``.
 
 - :data:`dense_kernel`: every (segment, human) pair at once, gated by the region: what runs
   under ``jit``/``grad`` and for sharded inputs.
@@ -23,12 +23,13 @@ from hrdanger.danger import (
     point_danger,
     sample_count,
     sample_points,
+    union_probability,
 )
 from hrdanger.models import model_kind
 from hrdanger.numerics import safe_norm
 from hrdanger.regions import region_polygon, segment_hits_polygon_xy
 
-#: The rules that combine the dangers of several humans; the first is the default (SPEC §5).
+#: The rules that combine the dangers of several humans; the first is the default (method §5).
 COMBINE = ("union", "sum", "mean")
 
 
@@ -42,23 +43,6 @@ def _frames_xy(starts, ends, humans):
     ax, ay = starts[..., 0] - humans[..., 0], starts[..., 1] - humans[..., 1]
     bx, by = ends[..., 0] - humans[..., 0], ends[..., 1] - humans[..., 1]
     return c * ax + s * ay, -s * ax + c * ay, c * bx + s * by, -s * bx + c * by
-
-
-def union_probability(p, axis: int):
-    """``1 - prod_h (1 - p_h)`` along ``axis`` as ``sum_h p_h prod_{h' < h} (1 - p_h')``.
-
-    Every term is non-negative, so small probabilities keep full relative precision and a
-    single human gives back exactly its own ``p``.
-    """
-    # A static Python loop over the (small) human axis: elementwise and fused by XLA, where a
-    # cumprod would lower to a slow windowed reduction.
-    p = jnp.moveaxis(p, axis, 0)
-    union = jnp.zeros_like(p[0])
-    survive = jnp.ones_like(p[0])
-    for h in range(p.shape[0]):
-        union = union + p[h] * survive
-        survive = survive * (1.0 - p[h])
-    return union
 
 
 def _trapezoid_weights(mask, n):

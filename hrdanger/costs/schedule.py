@@ -467,12 +467,12 @@ def edge_costs(
     cache: EdgeCostCache | None = None,
     _defer: bool = False,
 ):
-    """Danger-aware costs of world-frame straight segments (SPEC §5, §7).
+    """Danger-aware costs of world-frame straight segments (method §5, §7).
 
     ``cost = |b - a| (1 + PDI)`` (paper eq. cost_func) with the segment's PDI against every
     human whose future region it meets; a segment that meets no region costs its length.
 
-    Combination over humans (per sample point for SM/GMR, SPEC §5 choice):
+    Combination over humans (per sample point for SM/GMR, method §5 choice):
 
     - ``"union"`` (default): the probability of being near any of them,
       ``1 - prod_h (1 - DI_h)``, summed over the sample points. For GMM the union of the

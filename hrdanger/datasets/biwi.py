@@ -1,4 +1,4 @@
-"""BIWI Walking Pedestrians (EWAP) loader: tracks, static obstacles and the homography (SPEC §9).
+"""BIWI Walking Pedestrians (EWAP) loader: tracks, static obstacles and the homography (method §9).
 
 The dataset is never part of the repository: every function reads a folder that the caller names
 (an argument) or that the ``HRDANGER_DATA`` environment variable names. That folder holds one
@@ -118,7 +118,7 @@ class Track:
 
 
 class ResampledTrack(NamedTuple):
-    """A track interpolated with splines and resampled on a regular grid (SPEC §9).
+    """A track interpolated with splines and resampled on a regular grid (method §9).
 
     Attributes:
       ped_id: the pedestrian id.
@@ -296,7 +296,7 @@ def _chain_segments(
 
 
 def load_biwi(sequence: str = "hotel", data_dir: str | os.PathLike | None = None) -> BiwiSequence:
-    """Load one BIWI sequence (SPEC §9).
+    """Load one BIWI sequence (method §9).
 
     Args:
       sequence: ``"hotel"`` or ``"eth"``.
@@ -391,7 +391,7 @@ def resample_track(
     smoothing: float = 0.4,
     still_speed: float = 0.1,
 ) -> ResampledTrack:
-    """Spline-interpolate a track, resample it every ``dt`` seconds and estimate headings (SPEC §9).
+    """Spline-interpolate a track, resample it every ``dt`` s and estimate headings (method §9).
 
     Positions: an interpolating spline through the annotations (cubic from 4 annotations on,
     of lower degree below), evaluated on the grid ``t_first + k dt`` inside the track's time

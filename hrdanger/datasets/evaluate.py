@@ -1,7 +1,7 @@
 """Evaluate the human-motion models on held-out BIWI Hotel: ``hrnav evaluate``.
 
 (``python -m hrdanger.datasets.evaluate``.) Trained on ETH (:mod:`hrdanger.datasets.fit`),
-tested on Hotel, as the paper (SPEC §6). Windows: the 20-annotation prediction windows of
+tested on Hotel, as the paper (method §6). Windows: the 20-annotation prediction windows of
 :func:`hrdanger.datasets.preprocess.prediction_windows` (8 observed, 12 future at 0.4 s),
 pose at the last observation with the causal 0.8 s heading.
 
@@ -11,8 +11,8 @@ Models:
   density, a Gaussian lateral error ``N(lt_CV(h), (c h)^2)`` around its prediction, ``c``
   fitted on ETH with the same robust likelihood as the SM (core of a Gaussian-with-outlier fit).
 - **SM paper**, **SM calibrated** (``hd.load_models()``): ``N(0, sigma_p^2(p_ln))``.
-- **GMR**: the class-weighted mixture of the class GMRs (SPEC §4, the planner's GMR model).
-- **GMM**: the combined bivariate GMM (SPEC §3); its lateral density is its exact conditional
+- **GMR**: the class-weighted mixture of the class GMRs (method §4, the planner's GMR model).
+- **GMM**: the combined bivariate GMM (method §3); its lateral density is its exact conditional
   ``f_GMM(p_lt | p_ln)`` (the GMR of the combined GMM).
 
 Metrics, at horizons ``h`` = 1, 2, 3, 4 s, on the windows of people walking (speed >= 0.5 m/s
@@ -50,7 +50,6 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.scipy.special import logsumexp
 
 from hrdanger import calibrate as cal
 from hrdanger.datasets.biwi import ANNOTATION_PERIOD, data_dir, load_biwi
@@ -65,7 +64,7 @@ from hrdanger.frames import from_human_frame, to_human_frame
 from hrdanger.modelio import load_models, load_summary
 from hrdanger.models import as_gmr, model_kind
 from hrdanger.models import lateral_mean_var as model_mean_var
-from hrdanger.numerics import LOG_2PI, safe_log
+from hrdanger.numerics import LOG_2PI
 from hrdanger.regions import future_region
 
 __all__ = [
@@ -89,13 +88,9 @@ def lateral_log_pdf(model, p_lt, p_ln):
 
     Computed in the log domain (a pdf far in the tails underflows to 0, its NLL to inf).
     """
-    p_lt, p_ln = jnp.asarray(p_lt), jnp.asarray(p_ln)
     if model_kind(model) == "sm":
-        var = model.lateral_variance(p_ln)
-        return -0.5 * (p_lt**2 / var + jnp.log(var) + LOG_2PI)
-    beta, mean, var = as_gmr(model).conditional(p_ln)
-    comp = -0.5 * ((p_lt[..., None] - mean) ** 2 / var + jnp.log(var) + LOG_2PI)
-    return logsumexp(safe_log(beta) + comp, axis=-1)
+        return model.log_pdf(p_lt, p_ln)
+    return as_gmr(model).log_pdf(p_lt, p_ln)
 
 
 #: :func:`hrdanger.models.lateral_mean_var` compiled once per model (``variance`` static).
@@ -367,7 +362,7 @@ def to_markdown(res: dict) -> str:
             out.append(f"| {name} | {ms[0]:.3f} / {ms[1]:.3f} | {obs_s} |")
     out += [
         "",
-        "Published constant-velocity anchor on Hotel: 0.32 / 0.61 m (SPEC §6).",
+        "Published constant-velocity anchor on Hotel: 0.32 / 0.61 m (method §6).",
         "",
         "## Coverage of the 3-sigma band under other windowings [%]",
         "",
@@ -392,7 +387,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command line: evaluate, print the tables, write Markdown (and JSON); 0 on success."""
     parser = argparse.ArgumentParser(
         prog="python -m hrdanger.datasets.evaluate",
-        description="Evaluate SM, GMR, GMM and constant velocity on BIWI Hotel (SPEC §6).",
+        description="Evaluate SM, GMR, GMM and constant velocity on BIWI Hotel (method §6).",
     )
     parser.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
     parser.add_argument(

@@ -38,7 +38,7 @@ ETH_DOOR = {"x_min": 11.0, "y_min": 3.1, "y_max": 8.1}
 
 
 def sm_rollouts(model: StochasticModel, n_paths: int, duration: float, seed: int = 0):
-    """Sample paths of the SM (SPEC §2): ``(n_paths, n_steps + 1, 2)`` in the human frame.
+    """Sample paths of the SM (method §2): ``(n_paths, n_steps + 1, 2)`` in the human frame.
 
     ``p_ln = v_ln k dt``; ``[p_lt, v_lt](k+1) = A [p_lt, v_lt](k) + G w``, ``w ~ N(0,
     sigma2_lt)``, starting at ``p_lt = 0`` and ``v_lt ~ N(0, sigma2_v0)``.

@@ -2,14 +2,14 @@
 
 (``python -m hrdanger.datasets.fit``.)
 
-Steps (SPEC §3, §4, §6, §9):
+Steps (method §3, §4, §6, §9):
 
 1. Training paths from ETH (:func:`hrdanger.datasets.preprocess.training_paths`): 4.8 s
    windows in the human frame, backward paths removed, classes straight / rightward / leftward.
 2. One GMM per class by the engine's EM (``hd.fit_gmm``) from k-means initialisations, for
    ``K = 1 .. k_max``; for each ``K`` the best of ``n_init`` seeds (``0 .. n_init-1``). ``K`` is
    chosen by BIC (**choice**: annotation-level BIC, below). The combined GMM and the GMRs of
-   SPEC §4 follow from the class GMMs and the class counts.
+   method §4 follow from the class GMMs and the class counts.
 3. The SM calibrated on ETH prediction windows (:mod:`hrdanger.calibrate`), checked on Hotel.
 4. ``models.npz`` and ``summary.json`` (:mod:`hrdanger.modelio`) written to ``--out`` only
    (default ``data/models`` under the working directory; never into the installed package).
@@ -288,7 +288,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command line: fit, write ``models.npz`` + ``summary.json``; 0 on success."""
     parser = argparse.ArgumentParser(
         prog="python -m hrdanger.datasets.fit",
-        description="Fit the GMM/GMR models and calibrate the SM on BIWI ETH (SPEC §3, §4, §6).",
+        description="Fit the GMM/GMR models and calibrate the SM on BIWI ETH (method §3, §4, §6).",
     )
     parser.add_argument(
         "--data-dir",

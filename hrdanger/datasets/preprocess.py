@@ -1,17 +1,18 @@
-"""From BIWI tracks to model inputs (SPEC §9, §6).
+"""From BIWI tracks to model inputs (method §9, §6).
 
 Two kinds of windows are cut from the tracks:
 
-- **Training paths** for the GMM/GMR (SPEC §9): each resampled track's first ``duration``
+- **Training paths** for the GMM/GMR (method §9): each resampled track's first ``duration``
   seconds (4.8 s, 49 samples at 0.1 s), translated and rotated into the human frame of its
   first pose (heading from the smoothed velocity), so that the path starts at the origin walking
   along +ln. Paths that ever take a negative ``p_ln`` are removed (the paper's "paths that do not
   follow one of the three main trends"); the rest are classed by their final lateral offset:
   straight ``|p_lt(end)| < 0.5 m``, leftward ``p_lt(end) >= 0.5``, rightward ``<= -0.5``.
   **choice**: one path per pedestrian, its first 4.8 s. On ETH that keeps exactly the 328
-  pedestrians annotated for at least 4.8 s (the SPEC's "about 130/100/98" adds up to 328), and a
-  person's paths are never counted twice; overlapping windows would weight long tracks.
-- **Prediction windows** for calibration and evaluation (SPEC §6): the standard 20-frame
+  pedestrians annotated for at least 4.8 s (the "about 130/100/98" of method §9 adds up to
+  328), and a person's paths are never counted twice; overlapping windows would weight long
+  tracks.
+- **Prediction windows** for calibration and evaluation (method §6): the standard 20-frame
   protocol of the ETH/UCY benchmarks, 8 observed annotations (3.2 s) and 12 future ones (4.8 s),
   started at every annotation (stride 0.4 s). The person's pose at the last observation is
   causal: position of that annotation, heading and speed of the mean velocity over the last
@@ -103,7 +104,7 @@ def path_windows(
 
 
 def classify_paths(paths: np.ndarray, straight_tol: float = 0.5) -> np.ndarray:
-    """Class of each path by its final lateral offset (SPEC §9).
+    """Class of each path by its final lateral offset (method §9).
 
     Args:
       paths: ``(W, n, 2)`` human-frame paths.
@@ -120,7 +121,7 @@ def classify_paths(paths: np.ndarray, straight_tol: float = 0.5) -> np.ndarray:
 
 
 class TrainingPaths(NamedTuple):
-    """Training paths of SPEC §9 after removal of backward paths.
+    """Training paths of method §9 after removal of backward paths.
 
     Attributes:
       paths: ``(W, n, 2)`` kept paths ``(p_ln, p_lt)`` at ``t = 0, dt, ..., duration``.
@@ -154,7 +155,7 @@ def training_paths(
     stride: float | None = None,
     straight_tol: float = 0.5,
 ) -> TrainingPaths:
-    """SPEC §9 end to end: resample, window, align, drop backward paths, class.
+    """method §9 end to end: resample, window, align, drop backward paths, class.
 
     Args:
       tracks: a ``BiwiSequence`` or tracks (raw ones are resampled at ``dt``).
@@ -180,7 +181,7 @@ def training_paths(
 
 
 def class_observations(tp: TrainingPaths, include_origin: bool = False) -> dict[str, np.ndarray]:
-    """GMM observations ``xi = (p_ln, p_lt)`` per class, time dropped (SPEC §3, §9).
+    """GMM observations ``xi = (p_ln, p_lt)`` per class, time dropped (method §3, §9).
 
     **choice**: the first sample of every path is ``(0, 0)`` by construction; it carries no
     information and, repeated once per path, is a point mass that EM would give a component of
@@ -239,7 +240,7 @@ def prediction_windows(
     heading_lag: int = 2,
     stride: int = 1,
 ) -> PredictionWindows:
-    """Observed/future windows of ``obs_len + pred_len`` consecutive annotations (SPEC §6).
+    """Observed/future windows of ``obs_len + pred_len`` consecutive annotations (method §6).
 
     Args:
       seq: a ``BiwiSequence`` or its tracks.

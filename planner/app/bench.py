@@ -1,4 +1,4 @@
-"""Planner benchmarks (SPEC §13): ``python -m planner.app.bench [--json FILE] [--quick]``.
+"""Planner benchmarks (method §13): ``python -m planner.app.bench [--json FILE] [--quick]``.
 
 - ``rrtx_vs_ompl_time_ratio``: on the static 2-D Hotel scene, the wall time OMPL's RRT* (Python
   bindings, Python validity callback) needs to reach a path within 0.2% of the optimum, over

@@ -1,12 +1,12 @@
-"""``hrnav``: the command line of the project (SPEC §12).
+"""``hrnav``: the command line of the project (method §12).
 
-- ``hrnav simulate``: one run of SPEC §10; with no arguments the embedded synthetic sidewalk with
+- ``hrnav simulate``: one run of method §10; with no arguments the embedded synthetic sidewalk with
   the danger-aware SM cost (no dataset needed). Writes ``trajectory.csv``, ``metrics.json`` and,
   with ``--rerun save``, ``recording.rrd`` into ``--out``, and prints the metrics.
-- ``hrnav experiment``: the many-scenario comparison of SPEC §10 (:mod:`planner.app.experiment`).
-- ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the engine's command
-  modules (:data:`ENGINE_COMMANDS`; their own options follow the subcommand).
-- ``hrnav bench``: the benchmarks of SPEC §13 (the engine's ``run`` and
+- ``hrnav experiment``: the many-scenario comparison of method §10 (:mod:`planner.app.experiment`).
+- ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the data layer
+  (:data:`DATA_COMMANDS`; their own options follow the subcommand).
+- ``hrnav bench``: the benchmarks of method §13 (:func:`planner.app.engine_bench.run` and
   :func:`planner.app.bench.run`).
 
 Bad input exits with status 2 and one line ``hrnav <command>: error: <reason>``. The library
@@ -17,7 +17,6 @@ option that sets it instead (``--cost must be one of ...``, :data:`OPTIONS`).
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
 import re
@@ -26,17 +25,22 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from hrdanger.datasets import evaluate as evaluate_command
+from hrdanger.datasets import fit as fit_command
 from planner.app import bench as planner_bench
-from planner.app import experiment
+from planner.app import engine_bench, experiment
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import scenes, simulation, viewer
 
-#: The engine's command modules, imported by name when their command runs (each has
-#: ``main(argv)``; the bench module also ``run()``).
-ENGINE_COMMANDS = {
-    "fit": "hrdanger.fit",
-    "evaluate": "hrdanger.evaluate",
-    "bench": "hrdanger.bench",
+#: The data layer's commands, which parse their own options: ``main(argv) -> status``.
+DATA_COMMANDS = {"fit": fit_command, "evaluate": evaluate_command}
+
+#: Optional third-party packages (imported where they are used) and the extra that installs them.
+OPTIONAL_EXTRAS = {
+    "rerun": "viewer",
+    "matplotlib": "figures",
+    "sklearn": "bench",
+    "ompl": "bench",
 }
 
 #: Per command, the option that sets each library parameter: a library error that starts with
@@ -154,7 +158,7 @@ def _add_simulate(sub) -> None:
     p = sub.add_parser(
         "simulate",
         help="one simulated run (default: the embedded sidewalk, danger-aware SM cost)",
-        description="Simulate a robot crossing a sidewalk among replayed pedestrians (SPEC §10). "
+        description="Simulate a robot crossing a sidewalk among replayed pedestrians (method §10). "
         "With no arguments: the embedded synthetic sidewalk, danger-aware SM cost.",
     )
     p.add_argument("--scene", default="sidewalk", help="sidewalk (default) or biwi-hotel")
@@ -311,32 +315,20 @@ def cmd_experiment(args) -> int:
 # --- fit, evaluate, bench ----------------------------------------------------------------------
 
 
-def _engine_module(command: str):
-    """The engine's module of ``command`` (:data:`ENGINE_COMMANDS`), imported by name."""
-    module = ENGINE_COMMANDS[command]
-    try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as e:
-        if e.name and module.startswith(e.name):
-            raise CommandError(f"{module} is not available in this installation") from None
-        raise
-
-
 def _delegate(command: str, argv: Sequence[str]) -> int:
-    rc = _engine_module(command).main(list(argv))
+    rc = DATA_COMMANDS[command].main(list(argv))
     return int(rc or 0)
 
 
 def cmd_bench(args) -> int:
     merged: dict = {}
-    engine = _engine_module("bench")
     for name, run in (
-        (ENGINE_COMMANDS["bench"], engine.run),
+        (engine_bench.__name__, engine_bench.run),
         (planner_bench.__name__, planner_bench.run),
     ):
         print(f"bench: running {name} ...", file=sys.stderr, flush=True)
         merged.update(run())
-    # SPEC §13's replay measurement: a BIWI Hotel replay with every pedestrian in range, on a
+    # method §13's replay measurement: a BIWI Hotel replay with every pedestrian in range, on a
     # 3,000-node graph (needs the dataset; skipped with a note when it is absent)
     try:
         data = scenes.resolve_data_dir(None)
@@ -369,12 +361,14 @@ def build_parser() -> argparse.ArgumentParser:
         ("evaluate", "evaluate the motion models on held-out tracks"),
     ):
         p = sub.add_parser(name, help=text, add_help=False, description=text)
-        p.add_argument("args", nargs=argparse.REMAINDER, help=f"options of {ENGINE_COMMANDS[name]}")
+        p.add_argument(
+            "args", nargs=argparse.REMAINDER, help=f"options of {DATA_COMMANDS[name].__name__}"
+        )
         p.set_defaults(func=lambda a, c=name: _delegate(c, a.args))
     p = sub.add_parser(
         "bench",
-        help="the benchmarks of SPEC §13",
-        description=f"Run {ENGINE_COMMANDS['bench']}.run() and {planner_bench.__name__}.run() "
+        help="the benchmarks of method §13",
+        description=f"Run {engine_bench.__name__}.run() and {planner_bench.__name__}.run() "
         "and print their figures.",
     )
     p.add_argument("--json", default=None, metavar="FILE", help="also write the figures here")
@@ -429,6 +423,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     prog = f"hrnav {args.command}"
     try:
         return args.func(args)
+    except ModuleNotFoundError as e:
+        extra = OPTIONAL_EXTRAS.get((e.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(
+            f"{prog}: error: this needs {e.name}, an optional dependency: "
+            f"pip install 'hrdanger[{extra}]'",
+            file=sys.stderr,
+        )
+        return 2
     except (CommandError, ValueError, FileNotFoundError) as e:
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"{prog}: error: {option_wording(message, args.command)}", file=sys.stderr)

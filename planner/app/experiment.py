@@ -1,4 +1,4 @@
-"""The experiments of SPEC §10: many crossings of BIWI Hotel, danger-aware versus length-only.
+"""The experiments of method §10: many crossings of BIWI Hotel, danger-aware versus length-only.
 
 Scenario rule (seeded, documented in ``docs/simulation.md``). Pair ``i`` of seed ``s`` draws from
 ``numpy.random.default_rng([s, i])`` (adding pairs never changes earlier ones):
@@ -296,7 +296,7 @@ def run_experiment(
 
 # --- statistics --------------------------------------------------------------------------------
 
-# every SPEC §10 metric is summarised, in the order of metrics.json
+# every method §10 metric is summarised, in the order of metrics.json
 SUMMARY_METRICS = METRIC_NAMES
 COMPARISONS = (
     ("danger-sm", "length"),

@@ -1,4 +1,4 @@
-"""The paper's simulation figures from this project's runs (SPEC §10).
+"""The paper's simulation figures from this project's runs (method §10).
 
 - Fig. 2b (``fig2b.png``): clearance over time in one crossing, danger-aware (SM) against
   length-only: the centre-to-centre distance from the robot to the pedestrian the length-only

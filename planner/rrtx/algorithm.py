@@ -1,4 +1,4 @@
-"""RRTX (Otte & Frazzoli, IJRR 35(7), 2016) in the plane and in space-time (SPEC §8).
+"""RRTX (Otte & Frazzoli, IJRR 35(7), 2016) in the plane and in space-time (method §8).
 
 The module reads like the paper: ``extend`` (Alg 2), ``cull_neighbors`` (Alg 3),
 ``rewire_neighbors`` (Alg 4), ``reduce_inconsistency`` (Alg 5), ``find_parent`` (Alg 6),
@@ -91,7 +91,7 @@ class RRTX:
       cost: ``None`` (length) or a :class:`~planner.costs.CostModel` giving the PDI of segments.
       epsilon: consistency tolerance of ``reduce_inconsistency`` (0 drains exactly).
       seed: seed of the sampler.
-      robot_radius: radius of the robot disc (0.2 m, SPEC §8).
+      robot_radius: radius of the robot disc (0.2 m, method §8).
       delta: largest ball radius and steering distance (default: 2 m in 2-D, 4 m in space-time).
       gamma: ball constant of ``r = min(delta, gamma (log n / n)^(1/D))`` (default: OMPL's).
       wait_step: spacing in time of the root copies at the goal (space-time; 2 s as Otte).
@@ -589,7 +589,7 @@ class RRTX:
 
     def set_humans(self, poses: np.ndarray, time: float | None = None) -> None:
         """Pedestrians at ``poses (H, 3)`` (world frame, observed at ``time``): their rectangles
-        become the moving obstacles (blocking all future times until the next call, SPEC §8)
+        become the moving obstacles (blocking all future times until the next call, method §8)
         and the danger cost's inputs. Every edge whose cost changes (near the old or new
         rectangles, near the new future regions, or with a nonzero PDI before) is re-costed
         in one batch (:func:`planner.rrtx.humans.apply_humans`), and the changes are

@@ -1,7 +1,7 @@
 """Pedestrians in the RRTX graph: blocking by their rectangles and re-costing by their danger.
 
 A replanning tick gives the planner the sensed pedestrians. Their 0.5 m x 0.3 m rectangles
-block every edge they touch (for all future times, until the next observation, SPEC §8), and
+block every edge they touch (for all future times, until the next observation, method §8), and
 the danger cost moves with them. Only a few edges can change: those near the old or new
 rectangles and those near the new future regions or with a nonzero PDI before. They are found
 by contiguous bounding-box scans and re-costed in one batch (one engine call, started before

@@ -1,4 +1,4 @@
-"""The invariants of RRTX (docs/rrtx.md; the list of RRTX.md), recomputed from scratch.
+"""The invariants of RRTX (docs/rrtx.md, "Checks"), recomputed from scratch.
 
 :func:`check_invariants` is the tests' white-box check of a planner: it reads the planner's
 private graph and queue (it belongs to the package) and recomputes what it can from the

@@ -252,7 +252,7 @@ class Graph:
 
     # -- edges ---------------------------------------------------------------------------------
     def cost_values(self, es: np.ndarray) -> np.ndarray:
-        """Current cost ``d (1 + PDI)`` (SPEC §7) of edges ``es``, ``inf`` where blocked."""
+        """Current cost ``d (1 + PDI)`` (method §7) of edges ``es``, ``inf`` where blocked."""
         blocked = (self.static_hits[es] > 0) | self.human_hit[es]
         return np.where(blocked, INF, self.length[es] * (1.0 + self.pdi[es]))
 

@@ -1,4 +1,4 @@
-"""The replay simulation of SPEC §10: scenes, the simulation loop, metrics and the rerun viewer.
+"""The replay simulation of method §10: scenes, the simulation loop, metrics and the rerun viewer.
 
 ``scenes`` (the synthetic sidewalk, the BIWI Hotel replay, the static Hotel map), ``simulation``
 (one run: ``RunConfig``, ``simulate``), ``metrics`` (the social-navigation metrics of a run) and

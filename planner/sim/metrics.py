@@ -1,4 +1,4 @@
-"""Social-navigation metrics of one simulated run (SPEC §10).
+"""Social-navigation metrics of one simulated run (method §10).
 
 The definitions follow SocNavBench (Biswas et al. 2022), SEAN 2.0 (Tsoi et al. 2022) and HuNavSim
 (Perez-Higueras et al. 2023); where those benchmarks differ or leave a detail open, the choice made
@@ -19,10 +19,10 @@ import numpy as np
 
 from planner.constants import GOAL_TOLERANCE, HUMAN_DEPTH, HUMAN_WIDTH, ROBOT_RADIUS
 
-#: Hall's proxemic zones (centre-to-centre distance, m), SPEC §10.
+#: Hall's proxemic zones (centre-to-centre distance, m), method §10.
 INTIMATE = 0.45
 PERSONAL = 1.2
-#: Speed under which the robot counts as not moving (m/s), SPEC §10.
+#: Speed under which the robot counts as not moving (m/s), method §10.
 STOP_SPEED = 0.05
 #: A pedestrian counts as "near the planned path" for side switches within this distance (m).
 SIDE_NEAR = 2.0
@@ -160,7 +160,7 @@ def rectangle_surface_distance(
     dx = points[..., 0] - poses[..., 0]
     dy = points[..., 1] - poses[..., 1]
     c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
-    # Human frame of SPEC §1: ln along theta, lt to the left.
+    # Human frame of method §1: ln along theta, lt to the left.
     q_ln = c * dx + s * dy
     q_lt = -s * dx + c * dy
     ex = np.abs(q_ln) - 0.5 * length
@@ -190,7 +190,7 @@ def pass_side(
     horizon: float = SIDE_HORIZON,
     step: float = 0.05,
 ) -> np.ndarray:
-    """Side on which a plan passes each pedestrian: +1 left, -1 right, 0 none (SPEC §10).
+    """Side on which a plan passes each pedestrian: +1 left, -1 right, 0 none (method §10).
 
     The pedestrian is predicted at constant velocity from ``t_now``. In the pedestrian's frame
     (``ln`` along its heading, ``lt`` to its left) the robot's relative position sweeps an angle
@@ -258,7 +258,7 @@ def side_switches(
     ped_velocity: np.ndarray,
     **kwargs,
 ) -> int:
-    """Homotopy-class jitter of the plans: flips of :func:`pass_side` between ticks (SPEC §10).
+    """Homotopy-class jitter of the plans: flips of :func:`pass_side` between ticks (method §10).
 
     Args:
       plans: one ``(N_k, 3)`` plan ``(x, y, t)`` per tick (absolute times; empty when none).
@@ -308,7 +308,7 @@ def compute_metrics(
     robot_radius: float = ROBOT_RADIUS,
     goal_tolerance: float = GOAL_TOLERANCE,
 ) -> dict[str, float | int | bool | None]:
-    """All metrics of SPEC §10 for one run, keyed by :data:`METRIC_NAMES`.
+    """All metrics of method §10 for one run, keyed by :data:`METRIC_NAMES`.
 
     Args:
       t: ``(T,)`` sample times (s, from 0 at the start of the run), uniform for ``jerk``.

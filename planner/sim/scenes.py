@@ -1,11 +1,11 @@
-"""Scenes for the simulation of SPEC §10: static obstacles, map bounds and replayed pedestrians.
+"""Scenes for the simulation of method §10: static obstacles, map bounds and replayed pedestrians.
 
 Two scenes:
 
 - ``sidewalk`` (the default, no dataset needed): a synthetic sidewalk of this project's own making
   with the size and furniture of the BIWI Hotel scene (a bench and three 0.2 m poles on one line
   along the sidewalk), and pedestrian streams generated here, deterministic by seed.
-- ``biwi-hotel``: the BIWI Hotel sequence (SPEC §9), obstacles from its ``map.xml`` and
+- ``biwi-hotel``: the BIWI Hotel sequence (method §9), obstacles from its ``map.xml`` and
   pedestrians resampled at 0.1 s by the dataset loader of :mod:`hrdanger.datasets`.
 
 Time in a scene is the *scene clock*: seconds since the sequence's first annotated frame (BIWI,
@@ -49,7 +49,7 @@ class Crowd:
       ids: ``(P,)`` pedestrian ids.
       k0, length, offset: ``(P,)`` ints.
       xy: ``(S, 2)`` positions (m), world frame.
-      heading: ``(S,)`` walking direction (rad), from the velocity (SPEC §9).
+      heading: ``(S,)`` walking direction (rad), from the velocity (method §9).
       velocity: ``(S, 2)`` (m/s).
     """
 
@@ -184,7 +184,7 @@ class Scene:
         """Returns ``point`` as a float array, or raises ``ValueError`` naming ``name``.
 
         A robot disc of ``robot_radius`` centred there must lie inside the map and clear of the
-        static obstacles (SPEC §11).
+        static obstacles (method §11).
         """
         p = np.asarray(point, dtype=float).reshape(-1)
         if p.shape != (2,) or not np.all(np.isfinite(p)):
@@ -295,7 +295,7 @@ def synthetic_crowd(
     (BIWI Hotel has about 0.54 people/s in all, about 5 in view at a time) and ``rate_across``
     per second crossing it through the gaps between the furniture. Each walks straight at a
     normal speed (1.3 +- 0.2 m/s, clipped to [0.8, 1.8]) with a smooth sinusoidal sway and a slow
-    lane drift; headings come from the velocity as in SPEC §9.
+    lane drift; headings come from the velocity as in method §9.
     """
     rng = np.random.default_rng(seed)
     tracks = []
@@ -355,7 +355,7 @@ def resolve_data_dir(data_dir: str | os.PathLike | None) -> Path:
 
 
 def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
-    """The BIWI Hotel replay of SPEC §10, from the dataset folder (or ``$HRDANGER_DATA``).
+    """The BIWI Hotel replay of method §10, from the dataset folder (or ``$HRDANGER_DATA``).
 
     Bounds are the extent of all annotated positions, rounded out to 0.1 m (about 7.7 m x 14.6 m).
     The scene clock counts from the first annotated frame at 25 fps, so ``--t0`` picks a moment in

@@ -1,13 +1,13 @@
-"""The replay simulation of SPEC §10: a robot replanning with RRTX among replayed pedestrians.
+"""The replay simulation of method §10: a robot replanning with RRTX among replayed pedestrians.
 
 One run, every ``dt`` = 0.1 s of simulated time (a *tick*):
 
 1. the pedestrians' poses at the tick are read from the scene (ground truth, for the metrics);
    the robot senses those whose centre is within 4 m;
 2. the planner is given the sensed pedestrians: their 0.5 m x 0.3 m rectangles block all future
-   times until the next observation, and the danger cost moves with them (SPEC §8); a few new
+   times until the next observation, and the danger cost moves with them (method §8); a few new
    samples are added and the queue is reduced; the planning time of this step is the tick time
-   of SPEC §13;
+   of method §13;
 3. the run ends when the robot is within 0.2 m of the goal, collides with a static obstacle, or
    reaches the time limit; otherwise the robot advances ``dt`` along the current path (at most
    2 m/s) and the next tick begins. Without a path the robot waits where it is, and the run
@@ -46,15 +46,15 @@ OUTCOMES = ("goal", "collision", "time_limit")
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
-    """One run (SPEC §10). ``None`` start, goal, t0 and time_limit take the scene's defaults.
+    """One run (method §10). ``None`` start, goal, t0 and time_limit take the scene's defaults.
 
     Attributes:
-      cost: ``"danger"`` (length times 1 + PDI, SPEC §7) or ``"length"`` (the baseline).
+      cost: ``"danger"`` (length times 1 + PDI, method §7) or ``"length"`` (the baseline).
       model: the motion model of the danger cost, ``"sm"``, ``"gmr"`` or ``"gmm"``.
       seed: RRTX sampling seed.
       n_init: nodes grown before the robot starts.
       samples_per_tick: samples drawn each tick while the robot moves.
-      t_max: the space-time countdown of SPEC §8 (longer than any time limit).
+      t_max: the space-time countdown of method §8 (longer than any time limit).
       epsilon: RRTX epsilon-consistency.
     """
 
@@ -155,7 +155,7 @@ class RunResult:
       tick_ms: ``(T,)`` planning time of each tick (ms).
       grow_s: seconds spent growing the initial graph.
       time_no_path: seconds the robot had no path to the goal.
-      metrics: the SPEC §10 metrics (:func:`planner.sim.metrics.compute_metrics`).
+      metrics: the method §10 metrics (:func:`planner.sim.metrics.compute_metrics`).
     """
 
     scene: str
@@ -175,7 +175,7 @@ class RunResult:
     metrics: dict[str, Any]
 
     def metrics_json(self) -> dict[str, Any]:
-        """``metrics.json``: the SPEC §10 metrics, then how the run ended and what it was."""
+        """``metrics.json``: the method §10 metrics, then how the run ended and what it was."""
         out = dict(self.metrics)
         out.update(
             outcome=self.outcome,
@@ -226,7 +226,7 @@ def load_danger_model(model: str):
 
 
 def make_planner(scene: Scene, config: RunConfig, model=None):
-    """RRTX in the space-time of SPEC §8 for ``config`` (resolved), with the run's cost."""
+    """RRTX in the space-time of method §8 for ``config`` (resolved), with the run's cost."""
     x0, x1, y0, y1 = scene.bounds
     space = SpaceTime(((x0, x1), (y0, y1)), t_max=config.t_max, v_max=config.v_max)
     cost = None if config.cost == "length" else DangerCost(model)
@@ -298,7 +298,7 @@ class StraightLinePlanner:
 def plan_on_run_clock(path: np.ndarray | None, t_now: float, config: RunConfig) -> np.ndarray:
     """The planner's path ``(N, D)`` as ``(N, 3)`` rows ``(x, y, t)`` on the run clock.
 
-    Space-time states carry the countdown time to go (SPEC §8): the run clock is
+    Space-time states carry the countdown time to go (method §8): the run clock is
     ``t_max - t``. A plane path is timed at ``v_max`` from ``t_now``.
     """
     if path is None or len(path) == 0:
@@ -325,7 +325,7 @@ def grow_nodes(planner, n_nodes: int, max_samples_factor: int = 5) -> int:
 def tick_timing(
     scene: Scene, config: RunConfig | None = None, n_nodes: int = 3000
 ) -> dict[str, float]:
-    """SPEC §13: replanning time per tick (costs updated, queue reduced) on a replay with every
+    """method §13: replanning time per tick (costs updated, queue reduced) on a replay with every
     pedestrian in range, on a graph of at least ``n_nodes`` nodes. Returns ``tick_ms_median``,
     ``tick_ms_p95``, ``tick_ms_max``, the number of ticks and the mean number of pedestrians."""
     cfg = dataclasses.replace(config or RunConfig(), sensor_radius=math.inf, n_init=max(n_nodes, 1))
@@ -353,7 +353,7 @@ def simulate(
     observer: Observer | None = None,
     progress: Callable[[float, float], None] | None = None,
 ) -> RunResult:
-    """Runs one simulation of SPEC §10 and returns its :class:`RunResult`.
+    """Runs one simulation of method §10 and returns its :class:`RunResult`.
 
     Args:
       scene: the map and the crowd (:mod:`planner.sim.scenes`).
@@ -434,7 +434,7 @@ def simulate(
         if k == n_max - 1:
             break
         if plan.shape[0] == 0:
-            time_no_path += cfg.dt  # no path: the robot waits (SPEC §11)
+            time_no_path += cfg.dt  # no path: the robot waits (method §11)
         planner.move_robot(cfg.dt)
         robot = _robot_position(planner)
 

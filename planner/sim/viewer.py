@@ -1,4 +1,4 @@
-"""The rerun viewer of a simulation (SPEC §10, §12 ``--rerun off|save|spawn|serve``).
+"""The rerun viewer of a simulation (method §10, §12 ``--rerun off|save|spawn|serve``).
 
 :class:`RerunViewer` is a simulation observer (:class:`planner.sim.simulation.Observer`). It logs on
 the ``sim_time`` timeline (seconds from the start of the run):
@@ -7,7 +7,7 @@ the ``sim_time`` timeline (seconds from the start of the run):
 - ``world/pedestrians``: the 0.5 m x 0.3 m rectangles of every pedestrian present (sensed ones
   drawn brighter), ``world/regions``: the future regions ``hd.future_region`` of the sensed ones;
 - ``world/danger``: the danger field of the sensed pedestrians on a grid (the union
-  ``1 - prod(1 - DI_h)`` of SPEC §5, of the run's model, SM for the length-only baseline), an RGBA
+  ``1 - prod(1 - DI_h)`` of method §5, of the run's model, SM for the length-only baseline), an RGBA
   image placed over the map;
 - ``world/graph/tree``: the RRTX tree (every node to its parent), ``world/graph/edges``: all graph
   edges every ``graph_every`` ticks;
@@ -56,7 +56,7 @@ def circle_strip(x: float, y: float, r: float, n: int = 32) -> np.ndarray:
 
 
 class DangerField:
-    """Danger index of several humans on a grid: ``1 - prod_h (1 - DI_h(q))`` (SPEC §5).
+    """Danger index of several humans on a grid: ``1 - prod_h (1 - DI_h(q))`` (method §5).
 
     Args:
       model: an ``hrdanger`` model.

@@ -1,4 +1,4 @@
-"""SM calibration (SPEC §6): the robust likelihood, parameter recovery, and the Hotel criteria."""
+"""SM calibration (method §6): the robust likelihood, parameter recovery, and the Hotel criteria."""
 
 from __future__ import annotations
 

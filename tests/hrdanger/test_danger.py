@@ -1,4 +1,4 @@
-"""DI and PDI against SciPy (SPEC §13 accuracy targets) and their mathematical properties."""
+"""DI and PDI against SciPy (method §13 accuracy targets) and their mathematical properties."""
 
 import jax
 import jax.numpy as jnp

@@ -1,4 +1,4 @@
-"""The committed model files and their reading and writing (SPEC §3, §4): no dataset needed."""
+"""The committed model files and their reading and writing (method §3, §4): no dataset needed."""
 
 from __future__ import annotations
 

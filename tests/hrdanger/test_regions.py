@@ -79,7 +79,7 @@ def test_future_region_bad_input():
 
 
 def test_default_gmr_region_covers_the_turning_classes():
-    """SPEC §5 choice changed (docs/engine.md): the total-variance region of the class-weighted
+    """method §5 choice changed (docs/engine.md): the total-variance region of the class-weighted
     GMR holds the mean paths of all three classes, where Calinon's summary misses the turns."""
     models = hd.load_models()
     gmr = models["gmr"]

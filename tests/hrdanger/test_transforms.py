@@ -1,4 +1,4 @@
-"""Every public function under jit, vmap and grad, in float32 and float64 (SPEC §12)."""
+"""Every public function under jit, vmap and grad, in float32 and float64 (method §12)."""
 
 import jax
 import jax.numpy as jnp

@@ -92,7 +92,7 @@ def test_segment_inside_polygon_hits():
 
 
 def test_human_rect_dimensions():
-    """0.5 m across the walking direction, 0.3 m along it (SPEC §8)."""
+    """0.5 m across the walking direction, 0.3 m along it (method §8)."""
     h = HumanRect((1.0, 2.0, np.pi / 2))  # walking along +y
     lo, hi = h.vertices.min(axis=0), h.vertices.max(axis=0)
     np.testing.assert_allclose(hi - lo, [0.5, 0.3], atol=1e-12)

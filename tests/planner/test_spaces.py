@@ -1,4 +1,4 @@
-"""State spaces: lengths and feasible moves against the formulas of SPEC §8 written out by hand."""
+"""State spaces: lengths and feasible moves against method §8's formulas written out by hand."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""BIWI loader (SPEC §9, §11): synthetic folders always, the real dataset through ``biwi_dir``."""
+"""BIWI loader (method §9, §11): synthetic folders always, the real dataset through ``biwi_dir``."""
 
 from __future__ import annotations
 
@@ -241,7 +241,7 @@ def eth(biwi_dir):
 
 @pytest.mark.biwi
 def test_real_counts_and_extent(hotel, eth):
-    # Counts and ranges stated by the dataset's description (../shared/data/biwi/SOURCE.md).
+    # Counts and ranges stated by the dataset's own description (its SOURCE.md).
     assert hotel.obsmat.shape == (6544, 8) and len(hotel.tracks) == 390
     assert eth.obsmat.shape == (8908, 8) and len(eth.tracks) == 360
     (x0, x1), (y0, y1) = hotel.bounds

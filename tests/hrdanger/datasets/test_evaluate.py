@@ -1,4 +1,4 @@
-"""Model evaluation on Hotel (SPEC §6): metric helpers against references, and the real run."""
+"""Model evaluation on Hotel (method §6): metric helpers against references, and the real run."""
 
 from __future__ import annotations
 
@@ -60,7 +60,7 @@ def test_lateral_log_pdf_against_scipy():
     ref = cond_ref(p_lt, p_ln, w, means, covs)
     np.testing.assert_allclose(np.exp(ev.lateral_log_pdf(gmm, p_lt, p_ln)), ref, rtol=1e-10)
     np.testing.assert_allclose(np.exp(ev.lateral_log_pdf(hd.GMR(gmm), p_lt, p_ln)), ref, rtol=1e-10)
-    # Class-weighted mixture of two GMRs (SPEC §4): sum_c w_c f_c(p_lt | p_ln).
+    # Class-weighted mixture of two GMRs (method §4): sum_c w_c f_c(p_lt | p_ln).
     g2 = hd.GMM(
         weights=jnp.asarray([1.0]), means=jnp.asarray(means[:1]), covs=jnp.asarray(covs[:1])
     )

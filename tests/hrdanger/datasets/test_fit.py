@@ -1,4 +1,4 @@
-"""Fitting the GMM/GMR models on ETH (SPEC §3, §4, §13): the command line and the refit."""
+"""Fitting the GMM/GMR models on ETH (method §3, §4, §13): the command line and the refit."""
 
 from __future__ import annotations
 

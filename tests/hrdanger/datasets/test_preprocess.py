@@ -1,4 +1,4 @@
-"""Preprocessing of SPEC §9 and the prediction windows of SPEC §6."""
+"""Preprocessing of method §9 and the prediction windows of method §6."""
 
 from __future__ import annotations
 
@@ -137,7 +137,7 @@ def test_real_eth_training_paths(biwi_dir):
     counts = tp.counts()
     assert sum(counts.values()) == 328 - tp.n_backward
     assert tp.n_backward < 20
-    # "approximately the same cardinality" (paper), about 130/100/98 (SPEC §9)
+    # "approximately the same cardinality" (paper), about 130/100/98 (method §9)
     assert all(90 <= n <= 135 for n in counts.values()), counts
     assert np.all(tp.paths[..., 0] >= 0)
     np.testing.assert_allclose(tp.paths[:, 0], 0.0, atol=1e-12)

@@ -1,7 +1,6 @@
 """``hrnav``: help, exit codes and one-line messages on bad input, and short runs end to end."""
 
 import csv
-import importlib.util
 import json
 import os
 import subprocess
@@ -78,12 +77,13 @@ def test_missing_data_dir(capsys, tmp_path):
     assert rc == 2 and "holds no seq_hotel/obsmat.txt" in err
 
 
-def test_delegated_commands_report_missing_modules(capsys):
+def test_fit_and_evaluate_hand_their_options_to_the_data_layer(capsys):
+    # their own parsers answer (argparse's REMAINDER would drop a leading option otherwise)
     for name in ("fit", "evaluate"):
-        if importlib.util.find_spec(f"hrdanger.{name}") is not None:
-            continue  # present: its own tests cover it
-        rc, _, err = run_cli(capsys, name)
-        assert rc == 2 and f"hrdanger.{name} is not available" in err
+        rc, out, _ = run_cli(capsys, name, "--help")
+        assert rc == 0 and f"hrdanger.datasets.{name}" in out and "--data-dir" in out
+        rc, _, err = run_cli(capsys, name, "--no-such-option")
+        assert rc == 2 and "--no-such-option" in err
 
 
 def read_trajectory(path):
@@ -135,3 +135,14 @@ def test_default_run_needs_no_arguments_and_no_dataset(tmp_path):
     assert metrics["outcome"] == "goal"
     traj = read_trajectory(tmp_path / "out" / "simulate" / "trajectory.csv")
     assert 5.0 <= traj[-1, 0] <= 20.0
+
+
+def test_a_missing_optional_extra_is_named(capsys, monkeypatch, tmp_path):
+    # `pip install hrdanger` has no viewer: --rerun says which extra installs it
+    monkeypatch.setitem(sys.modules, "rerun", None)  # `import rerun` now fails
+    rc, _, err = run_cli(
+        capsys, "simulate", "--rerun", "save", "--nodes", "50", "--out", str(tmp_path), "--quiet"
+    )
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert "pip install 'hrdanger[viewer]'" in err
+    assert not (tmp_path / "metrics.json").exists()

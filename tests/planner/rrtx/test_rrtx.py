@@ -282,7 +282,7 @@ def test_snapshot_shapes():
     m = s["edges"].shape[0]
     assert s["edges"].shape == (m, 2) and s["edge_cost"].shape == (m,)
     assert s["root"] == 0 and 0 <= s["robot"] < n
-    # Root copies at the goal wait for free (SPEC §8).
+    # Root copies at the goal wait for free (method §8).
     g = s["goal_nodes"]
     np.testing.assert_array_equal(s["states"][g, :2], np.tile([9.0, 9.0], (len(g), 1)))
     assert np.all(s["lmc"][g] == 0.0)

@@ -1,4 +1,4 @@
-"""Metrics of SPEC §10 on hand-made trajectories whose answers are worked out by hand."""
+"""Metrics of method §10 on hand-made trajectories whose answers are worked out by hand."""
 
 import math
 

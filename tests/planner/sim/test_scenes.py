@@ -90,7 +90,7 @@ def test_biwi_missing_data_dir(tmp_path):
 def test_biwi_hotel_scene(biwi_dir):
     scene = scenes.biwi_hotel(biwi_dir)
     x0, x1, y0, y1 = scene.bounds
-    assert 7.0 < x1 - x0 < 8.5 and 14.0 < y1 - y0 < 15.5  # "about 7 m x 14 m", SPEC §10
+    assert 7.0 < x1 - x0 < 8.5 and 14.0 < y1 - y0 < 15.5  # "about 7 m x 14 m", method §10
     assert len(scene.polygons) == 1 and scene.circles.shape == (3, 3)
     np.testing.assert_allclose(scene.circles[:, 2], 0.2)
     scene.check_free(scene.start, "start")

@@ -1,4 +1,4 @@
-"""The simulation loop of SPEC §10: with a stand-in planner (fast) and with RRTX (end to end)."""
+"""The simulation loop of method §10: with a stand-in planner (fast) and with RRTX (end to end)."""
 
 import csv
 import dataclasses
@@ -153,7 +153,7 @@ def test_rrtx_crossing_the_sidewalk_reaches_the_goal(sidewalk):
 @pytest.mark.slow
 @pytest.mark.biwi
 def test_tick_timing_every_pedestrian_in_range(biwi_dir):
-    # SPEC §13: replanning per tick on a Hotel replay with every pedestrian in range, >= 3000
+    # method §13: replanning per tick on a Hotel replay with every pedestrian in range, >= 3000
     # nodes. The figures are reported (printed); the targets are checked by `hrnav bench`.
     scene = scenes.biwi_hotel(biwi_dir)
     cfg = sim.RunConfig(t0=640.0, time_limit=1.0, cost="danger", model="sm")

@@ -1,6 +1,6 @@
-"""Engine benchmarks of SPEC §13, as ratios against baselines timed in the same run.
+"""Engine benchmarks of method §13, as ratios against baselines timed in the same run.
 
-``python -m hrdanger.bench [--json FILE] [--quick]`` prints:
+``python -m planner.app.engine_bench [--json FILE] [--quick]`` prints:
 
 - ``pdi_sm_f32_vs_numpy``: batched SM edge costs (float32, 200,000 segments x 5 humans,
   ds = 0.1 m, union) against the vectorised NumPy/SciPy reference of the same formulas
@@ -269,7 +269,9 @@ def report(figures: dict) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hrdanger.bench", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m planner.app.engine_bench", description=__doc__.split("\n")[0]
+    )
     p.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     p.add_argument(
         "--quick", action="store_true", help="small sizes (a smoke run, not the targets)"
