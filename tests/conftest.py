@@ -15,16 +15,61 @@ import pathlib  # noqa: E402
 
 import pytest  # noqa: E402
 
+from hrdanger.datasets.folders import data_folders  # noqa: E402
 
-@pytest.fixture(scope="session")
-def biwi_dir() -> pathlib.Path:
-    """The BIWI dataset folder from HRDANGER_DATA; skipped (never in CI) when unset."""
-    path = os.environ.get("HRDANGER_DATA")
-    if not path:
+
+def _need(part: str, what: str) -> pathlib.Path:
+    """The ``part`` of the data folder ``HRDANGER_DATA`` names; skipped outside CI when absent.
+
+    In CI (``CI`` set) a missing folder or part is an error, so real-data tests never skip there.
+    """
+    env = os.environ.get("HRDANGER_DATA")
+    if not env:
         if os.environ.get("CI"):
             raise RuntimeError("HRDANGER_DATA must be set in CI so real-data tests never skip")
         pytest.skip("HRDANGER_DATA is not set")
-    p = pathlib.Path(path)
-    if not (p / "seq_hotel" / "obsmat.txt").exists():
-        raise FileNotFoundError(f"HRDANGER_DATA={path!r} holds no seq_hotel/obsmat.txt")
+    folders = data_folders(env)
+    path = getattr(folders, part) if part != "root" else folders.root
+    if path is None:
+        msg = f"HRDANGER_DATA={env!r} holds no {what}"
+        if os.environ.get("CI"):
+            raise RuntimeError(msg)
+        pytest.skip(msg)
+    return path
+
+
+@pytest.fixture(scope="session")
+def data_root() -> pathlib.Path:
+    """The data folder HRDANGER_DATA names (``biwi/``, ``ucy/``, ``eth-ucy/``; or BIWI alone)."""
+    return _need("root", "data folder")
+
+
+@pytest.fixture(scope="session")
+def biwi_dir() -> pathlib.Path:
+    """The BIWI part of the data folder (it holds ``seq_eth/`` and ``seq_hotel/``)."""
+    p = _need("biwi", "BIWI folder (biwi/ or seq_eth/ and seq_hotel/)")
+    for seq in ("seq_eth", "seq_hotel"):
+        if not (p / seq / "obsmat.txt").exists():
+            raise FileNotFoundError(f"{p / seq / 'obsmat.txt'} is missing")
+    return p
+
+
+@pytest.fixture(scope="session")
+def ucy_dir() -> pathlib.Path:
+    """The UCY part of the data folder (``zara01/``, ``zara02/``, ``students03/``)."""
+    p = _need("ucy", "ucy/ folder")
+    for scene in ("zara01", "zara02", "students03"):
+        if not (p / scene / "obsmat.txt").exists():
+            raise FileNotFoundError(f"{p / scene / 'obsmat.txt'} is missing")
+    return p
+
+
+@pytest.fixture(scope="session")
+def ethucy_dir() -> pathlib.Path:
+    """The ETH/UCY benchmark part of the data folder (``<scene>/{train,val,test}/*.txt``)."""
+    p = _need("eth_ucy", "eth-ucy/ folder")
+    for scene in ("eth", "hotel", "univ", "zara1", "zara2"):
+        for split in ("train", "val", "test"):
+            if not any((p / scene / split).glob("*.txt")):
+                raise FileNotFoundError(f"{p / scene / split} holds no .txt file")
     return p

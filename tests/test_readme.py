@@ -51,10 +51,10 @@ def test_quick_start_holds_two_commands_and_ci_runs_the_test_one():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("line", readme_examples())
-def test_readme_example_runs(line, tmp_path, biwi_dir):
+def test_readme_example_runs(line, tmp_path, data_root):
     argv = _command(line)
-    env = dict(os.environ, HRDANGER_DATA=str(biwi_dir), JAX_PLATFORMS="cpu")
-    argv = [os.path.expandvars(a.replace("$HRDANGER_DATA", str(biwi_dir))) for a in argv]
+    env = dict(os.environ, HRDANGER_DATA=str(data_root), JAX_PLATFORMS="cpu")
+    argv = [os.path.expandvars(a.replace("$HRDANGER_DATA", str(data_root))) for a in argv]
     exe = shutil.which("hrnav") or str(pathlib.Path(sys.executable).with_name("hrnav"))
     out = subprocess.run(
         [exe, *argv[1:]], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600

@@ -1,8 +1,10 @@
-"""BIWI Walking Pedestrians (EWAP) loader: tracks, static obstacles and the homography (method §9).
+"""Recordings in the BIWI layout: tracks, static obstacles and the homography (method §9).
 
-The dataset is never part of the repository: every function reads a folder that the caller names
-(an argument) or that the ``HRDANGER_DATA`` environment variable names. That folder holds one
-sub-folder per sequence, ``seq_eth/`` and ``seq_hotel/``, each with
+BIWI Walking Pedestrians (EWAP, ``seq_eth``, ``seq_hotel``) and the UCY scenes of the OpenTraj
+collection (``zara01``, ``zara02``, ``students03``) share one layout. The datasets are never part
+of the repository: every function reads the data folder that the caller names (an argument) or
+that the ``HRDANGER_DATA`` environment variable names (:mod:`hrdanger.datasets.folders` finds a
+scene's folder in it). A scene's folder holds
 
 - ``obsmat.txt``: one row per observation, ``frame id pos_x pos_z pos_y v_x v_z v_y`` (metres,
   m/s; z unused), annotated at 2.5 fps;
@@ -15,6 +17,13 @@ Image coordinates. ``H.txt`` acts on homogeneous ``(row, col, 1)`` pixel coordin
 and the Hotel poles of ``map.xml`` on its obstacle pixels (checked in the tests). The public
 methods below take and return ``uv = (u, v) = (col, row)``, the order of
 ``matplotlib.pyplot.imshow`` overlays, and swap internally.
+
+UCY. ``H.txt`` of ``zara01`` maps its tracks onto ``reference.png`` in the same ``(row, col, 1)``
+order. The tracks of ``zara02`` and ``students03`` are in other world frames than their
+``H.txt``: in neither order do they land on the camera frame (``zara02``'s ``H.txt`` is
+``zara01``'s, the same camera, and its tracks sit 15.7 m off along y). Their ``homography_fits``
+is ``False``; overlays of those two scenes are not to be trusted. UCY annotates every 10 frames
+of a 25 fps video, 0.4 s, as BIWI.
 
 Time. BIWI annotates one frame every 0.4 s. Hotel frame numbers step by 10 (a 25 fps video), ETH
 frame numbers step by 6 (the ETH video runs at 15 fps). Counting ETH frames at 25 fps would make
@@ -35,15 +44,22 @@ from typing import NamedTuple
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
+from hrdanger.datasets.folders import DATASET_SCENES, data_dir, scene_dir
+
 __all__ = [
     "ANNOTATION_PERIOD",
     "BiwiFormatError",
     "BiwiSequence",
+    "DatasetFormatError",
+    "HOMOGRAPHY_FITS",
+    "Recording",
     "ResampledTrack",
     "SEQUENCES",
     "Track",
     "data_dir",
     "load_biwi",
+    "load_recording",
+    "read_numeric_rows",
     "resample_track",
     "track_spline",
 ]
@@ -51,8 +67,17 @@ __all__ = [
 #: Seconds between two annotated frames in both BIWI sequences (the dataset's ``info.txt``).
 ANNOTATION_PERIOD = 0.4
 
-#: Sequence name -> sub-folder of the dataset folder.
+#: BIWI sequence name -> sub-folder of the BIWI folder.
 SEQUENCES = {"eth": "seq_eth", "hotel": "seq_hotel"}
+
+#: Whether ``H.txt`` maps a scene's tracks onto its ``reference.png`` (module docstring; tested).
+HOMOGRAPHY_FITS = {
+    "biwi-eth": True,
+    "biwi-hotel": True,
+    "ucy-zara01": True,
+    "ucy-zara02": False,
+    "ucy-students03": False,
+}
 
 _OBSMAT_COLUMNS = 8
 
@@ -61,35 +86,8 @@ class BiwiFormatError(ValueError):
     """A dataset file that cannot be parsed; the message names the file and the line."""
 
 
-def data_dir(path: str | os.PathLike | None = None) -> Path:
-    """The BIWI dataset folder: ``path`` if given, else ``$HRDANGER_DATA``, else an error.
-
-    Args:
-      path: a folder holding ``seq_eth/`` and/or ``seq_hotel/``; ``None`` to use the environment.
-
-    Returns:
-      The folder as a ``Path`` (it must exist).
-
-    Raises:
-      ValueError: no path was given and ``HRDANGER_DATA`` is unset or empty.
-      FileNotFoundError: the folder does not exist.
-    """
-    source = "argument path"
-    if path is None or str(path) == "":
-        env = os.environ.get("HRDANGER_DATA", "")
-        if not env:
-            raise ValueError(
-                "no BIWI data folder: pass data_dir=... (or --data-dir on the command line) or set "
-                "HRDANGER_DATA to the folder holding seq_eth/ and seq_hotel/"
-            )
-        path, source = env, "HRDANGER_DATA"
-    p = Path(path).expanduser()
-    if not p.is_dir():
-        raise FileNotFoundError(f"BIWI data folder {source}={str(path)!r} does not exist")
-    return p
-
-
-_resolve_data_dir = data_dir  # load_biwi's argument is also called data_dir
+#: Any dataset file that cannot be parsed (BIWI, UCY, the benchmark's): the same class.
+DatasetFormatError = BiwiFormatError
 
 
 @dataclass(frozen=True)
@@ -137,12 +135,13 @@ class ResampledTrack(NamedTuple):
 
 
 @dataclass(frozen=True)
-class BiwiSequence:
-    """One BIWI sequence: raw observations, tracks, static obstacles (world) and the homography.
+class Recording:
+    """One recorded scene: raw observations, tracks, static obstacles (world), the homography.
 
     Attributes:
-      name: ``"eth"`` or ``"hotel"``.
-      path: the sequence folder.
+      name: the sequence's short name, ``"eth"``, ``"hotel"``, ``"zara01"``, ``"zara02"`` or
+        ``"students03"``.
+      path: the scene's folder.
       obsmat: ``(N, 8)`` the raw rows of ``obsmat.txt``.
       frames: ``(F,)`` the annotated frame numbers, sorted and unique.
       fps: video frames per second implied by the 0.4 s annotation period (module docstring).
@@ -152,6 +151,9 @@ class BiwiSequence:
       polylines: open chains of those segments (walls), each ``(m, 2)``.
       circles: ``(cx, cy, r)`` discs of ``map.xml`` (world).
       H: ``(3, 3)`` homography image ``(row, col, 1)`` -> world.
+      scene: the scene name of :mod:`~hrdanger.datasets.folders` (``"biwi-hotel"``, ...).
+      homography_fits: whether ``H`` maps the tracks onto ``reference.png`` (module docstring);
+        ``False`` for ``ucy-zara02`` and ``ucy-students03``.
     """
 
     name: str
@@ -166,6 +168,8 @@ class BiwiSequence:
     circles: list[tuple[float, float, float]]
     H: np.ndarray
     _H_inv: np.ndarray = field(repr=False)
+    scene: str = ""
+    homography_fits: bool = True
 
     def image_to_world(self, uv: np.ndarray) -> np.ndarray:
         """Pixels ``(..., 2)`` as ``(u, v) = (col, row)`` -> world metres ``(..., 2)``."""
@@ -202,13 +206,25 @@ class BiwiSequence:
         return float((self.frames[-1] - self.frames[0]) / self.fps)
 
 
+#: The first name of ``Recording``, from when the project read BIWI only.
+BiwiSequence = Recording
+
+
 def _apply_homography(h: np.ndarray, p: np.ndarray) -> np.ndarray:
     ph = p @ h[:, :2].T + h[:, 2]
     return ph[..., :2] / ph[..., 2:]
 
 
-def _read_numeric_rows(path: Path, n_columns: int) -> np.ndarray:
-    """Rows of whitespace-separated finite numbers; a bad row raises naming file and line."""
+def read_numeric_rows(path: Path, n_columns: int) -> np.ndarray:
+    """Rows of whitespace-separated finite numbers (spaces or tabs); blank lines skipped.
+
+    Returns:
+      ``(N, n_columns)`` float array.
+
+    Raises:
+      BiwiFormatError: a row with another number of fields, a non-number, NaN or infinity
+        (naming the file and the line), or a file without rows.
+    """
     rows = []
     with open(path, encoding="utf-8") as f:
         for lineno, line in enumerate(f, start=1):
@@ -237,7 +253,7 @@ def _read_numeric_rows(path: Path, n_columns: int) -> np.ndarray:
 
 
 def _read_homography(path: Path) -> np.ndarray:
-    h = _read_numeric_rows(path, 3)
+    h = read_numeric_rows(path, 3)
     if h.shape != (3, 3):
         raise BiwiFormatError(f"{path}: expected 3 rows of 3 numbers, found {h.shape[0]} rows")
     if abs(np.linalg.det(h)) < 1e-15:
@@ -295,29 +311,47 @@ def _chain_segments(
     return polygons, polylines
 
 
-def load_biwi(sequence: str = "hotel", data_dir: str | os.PathLike | None = None) -> BiwiSequence:
-    """Load one BIWI sequence (method §9).
+def load_biwi(sequence: str = "hotel", data_dir: str | os.PathLike | None = None) -> Recording:
+    """Load one BIWI sequence (method §9): ``load_recording("biwi-" + sequence, data_dir)``.
 
     Args:
       sequence: ``"hotel"`` or ``"eth"``.
-      data_dir: the dataset folder holding ``seq_<sequence>/``; ``None`` uses ``HRDANGER_DATA``.
-
-    Returns:
-      A ``BiwiSequence``; tracks are sorted by frame, obstacles are in world coordinates.
+      data_dir: the data folder (it holds ``biwi/``, or ``seq_<sequence>/`` directly); ``None``
+        uses ``HRDANGER_DATA``.
 
     Raises:
       ValueError: unknown sequence, no data folder, or a malformed file (``BiwiFormatError``,
         naming the file and the line).
+      FileNotFoundError: the sequence's ``obsmat.txt`` is missing.
     """
     key = str(sequence).lower()
     if key not in SEQUENCES:
         raise ValueError(f"sequence={sequence!r}: expected one of {sorted(SEQUENCES)}")
-    root = _resolve_data_dir(data_dir)
-    path = root / SEQUENCES[key]
-    if not (path / "obsmat.txt").is_file():
-        raise FileNotFoundError(f"{path / 'obsmat.txt'} not found (data_dir={str(root)!r})")
+    return load_recording("biwi-" + key, data_dir)
 
-    obsmat = _read_numeric_rows(path / "obsmat.txt", _OBSMAT_COLUMNS)
+
+def load_recording(scene: str, data_dir: str | os.PathLike | None = None) -> Recording:
+    """Load one recorded scene in the BIWI layout: BIWI ETH / Hotel or a UCY scene.
+
+    Args:
+      scene: one of ``biwi-eth``, ``biwi-hotel``, ``ucy-zara01``, ``ucy-zara02``,
+        ``ucy-students03``.
+      data_dir: the data folder; ``None`` uses ``HRDANGER_DATA``.
+
+    Returns:
+      A ``Recording``; tracks are sorted by frame, obstacles (``map.xml``, where the scene has
+      one) are in world coordinates, ``Track.t`` counts seconds from the first annotated frame.
+
+    Raises:
+      ValueError: unknown scene, no data folder, or a malformed file (``BiwiFormatError``,
+        naming the file and the line).
+      FileNotFoundError: the scene's ``obsmat.txt`` is missing (the message names it).
+    """
+    key = str(scene).lower()
+    path = scene_dir(key, data_dir)
+    name = DATASET_SCENES[key][1].removeprefix("seq_")
+
+    obsmat = read_numeric_rows(path / "obsmat.txt", _OBSMAT_COLUMNS)
     frames = np.unique(obsmat[:, 0])
     order = np.lexsort((obsmat[:, 0], obsmat[:, 1]))
     rows = obsmat[order]
@@ -354,8 +388,8 @@ def load_biwi(sequence: str = "hotel", data_dir: str | os.PathLike | None = None
     )
     polygons, polylines = _chain_segments(seg)
     h = _read_homography(path / "H.txt")
-    return BiwiSequence(
-        name=key,
+    return Recording(
+        name=name,
         path=path,
         obsmat=obsmat,
         frames=frames.astype(np.int64),
@@ -367,6 +401,8 @@ def load_biwi(sequence: str = "hotel", data_dir: str | os.PathLike | None = None
         circles=circles,
         H=h,
         _H_inv=np.linalg.inv(h),
+        scene=key,
+        homography_fits=HOMOGRAPHY_FITS[key],
     )
 
 

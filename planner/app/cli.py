@@ -68,6 +68,9 @@ OPTIONS = {
 }
 
 
+DATA_DIR_HELP = "data folder holding biwi/, ucy/, eth-ucy/ (default: $HRDANGER_DATA)"
+
+
 class CommandError(Exception):
     """Bad input found after parsing: reported in one line, exit status 2."""
 
@@ -162,7 +165,7 @@ def _add_simulate(sub) -> None:
         "With no arguments: the embedded synthetic sidewalk, danger-aware SM cost.",
     )
     p.add_argument("--scene", default="sidewalk", help="sidewalk (default) or biwi-hotel")
-    p.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
+    p.add_argument("--data-dir", default=None, help=DATA_DIR_HELP)
     p.add_argument("--start", type=_point, default=None, metavar="X,Y", help="robot start (m)")
     p.add_argument("--goal", type=_point, default=None, metavar="X,Y", help="robot goal (m)")
     p.add_argument(
@@ -269,7 +272,7 @@ def _add_experiment(sub) -> None:
         description="Run the scenario set of planner.app.experiment on BIWI Hotel (resumable: "
         "finished runs in the results CSV are skipped), then write the summary and figures.",
     )
-    p.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
+    p.add_argument("--data-dir", default=None, help=DATA_DIR_HELP)
     p.add_argument("--pairs", type=_count, default=experiment.N_PAIRS, help="start/goal pairs")
     p.add_argument("--seed", type=_count, default=0, help="seed of the scenario rule")
     p.add_argument(

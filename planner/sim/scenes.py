@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hrdanger.datasets import load_biwi, resample_track
+from hrdanger.datasets import data_folders, load_biwi, resample_track, scene_dir
 from planner.constants import ROBOT_RADIUS, TICK
 from planner.obstacles import Disc, Polygon
 
@@ -343,15 +343,16 @@ def sidewalk(seed: int = 0, duration: float = 120.0) -> Scene:
 
 
 def resolve_data_dir(data_dir: str | os.PathLike | None) -> Path:
-    """The BIWI folder: ``data_dir``, else ``$HRDANGER_DATA``; ``ValueError`` if it is missing."""
-    if data_dir is None:
-        data_dir = os.environ.get("HRDANGER_DATA")
-        if not data_dir:
-            raise ValueError("data_dir is needed for biwi-hotel (or set HRDANGER_DATA); got None")
-    path = Path(data_dir)
-    if not (path / "seq_hotel" / "obsmat.txt").is_file():
-        raise ValueError(f"data_dir {str(path)!r} holds no seq_hotel/obsmat.txt (BIWI dataset)")
-    return path
+    """The data folder (``data_dir``, else ``$HRDANGER_DATA``), checked to hold BIWI Hotel.
+
+    The folder holds ``biwi/`` (with ``ucy/`` and ``eth-ucy/``), or ``seq_hotel/`` directly
+    (:mod:`hrdanger.datasets.folders`). ``ValueError`` naming the missing file otherwise.
+    """
+    try:
+        scene_dir("biwi-hotel", data_dir)
+    except FileNotFoundError as e:
+        raise ValueError(f"data_dir holds no BIWI Hotel: {e}") from None
+    return data_folders(data_dir).root
 
 
 def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
@@ -429,12 +430,11 @@ def hotel_obstacles() -> list:
 def hotel_from_map(path: str | os.PathLike | None = None) -> list:
     """Obstacles read from ``map.xml``: each ``<Lines>`` loop as a polygon, each circle a disc.
 
-    ``path`` defaults to ``$HRDANGER_DATA/seq_hotel/map.xml``."""
+    ``path`` defaults to the ``map.xml`` of BIWI Hotel in ``$HRDANGER_DATA``."""
     if path is None:
-        root = os.environ.get("HRDANGER_DATA")
-        if not root:
+        if not os.environ.get("HRDANGER_DATA"):
             raise ValueError("path is needed when HRDANGER_DATA is not set; got None")
-        path = Path(root) / "seq_hotel" / "map.xml"
+        path = scene_dir("biwi-hotel") / "map.xml"
     tree = ET.parse(path)
     out = []
     for lines in tree.iter():

@@ -9,6 +9,7 @@ from hrdanger.datasets import (
     BiwiFormatError,
     data_dir,
     load_biwi,
+    load_recording,
     resample_track,
 )
 from hrdanger.datasets import (
@@ -308,3 +309,69 @@ def test_real_resampled_hotel_tracks_share_ticks(hotel):
         # The spline passes through every annotation.
         idx = np.rint((tr.t - tr.t[0]) / 0.1).astype(int)
         np.testing.assert_allclose(r.xy[idx], tr.xy, atol=1e-9)
+
+
+# ---- the UCY scenes (BIWI layout) ------------------------------------------------------------
+
+_UCY = {  # SOURCE.md of the UCY folder: people; the obsmat rows counted here
+    "ucy-zara01": 148,
+    "ucy-zara02": 204,
+    "ucy-students03": 428,
+}
+
+
+@pytest.fixture(scope="module")
+def ucy(data_root, ucy_dir):
+    return {scene: load_recording(scene, data_root) for scene in _UCY}
+
+
+def test_real_ucy_counts_and_time_base(ucy):
+    for scene, people in _UCY.items():
+        rec = ucy[scene]
+        assert rec.scene == scene and rec.name == scene.removeprefix("ucy-")
+        assert len(rec.tracks) == people
+        # Every 10 frames of a 25 fps video: 0.4 s, as BIWI Hotel.
+        assert rec.fps == 25.0
+        # The velocity columns are position differences over 0.4 s.
+        rows = rec.obsmat[np.lexsort((rec.obsmat[:, 0], rec.obsmat[:, 1]))]
+        same = (np.diff(rows[:, 1]) == 0) & (np.diff(rows[:, 0]) == 10)
+        step = np.hypot(*np.diff(rows[:, [2, 4]], axis=0)[same].T) / 0.4
+        cols = np.hypot(rows[:-1, 5], rows[:-1, 7])[same]
+        ok = cols > 0.5
+        assert abs(np.median(step[ok] / cols[ok]) - 1.0) < 0.02
+    assert ucy["ucy-students03"].lines.shape == (0, 2, 2)  # no map.xml for students03
+
+
+def _image_points(rec, order):
+    """Annotated positions through ``H.txt``'s inverse, as ``(col, row)``, in one pixel order."""
+    p = np.c_[rec.obsmat[:, [2, 4]], np.ones(len(rec.obsmat))] @ np.linalg.inv(rec.H).T
+    p = p[:, :2] / p[:, 2:]
+    return p[:, ::-1] if order == "row-col" else p
+
+
+def _inside_frame(rec, order):
+    img = rec.reference_image()
+    u, v = _image_points(rec, order).T
+    return np.mean((v >= 0) & (v < img.shape[0]) & (u >= 0) & (u < img.shape[1]))
+
+
+def test_real_ucy_homography_order(ucy):
+    from matplotlib.path import Path as MplPath
+
+    # zara01: H.txt acts on (row, col, 1), as BIWI's. Independent check: static.txt outlines
+    # the shop front and the parked car in pixels (col, row); walked positions stay off it in
+    # that order (0.2 %), not in the other (12 %).
+    zara01 = ucy["ucy-zara01"]
+    static = MplPath(np.loadtxt(zara01.path / "static.txt"))
+    assert static.contains_points(_image_points(zara01, "row-col")).mean() < 0.005
+    assert static.contains_points(_image_points(zara01, "col-row")).mean() > 0.1
+    assert _inside_frame(zara01, "row-col") > 0.99 and zara01.homography_fits
+    # zara02 and students03: neither order puts their tracks in the frame (their obsmat.txt is
+    # in another world frame than their H.txt), which HOMOGRAPHY_FITS records.
+    for scene in ("ucy-zara02", "ucy-students03"):
+        rec = ucy[scene]
+        assert max(_inside_frame(rec, "row-col"), _inside_frame(rec, "col-row")) < 0.5
+        assert not rec.homography_fits
+        assert rec.reference_image().shape == (576, 720, 3)
+    xy = zara01.obsmat[:100, [2, 4]]
+    np.testing.assert_allclose(zara01.image_to_world(zara01.world_to_image(xy)), xy, atol=1e-9)
