@@ -349,10 +349,13 @@ def resolve_data_dir(data_dir: str | os.PathLike | None) -> Path:
     (:mod:`hrdanger.datasets.folders`). ``ValueError`` naming the missing file otherwise.
     """
     try:
+        root = data_folders(data_dir).root
         scene_dir("biwi-hotel", data_dir)
     except FileNotFoundError as e:
-        raise ValueError(f"data_dir holds no BIWI Hotel: {e}") from None
-    return data_folders(data_dir).root
+        raise ValueError(
+            f"{e}" if "does not exist" in str(e) else f"data_dir lacks BIWI Hotel: {e}"
+        ) from None
+    return root
 
 
 def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:

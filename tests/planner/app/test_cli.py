@@ -72,9 +72,12 @@ def test_missing_data_dir(capsys, tmp_path):
     rc, _, err = run_cli(
         capsys, "simulate", "--scene", "biwi-hotel", "--data-dir", str(tmp_path / "none")
     )
-    assert rc == 2 and "holds no seq_hotel/obsmat.txt" in err and len(err.splitlines()) == 1
+    assert rc == 2 and "none' does not exist" in err and len(err.splitlines()) == 1
     rc, _, err = run_cli(capsys, "experiment", "--data-dir", str(tmp_path / "none"))
-    assert rc == 2 and "holds no seq_hotel/obsmat.txt" in err
+    assert rc == 2 and "none' does not exist" in err
+    # an existing folder without the dataset: the missing file is named
+    rc, _, err = run_cli(capsys, "simulate", "--scene", "biwi-hotel", "--data-dir", str(tmp_path))
+    assert rc == 2 and "seq_hotel/obsmat.txt is missing" in err and len(err.splitlines()) == 1
 
 
 def test_fit_and_evaluate_hand_their_options_to_the_data_layer(capsys):

@@ -82,7 +82,9 @@ def test_load_scene_unknown_name():
 
 
 def test_biwi_missing_data_dir(tmp_path):
-    with pytest.raises(ValueError, match="^data_dir holds no BIWI Hotel: .*seq_hotel/obsmat.txt"):
+    with pytest.raises(
+        ValueError, match="^data_dir lacks BIWI Hotel: .*seq_hotel/obsmat.txt is missing"
+    ):
         scenes.biwi_hotel(tmp_path)
 
 
