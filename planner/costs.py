@@ -141,20 +141,49 @@ class DangerCost:
         self._poses = poses
         self._gates = []
         if poses.shape[0]:
-            if self._local_gate is None:
-                # The region is one polygon in the human frame, moved to each pose (method §5):
-                # its bounding circle is computed once and moved along with the poses.
-                poly = np.asarray(self._regions(jnp.zeros((1, 3), self.dtype)))[0]
-                poly = poly.astype(float)
-                lo, hi = poly.min(axis=0), poly.max(axis=0)
-                c = 0.5 * (lo + hi)
-                # Slack for float32 vertices and frame changes: a gate never cuts a nonzero PDI.
-                r = float(np.max(np.linalg.norm(poly - c, axis=1))) * (1 + 1e-5) + 1e-4
-                self._local_gate = (c, r)
-            (cx, cy), r = self._local_gate
+            (cx, cy), r = self._human_frame_gate()
             co, si = np.cos(poses[:, 2]), np.sin(poses[:, 2])
             centres = np.c_[poses[:, 0] + co * cx - si * cy, poses[:, 1] + si * cx + co * cy]
             self._gates = [(c, r) for c in centres]
+
+    def _human_frame_gate(self) -> tuple[np.ndarray, float]:
+        """The bounding circle of the future region in the human frame. The region is one
+        polygon in the human frame, moved to each pose (method §5): its circle is computed once
+        and moved along with the poses."""
+        if self._local_gate is None:
+            poly = np.asarray(self._regions(jnp.zeros((1, 3), self.dtype)))[0]
+            poly = poly.astype(float)
+            lo, hi = poly.min(axis=0), poly.max(axis=0)
+            c = 0.5 * (lo + hi)
+            # Slack for float32 vertices and frame changes: a gate never cuts a nonzero PDI.
+            r = float(np.max(np.linalg.norm(poly - c, axis=1))) * (1 + 1e-5) + 1e-4
+            self._local_gate = (c, r)
+        return self._local_gate
+
+    def warm_up(self, max_humans: int) -> None:
+        """Compile, before a run, everything its ticks can need for up to ``max_humans``
+        people at once: the region polygon and the engine's kernels of every human bucket
+        (``hd.warm_up`` for 1, 2, 4, ... and ``max_humans``: each bucket holds a power of two,
+        and an already warm configuration costs a lookup)."""
+        if max_humans < 1:
+            return
+        self._human_frame_gate()
+        n = 1
+        sizes = []
+        while n < max_humans:
+            sizes.append(n)
+            n *= 2
+        sizes.append(int(max_humans))
+        for h in sizes:
+            hd.warm_up(
+                self.model,
+                h,
+                dtype=np.dtype(self.dtype.name),
+                combine=self.combine,
+                horizon=self.horizon,
+                n_max=self.n_max,
+                cache=self._cache,
+            )
 
     def gates(self) -> list[tuple[np.ndarray, float]]:
         return list(self._gates)

@@ -38,9 +38,12 @@ class SnapshotObserver:
     def tick(self, state, planner) -> None:
         if state.k not in self.ticks:
             return
-        snap = planner.snapshot()
-        states = np.asarray(snap["states"])
-        parent = np.asarray(snap["parent"])
+        if hasattr(planner, "snapshot"):
+            snap = planner.snapshot()
+            states = np.asarray(snap["states"])
+            parent = np.asarray(snap["parent"])
+        else:  # a navigator without a graph
+            states, parent = np.zeros((0, 2)), np.zeros(0, dtype=int)
         has = parent >= 0
         self.shots.append(
             {

@@ -619,19 +619,23 @@ class RRTX:
         obs = self._obstacles + self._humans
         return not bool(segments_in_collision(x[None, :2], y[None, :2], obs, self.robot_radius)[0])
 
-    def _update_robot_target(self) -> None:
+    def _update_robot_target(self, search_without_target: bool = False) -> None:
         """A new target when the robot's node is cut off (lmc inf) or its edge is blocked:
         the node minimising ``d(robot, u) (1 + PDI) + lmc(u)`` over feasible free moves, in a
-        ball of radius ``max(r, d(robot, v_bot))`` doubled up to the whole space (Otte)."""
+        ball of radius ``max(r, d(robot, v_bot))`` doubled up to the whole space (Otte).
+        Without a target (the start not in the graph yet) nothing happens unless
+        ``search_without_target``."""
         b = self.v_bot
-        if b < 0:
+        if b < 0 and not search_without_target:
             return
         self._robot_stuck = False
         G = self._graph
-        if G.lmc[b] < INF and self._robot_edge_ok(b):
+        if b >= 0 and G.lmc[b] < INF and self._robot_edge_ok(b):
             return
         x = self.robot_state
-        rr = max(self.radius(), float(self.space.distance(x, G.states[b])))
+        rr = self.radius()
+        if b >= 0:
+            rr = max(rr, float(self.space.distance(x, G.states[b])))
         lo, hi = self.space.bounds[:, 0], self.space.bounds[:, 1]
         span = float(np.linalg.norm(hi - lo))
         if self._st:
@@ -656,6 +660,24 @@ class RRTX:
                 self._robot_stuck = True
                 return
             rr *= 2.0
+
+    def place_robot(self, xy: Sequence[float], t: float | None = None) -> None:
+        """The robot measured at ``xy`` (in space-time at state time ``t``), off its path: a
+        robot that did not follow the plan (it executed an older one, or slipped). Its target
+        is kept when the move to it is still feasible and free, else the best reachable node
+        is searched as for an orphaned target (:meth:`_update_robot_target`)."""
+        q = np.asarray(xy, dtype=float).reshape(-1)
+        if q.shape != (2,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"xy must be two finite numbers (x, y), got {xy!r}")
+        if self._st:
+            if t is None or not np.isfinite(t):
+                raise ValueError(f"t must be a finite state time in space-time, got {t!r}")
+            self.robot_state = np.array([q[0], q[1], float(t)])
+        else:
+            self.robot_state = q.copy()
+        if self.v_bot < 0:
+            self._start_state = self.robot_state.copy()  # the start sample is where it is now
+        self._update_robot_target(search_without_target=True)
 
     def move_robot(self, dt: float) -> None:
         """Advance the robot by ``dt`` seconds along its path (Alg 1's robot update): in

@@ -34,10 +34,10 @@ import numpy as np
 import hrdanger as hd
 from planner.constants import GOAL_TOLERANCE, ROBOT_RADIUS, SENSOR_RADIUS, T_MAX, TICK, V_MAX
 from planner.costs import DangerCost
-from planner.rrtx import RRTX
+from planner.navigator import Navigator, NavigatorProtocol
 from planner.sim import metrics as metrics_mod
+from planner.sim.pedestrians import Pedestrians, ReplayPedestrians
 from planner.sim.scenes import Scene
-from planner.spaces import SpaceTime
 
 COSTS = ("danger", "length")
 MODELS = ("sm", "gmr", "gmm")
@@ -123,7 +123,7 @@ class TickState:
     k: int
     t: float
     robot: np.ndarray  # (2,)
-    ped_index: np.ndarray  # (H,) indices into scene.crowd.ids
+    ped_ids: np.ndarray  # (H,) ids of the pedestrians present
     ped_pose: np.ndarray  # (H, 3)
     sensed: np.ndarray  # (H,) bool
     plan: np.ndarray  # (N, 3) rows (x, y, t) on the run clock
@@ -225,101 +225,91 @@ def load_danger_model(model: str):
     return models[model]
 
 
-def make_planner(scene: Scene, config: RunConfig, model=None):
-    """RRTX in the space-time of method §8 for ``config`` (resolved), with the run's cost."""
+def make_navigator(scene: Scene, config: RunConfig, model=None, max_humans: int = 16) -> Navigator:
+    """The RRTX navigator of method §8 for ``config`` (resolved), with the run's cost, its graph
+    grown from the start (at run time 0) and the danger kernels compiled for up to
+    ``max_humans`` sensed people."""
     x0, x1, y0, y1 = scene.bounds
-    space = SpaceTime(((x0, x1), (y0, y1)), t_max=config.t_max, v_max=config.v_max)
     cost = None if config.cost == "length" else DangerCost(model)
-    return RRTX(
-        space,
-        start=config.start,
-        goal=config.goal,
-        obstacles=scene.obstacles(),
+    return Navigator(
+        ((x0, x1), (y0, y1)),
+        scene.obstacles(),
+        config.goal,
         cost=cost,
-        epsilon=config.epsilon,
+        nodes=config.n_init,
         seed=config.seed,
+        start=config.start,
+        t0=0.0,
+        samples_per_tick=config.samples_per_tick,
+        max_humans=max_humans,
+        tick=config.dt,
+        horizon=config.t_max,
+        v_max=config.v_max,
         robot_radius=config.robot_radius,
+        goal_tolerance=config.goal_tolerance,
+        epsilon=config.epsilon,
     )
 
 
-class StraightLinePlanner:
-    """A stand-in with the RRTX interface: drives straight to the goal at ``v_max``.
+class StraightLineNavigator:
+    """A stand-in navigator: straight to the goal at ``v_max``, obstacles and people ignored
+    (``reachable=False``: it never finds a path and the robot waits). For tests of the
+    simulation loop, the metrics and the viewer that should not depend on RRTX. It records
+    what each step was given (``humans``: ``(poses, t)`` per step)."""
 
-    It ignores obstacles and pedestrians (``reachable=False``: it never finds a path). For
-    tests of the simulation loop, the metrics and the viewer that should not depend on RRTX.
-    """
-
-    def __init__(self, start, goal, v_max: float = V_MAX, reachable: bool = True):
-        self.robot_state = np.asarray(start, dtype=float).copy()
+    def __init__(
+        self,
+        goal,
+        v_max: float = V_MAX,
+        reachable: bool = True,
+        tick: float = TICK,
+        goal_tolerance: float = GOAL_TOLERANCE,
+    ):
         self.goal = np.asarray(goal, dtype=float)
         self.v_max = float(v_max)
         self.reachable = reachable
+        self.tick = float(tick)
+        self.goal_tolerance = float(goal_tolerance)
         self.humans: list[tuple[np.ndarray, float]] = []
-        self.n_grown = 0
+        self.reached = False
+        self._plan = np.zeros((0, 3))
+        self._robot = None
 
-    def grow(self, n: int) -> int:
-        self.n_grown += n
-        return n
+    def step(self, t, robot_xy, humans_xytheta, obstacles=None, *, humans_velocity=None):
+        robot = np.asarray(robot_xy, dtype=float)
+        self._robot = robot.copy()
+        self.humans.append((np.asarray(humans_xytheta, dtype=float).copy(), float(t)))
+        d = self.goal - robot
+        n = float(np.linalg.norm(d))
+        self.reached = n <= self.goal_tolerance
+        if not self.reachable:
+            self._plan = np.zeros((0, 3))
+            return np.zeros(2)
+        self._plan = np.array([[*robot, t], [*self.goal, t + n / self.v_max]])
+        if self.reached:
+            return np.zeros(2)
+        return d / n * min(self.v_max, n / self.tick)
 
-    def set_humans(self, poses: np.ndarray, time: float) -> None:
-        self.humans.append((np.asarray(poses, dtype=float).copy(), float(time)))
-
-    def reduce(self, drain: bool = True) -> None:
-        pass
+    def set_goal(self, goal_xy) -> None:
+        self.goal = np.asarray(goal_xy, dtype=float)
 
     def path(self) -> np.ndarray:
-        if not self.reachable:
-            return np.zeros((0, 2))
-        return np.stack([self.robot_state, self.goal])
-
-    def move_robot(self, dt: float) -> None:
-        if not self.reachable:
-            return
-        d = self.goal - self.robot_state
-        n = float(np.linalg.norm(d))
-        if n > 0:
-            self.robot_state = self.robot_state + d / n * min(n, self.v_max * dt)
+        return self._plan.copy()
 
     def snapshot(self) -> dict:
         """The graph as RRTX's ``snapshot()``: the goal (root) and the robot's node."""
+        robot = self.goal if self._robot is None else self._robot
         return {
-            "states": np.stack([self.goal, self.robot_state]),
+            "states": np.stack([self.goal, robot]),
             "g": np.zeros(2),
             "lmc": np.zeros(2),
             "parent": np.array([-1, 0]),
             "edges": np.array([[1, 0]]),
-            "edge_cost": np.array([np.linalg.norm(self.goal - self.robot_state)]),
+            "edge_cost": np.array([np.linalg.norm(self.goal - robot)]),
             "root": 0,
             "robot": 1,
-            "robot_state": self.robot_state.copy(),
+            "robot_state": robot.copy(),
         }
-
-
-def plan_on_run_clock(path: np.ndarray | None, t_now: float, config: RunConfig) -> np.ndarray:
-    """The planner's path ``(N, D)`` as ``(N, 3)`` rows ``(x, y, t)`` on the run clock.
-
-    Space-time states carry the countdown time to go (method §8): the run clock is
-    ``t_max - t``. A plane path is timed at ``v_max`` from ``t_now``.
-    """
-    if path is None or len(path) == 0:
-        return np.zeros((0, 3))
-    p = np.asarray(path, dtype=float)
-    if p.shape[1] >= 3:
-        return np.stack([p[:, 0], p[:, 1], config.t_max - p[:, 2]], axis=1)
-    step = np.concatenate([[0.0], np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1)])
-    return np.stack([p[:, 0], p[:, 1], t_now + np.cumsum(step) / config.v_max], axis=1)
-
-
-def grow_nodes(planner, n_nodes: int, max_samples_factor: int = 5) -> int:
-    """Grows the graph by ``n_nodes`` nodes (samples in obstacles or unconnectable are redrawn),
-    at most ``max_samples_factor * n_nodes`` samples; returns the nodes added."""
-    added, samples = 0, 0
-    while added < n_nodes and samples < max_samples_factor * max(n_nodes, 1):
-        batch = max(1, min(n_nodes - added, 500))
-        got = planner.grow(batch)
-        added += int(got) if got is not None else batch
-        samples += batch
-    return added
 
 
 def tick_timing(
@@ -340,15 +330,12 @@ def tick_timing(
     }
 
 
-def _robot_position(planner) -> np.ndarray:
-    return np.asarray(planner.robot_state, dtype=float)[:2].copy()
-
-
 def simulate(
     scene: Scene,
     config: RunConfig | None = None,
     *,
-    planner=None,
+    planner: NavigatorProtocol | None = None,
+    pedestrians: Pedestrians | None = None,
     model=None,
     observer: Observer | None = None,
     progress: Callable[[float, float], None] | None = None,
@@ -358,8 +345,10 @@ def simulate(
     Args:
       scene: the map and the crowd (:mod:`planner.sim.scenes`).
       config: the run; ``None`` is the scene's default danger-aware SM run.
-      planner: a planner with the RRTX interface (``grow``, ``set_humans``, ``reduce``, ``path``,
-        ``move_robot``, ``robot``/``snapshot``); by default :func:`make_planner`.
+      planner: a navigator (:class:`~planner.navigator.NavigatorProtocol`); by default the
+        RRTX one of :func:`make_navigator`, grown and compiled before the robot starts.
+      pedestrians: the people (:class:`~planner.sim.pedestrians.Pedestrians`); by default
+        the scene's crowd replayed.
       model: the danger model; by default :func:`load_danger_model` of ``config.model``.
       observer: receives the start, every tick and the end (the rerun viewer).
       progress: called as ``progress(t, time_limit)`` after every tick.
@@ -367,41 +356,41 @@ def simulate(
     cfg = (config or RunConfig()).resolve(scene)
     if model is None and cfg.cost == "danger":
         model = load_danger_model(cfg.model)
+    if pedestrians is None:
+        pedestrians = ReplayPedestrians(scene.crowd)
     tic = time.perf_counter()
     if planner is None:
-        planner = make_planner(scene, cfg, model)
-    grow_nodes(planner, cfg.n_init)
+        # every human bucket the run can need: at most everyone present at once
+        most = ReplayPedestrians(scene.crowd).max_present(cfg.t0, cfg.t0 + cfg.time_limit)
+        planner = make_navigator(scene, cfg, model, max_humans=most)
     grow_s = time.perf_counter() - tic
     if observer is not None:
         observer.start(scene, cfg, planner, model)
 
     goal = np.asarray(cfg.goal)
     robot = np.asarray(cfg.start, dtype=float)
+    pedestrians.reset(cfg.t0)
     n_max = int(math.floor(cfg.time_limit / cfg.dt + 1e-9)) + 1
     times, positions, plans, tick_ms = [], [], [], []
-    seen: dict[int, int] = {}  # crowd index -> column
-    rows_idx, rows_pose, rows_vel, rows_sensed = [], [], [], []
+    seen: dict[int, int] = {}  # pedestrian id -> column
+    rows_ids, rows_pose, rows_vel, rows_sensed = [], [], [], []
     time_no_path = 0.0
     outcome = "time_limit"
     for k in range(n_max):
         t = k * cfg.dt
-        index, poses, vel = scene.crowd.state(cfg.t0 + t)
+        ids, poses, vel = pedestrians.state()
         sensed = np.linalg.norm(poses[:, :2] - robot, axis=1) <= cfg.sensor_radius
         tic = time.perf_counter()
-        planner.set_humans(poses[sensed], t)
-        if k > 0:
-            planner.grow(cfg.samples_per_tick)
-        planner.reduce()
-        path = planner.path()
+        command = planner.step(t, robot, poses[sensed], humans_velocity=vel[sensed])
+        plan = planner.path()
         ms = 1e3 * (time.perf_counter() - tic)
-        plan = plan_on_run_clock(path, t, cfg)
-        for i in index:
+        for i in ids:
             seen.setdefault(int(i), len(seen))
         times.append(t)
         positions.append(robot.copy())
         plans.append(plan)
         tick_ms.append(ms)
-        rows_idx.append(index)
+        rows_ids.append(ids)
         rows_pose.append(poses)
         rows_vel.append(vel)
         rows_sensed.append(sensed)
@@ -413,7 +402,7 @@ def simulate(
                     k=k,
                     t=t,
                     robot=robot.copy(),
-                    ped_index=index,
+                    ped_ids=ids,
                     ped_pose=poses,
                     sensed=sensed,
                     plan=plan,
@@ -435,8 +424,9 @@ def simulate(
             break
         if plan.shape[0] == 0:
             time_no_path += cfg.dt  # no path: the robot waits (method §11)
-        planner.move_robot(cfg.dt)
-        robot = _robot_position(planner)
+        command = np.asarray(command, dtype=float)
+        robot = robot + cfg.dt * command
+        pedestrians.step(cfg.dt, robot, command)
 
     t_arr = np.asarray(times)
     xy = np.asarray(positions)
@@ -446,9 +436,9 @@ def simulate(
     ped_vel = np.full((n_t, n_p, 2), np.nan)
     sensed_m = np.zeros((n_t, n_p), dtype=bool)
     for i, col in seen.items():
-        ped_ids[col] = scene.crowd.ids[i]
+        ped_ids[col] = i
     for k in range(n_t):
-        cols = np.asarray([seen[int(i)] for i in rows_idx[k]], dtype=int)
+        cols = np.asarray([seen[int(i)] for i in rows_ids[k]], dtype=int)
         if cols.size:
             ped_pose[k, cols] = rows_pose[k]
             ped_vel[k, cols] = rows_vel[k]

@@ -241,7 +241,7 @@ class RerunViewer:
                 closed_rectangles(poses).astype(np.float32),
                 colors=colors,
                 radii=0.03,
-                labels=[str(i) for i in state.ped_index],
+                labels=[str(i) for i in state.ped_ids],
                 show_labels=False,
             ),
         )
@@ -266,21 +266,8 @@ class RerunViewer:
                 ),
             )
             rec.log("world/danger", rr.Image(danger_rgba(f), draw_order=-10.0))
-        snap = planner.snapshot()
-        states = np.asarray(snap["states"], dtype=float)
-        parent = np.asarray(snap["parent"])
-        has = parent >= 0
-        tree = np.stack([states[has, :2], states[parent[has], :2]], axis=1).astype(np.float32)
-        rec.log(
-            "world/graph/tree", rr.LineStrips2D(tree, colors=[(110, 130, 190, 90)], radii=0.005)
-        )
-        if state.k % self.graph_every == 0:
-            edges = np.asarray(snap["edges"])
-            seg = np.stack([states[edges[:, 0], :2], states[edges[:, 1], :2]], axis=1)
-            rec.log(
-                "world/graph/edges",
-                rr.LineStrips2D(seg.astype(np.float32), colors=[(80, 95, 130, 25)], radii=0.003),
-            )
+        if hasattr(planner, "snapshot"):  # a graph planner: its tree and edges
+            self._log_graph(rec, planner.snapshot(), state.k)
         if len(state.plan):
             rec.log(
                 "world/path",
@@ -301,6 +288,24 @@ class RerunViewer:
             rec.log("plots/clearance/center", rr.Scalars(state.clearance_center))
             rec.log("plots/clearance/surface", rr.Scalars(state.clearance_surface))
         rec.log("plots/tick_ms", rr.Scalars(state.tick_ms))
+
+    def _log_graph(self, rec, snap: dict, k: int) -> None:
+        import rerun as rr
+
+        states = np.asarray(snap["states"], dtype=float)
+        parent = np.asarray(snap["parent"])
+        has = parent >= 0
+        tree = np.stack([states[has, :2], states[parent[has], :2]], axis=1).astype(np.float32)
+        rec.log(
+            "world/graph/tree", rr.LineStrips2D(tree, colors=[(110, 130, 190, 90)], radii=0.005)
+        )
+        if k % self.graph_every == 0:
+            edges = np.asarray(snap["edges"])
+            seg = np.stack([states[edges[:, 0], :2], states[edges[:, 1], :2]], axis=1)
+            rec.log(
+                "world/graph/edges",
+                rr.LineStrips2D(seg.astype(np.float32), colors=[(80, 95, 130, 25)], radii=0.003),
+            )
 
     def end(self, result: Any) -> None:
         if self.rec is not None:

@@ -30,7 +30,7 @@ def test_figures_render(tmp_path):
         runs.append(
             (
                 sim.simulate(
-                    scene, cfg, planner=sim.StraightLinePlanner(cfg.start, cfg.goal), observer=shots
+                    scene, cfg, planner=sim.StraightLineNavigator(cfg.goal), observer=shots
                 ),
                 shots,
             )

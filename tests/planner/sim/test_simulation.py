@@ -20,7 +20,7 @@ def sidewalk():
 
 def straight_run(scene, start, goal, reachable=True, **kw):
     cfg = sim.RunConfig(start=start, goal=goal, cost="length", **kw).resolve(scene)
-    planner = sim.StraightLinePlanner(cfg.start, cfg.goal, reachable=reachable)
+    planner = sim.StraightLineNavigator(cfg.goal, reachable=reachable)
     return sim.simulate(scene, cfg, planner=planner), planner
 
 
@@ -35,7 +35,7 @@ def test_loop_reaches_goal_at_two_metres_per_second(sidewalk):
     assert speed.max() <= 2.0 + 1e-9
     assert result.metrics["success"] is True
     assert result.metrics["path_length_ratio"] == pytest.approx(7.8 / 8.0, rel=1e-9)
-    assert planner.n_grown == 2000 + 5 * (result.t.size - 1)
+    assert len(planner.humans) == result.t.size  # one step a tick
 
 
 def test_ground_truth_pedestrians_and_sensing(sidewalk):
@@ -102,15 +102,6 @@ def test_bad_config(sidewalk):
         sim.RunConfig(start=tuple(sidewalk.circles[1, :2])).resolve(sidewalk)
     with pytest.raises(ValueError, match="^time_limit"):
         sim.RunConfig(time_limit=math.inf).resolve(sidewalk)
-
-
-def test_plan_on_run_clock():
-    cfg = sim.RunConfig(t_max=30.0)
-    st = np.array([[0.0, 0.0, 28.0], [1.0, 0.0, 27.5], [1.0, 0.0, 0.0]])
-    np.testing.assert_allclose(sim.plan_on_run_clock(st, 2.0, cfg)[:, 2], [2.0, 2.5, 30.0])
-    flat = np.array([[0.0, 0.0], [3.0, 4.0]])
-    np.testing.assert_allclose(sim.plan_on_run_clock(flat, 1.0, cfg)[:, 2], [1.0, 3.5])
-    assert sim.plan_on_run_clock(None, 0.0, cfg).shape == (0, 3)
 
 
 def check_run(scene, result):

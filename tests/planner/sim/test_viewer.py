@@ -39,7 +39,7 @@ def recorded(tmp_path_factory):
     cfg = cfg.resolve(scene)
     path = tmp_path_factory.mktemp("rrd") / "recording.rrd"
     view = viewer.RerunViewer("save", path, heatmap_cell=0.2)
-    planner = sim.StraightLinePlanner(cfg.start, cfg.goal)
+    planner = sim.StraightLineNavigator(cfg.goal)
     result = sim.simulate(scene, cfg, planner=planner, observer=view)
     return result, path
 

@@ -1,0 +1,376 @@
+"""The navigator: what a robot's control loop calls every tick, from perception to command.
+
+A robot with its own perception calls, once per tick, ``step(t, robot_xy, humans_xytheta)``
+with what it senses now and gets the velocity command ``(vx, vy)`` to hold until the next tick;
+``set_goal`` gives it a new goal while it moves, ``path`` returns the plan it follows and
+``reached`` says whether it has arrived. Every planner of the project implements this
+:class:`NavigatorProtocol` (the RRTX :class:`Navigator` here, the baselines elsewhere), so the
+simulation (:mod:`planner.sim.simulation`) has one code path from perception to command.
+
+:class:`Navigator` is the RRTX one (method §8): a space-time RRTX graph rooted at the goal, the
+sensed people blocking it and re-costing it with their danger each tick, a few new samples per
+tick, the lazy queue reduction, and the robot's command read off the plan by
+:func:`follow_plan`. No scene and no dataset are involved; times are on the caller's clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from planner.constants import GOAL_TOLERANCE, ROBOT_RADIUS, T_MAX, TICK, V_MAX
+from planner.costs import CostModel
+from planner.obstacles import Disc, Polygon, points_in_collision
+from planner.rrtx import RRTX
+from planner.spaces import Euclidean2D, SpaceTime
+
+__all__ = [
+    "NavigatorProtocol",
+    "Navigator",
+    "follow_plan",
+    "check_time",
+    "check_xy",
+    "check_humans",
+    "check_velocities",
+]
+
+
+@runtime_checkable
+class NavigatorProtocol(Protocol):
+    """What the simulation loop drives; every planner of the project implements it.
+
+    Attributes:
+      reached: the current goal is reached (within the goal tolerance) at the last step.
+    """
+
+    reached: bool
+
+    def step(
+        self, t: float, robot_xy, humans_xytheta, obstacles=None, *, humans_velocity=None
+    ) -> np.ndarray:
+        """One tick: what the robot senses now -> the velocity command ``(vx, vy)`` for the
+        next tick, ``|v| <= v_max``. ``humans_xytheta`` ``(H, 3)`` world poses;
+        ``humans_velocity`` ``(H, 2)`` when the robot's tracker gives them; ``obstacles``: the
+        static obstacles sensed now, when given."""
+
+    def set_goal(self, goal_xy) -> None:
+        """A new goal ``(x, y)``; the next step plans to it."""
+
+    def path(self) -> np.ndarray:
+        """``(k, 3)`` rows ``(x, y, t)`` of the current plan, ``t`` on the caller's clock;
+        empty ``(0, 3)`` when there is no plan."""
+
+
+# -- input checks: one-line errors naming the argument and its value ------------------------------
+def _real_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array; complex, boolean, string or object input is refused (a
+    complex heading would otherwise lose its imaginary part without a word)."""
+    a = np.asarray(value)
+    if a.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must hold real numbers; got {value!r} (dtype {a.dtype})")
+    return a.astype(float)
+
+
+def check_time(t, previous: float | None = None) -> float:
+    """``t`` as a finite float, not before ``previous`` (time never goes backwards)."""
+    if isinstance(t, bool) or not isinstance(t, int | float | np.integer | np.floating):
+        raise ValueError(f"t must be a real number of seconds; got {t!r}")
+    t = float(t)
+    if not math.isfinite(t):
+        raise ValueError(f"t must be finite; got {t!r}")
+    if previous is not None and t < previous:
+        raise ValueError(f"t must not go backwards: got t={t!r} after t={previous!r}")
+    return t
+
+
+def check_xy(name: str, xy) -> np.ndarray:
+    """A finite position ``(2,)``."""
+    a = _real_array(name, xy)
+    if a.shape != (2,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be two finite numbers (x, y); got {xy!r}")
+    return a
+
+
+def check_humans(humans) -> np.ndarray:
+    """People's poses as a finite ``(H, 3)`` array of ``(x, y, theta)`` rows (``H`` may be 0;
+    an array of any other shape, an empty one included, is refused)."""
+    a = _real_array("humans_xytheta", humans)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(
+            f"humans_xytheta must be an (H, 3) array of (x, y, theta) rows; got shape "
+            f"{a.shape}: {humans!r}"
+        )
+    bad = ~np.all(np.isfinite(a), axis=1)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"humans_xytheta must be finite; row {i} is {a[i].tolist()!r}")
+    return a
+
+
+def check_velocities(velocity, n: int) -> np.ndarray | None:
+    """People's velocities ``(n, 2)``, finite, or ``None``."""
+    if velocity is None:
+        return None
+    a = _real_array("humans_velocity", velocity)
+    if a.shape != (n, 2):
+        raise ValueError(
+            f"humans_velocity must be an ({n}, 2) array (one row per person); got shape {a.shape}"
+        )
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"humans_velocity must be finite; got {velocity!r}")
+    return a
+
+
+def follow_plan(plan: np.ndarray, t: float, robot_xy, dt: float, v_max: float) -> np.ndarray:
+    """The velocity command ``(2,)`` that takes the robot from ``robot_xy`` to where the timed
+    ``plan`` ``(k, 3)`` (rows ``(x, y, t)``) is at ``t + dt``, at most ``v_max``.
+
+    The plan is piecewise linear in time and held at its ends (a plan that has arrived keeps
+    the robot at its end; one that starts later keeps it at its start). A robot on its plan
+    gets exactly the plan's motion; one off it (a plan computed earlier, executed late) heads
+    for the plan's point at ``t + dt``, capped at ``v_max``. No plan: ``(0, 0)``."""
+    plan = np.asarray(plan, dtype=float)
+    robot_xy = np.asarray(robot_xy, dtype=float)
+    if plan.shape[0] == 0:
+        return np.zeros(2)
+    tau = t + dt
+    ts = plan[:, 2]
+    target = np.array([np.interp(tau, ts, plan[:, 0]), np.interp(tau, ts, plan[:, 1])])
+    v = (target - robot_xy) / dt
+    speed = float(np.hypot(v[0], v[1]))
+    if speed > v_max:
+        v *= v_max / speed
+    return v
+
+
+def _obstacle_key(ob) -> tuple:
+    """Geometry of a static obstacle, so that one seen again as a new object is the same."""
+    if isinstance(ob, Disc):
+        return ("disc", *ob.center.tolist(), ob.radius)
+    return ("polygon", *np.asarray(ob.vertices).ravel().tolist())
+
+
+class Navigator:
+    """RRTX in space-time (method §8) behind :class:`NavigatorProtocol`.
+
+    Args:
+      bounds: the workspace ``((x0, x1), (y0, y1))`` (m).
+      obstacles: the static ``Disc`` / ``Polygon`` obstacles known beforehand (a map).
+      goal: the first goal ``(x, y)``.
+      cost: a :class:`~planner.costs.CostModel` (e.g. ``DangerCost(model)``); ``None``: length.
+      nodes: the graph grown before the robot starts.
+      seed: the sampler's seed.
+      start: the robot's start ``(x, y)``; given, the graph is grown (and the danger kernels
+        compiled) here, else at the first :meth:`step`, from where the robot is then.
+      t0: the time of the start on the caller's clock (with ``start``).
+      samples_per_tick: samples drawn each tick after the first.
+      max_humans: the most people the robot can sense at once: the engine's kernels for every
+        human bucket up to it are compiled before the robot starts (none inside a tick).
+      tick: the control period (s): a step's command holds for ``tick`` seconds.
+      horizon: the space-time window ahead of the robot (s).
+      v_max, robot_radius, goal_tolerance, epsilon: as the planner's (method §8, §10).
+      rrtx: further keyword arguments of :class:`~planner.rrtx.RRTX` (``rebuild_fraction``...).
+
+    After a step: :attr:`reached`, :meth:`path`, and :attr:`planner` (the RRTX, for the viewer
+    and tests: ``snapshot()``, ``n``).
+    """
+
+    def __init__(
+        self,
+        bounds: Sequence[Sequence[float]],
+        obstacles: Iterable[Disc | Polygon] = (),
+        goal: Sequence[float] = (0.0, 0.0),
+        *,
+        cost: CostModel | None = None,
+        nodes: int = 2000,
+        seed: int | None = 0,
+        start: Sequence[float] | None = None,
+        t0: float = 0.0,
+        samples_per_tick: int = 5,
+        max_humans: int = 16,
+        tick: float = TICK,
+        horizon: float = T_MAX,
+        v_max: float = V_MAX,
+        robot_radius: float = ROBOT_RADIUS,
+        goal_tolerance: float = GOAL_TOLERANCE,
+        epsilon: float = 0.05,
+        **rrtx,
+    ):
+        for name, value in (("nodes", nodes), ("samples_per_tick", samples_per_tick)):
+            if not (isinstance(value, int | np.integer) and value >= 0):
+                raise ValueError(f"{name} must be an integer >= 0; got {value!r}")
+        if not (isinstance(max_humans, int | np.integer) and max_humans >= 0):
+            raise ValueError(f"max_humans must be an integer >= 0; got {max_humans!r}")
+        for name, value in (("tick", tick), ("goal_tolerance", goal_tolerance)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0; got {value!r}")
+        self.space = SpaceTime(bounds, t_max=horizon, v_max=v_max)
+        self.cost = cost
+        self.nodes = int(nodes)
+        self.seed = seed
+        self.samples_per_tick = int(samples_per_tick)
+        self.max_humans = int(max_humans)
+        self.tick = float(tick)
+        self.v_max = float(v_max)
+        self.robot_radius = float(robot_radius)
+        self.goal_tolerance = float(goal_tolerance)
+        self.epsilon = float(epsilon)
+        self._rrtx_kw = rrtx
+        self._known = list(obstacles)  # the map: never removed by what the robot senses
+        for ob in self._known:
+            if not isinstance(ob, Disc | Polygon):
+                raise ValueError(f"obstacles must be Disc or Polygon; got {ob!r}")
+        self._sensed: dict[tuple, Disc | Polygon] = {}
+        self.goal = self._check_goal(goal)
+        self.reached = False
+        self.planner: RRTX | None = None
+        self._t: float | None = None  # the time of the last step
+        self._t_start = 0.0  # the caller's time at which the RRTX robot is at t_max
+        self._steps = 0
+        self._plan = np.zeros((0, 3))
+        self.grow_s = 0.0
+        if start is not None:
+            self._start(check_xy("start", start), check_time(t0))
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def _start(self, xy: np.ndarray, t: float) -> None:
+        """Root the graph at the goal with the robot at ``xy`` at time ``t``, compile the danger
+        kernels for every human bucket, grow the graph."""
+        planner = RRTX(
+            self.space,
+            start=xy,
+            goal=self.goal,
+            obstacles=self._known,
+            cost=self.cost,
+            epsilon=self.epsilon,
+            seed=self.seed,
+            robot_radius=self.robot_radius,
+            **self._rrtx_kw,
+        )
+        self.warm_up()
+        added, samples = 0, 0
+        # samples that land in obstacles or connect to nothing are redrawn, at most 5x
+        while added < self.nodes and samples < 5 * max(self.nodes, 1):
+            batch = max(1, min(self.nodes - added, 500))
+            added += planner.grow(batch)
+            samples += batch
+        self.planner = planner
+        self._t_start = t
+        self._t = t
+
+    def warm_up(self) -> None:
+        """Compile the cost's kernels for every human bucket up to ``max_humans`` (a cost
+        without ``warm_up`` has nothing to compile)."""
+        warm = getattr(self.cost, "warm_up", None)
+        if warm is not None and self.max_humans > 0:
+            warm(self.max_humans)
+
+    # -- the protocol -----------------------------------------------------------------------------
+    def step(
+        self, t: float, robot_xy, humans_xytheta, obstacles=None, *, humans_velocity=None
+    ) -> np.ndarray:
+        """One tick (see :class:`NavigatorProtocol`): the robot is at ``robot_xy`` at time
+        ``t`` and senses ``humans_xytheta`` (and ``obstacles``, when given); returns the
+        velocity command ``(2,)`` for the next ``tick`` seconds. Bad input raises
+        ``ValueError`` naming the argument before anything changes."""
+        t = check_time(t, self._t)
+        xy = check_xy("robot_xy", robot_xy)
+        humans = check_humans(humans_xytheta)
+        check_velocities(humans_velocity, humans.shape[0])
+        sensed = None if obstacles is None else self._check_obstacles(obstacles)
+        if self.planner is None:
+            self._start(xy, t)
+        p = self.planner
+        self._localise(xy, t)
+        if sensed is not None:
+            self._sense_obstacles(sensed)
+        p.set_humans(humans, time=t)
+        if self._steps > 0:
+            p.grow(self.samples_per_tick)
+        p.reduce()
+        self._steps += 1
+        self._plan = self._plan_on_clock(p.path())
+        self.reached = bool(np.hypot(*(xy - self.goal)) <= self.goal_tolerance)
+        if self.reached:
+            return np.zeros(2)
+        return follow_plan(self._plan, t, xy, self.tick, self.v_max)
+
+    def set_goal(self, goal_xy) -> None:
+        """A new goal ``(x, y)``: the next step plans to it (the graph is grown again from where
+        the robot then is). A goal outside the bounds or in an obstacle is refused with a
+        ``ValueError``, the navigator unchanged."""
+        goal = self._check_goal(goal_xy, name="goal_xy")
+        self.goal = goal
+        self.reached = False
+        if self.planner is not None:
+            self.planner = None  # re-rooted at the next step
+            self._steps = 0
+
+    def path(self) -> np.ndarray:
+        return self._plan.copy()
+
+    def snapshot(self) -> dict:
+        """The RRTX graph (:meth:`planner.rrtx.RRTX.snapshot`), for the viewer."""
+        if self.planner is None:
+            raise ValueError("snapshot: the navigator has no graph before its first step")
+        return self.planner.snapshot()
+
+    # -- internals --------------------------------------------------------------------------------
+    def _check_goal(self, goal, name: str = "goal") -> np.ndarray:
+        q = check_xy(name, goal)
+        if not bool(Euclidean2D.in_bounds(self.space, q)):
+            raise ValueError(
+                f"{name} {tuple(q.tolist())} is outside the bounds {self.space.bounds.tolist()}"
+            )
+        obstacles = self._known + list(self._sensed.values())
+        if points_in_collision(q[None], obstacles, self.robot_radius)[0]:
+            raise ValueError(
+                f"{name} {tuple(q.tolist())} is inside an obstacle (inflated by robot_radius="
+                f"{self.robot_radius})"
+            )
+        return q
+
+    def _check_obstacles(self, obstacles) -> dict[tuple, Disc | Polygon]:
+        out = {}
+        for ob in obstacles:
+            if not isinstance(ob, Disc | Polygon):
+                raise ValueError(f"obstacles must be Disc or Polygon; got {ob!r}")
+            out[_obstacle_key(ob)] = ob
+        return out
+
+    def _sense_obstacles(self, sensed: dict[tuple, Disc | Polygon]) -> None:
+        """Obstacles that appeared join the planner (Alg 12), those that vanished leave it
+        (Alg 11); the map's obstacles stay."""
+        known = {_obstacle_key(ob) for ob in self._known}
+        add = [ob for k, ob in sensed.items() if k not in self._sensed and k not in known]
+        gone = [k for k in self._sensed if k not in sensed]
+        remove = [self._sensed.pop(k) for k in gone]
+        for ob in add:
+            self._sensed[_obstacle_key(ob)] = ob
+        if add or remove:
+            self.planner.update_obstacles(add=add, remove=remove)
+
+    def _localise(self, xy: np.ndarray, t: float) -> None:
+        """Bring the planner's robot to ``xy`` at time ``t``: along its plan when the robot
+        followed it (the planner's own interpolation, exact on its edges), else placed there."""
+        p = self.planner
+        dt = t - self._t
+        if dt > 0:
+            p.move_robot(dt)
+        self._t = t
+        if np.hypot(*(p.robot_state[:2] - xy)) > 1e-6:
+            p.place_robot(xy, self._state_time(t))
+
+    def _state_time(self, t: float) -> float:
+        """The RRTX state time of the caller's time ``t`` (method §8's countdown)."""
+        return self.space.t_max - (t - self._t_start)
+
+    def _plan_on_clock(self, path: np.ndarray) -> np.ndarray:
+        if path.shape[0] == 0:
+            return np.zeros((0, 3))
+        return np.stack(
+            [path[:, 0], path[:, 1], self._t_start + (self.space.t_max - path[:, 2])], axis=1
+        )
