@@ -103,6 +103,59 @@ class StochasticModel:
         return jnp.zeros_like(var), var
 
 
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class TimedStochasticModel:
+    """The SM in time (extension of method §2): where the person is ``tau`` seconds after the
+    observation, not only how far from their path.
+
+    ``p_ln ~ N(v_ln tau, (sigma_v tau)^2)`` (a walking speed with spread ``sigma_v``) and
+    ``p_lt ~ N(0, sigma_p^2(tau / dt))`` (the SM's lateral variance at step ``k = tau / dt``),
+    independent; both variances floored at the SM's ``var_min``. Its danger index at a
+    space-time point ``(q, tau)`` is the probability that the person is within ``eps`` of ``q``
+    at ``tau``: a product of two interval masses (method §5).
+
+    Attributes:
+      sm: the :class:`StochasticModel` (``v_ln``, the lateral parameters, ``dt``, ``var_min``).
+      sigma_v: standard deviation of the walking speed [m/s] (>= 0), calibrated as the core
+        spread of the longitudinal positions (:mod:`hrdanger.calibrate`).
+    """
+
+    sm: StochasticModel
+    sigma_v: jax.Array | float = 0.0
+
+    def __post_init__(self):
+        if not isinstance(self.sm, StochasticModel):
+            raise TypeError(f"sm must be a StochasticModel, got {type(self.sm).__name__}")
+        if _leaf_ok(self.sigma_v):
+            check_positive("sigma_v", self.sigma_v, allow_zero=True)
+
+    @property
+    def v_ln(self):
+        return self.sm.v_ln
+
+    def longitudinal_mean_var(self, tau):
+        """Mean ``v_ln tau`` and variance ``max((sigma_v tau)^2, var_min)`` of ``p_ln`` at
+        ``tau (...)`` seconds."""
+        tau = jnp.asarray(tau)
+        return self.sm.v_ln * tau, jnp.maximum((self.sigma_v * tau) ** 2, self.sm.var_min)
+
+    def lateral_variance_at(self, tau):
+        """``max(sigma_p^2(tau / dt), var_min)``: the lateral variance at ``tau (...)`` seconds."""
+        k = jnp.asarray(tau) / self.sm.dt
+        return jnp.maximum(self.sm.position_variance_steps(k), self.sm.var_min)
+
+    def log_pdf_at(self, p, tau):
+        """``log f(p | tau)`` of human-frame positions ``p (..., 2)`` at ``tau (...)`` seconds."""
+        p = jnp.asarray(p)
+        m, v_ln = self.longitudinal_mean_var(tau)
+        v_lt = self.lateral_variance_at(tau)
+        return (
+            -0.5 * ((p[..., 0] - m) ** 2 / v_ln + (p[..., 1]) ** 2 / v_lt + jnp.log(v_ln * v_lt))
+            - LOG_2PI
+        )
+
+
 def covariance_recursion(model: StochasticModel, n_steps: int) -> np.ndarray:
     """``Sigma(k+1) = A Sigma(k) A^T + Sigma_w`` for ``k = 0..n_steps`` (NumPy, float64).
 

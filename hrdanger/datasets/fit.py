@@ -293,7 +293,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--data-dir",
         default=None,
-        help="BIWI folder with seq_eth/ and seq_hotel/ (default: $HRDANGER_DATA)",
+        help="data folder holding biwi/ (or seq_eth/, seq_hotel/) (default: $HRDANGER_DATA)",
     )
     parser.add_argument(
         "--out",
@@ -326,6 +326,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             class_gmms=parts["class_gmms"],
             counts=parts["counts"],
             summary=summary,
+            sigma_v=parts["calibration"].s_ln,
         )
     for p in written:
         print(p)

@@ -5,7 +5,8 @@
   with ``--rerun save``, ``recording.rrd`` into ``--out``, and prints the metrics.
 - ``hrnav experiment``: the many-scenario comparison of method §10 (:mod:`planner.app.experiment`).
 - ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the data layer
-  (:data:`DATA_COMMANDS`; their own options follow the subcommand).
+  (:data:`DATA_COMMANDS`; their own options follow the subcommand); with ``--benchmark eth-ucy``
+  the ETH/UCY leave-one-out fits and evaluation (:mod:`hrdanger.datasets.benchmark`).
 - ``hrnav bench``: the benchmarks of method §13 (:func:`planner.app.engine_bench.run` and
   :func:`planner.app.bench.run`).
 
@@ -25,6 +26,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from hrdanger.datasets import benchmark as benchmark_command
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
 from planner.app import bench as planner_bench
@@ -319,7 +321,12 @@ def cmd_experiment(args) -> int:
 
 
 def _delegate(command: str, argv: Sequence[str]) -> int:
-    rc = DATA_COMMANDS[command].main(list(argv))
+    argv = list(argv)
+    if any(a == "--benchmark" or a.startswith("--benchmark=") for a in argv):
+        # the leave-one-out benchmark's fit / evaluate (they check the benchmark's name)
+        main = benchmark_command.fit_main if command == "fit" else benchmark_command.evaluate_main
+        return int(main(argv) or 0)
+    rc = DATA_COMMANDS[command].main(argv)
     return int(rc or 0)
 
 
@@ -360,8 +367,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate(sub)
     _add_experiment(sub)
     for name, text in (
-        ("fit", "fit the GMM/GMR and calibrate the SM (writes data/models/)"),
-        ("evaluate", "evaluate the motion models on held-out tracks"),
+        (
+            "fit",
+            "fit the GMM/GMR and calibrate the SM (writes data/models/; with --benchmark eth-ucy "
+            "the leave-one-out fits, data/models/eth-ucy/)",
+        ),
+        (
+            "evaluate",
+            "evaluate the motion models on held-out tracks (with --benchmark eth-ucy: on the "
+            "ETH/UCY leave-one-out benchmark)",
+        ),
     ):
         p = sub.add_parser(name, help=text, add_help=False, description=text)
         p.add_argument(

@@ -32,6 +32,7 @@ def test_committed_copies_identical_and_loadable():
     assert set(m) == {
         "sm_paper",
         "sm_calibrated",
+        "sm_timed",
         "gmm",
         "gmr",
         *(f"gmm_{c}" for c in CLASS_NAMES),
@@ -40,6 +41,10 @@ def test_committed_copies_identical_and_loadable():
     assert isinstance(m["sm_paper"], hd.StochasticModel)
     assert float(m["sm_paper"].v_ln) == 1.2 and float(m["sm_paper"].sigma2_lt) == 0.5
     assert isinstance(m["gmr"], hd.MixtureGMR) and isinstance(m["gmm"], hd.GMM)
+    # the timed SM: the calibrated SM with the core spread of its longitudinal positions
+    assert m["sm_timed"].sm == m["sm_calibrated"]
+    fitted = modelio.load_summary()["calibration"]["fitted"]
+    assert float(m["sm_timed"].sigma_v) == fitted["s_ln"]
 
 
 def test_combined_models_follow_the_class_counts(summary):

@@ -87,6 +87,13 @@ def test_fit_and_evaluate_hand_their_options_to_the_data_layer(capsys):
         assert rc == 0 and f"hrdanger.datasets.{name}" in out and "--data-dir" in out
         rc, _, err = run_cli(capsys, name, "--no-such-option")
         assert rc == 2 and "--no-such-option" in err
+        # --benchmark eth-ucy: the leave-one-out benchmark's fit / evaluate
+        rc, out, _ = run_cli(capsys, name, "--benchmark", "eth-ucy", "--help")
+        assert rc == 0 and f"hrnav {name} --benchmark eth-ucy" in out and "--scenes" in out
+        rc, _, err = run_cli(capsys, name, "--benchmark", "eth-ucx")
+        assert rc == 2 and "--benchmark must be eth-ucy; got 'eth-ucx'" in err
+        rc, _, err = run_cli(capsys, name, "--benchmark=eth-ucy", "--scenes", "hotel,zara3")
+        assert rc == 2 and "--scenes must be a comma list" in err and "'hotel,zara3'" in err
 
 
 def read_trajectory(path):
