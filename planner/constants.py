@@ -15,7 +15,9 @@ __all__ = [
     "TICK",
     "V_MAX",
     "SENSOR_RADIUS",
+    "HORIZON",
     "T_MAX",
+    "RETIRE_MARGIN",
 ]
 
 #: Radius of the robot disc (m), method §8: obstacles are inflated by it.
@@ -32,5 +34,9 @@ TICK = 0.1
 V_MAX = 2.0
 #: The robot senses pedestrians whose centre is within this distance (m), method §10.
 SENSOR_RADIUS = 4.0
-#: The robot's initial time to go in space-time (s), method §8 **choice** (longer than any run).
-T_MAX = 30.0
+#: The space-time window the graph covers ahead of the robot (s), method §8 **choice**.
+HORIZON = 30.0
+#: The former name of :data:`HORIZON` (when space-time's clock counted down from it).
+T_MAX = HORIZON
+#: Nodes further than this in the robot's past are retired (s), method §8 **choice**.
+RETIRE_MARGIN = 0.5

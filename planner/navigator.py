@@ -7,10 +7,14 @@ with what it senses now and gets the velocity command ``(vx, vy)`` to hold until
 :class:`NavigatorProtocol` (the RRTX :class:`Navigator` here, the baselines elsewhere), so the
 simulation (:mod:`planner.sim.simulation`) has one code path from perception to command.
 
-:class:`Navigator` is the RRTX one (method §8): a space-time RRTX graph rooted at the goal, the
-sensed people blocking it and re-costing it with their danger each tick, a few new samples per
-tick, the lazy queue reduction, and the robot's command read off the plan by
-:func:`follow_plan`. No scene and no dataset are involved; times are on the caller's clock.
+:class:`Navigator` is the RRTX one (method §8): a space-time RRTX graph rooted at the goal over
+a window of ``horizon`` seconds that moves with the robot (nodes in its past are retired and
+their storage reused, so it runs as long as the robot does), the sensed people blocking it and
+re-costing it with their danger each tick, a few new samples per tick, the lazy queue
+reduction, and the robot's command read off the plan by :func:`follow_plan`. No scene and no
+dataset are involved. Times are on the caller's clock; the planner's states carry the time since
+the navigator's *epoch* (the caller's time when it started), so a robot clock of any size keeps
+full precision in the graph.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from planner.constants import GOAL_TOLERANCE, ROBOT_RADIUS, T_MAX, TICK, V_MAX
+from planner.constants import GOAL_TOLERANCE, HORIZON, ROBOT_RADIUS, TICK, V_MAX
 from planner.costs import CostModel
 from planner.obstacles import Disc, Polygon, points_in_collision
 from planner.rrtx import RRTX
@@ -167,6 +171,10 @@ class Navigator:
         compiled) here, else at the first :meth:`step`, from where the robot is then.
       t0: the time of the start on the caller's clock (with ``start``).
       samples_per_tick: samples drawn each tick after the first.
+      max_refill: when retirement into the past has left fewer than ``nodes`` live nodes, a
+        tick also adds up to this many nodes (drawing at most four samples for each) to refill
+        the graph: the window moves on by one second a second, so a graph of ``n`` nodes over
+        ``horizon`` seconds loses about ``2 n / horizon`` nodes a second to the past.
       max_humans: the most people the robot can sense at once: the engine's kernels for every
         human bucket up to it are compiled before the robot starts (none inside a tick).
       tick: the control period (s): a step's command holds for ``tick`` seconds.
@@ -190,16 +198,21 @@ class Navigator:
         start: Sequence[float] | None = None,
         t0: float = 0.0,
         samples_per_tick: int = 5,
+        max_refill: int = 15,
         max_humans: int = 16,
         tick: float = TICK,
-        horizon: float = T_MAX,
+        horizon: float = HORIZON,
         v_max: float = V_MAX,
         robot_radius: float = ROBOT_RADIUS,
         goal_tolerance: float = GOAL_TOLERANCE,
         epsilon: float = 0.05,
         **rrtx,
     ):
-        for name, value in (("nodes", nodes), ("samples_per_tick", samples_per_tick)):
+        for name, value in (
+            ("nodes", nodes),
+            ("samples_per_tick", samples_per_tick),
+            ("max_refill", max_refill),
+        ):
             if not (isinstance(value, int | np.integer) and value >= 0):
                 raise ValueError(f"{name} must be an integer >= 0; got {value!r}")
         if not (isinstance(max_humans, int | np.integer) and max_humans >= 0):
@@ -207,11 +220,12 @@ class Navigator:
         for name, value in (("tick", tick), ("goal_tolerance", goal_tolerance)):
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0; got {value!r}")
-        self.space = SpaceTime(bounds, t_max=horizon, v_max=v_max)
+        self.space = SpaceTime(bounds, horizon=horizon, v_max=v_max)
         self.cost = cost
         self.nodes = int(nodes)
         self.seed = seed
         self.samples_per_tick = int(samples_per_tick)
+        self.max_refill = int(max_refill)
         self.max_humans = int(max_humans)
         self.tick = float(tick)
         self.v_max = float(v_max)
@@ -228,7 +242,7 @@ class Navigator:
         self.reached = False
         self.planner: RRTX | None = None
         self._t: float | None = None  # the time of the last step
-        self._t_start = 0.0  # the caller's time at which the RRTX robot is at t_max
+        self._epoch = 0.0  # the caller's time at the planner's time 0
         self._steps = 0
         self._plan = np.zeros((0, 3))
         self.grow_s = 0.0
@@ -243,6 +257,7 @@ class Navigator:
             self.space,
             start=xy,
             goal=self.goal,
+            t_start=0.0,
             obstacles=self._known,
             cost=self.cost,
             epsilon=self.epsilon,
@@ -258,7 +273,7 @@ class Navigator:
             added += planner.grow(batch)
             samples += batch
         self.planner = planner
-        self._t_start = t
+        self._epoch = t
         self._t = t
 
     def warm_up(self) -> None:
@@ -285,11 +300,13 @@ class Navigator:
             self._start(xy, t)
         p = self.planner
         self._localise(xy, t)
+        p.recede()  # the window moves on with the robot: the past is retired
         if sensed is not None:
             self._sense_obstacles(sensed)
-        p.set_humans(humans, time=t)
+        p.set_humans(humans, time=t - self._epoch)
         if self._steps > 0:
             p.grow(self.samples_per_tick)
+            self._refill()
         p.reduce()
         self._steps += 1
         self._plan = self._plan_on_clock(p.path())
@@ -299,15 +316,21 @@ class Navigator:
         return follow_plan(self._plan, t, xy, self.tick, self.v_max)
 
     def set_goal(self, goal_xy) -> None:
-        """A new goal ``(x, y)``: the next step plans to it (the graph is grown again from where
-        the robot then is). A goal outside the bounds or in an obstacle is refused with a
-        ``ValueError``, the navigator unchanged."""
+        """A new goal ``(x, y)``: the graph is re-rooted there at once, keeping its nodes and
+        edges (:meth:`planner.rrtx.RRTX.set_goal`), and the next step plans to it. A goal
+        outside the bounds, in an obstacle or out of reach within the horizon is refused with
+        a ``ValueError``, the navigator unchanged."""
         goal = self._check_goal(goal_xy, name="goal_xy")
+        if self.planner is not None:
+            self.planner.set_goal(goal)
+            self._plan = self._plan_on_clock(self.planner.path())
         self.goal = goal
         self.reached = False
-        if self.planner is not None:
-            self.planner = None  # re-rooted at the next step
-            self._steps = 0
+
+    @property
+    def graph_nodes(self) -> int:
+        """The number of live nodes of the graph (0 before the first step)."""
+        return 0 if self.planner is None else self.planner.n
 
     def path(self) -> np.ndarray:
         return self._plan.copy()
@@ -319,6 +342,17 @@ class Navigator:
         return self.planner.snapshot()
 
     # -- internals --------------------------------------------------------------------------------
+    def _refill(self) -> None:
+        """Up to ``max_refill`` nodes towards ``nodes`` live ones, at most four samples each
+        (a rejected sample costs a ball query: the edges and costs come only with a parent)."""
+        p = self.planner
+        want = min(self.max_refill, self.nodes - p.n)
+        added, budget = 0, 4 * want
+        while added < want and budget > 0:
+            batch = min(want - added, budget)
+            added += p.grow(batch)
+            budget -= batch
+
     def _check_goal(self, goal, name: str = "goal") -> np.ndarray:
         q = check_xy(name, goal)
         if not bool(Euclidean2D.in_bounds(self.space, q)):
@@ -361,16 +395,15 @@ class Navigator:
         if dt > 0:
             p.move_robot(dt)
         self._t = t
+        # the planner's clock is the caller's since the epoch (a sum of steps drifts by ulps)
+        p.robot_state[2] = t - self._epoch
         if np.hypot(*(p.robot_state[:2] - xy)) > 1e-6:
-            p.place_robot(xy, self._state_time(t))
-
-    def _state_time(self, t: float) -> float:
-        """The RRTX state time of the caller's time ``t`` (method §8's countdown)."""
-        return self.space.t_max - (t - self._t_start)
+            p.place_robot(xy, t - self._epoch)
 
     def _plan_on_clock(self, path: np.ndarray) -> np.ndarray:
+        """The planner's path ``(k, 3)`` with its times on the caller's clock."""
         if path.shape[0] == 0:
             return np.zeros((0, 3))
-        return np.stack(
-            [path[:, 0], path[:, 1], self._t_start + (self.space.t_max - path[:, 2])], axis=1
-        )
+        out = np.array(path, dtype=float)
+        out[:, 2] += self._epoch
+        return out

@@ -6,10 +6,11 @@ child to parent) and whether that trajectory is a feasible move. The RRTX code i
 both spaces and asks only these questions.
 
 - ``Euclidean2D``: states ``(x, y)``; every move is feasible; ``d`` is the Euclidean length.
-- ``SpaceTime``: states ``(x, y, t)`` with ``t`` the time to go (method §8 **choice**, as Otte's
-  code: the robot starts at ``t = t_max`` and ``t`` counts down). A move ``v -> u`` is feasible
-  iff ``t_u < t_v`` and ``|q_u - q_v| <= v_max (t_v - t_u)``;
-  ``d(v, u) = sqrt(|q_u - q_v|^2 + (c_t (t_v - t_u))^2)`` (``c_t`` = 1 m/s).
+- ``SpaceTime``: states ``(x, y, t)`` with ``t`` the time on the planner's clock (method §8
+  **choice**: absolute time, increasing towards the goal; the robot is at its own time, the
+  graph covers a window of ``horizon`` seconds ahead of it). A move ``v -> u`` is feasible iff
+  ``t_u > t_v`` and ``|q_u - q_v| <= v_max (t_u - t_v)``;
+  ``d(v, u) = sqrt(|q_u - q_v|^2 + (c_t (t_u - t_v))^2)`` (``c_t`` = 1 m/s).
 
 The ball queries of RRTX use the same metric on the scaled coordinates ``embed(x)``
 (``(x, y, c_t t)`` in space-time), so the ball radius and ``d`` agree.
@@ -22,7 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from planner.constants import T_MAX, V_MAX
+from planner.constants import HORIZON, V_MAX
 
 __all__ = ["Euclidean2D", "SpaceTime"]
 
@@ -117,27 +118,44 @@ class Euclidean2D:
 
 
 class SpaceTime(Euclidean2D):
-    """Space-time ``(x, y, t)`` of method §8 with countdown time ``t in [0, t_max]``.
+    """Space-time ``(x, y, t)`` of method §8, ``t`` on the planner's clock (absolute time).
 
     Args:
       bounds: spatial bounds ``((x0, x1), (y0, y1))``.
-      t_max: the robot's initial time to go (30 s, method §8 **choice**).
+      horizon: the length of the time window the graph covers ahead of the robot (30 s,
+        method §8 **choice**); it sets the measure of the space (the RRT* ball constant).
       v_max: speed limit (2 m/s).
       c_t: weight of time in the edge length (1 m/s, method §8 **choice**: waiting costs time).
+      t_max: the former name of ``horizon`` (when the time counted down from it), accepted.
     """
 
     dim = 3
     is_spacetime = True
     gamma_factor = 1.1
 
-    def __init__(self, bounds, t_max: float = T_MAX, v_max: float = V_MAX, c_t: float = 1.0):
+    def __init__(
+        self,
+        bounds,
+        horizon: float = HORIZON,
+        v_max: float = V_MAX,
+        c_t: float = 1.0,
+        *,
+        t_max: float | None = None,
+    ):
         super().__init__(bounds, v_max=v_max)
-        if not (np.isfinite(t_max) and t_max > 0):
-            raise ValueError(f"t_max must be > 0, got {t_max!r}")
+        if t_max is not None:
+            horizon = t_max
+        if not (np.isfinite(horizon) and horizon > 0):
+            raise ValueError(f"horizon must be > 0, got {horizon!r}")
         if not (np.isfinite(c_t) and c_t > 0):
             raise ValueError(f"c_t must be > 0, got {c_t!r}")
-        self.t_max = float(t_max)
+        self.horizon = float(horizon)
         self.c_t = float(c_t)
+
+    @property
+    def t_max(self) -> float:
+        """The former name of :attr:`horizon`."""
+        return self.horizon
 
     def embed(self, x: np.ndarray) -> np.ndarray:
         x = np.array(x, dtype=float)
@@ -156,35 +174,35 @@ class SpaceTime(Euclidean2D):
     def valid_move(self, v, u):
         v = np.asarray(v, dtype=float)
         u = np.asarray(u, dtype=float)
-        dt = v[..., 2] - u[..., 2]
+        dt = u[..., 2] - v[..., 2]
         dq = np.sqrt(np.sum((u[..., :2] - v[..., :2]) ** 2, axis=-1))
         return (dt > 0.0) & (dq <= self.v_max * dt)
 
     def in_bounds(self, x):
-        """Spatially inside the bounds and ``0 <= t <= t_max`` -> ``(...)`` bool."""
+        """Spatially inside the bounds, at a finite time -> ``(...)`` bool (the time window is
+        the planner's: it moves with the robot)."""
         x = np.asarray(x, dtype=float)
-        t = x[..., 2]
-        return super().in_bounds(x) & (t >= 0.0) & (t <= self.t_max)
+        return super().in_bounds(x) & np.isfinite(x[..., 2])
 
     def measure(self) -> float:
-        return super().measure() * self.c_t * self.t_max
+        return super().measure() * self.c_t * self.horizon
 
     def sample(self, rng, robot, root):
-        """Uniform in the box; a time outside ``[t_root + |q - q_root| / v_max, t_robot]`` (no
-        feasible path from the robot through the state to the goal) is redrawn uniformly in
-        that interval (as Otte's code). ``None`` when the interval is empty."""
+        """Uniform in space; the time uniform in ``[t_robot + |q - q_robot| / v_max,
+        t_root - |q - q_root| / v_max]``, the states the robot can reach at ``v_max`` and
+        from which ``root`` (the goal at the latest arrival time) is still reachable: Otte's
+        rule, which draws ``t`` uniformly and redraws it in that interval when it falls
+        outside. ``None`` when the interval is empty."""
         q = rng.uniform(self.bounds[:, 0], self.bounds[:, 1])
-        t = rng.uniform(0.0, self.t_max)
-        lo = root[2] + np.linalg.norm(q - root[:2]) / self.v_max
-        hi = robot[2] - np.linalg.norm(q - robot[:2]) / self.v_max
+        u = rng.uniform(0.0, 1.0)
+        lo = robot[2] + np.linalg.norm(q - robot[:2]) / self.v_max
+        hi = root[2] - np.linalg.norm(q - root[:2]) / self.v_max
         if hi <= lo:
             return None
-        if t < lo or t > hi:
-            t = rng.uniform(lo, hi)
-        return np.array([q[0], q[1], t])
+        return np.array([q[0], q[1], lo + u * (hi - lo)])
 
     def __repr__(self) -> str:
         return (
-            f"SpaceTime(bounds={self.bounds.tolist()}, t_max={self.t_max}, "
+            f"SpaceTime(bounds={self.bounds.tolist()}, horizon={self.horizon}, "
             f"v_max={self.v_max}, c_t={self.c_t})"
         )

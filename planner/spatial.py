@@ -1,13 +1,19 @@
-"""A growable spatial index for ball and nearest-neighbour queries.
+"""A spatial index for ball and nearest-neighbour queries over points that come and go.
 
-**Choice**: a ``scipy.spatial.cKDTree`` over the first ``m`` points plus an unindexed tail of
-the points added since, searched by brute force; the tree is rebuilt over all points when the
-tail outgrows ``max(min_tail, tail_frac * m)``. The tree rebuilds form a geometric series, so
-insertion costs ``O(log n)`` amortised, and a query costs a tree query (``O(log n + k)``, C code)
-plus one vectorised scan of a tail of at most ``tail_frac`` of the points. Rebuilds happen
-at query time, so an index that is queried rarely is rebuilt rarely. This keeps 10^5 nodes
-(and the 10^6 edges of their neighbour sets, indexed by midpoint) cheap without writing a
-dynamic tree in Python; a uniform grid would need a cell size tied to the shrinking RRTX radius.
+**Choice**: a ``scipy.spatial.cKDTree`` over the points present at its last build plus an
+unindexed *tail* of the points inserted since, searched by brute force. Points are named by
+integer ids, which the planner reuses: an id can be removed (a retired node, a culled edge)
+and inserted again with new coordinates. The tree is never edited; its entries whose
+coordinates are no longer current (removed or re-inserted since the build) are *stale* and
+filtered out of its answers. The tree is rebuilt over the current points when the tail and the
+stale entries together outgrow ``max(min_tail, tail_frac * m)`` (``m`` points in the tree), so
+rebuilds form a geometric series while the set grows (``O(log n)`` amortised per insertion), and
+a set of constant size that keeps changing (a receding horizon) is rebuilt once per
+``tail_frac`` of its points replaced. A query is a C tree query plus one vectorised scan of the
+tail. Rebuilds happen at query time, so an index that is queried rarely is rebuilt rarely too.
+This keeps 10^5 nodes (and the 10^6 edges of their neighbour sets, indexed by midpoint) cheap
+without a dynamic tree in Python; a uniform grid would need a cell size tied to the shrinking
+RRTX radius.
 """
 
 from __future__ import annotations
@@ -19,45 +25,116 @@ __all__ = ["PointIndex"]
 
 
 class PointIndex:
-    """Points ``(n, k)`` with ids ``0..n-1`` in insertion order.
+    """Points of dimension ``k`` named by ids ``0..n-1``; an id is present or free.
 
     Args:
       dim: dimension ``k`` of the points.
-      min_tail: tail size below which the tree is never rebuilt.
-      tail_frac: the tree is rebuilt when the tail exceeds this fraction of the tree's points.
+      min_tail: the tree is never rebuilt while its tail and stale entries are fewer.
+      tail_frac: the tree is rebuilt when they exceed this fraction of the tree's points.
     """
 
     def __init__(self, dim: int, min_tail: int = 256, tail_frac: float = 0.25):
         self.dim = dim
         self.min_tail = min_tail
         self.tail_frac = tail_frac
-        self._pts = np.empty((1024, dim))
-        self.n = 0
+        cap = 1024
+        self._pts = np.empty((cap, dim))
+        self._alive = np.zeros(cap, dtype=bool)
+        self._fresh = np.zeros(cap, dtype=bool)  # the tree holds the id's current coordinates
+        self._in_tail = np.zeros(cap, dtype=bool)
+        self.n = 0  # ids below n have been used
         self._tree: cKDTree | None = None
-        self._m = 0  # number of points in the tree
+        self._tree_ids = np.zeros(0, dtype=np.int64)
+        self._tail = np.zeros(cap, dtype=np.int64)
+        self._n_tail = 0
+        self._n_stale = 0
 
     @property
     def points(self) -> np.ndarray:
+        """Coordinates ``(n, k)`` by id (rows of free ids are meaningless)."""
         return self._pts[: self.n]
 
-    def add(self, pts: np.ndarray) -> None:
-        """Append points ``(j, k)`` (or one point ``(k,)``); their ids continue from ``n``."""
+    @property
+    def present(self) -> np.ndarray:
+        """``(n,)`` bool: which ids hold a point."""
+        return self._alive[: self.n]
+
+    def _reserve(self, n: int) -> None:
+        cap = self._pts.shape[0]
+        if n <= cap:
+            return
+        while cap < n:
+            cap *= 2
+        pts = np.empty((cap, self.dim))
+        pts[: self.n] = self._pts[: self.n]
+        self._pts = pts
+        for name in ("_alive", "_fresh", "_in_tail"):
+            a = np.zeros(cap, dtype=bool)
+            a[: self.n] = getattr(self, name)[: self.n]
+            setattr(self, name, a)
+
+    def add(self, pts: np.ndarray) -> np.ndarray:
+        """Append points ``(j, k)`` (or one point ``(k,)``) under new ids ``n..n+j-1``."""
         pts = np.atleast_2d(np.asarray(pts, dtype=float))
-        j = pts.shape[0]
-        if self.n + j > self._pts.shape[0]:
-            cap = max(2 * self._pts.shape[0], self.n + j)
-            new = np.empty((cap, self.dim))
-            new[: self.n] = self._pts[: self.n]
-            self._pts = new
-        self._pts[self.n : self.n + j] = pts
-        self.n += j
+        ids = np.arange(self.n, self.n + pts.shape[0])
+        self.insert(ids, pts)
+        return ids
+
+    def insert(self, ids: np.ndarray, pts: np.ndarray) -> None:
+        """Put points ``(j, k)`` under the ids ``(j,)`` (new ids, or free ones being reused;
+        a present id moves to the new coordinates)."""
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        pts = np.asarray(pts, dtype=float).reshape(ids.size, self.dim)
+        if ids.size == 0:
+            return
+        top = int(ids.max()) + 1
+        self._reserve(top)
+        self.n = max(self.n, top)
+        self._pts[ids] = pts
+        self._alive[ids] = True
+        self._drop_from_tree(ids)
+        new = ids[~self._in_tail[ids]]
+        if new.size:
+            need = self._n_tail + new.size
+            if need > self._tail.shape[0]:
+                tail = np.empty(max(need, 2 * self._tail.shape[0]), dtype=np.int64)
+                tail[: self._n_tail] = self._tail[: self._n_tail]
+                self._tail = tail
+            self._tail[self._n_tail : need] = new
+            self._n_tail = need
+            self._in_tail[new] = True
+
+    def remove(self, ids: np.ndarray) -> None:
+        """Free the ids ``(j,)`` (present ones)."""
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        if ids.size == 0:
+            return
+        self._alive[ids] = False
+        self._drop_from_tree(ids)
+
+    def _drop_from_tree(self, ids: np.ndarray) -> None:
+        stale = ids[self._fresh[ids]]
+        if stale.size:
+            self._fresh[stale] = False
+            self._n_stale += int(stale.size)
 
     def _refresh(self) -> None:
         # Rebuild lazily, at query time: an index that is rarely queried (edge midpoints,
         # asked only when obstacles move) is then rebuilt rarely too.
-        if self.n - self._m > max(self.min_tail, self.tail_frac * self._m):
-            self._tree = cKDTree(self._pts[: self.n].copy())
-            self._m = self.n
+        m = self._tree_ids.size
+        if self._n_tail + self._n_stale > max(self.min_tail, self.tail_frac * m):
+            ids = np.flatnonzero(self._alive[: self.n])
+            self._tree = cKDTree(self._pts[ids]) if ids.size else None
+            self._tree_ids = ids
+            self._fresh[: self.n] = False
+            self._fresh[ids] = True
+            self._in_tail[self._tail[: self._n_tail]] = False
+            self._n_tail = 0
+            self._n_stale = 0
+
+    def _tail_ids(self) -> np.ndarray:
+        tail = self._tail[: self._n_tail]
+        return tail[self._alive[tail]]
 
     def query_ball(self, x: np.ndarray, r: float) -> np.ndarray:
         """Ids of the points within ``r`` of ``x (k,)`` (sorted ascending)."""
@@ -65,11 +142,12 @@ class PointIndex:
         x = np.asarray(x, dtype=float)
         parts = []
         if self._tree is not None:
-            parts.append(np.asarray(self._tree.query_ball_point(x, r), dtype=np.int64))
-        tail = self._pts[self._m : self.n]
-        if tail.shape[0]:
-            d2 = np.sum((tail - x) ** 2, axis=1)
-            parts.append(np.flatnonzero(d2 <= r * r) + self._m)
+            hit = self._tree_ids[np.asarray(self._tree.query_ball_point(x, r), dtype=np.int64)]
+            parts.append(hit[self._fresh[hit]] if self._n_stale else hit)
+        tail = self._tail_ids()
+        if tail.size:
+            d2 = np.sum((self._pts[tail] - x) ** 2, axis=1)
+            parts.append(tail[d2 <= r * r])
         if not parts:
             return np.zeros(0, dtype=np.int64)
         out = np.concatenate(parts)
@@ -81,13 +159,27 @@ class PointIndex:
         self._refresh()
         x = np.asarray(x, dtype=float)
         best, bd = -1, np.inf
+        m = self._tree_ids.size
         if self._tree is not None:
-            bd, best = self._tree.query(x)
-            best = int(best)
-        tail = self._pts[self._m : self.n]
-        if tail.shape[0]:
-            d2 = np.sum((tail - x) ** 2, axis=1)
+            k = 1
+            while True:
+                # stale entries may come first: ask for more until a current one does
+                d, i = self._tree.query(x, k=k)
+                d, i = np.atleast_1d(d), np.atleast_1d(i)
+                ok = i < m
+                ids = self._tree_ids[i[ok]]
+                fresh = self._fresh[ids]
+                if np.any(fresh):
+                    j = int(np.argmax(fresh))
+                    best, bd = int(ids[j]), float(d[ok][j])
+                    break
+                if k >= m:
+                    break
+                k = min(4 * k, m)
+        tail = self._tail_ids()
+        if tail.size:
+            d2 = np.sum((self._pts[tail] - x) ** 2, axis=1)
             i = int(np.argmin(d2))
             if np.sqrt(d2[i]) < bd:
-                best, bd = i + self._m, float(np.sqrt(d2[i]))
+                best, bd = int(tail[i]), float(np.sqrt(d2[i]))
         return best, float(bd)

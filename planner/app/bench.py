@@ -23,7 +23,7 @@ import jax
 import numpy as np
 
 import hrdanger as hd
-from planner.constants import ROBOT_RADIUS, T_MAX, TICK
+from planner.constants import HORIZON, ROBOT_RADIUS, TICK
 from planner.costs import DangerCost
 from planner.obstacles import Disc, points_in_collision, segments_in_collision
 from planner.rrtx import RRTX
@@ -174,7 +174,7 @@ def tick_benchmark(
     if model is None:
         model = hd.StochasticModel()
     rng = np.random.default_rng(seed)
-    space = SpaceTime(HOTEL_BOUNDS, t_max=T_MAX)
+    space = SpaceTime(HOTEL_BOUNDS, horizon=HORIZON)
     cost = DangerCost(model, dtype=dtype)
     p = RRTX(
         space,

@@ -26,6 +26,12 @@ Choices (see docs/rrtx.md):
 - A batch of cost changes touching more than ``rebuild_fraction`` of the live edges (walkers
   whose future regions cover the graph) instead rebuilds the tree by one SciPy Dijkstra from
   the root (``_rebuild_tree``): the state a full drain with epsilon = 0 reaches, at C speed.
+- Space-time is a receding horizon (method §8): states carry the time on the planner's clock;
+  the root is the goal at the end of time (a state no move reaches but a zero-cost wait at the
+  goal), with copies of the goal every ``wait_step`` seconds waiting into it; :meth:`recede`
+  retires the nodes in the robot's past (their storage is reused) and adds goal copies as the
+  window moves on, so the graph stays bounded however long the robot runs. :meth:`set_goal`
+  re-roots the graph at a new goal, keeping every node and edge.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from planner.constants import ROBOT_RADIUS
+from planner.constants import RETIRE_MARGIN, ROBOT_RADIUS
 from planner.costs import CostModel, LengthCost, gated_pdi
 from planner.obstacles import (
     Disc,
@@ -85,8 +91,9 @@ class RRTX:
 
     Args:
       space: ``Euclidean2D`` or ``SpaceTime``.
-      start: the robot's start position ``(x, y)`` (in space-time at ``t = t_max``).
-      goal: the goal position ``(x, y)`` (the root; in space-time at ``t = 0`` plus waiting copies).
+      start: the robot's start position ``(x, y)`` (in space-time at time ``t_start``).
+      goal: the goal position ``(x, y)`` (the root; in space-time the goal at the end of time,
+        with copies at the goal every ``wait_step`` seconds of the window waiting into it).
       obstacles: static ``Disc`` / ``Polygon`` obstacles (inflated by ``robot_radius``).
       cost: ``None`` (length) or a :class:`~planner.costs.CostModel` giving the PDI of segments.
       epsilon: consistency tolerance of ``reduce_inconsistency`` (0 drains exactly).
@@ -99,11 +106,14 @@ class RRTX:
       rebuild_fraction: a batch of cost changes touching more than this fraction of the live
         edges rebuilds the tree by one Dijkstra from the root (``_rebuild_tree``) instead of
         propagating the changes node by node (0: always, ``inf``: never).
+      t_start: the robot's time at the start (space-time; the planner's clock, s).
+      retire_margin: :meth:`recede` retires the nodes more than this far in the robot's past (s).
 
     Public state besides the settings above: ``robot_state`` (the robot's state ``(D,)``),
     ``v_bot`` (its target node, -1 until the start is in the graph), ``n`` (the number of
-    nodes) and the counters ``n_rebuilds`` (tree rebuilds), ``last_recosted`` (edges whose PDI
-    the last ``set_humans`` computed) and ``n_samples``. The graph itself is read through
+    live nodes), ``goal`` (the goal position) and the counters ``n_rebuilds`` (tree rebuilds),
+    ``n_retired`` (nodes retired into the past), ``last_recosted`` (edges whose PDI the last
+    ``set_humans`` computed) and ``n_samples``. The graph itself is read through
     :meth:`snapshot`.
     """
 
@@ -122,6 +132,8 @@ class RRTX:
         wait_step: float = WAIT_STEP,
         start_bias: float = 0.1,
         rebuild_fraction: float = 0.1,
+        t_start: float = 0.0,
+        retire_margin: float = RETIRE_MARGIN,
     ):
         self.space = space
         self._dim = space.dim
@@ -150,19 +162,27 @@ class RRTX:
                 raise ValueError(f"obstacles must be Disc or Polygon, got {ob!r}")
         self._humans: list[HumanRect] = []
 
+        if not (np.isfinite(t_start)):
+            raise ValueError(f"t_start must be finite, got {t_start!r}")
+        if not (np.isfinite(retire_margin) and retire_margin >= 0):
+            raise ValueError(f"retire_margin must be finite and >= 0, got {retire_margin!r}")
+        self.retire_margin = float(retire_margin)
+        if not (np.isfinite(wait_step) and wait_step > 0):
+            raise ValueError(f"wait_step must be > 0, got {wait_step!r}")
+        self.wait_step = float(wait_step)
+        self.n_retired = 0
+
         q_start = self._check_point("start", start)
         q_goal = self._check_point("goal", goal)
         if self._st:
-            self._start_state = np.array([q_start[0], q_start[1], space.t_max])
-            root_state = np.array([q_goal[0], q_goal[1], 0.0])
-            if np.linalg.norm(q_start - q_goal) > space.v_max * space.t_max:
-                raise ValueError(
-                    f"goal {tuple(q_goal)} is farther from start {tuple(q_start)} than "
-                    f"v_max * t_max = {space.v_max * space.t_max} m"
-                )
+            self._start_state = np.array([q_start[0], q_start[1], float(t_start)])
+            self._check_reachable("goal", q_start, q_goal)
+            # the goal at the end of time: reached only by a zero-cost wait at the goal
+            root_state = np.array([q_goal[0], q_goal[1], INF])
         else:
             self._start_state = q_start.copy()
             root_state = q_goal.copy()
+        self.goal = q_goal.copy()
 
         self._graph = Graph(self._dim)
         self._tree = ShortestPathTree()
@@ -171,59 +191,48 @@ class RRTX:
         self._n_queued = 0  # nodes in Q (the heap also holds stale entries)
         self._Vc: set[int] = set()  # the orphans V_c
 
-        # The root, and in space-time its copies at the goal chained by zero-cost waits.
+        # The root; in space-time it is not indexed (no move reaches the end of time).
         G = self._graph
-        self._root = G.add_node(root_state, space.embed(root_state))
+        self._root = G.add_node(root_state, None if self._st else space.embed(root_state))
         G.g[self._root] = G.lmc[self._root] = 0.0
         self._goal_nodes = [self._root]
-        if self._st:
-            t_last = space.t_max - np.linalg.norm(q_start - q_goal) / space.v_max
-            q = root_state[None, :2]  # every wait is the zero-length segment at the goal
-            k = 1
-            while k * wait_step < t_last:
-                x = np.array([q_goal[0], q_goal[1], k * wait_step])
-                c = G.add_node(x, space.embed(x))
-                prev = self._goal_nodes[-1]
-                e = G.add_edges(
-                    np.array([c]),
-                    np.array([prev]),
-                    np.array([0.0]),
-                    np.array([True]),
-                    static_hits=_static_hits(q, q, self._obstacles, self.robot_radius),
-                    human_hit=np.array([False]),  # no pedestrians yet
-                    pdi=np.zeros(1),
-                    waiting=True,
-                )[0]
-                G.g[c] = G.lmc[c] = 0.0
-                G.make_parent(c, prev, e)
-                self._goal_nodes.append(c)
-                k += 1
+        self._next_copy = 0.0  # space-time: the time of the next goal copy to add
 
         self.robot_state = self._start_state.copy()
         self.v_bot = -1  # the robot's target node; -1 until the start is in the graph
-        self._robot_stuck = False  # no free feasible move to any connected node
         self.last_recosted = 0  # edges whose PDI the last set_humans recomputed
         self.n_samples = 0
+        if self._st:
+            self._first_copies()
 
     @property
     def n(self) -> int:
-        """The number of nodes in the graph."""
-        return self._graph.n
+        """The number of live nodes in the graph."""
+        return self._graph.n_live
 
     # ======================================================================================
     # Helpers
     # ======================================================================================
+    def _check_reachable(self, name: str, q_from: np.ndarray, q_goal: np.ndarray) -> None:
+        """Space-time: the goal must be reachable within the window at ``v_max``."""
+        sp = self.space
+        if np.linalg.norm(q_from - q_goal) > sp.v_max * sp.horizon:
+            raise ValueError(
+                f"{name} {tuple(q_goal.tolist())} is farther from the robot at "
+                f"{tuple(q_from.tolist())} than v_max * horizon = {sp.v_max * sp.horizon} m"
+            )
+
     def _check_point(self, name: str, p) -> np.ndarray:
         q = np.asarray(p, dtype=float).reshape(-1)
         if q.shape != (2,) or not np.all(np.isfinite(q)):
             raise ValueError(f"{name} must be two finite numbers (x, y), got {p!r}")
         if not bool(Euclidean2D.in_bounds(self.space, q)):
             raise ValueError(
-                f"{name} {tuple(q)} is outside the bounds {self.space.bounds.tolist()}"
+                f"{name} {tuple(q.tolist())} is outside the bounds {self.space.bounds.tolist()}"
             )
         if points_in_collision(q[None], self._obstacles, self.robot_radius)[0]:
             raise ValueError(
-                f"{name} {tuple(q)} is inside an obstacle (inflated by robot_radius="
+                f"{name} {tuple(q.tolist())} is inside an obstacle (inflated by robot_radius="
                 f"{self.robot_radius})"
             )
         return q
@@ -301,7 +310,7 @@ class RRTX:
     # ======================================================================================
     def radius(self) -> float:
         """Ball radius ``r = min(delta, gamma (log n / n)^(1/D))``, n counting the new node."""
-        n = self._graph.n + 1
+        n = self._graph.n_live + 1
         return min(self.delta, self.gamma * (math.log(n) / n) ** (1.0 / self._dim))
 
     def find_parent(self, lmc_cand: np.ndarray) -> int:
@@ -312,24 +321,30 @@ class RRTX:
         i = int(np.argmin(lmc_cand))
         return i if lmc_cand[i] < INF else -1
 
-    def extend(self, x: np.ndarray, r: float) -> int:
+    def extend(self, x: np.ndarray, r: float, nearest: int = -1) -> int:
         """Alg 2: add ``x`` with the near set of radius ``r`` if it finds a parent; returns
-        the new node's id or -1. All near edges are checked and costed in one batch."""
+        the new node's id or -1. All near edges are checked and costed in one batch. An empty
+        near set falls back to the ``nearest`` node (Otte's code, and RRT*'s ``x_nearest``):
+        a sample steered to ``delta`` from its nearest node lies outside a ball that has
+        shrunk below ``delta``."""
         G = self._graph
         near = G.node_index.query_ball(self.space.embed(x), r)
         if near.size == 0:
-            return -1
+            if nearest < 0:
+                return -1
+            near = np.array([nearest], dtype=np.int64)
         U = G.states[near]
         fwd = self.space.valid_move(x, U)  # x -> u, the new node's out-edges
+        if not np.any(fwd & (G.lmc[near] < INF)):
+            return -1  # no parent can be found: skip the edges' collision tests and costs
         bwd = self.space.valid_move(U, x)  # u -> x, its in-edges
         keep = fwd | bwd
-        if not np.any(keep):
-            return -1
         near, U, fwd, bwd = near[keep], U[keep], fwd[keep], bwd[keep]
         d = self.space.distance(U, x)  # the embedded metric is symmetric
-        a = U[:, :2]
-        b = np.broadcast_to(x[:2], a.shape)
-        reach = float(np.sqrt(np.max(np.sum((a - x[:2]) ** 2, axis=1))))
+        # one segment per near node, in the canonical order of its edges (both directions
+        # of a pair in the plane share it)
+        a, b = G.orient(U, x)
+        reach = float(np.sqrt(np.max(np.sum((U[:, :2] - x[:2]) ** 2, axis=1))))
         rr = self.robot_radius
         sblock = _static_hits(a, b, _near(self._obstacles, x, reach, rr), rr)
         hblock = segments_in_collision(a, b, _near(self._humans, x, reach, rr), rr)
@@ -612,6 +627,9 @@ class RRTX:
     def _robot_edge_ok(self, u: int) -> bool:
         x = self.robot_state
         y = self._graph.states[u]
+        if self._st and u == self._root:
+            # the end of time: reached by waiting at the goal, from the goal only
+            return bool(np.allclose(x[:2], y[:2], rtol=0.0, atol=1e-9))
         if np.array_equal(x, y):
             return True
         if not bool(self.space.valid_move(x, y)):
@@ -619,16 +637,15 @@ class RRTX:
         obs = self._obstacles + self._humans
         return not bool(segments_in_collision(x[None, :2], y[None, :2], obs, self.robot_radius)[0])
 
-    def _update_robot_target(self, search_without_target: bool = False) -> None:
+    def _update_robot_target(self) -> None:
         """A new target when the robot's node is cut off (lmc inf) or its edge is blocked:
         the node minimising ``d(robot, u) (1 + PDI) + lmc(u)`` over feasible free moves, in a
         ball of radius ``max(r, d(robot, v_bot))`` doubled up to the whole space (Otte).
-        Without a target (the start not in the graph yet) nothing happens unless
-        ``search_without_target``."""
+        A robot without a target (the start not in the graph yet, or nothing reachable
+        before) searches the same way. When nothing is reachable the robot has no target
+        (``v_bot = -1``, :meth:`path` empty, it waits) and its state becomes the start sample
+        that ``grow`` tries to insert."""
         b = self.v_bot
-        if b < 0 and not search_without_target:
-            return
-        self._robot_stuck = False
         G = self._graph
         if b >= 0 and G.lmc[b] < INF and self._robot_edge_ok(b):
             return
@@ -639,7 +656,7 @@ class RRTX:
         lo, hi = self.space.bounds[:, 0], self.space.bounds[:, 1]
         span = float(np.linalg.norm(hi - lo))
         if self._st:
-            span += self.space.c_t * self.space.t_max
+            span += self.space.c_t * self.space.horizon
         obs = self._obstacles + self._humans
         while True:
             near = G.node_index.query_ball(self.space.embed(x), rr)
@@ -657,7 +674,8 @@ class RRTX:
                 return
             if rr >= span:
                 # Nothing reachable: the robot waits (path() is empty) and retries later.
-                self._robot_stuck = True
+                self.v_bot = -1
+                self._start_state = self.robot_state.copy()
                 return
             rr *= 2.0
 
@@ -677,26 +695,32 @@ class RRTX:
             self.robot_state = q.copy()
         if self.v_bot < 0:
             self._start_state = self.robot_state.copy()  # the start sample is where it is now
-        self._update_robot_target(search_without_target=True)
+        self._update_robot_target()
 
     def move_robot(self, dt: float) -> None:
         """Advance the robot by ``dt`` seconds along its path (Alg 1's robot update): in
         space-time by time along each edge (the edge's own speed), in the plane at ``v_max``.
-        A robot without a path stays where it is (in space-time its clock still runs)."""
+        A robot without a path stays where it is (in space-time its clock still runs), and
+        one at the goal waits there."""
         if not (np.isfinite(dt) and dt >= 0):
             raise ValueError(f"dt must be finite and >= 0, got {dt!r}")
         G = self._graph
         b = self.v_bot
-        if b < 0 or not G.lmc[b] < INF or self._robot_stuck:
+        if b < 0 or not G.lmc[b] < INF:
             if self._st:
-                self.robot_state[2] = max(0.0, self.robot_state[2] - dt)
+                self.robot_state[2] += dt
+                if self.v_bot < 0:
+                    self._start_state = self.robot_state.copy()
             return
         rem = dt
         while rem > 0:
             b = self.v_bot
+            if self._st and b == self._root:
+                self.robot_state[2] += rem  # waiting at the goal
+                return
             y = G.states[b]
             if self._st:
-                span = self.robot_state[2] - y[2]
+                span = y[2] - self.robot_state[2]
                 step = rem
             else:
                 span = float(np.linalg.norm(y - self.robot_state))
@@ -705,7 +729,9 @@ class RRTX:
                 self.robot_state = y.copy()
                 rem -= span if self._st else span / self.space.v_max
                 if G.parent[b] < 0:
-                    return  # at the root (or a disconnected node): stay
+                    if self._st:
+                        self.robot_state[2] += rem  # at a disconnected node: stay
+                    return  # (in the plane: at the root, or a disconnected node)
                 self.v_bot = int(G.parent[b])
             else:
                 s = step / span if span > 0 else 1.0
@@ -713,13 +739,194 @@ class RRTX:
                 rem = 0.0
 
     # ======================================================================================
+    # The receding horizon in space-time (method §8)
+    # ======================================================================================
+    def _window_end(self) -> float:
+        """The latest time of a goal copy: no path can arrive later."""
+        return (
+            float(self._graph.states[self._goal_nodes[-1], 2])
+            if len(self._goal_nodes) > 1
+            else -INF
+        )
+
+    def _first_copies(self) -> None:
+        """Goal copies every ``wait_step`` (on the planner's clock) from the earliest time
+        the robot can arrive to the end of the window."""
+        sp = self.space
+        t0 = float(self.robot_state[2])
+        earliest = t0 + np.linalg.norm(self.robot_state[:2] - self.goal) / sp.v_max
+        self._next_copy = math.ceil(earliest / self.wait_step) * self.wait_step
+        self._add_goal_copies(t0 + sp.horizon)
+
+    def _add_goal_copies(self, t_end: float) -> int:
+        """Goal copies up to ``t_end``, each waiting into the root for free while the goal is
+        clear, with the in-edges of its near set (as ``extend`` would give it) and offered as
+        parent to them (Alg 4). Returns the number added."""
+        added = 0
+        while self._next_copy <= t_end + 1e-9:
+            self._add_goal_copy(self._next_copy)
+            self._next_copy += self.wait_step
+            added += 1
+        return added
+
+    def _add_goal_copy(self, t: float) -> int:
+        G = self._graph
+        sp = self.space
+        rr = self.robot_radius
+        x = np.array([self.goal[0], self.goal[1], t])
+        q = x[None, :2]  # the wait is the zero-length segment at the goal
+        near = G.node_index.query_ball(sp.embed(x), self.radius())
+        c = G.add_node(x, sp.embed(x))
+        free = ~(
+            (_static_hits(q, q, self._obstacles, rr) > 0)
+            | segments_in_collision(q, q, self._humans, rr)
+        )
+        e = G.add_edges(
+            np.array([c]),
+            np.array([self._root]),
+            np.array([0.0]),
+            np.array([True]),
+            static_hits=_static_hits(q, q, self._obstacles, rr),
+            human_hit=~free if self._humans else np.array([False]),
+            pdi=np.zeros(1),
+            waiting=True,
+        )[0]
+        if free[0]:
+            G.make_parent(c, self._root, e)
+            G.lmc[c] = 0.0
+        self._goal_nodes.append(c)
+        # the in-edges u -> c of the near set (running edges of u, Alg 2 lines 7-8)
+        near = near[~np.isin(near, self._goal_nodes)]  # a copy waits into the root only
+        if near.size:
+            U = G.states[near]
+            into = sp.valid_move(U, x)
+            near, U = near[into], U[into]
+        if near.size:
+            d = sp.distance(U, x)
+            a, b = G.orient(U, x)
+            reach = float(np.sqrt(np.max(np.sum((a - x[:2]) ** 2, axis=1))))
+            sblock = _static_hits(a, b, _near(self._obstacles, x, reach, rr), rr)
+            hblock = segments_in_collision(a, b, _near(self._humans, x, reach, rr), rr)
+            pdi = gated_pdi(self.cost, a, b)
+            G.add_edges(
+                near,
+                np.full(near.size, c),
+                d,
+                np.zeros(near.size, bool),
+                static_hits=sblock,
+                human_hit=hblock,
+                pdi=pdi,
+            )
+        G.g[c] = INF
+        self.rewire_neighbors(c)
+        G.g[c] = G.lmc[c]
+        return c
+
+    def _connect_root(self, v: int) -> None:
+        """The plane: edges both ways between the new root ``v`` and its near set (its
+        out-edges original, the in-edges running edges of their tails, as ``extend``)."""
+        G = self._graph
+        x = G.states[v]
+        near = G.node_index.query_ball(self.space.embed(x), self.radius())
+        near = near[near != v]
+        if near.size == 0:
+            return
+        U = G.states[near]
+        d = self.space.distance(U, x)
+        a, b = G.orient(U, x)
+        rr = self.robot_radius
+        sblock = _static_hits(a, b, self._obstacles, rr)
+        hblock = segments_in_collision(a, b, self._humans, rr)
+        pdi = gated_pdi(self.cost, a, b)
+        k = near.size
+        G.add_edges(
+            np.concatenate([np.full(k, v), near]),
+            np.concatenate([near, np.full(k, v)]),
+            np.concatenate([d, d]),
+            np.concatenate([np.ones(k, bool), np.zeros(k, bool)]),
+            static_hits=np.concatenate([sblock, sblock]),
+            human_hit=np.concatenate([hblock, hblock]),
+            pdi=np.concatenate([pdi, pdi]),
+        )
+
+    def recede(self) -> int:
+        """Move the space-time window on to the robot's time (method §8, receding horizon):
+        retire every node more than ``retire_margin`` seconds in the robot's past, with its
+        edges (their storage is reused), and add the goal copies that came into the window.
+        Nothing changes for the nodes that stay: an edge leads forward in time, so no live
+        node has its parent, or any out-neighbour, in the past, and every ``lmc`` and ``g``
+        keeps its value (the invariants and the Dijkstra oracle hold as before). Returns the
+        number of nodes retired (0 in the plane)."""
+        if not self._st:
+            return 0
+        G = self._graph
+        assert not self._Vc, "recede between operations only (V_c must be empty)"
+        t = float(self.robot_state[2])
+        n = G.n
+        old = np.flatnonzero(G.node_alive[:n] & (G.states[:n, 2] < t - self.retire_margin))
+        if old.size:
+            for v in old[G.in_queue[old]].tolist():
+                self._remove_from_queue(v)
+            G.remove_nodes(old)
+            gone = set(old.tolist())
+            self._goal_nodes = [v for v in self._goal_nodes if v not in gone]
+            self.n_retired += int(old.size)
+        G.recycle()
+        self._add_goal_copies(t + self.space.horizon)
+        return int(old.size)
+
+    def set_goal(self, goal: Sequence[float]) -> None:
+        """Re-root the graph at a new goal (``(x, y)``): the nodes and edges stay (their
+        geometry, blocking and danger do not depend on the goal); the old goal's copies leave,
+        the root moves to the new goal with copies over the window (space-time), and one
+        Dijkstra from the root gives every node its cost to the new goal (the state a full
+        drain with epsilon = 0 reaches). A goal outside the bounds, in an obstacle or out of
+        reach within the window is refused with a ``ValueError``, the planner unchanged."""
+        q = self._check_point("goal", goal)
+        if self._st:
+            self._check_reachable("goal", self.robot_state[:2], q)
+        G = self._graph
+        self._clear_queue()
+        if self._st:
+            copies = np.asarray(self._goal_nodes[1:], dtype=np.int64)
+            G.remove_nodes(copies, detach_children=True)
+            G.recycle()
+            self._goal_nodes = [self._root]
+            self.goal = q.copy()
+            G.states[self._root, :2] = q
+            self._first_copies()
+            if self.v_bot >= 0 and not G.node_alive[self.v_bot]:
+                self.v_bot = -1
+        else:
+            # the root is a sample at the old goal: a new root node at the new goal
+            self.goal = q.copy()
+            root = G.add_node(q, self.space.embed(q))
+            self._connect_root(root)
+            self._root = root
+            self._goal_nodes = [root]
+        self._rebuild_tree()
+        self._update_robot_target()
+
+    # ======================================================================================
     # Public loop and inspection
     # ======================================================================================
     def _sample(self) -> tuple[np.ndarray | None, bool]:
         if self.v_bot < 0 and self._rng.random() < self.start_bias:
             return self._start_state.copy(), True
-        x = self.space.sample(self._rng, self.robot_state, self._graph.states[self._root])
+        if self._st:
+            # the latest arrival at the goal bounds the samples' times (Otte's rule)
+            end = np.array([self.goal[0], self.goal[1], self._window_end()])
+        else:
+            end = self._graph.states[self._root]
+        x = self.space.sample(self._rng, self.robot_state, end)
         return x, False
+
+    def _in_window(self, x: np.ndarray) -> bool:
+        """A state the robot can still use: in space-time, between its time and the last
+        goal copy's (a steered sample may leave that window)."""
+        if not bool(self.space.in_bounds(x)):
+            return False
+        return not self._st or (self.robot_state[2] < x[2] <= self._window_end())
 
     def grow(self, n: int) -> int:
         """Alg 1's sampling loop for ``n`` samples; returns the number of nodes added."""
@@ -739,12 +946,12 @@ class RRTX:
                 continue
             if not is_start and dj > self.delta:
                 x = self.space.steer(x, G.states[j], self.delta)
-            if not bool(self.space.in_bounds(x)):
-                continue
+                if not self._in_window(x):
+                    continue
             obs = _near(self._obstacles, x, 0.0, rr) + _near(self._humans, x, 0.0, rr)
             if obs and points_in_collision(x[None, :2], obs, rr)[0]:
                 continue
-            v = self.extend(x, r)
+            v = self.extend(x, r, nearest=j)
             if v < 0:
                 continue
             added += 1
@@ -753,6 +960,7 @@ class RRTX:
             if is_start:
                 self.v_bot = v
             self.reduce_inconsistency()
+        G.recycle()  # the ids of edges culled meanwhile become reusable
         return added
 
     def reduce(self, drain: bool = False) -> None:
@@ -767,11 +975,13 @@ class RRTX:
         has no path to the goal."""
         G = self._graph
         b = self.v_bot
-        if b < 0 or not G.lmc[b] < INF or self._robot_stuck:
+        if b < 0 or not G.lmc[b] < INF:
             return np.zeros((0, self._dim))
         out = [self.robot_state.copy()]
         v = b
         for _ in range(G.n + 1):
+            if v == self._root and self._st:
+                return np.array(out)  # the end of time: the plan ends arriving at the goal
             if not np.array_equal(G.states[v], out[-1]):
                 out.append(G.states[v].copy())
             if v == self._root:
@@ -789,11 +999,14 @@ class RRTX:
         """The graph as arrays (copies; OMPL's ``PlannerData``): ``states (n, D)``, ``g``,
         ``lmc``, ``parent`` (-1 for none), ``edges (m, 2)`` (child-side, parent-side) of every
         live edge with ``edge_cost`` (inf where blocked), ``edge_length``, ``edge_pdi``,
-        ``root``, ``robot`` (``v_bot``), ``robot_state``, ``in_queue``, ``goal_nodes``."""
+        ``root``, ``robot`` (``v_bot``), ``robot_state``, ``in_queue``, ``goal_nodes`` (the
+        root and its copies) and ``node_alive`` (ids of retired nodes are free: NaN states,
+        ``lmc = inf``, no parent; in space-time the root's time is ``inf``)."""
         G = self._graph
         n = G.n
         live = G.live_edges()
         return {
+            "node_alive": G.node_alive[:n].copy(),
             "states": G.states[:n].copy(),
             "g": G.g[:n].copy(),
             "lmc": G.lmc[:n].copy(),

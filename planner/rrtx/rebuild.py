@@ -90,8 +90,7 @@ def cull_all(graph: Graph, candidates: np.ndarray, r: float) -> None:
     drop = candidates[~graph.original[candidates] & (graph.length[candidates] > r)]
     if drop.size == 0:
         return
-    graph.alive[drop] = False
-    graph.topology += 1
+    graph.kill_edges(drop)
     for v in np.unique(graph.tail[drop]).tolist():
         es = graph.n_plus(v)
         graph.set_n_plus(v, es[graph.alive[es]])

@@ -3,7 +3,11 @@
 The graph is private to its planner (``RRTX._graph``, as OMPL keeps a planner's graph in
 members ending in ``_``); tests, benchmarks and the viewer read it through ``RRTX.snapshot()``,
 as OMPL's planners export ``PlannerData``. Arrays are allocated with spare capacity and doubled
-when full, so only the first ``n`` node rows and ``m`` edge rows are valid.
+when full; ids below ``n`` (nodes) and ``m`` (edges) have been used, and a used id is either
+live or free. Storage is reused: a node that leaves the graph (retired into the robot's past)
+frees its id and its edges' ids, a culled edge frees its id, and new nodes and edges take free
+ids before new ones, so a graph of bounded size keeps bounded arrays however long it runs. A
+freed edge id is reused only once no neighbour list holds it any more (:meth:`recycle`).
 
 Per node ``v``: its state, ``g``, ``lmc``, parent and parent edge, queue membership, orphan flag
 (in ``V_c``), children, and the neighbour sets as lists of edge ids: ``N+(v)`` = the live edges
@@ -12,7 +16,7 @@ with tail ``v``, ``N-(u)`` = the live edges with head ``u``. Per directed edge `
 static obstacle or a pedestrian blocks it, its current cost (``inf`` while blocked, the length
 kept for when the obstacle goes away), and whether it is an *original* edge of ``v``
 (``N0+(v)``, never culled) or a *running* one (``Nr+(v)``). Every edge also stores its spatial
-segment in a canonical order (older node first) and that segment's bounding box.
+segment in a canonical order and that segment's bounding box.
 """
 
 from __future__ import annotations
@@ -40,8 +44,9 @@ def index_union(parts: Iterable[np.ndarray], size: int) -> np.ndarray:
 class Graph:
     """The nodes, edges and neighbour sets of an RRTX graph in ``dim``-dimensional states.
 
-    Node fields (arrays of the node capacity; rows ``:n`` valid):
-      states: ``(cap, dim)`` states (``(x, y)`` or ``(x, y, t)``).
+    Node fields (arrays of the node capacity; rows ``:n`` used, ``node_alive`` of them live):
+      states: ``(cap, dim)`` states (``(x, y)`` or ``(x, y, t)``; NaN in free rows).
+      node_alive: ``(cap,)`` bool, the id holds a node.
       g, lmc: ``(cap,)`` cost-to-goal and look-ahead cost (``inf`` when unknown).
       parent, parent_edge: ``(cap,)`` int64, the parent node and the edge to it (-1: none).
       in_queue, queue_version: ``(cap,)`` whether the node is in Q, and the version of its
@@ -54,9 +59,11 @@ class Graph:
         of ``v`` itself, which rewrite the list).
       in_edges: per node ``u``, the edge ids of ``N-(u)``, possibly with dead ids that culls at
         the tails left behind (dropped by :meth:`n_minus`).
-      node_index: the nodes' embedded states (ball and nearest-neighbour queries).
+      node_index: the nodes' embedded states (ball and nearest-neighbour queries); a node
+        added without a key (space-time's root at the end of time) is not indexed.
+      n_live: the number of live nodes.
 
-    Edge fields (arrays of the edge capacity; rows ``:m`` valid):
+    Edge fields (arrays of the edge capacity; rows ``:m`` used, ``alive`` of them live):
       tail, head: ``(cap,)`` int64 end nodes of ``tail -> head``.
       length: ``(cap,)`` ``d(tail, head)``, kept while blocked (0 for waiting at the goal).
       spatial_length: ``(cap,)`` length of the spatial projection.
@@ -67,10 +74,11 @@ class Graph:
       cost: ``(cap,)`` ``length (1 + pdi)``, ``inf`` while blocked.
       original: ``(cap,)`` bool, in ``N0+(tail)`` (else in ``Nr+(tail)``).
       alive: ``(cap,)`` bool, not culled.
-      segment: ``(cap, 4)`` the canonical spatial segment ``(a, b)`` (older node first).
+      segment: ``(cap, 4)`` the canonical spatial segment ``(a, b)``
+        (:meth:`canonical_segments`).
       box: ``(4, cap)`` its bounding box, rows ``x_lo, y_lo, x_hi, y_hi`` (contiguous rows:
         every tick scans them).
-      edge_index: the segments' midpoints (range queries around obstacles).
+      edge_index: the live segments' midpoints (range queries around obstacles).
       max_spatial_length: the longest spatial segment so far (pads midpoint range queries).
       topology: bumped whenever the live edge set changes (a cache key).
       pdi_edges: ids of edges with a nonzero PDI (those the next re-costing must reset).
@@ -80,8 +88,10 @@ class Graph:
     def __init__(self, dim: int, node_capacity: int = 1024, edge_capacity: int = 4096):
         self.dim = dim
         self.n = 0
+        self.n_live = 0
         cap = node_capacity
-        self.states = np.empty((cap, dim))
+        self.states = np.full((cap, dim), np.nan)
+        self.node_alive = np.zeros(cap, dtype=bool)
         self.g = np.full(cap, INF)
         self.lmc = np.full(cap, INF)
         self.parent = np.full(cap, -1, dtype=np.int64)
@@ -96,6 +106,7 @@ class Graph:
         self._out_arr: list[np.ndarray | None] = []  # cached np.array(out_edges[v])
         self._in_arr: list[np.ndarray | None] = []  # cached np.array(in_edges[v])
         self.node_index = PointIndex(dim)
+        self._free_nodes: list[int] = []  # ids of retired nodes, reused first
 
         self.m = 0
         ecap = edge_capacity
@@ -117,6 +128,8 @@ class Graph:
         self.topology = 0
         self.pdi_edges = np.zeros(0, dtype=np.int64)
         self.human_edges = np.zeros(0, dtype=np.int64)
+        self._free_edges: list[int] = []  # dead edge ids no neighbour list holds: reusable
+        self._dead_edges: list[np.ndarray] = []  # dead ids still in a head's in_edges list
 
     # -- growth --------------------------------------------------------------------------------
     def _grow_nodes(self) -> None:
@@ -131,11 +144,12 @@ class Graph:
             ("queue_version", 0, np.int64),
             ("orphan", False, bool),
             ("max_running", 0.0, float),
+            ("node_alive", False, bool),
         ):
             a = np.full(cap, fill, dtype=dtype)
             a[:n] = getattr(self, name)[:n]
             setattr(self, name, a)
-        x = np.empty((cap, self.dim))
+        x = np.full((cap, self.dim), np.nan)
         x[:n] = self.states[:n]
         self.states = x
 
@@ -168,30 +182,128 @@ class Graph:
         box[:, :m] = self.box[:, :m]
         self.box = box
 
-    def add_node(self, x: np.ndarray, key: np.ndarray) -> int:
-        """Append the state ``x (dim,)``, indexed at ``key`` (its embedded coordinates); returns
-        its id. ``g`` and ``lmc`` start at ``inf``, with no parent and empty neighbour sets."""
-        if self.n == self.states.shape[0]:
-            self._grow_nodes()
-        v = self.n
+    def add_node(self, x: np.ndarray, key: np.ndarray | None) -> int:
+        """Add the state ``x (dim,)``, indexed at ``key`` (its embedded coordinates; ``None``:
+        not indexed); returns its id (a free one first). ``g`` and ``lmc`` start at ``inf``,
+        with no parent and empty neighbour sets."""
+        if self._free_nodes:
+            v = self._free_nodes.pop()
+        else:
+            if self.n == self.states.shape[0]:
+                self._grow_nodes()
+            v = self.n
+            self.n += 1
+            self.children.append(set())
+            self.out_edges.append([])
+            self._out_arr.append(None)
+            self._in_arr.append(None)
+            self.in_edges.append([])
         self.states[v] = x
-        self.n += 1
-        self.children.append(set())
-        self.out_edges.append([])
-        self._out_arr.append(None)
-        self._in_arr.append(None)
-        self.in_edges.append([])
-        self.node_index.add(key)
+        self.node_alive[v] = True
+        self.n_live += 1
+        if key is not None:
+            self.node_index.insert(np.array([v]), np.asarray(key, dtype=float)[None])
         return v
+
+    def remove_nodes(self, vs: np.ndarray, detach_children: bool = False) -> np.ndarray:
+        """Take the nodes ``vs`` out of the graph and free their ids, with every edge that
+        touches them; returns those edges ``(k,)``. The tails outside ``vs`` of their in-edges
+        lose those edges from ``N+``. A node outside ``vs`` whose parent is in ``vs`` is
+        detached when ``detach_children`` (the caller repairs the tree, e.g. by a rebuild);
+        else there must be none (in space-time, ``vs`` holding every node before some time:
+        edges lead forward in time). Queue flags are the caller's. The ids of the removed edges
+        are freed by the next :meth:`recycle`, once no neighbour list holds them."""
+        vs = np.asarray(vs, dtype=np.int64)
+        if vs.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        leaving = np.zeros(self.n, dtype=bool)
+        leaving[vs] = True
+        outs = [self.n_plus(v) for v in vs.tolist()]
+        ins = [self.n_minus(v) for v in vs.tolist()]
+        es = np.unique(np.concatenate(outs + ins))
+        es = es[self.alive[es]]
+        # tails that stay lose their edges into vs from N+
+        stay = np.unique(self.tail[es][~leaving[self.tail[es]]])
+        self.alive[es] = False
+        for u in stay.tolist():
+            kept = self.n_plus(u)
+            self.set_n_plus(u, kept[self.alive[kept]])
+        self.edge_index.remove(es)
+        self._dead_edges.append(es)
+        self.topology += 1
+        children, out_e, in_e = self.children, self.out_edges, self.in_edges
+        for v, p in zip(vs.tolist(), self.parent[vs].tolist()):
+            if p >= 0 and not leaving[p]:
+                children[p].discard(v)
+            orphans = [c for c in children[v] if not leaving[c]]
+            if orphans:
+                if not detach_children:
+                    raise ValueError(f"remove_nodes: node {v} has children {orphans[:5]} that stay")
+                for c in orphans:
+                    self.parent[c] = -1
+                    self.parent_edge[c] = -1
+            children[v] = set()
+            out_e[v] = []
+            in_e[v] = []
+            self._out_arr[v] = None
+            self._in_arr[v] = None
+        self.node_index.remove(vs)
+        self.states[vs] = np.nan
+        self.g[vs] = INF
+        self.lmc[vs] = INF
+        self.parent[vs] = -1
+        self.parent_edge[vs] = -1
+        self.orphan[vs] = False
+        self.max_running[vs] = 0.0
+        self.node_alive[vs] = False
+        self.n_live -= int(vs.size)
+        self._free_nodes.extend(vs.tolist())
+        return es
+
+    def recycle(self) -> int:
+        """Make the ids of dead edges (culled, or removed with their tails) reusable: each is
+        dropped from the ``in_edges`` list of its head first (those lists drop dead ids only
+        lazily), so a reused id can never surface in a list it no longer belongs to. The
+        pedestrian and danger bookkeeping forgets them too. Returns the number freed."""
+        if not self._dead_edges:
+            return 0
+        dead = np.unique(np.concatenate(self._dead_edges))
+        self._dead_edges = []
+        dead = dead[~self.alive[dead]]  # (an id is dead once)
+        heads = np.unique(self.head[dead])
+        for h in heads[self.node_alive[heads]].tolist():
+            self.n_minus(h)  # rewrites the list without its dead ids
+        gone = np.zeros(self.m, dtype=bool)
+        gone[dead] = True
+        self.pdi_edges = self.pdi_edges[~gone[self.pdi_edges]]
+        self.human_edges = self.human_edges[~gone[self.human_edges]]
+        self.pdi[dead] = 0.0
+        self.human_hit[dead] = False
+        self.static_hits[dead] = 0
+        self.waiting[dead] = False
+        self._free_edges.extend(dead.tolist())
+        return int(dead.size)
 
     def canonical_segments(
         self, tails: np.ndarray, heads: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Spatial segments ``(a, b)``, ``(k, 2)`` each, of node pairs in canonical order (older
-        node -> newer node), so that an edge and its reverse get bit-identical collision and
-        PDI results."""
-        lo, hi = np.minimum(tails, heads), np.maximum(tails, heads)
-        return self.states[lo, :2], self.states[hi, :2]
+        """Spatial segments ``(a, b)``, ``(k, 2)`` each, of node pairs in canonical order
+        (:meth:`orient`)."""
+        return self.orient(self.states[tails], self.states[heads])
+
+    def orient(self, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The spatial segments between states ``p`` and ``q`` (``(k, dim)`` each, or one of
+        them ``(dim,)``) in canonical order, so that an edge and its reverse, and an edge and
+        its recomputation, get bit-identical collision and PDI results: in space-time from the
+        earlier state to the later one (an edge leads forward in time), in the plane from the
+        lexicographically smaller ``(x, y)``. Ids play no part (they are reused)."""
+        p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
+        if self.dim == 3:
+            first = p[:, 2] <= q[:, 2]
+        else:
+            first = (p[:, 0] < q[:, 0]) | ((p[:, 0] == q[:, 0]) & (p[:, 1] <= q[:, 1]))
+        f = first[:, None]
+        return np.where(f, p[:, :2], q[:, :2]), np.where(f, q[:, :2], p[:, :2])
 
     def add_edges(
         self,
@@ -206,14 +318,20 @@ class Graph:
     ) -> np.ndarray:
         """Register the directed edges ``tails[i] -> heads[i]`` (``(k,)`` each) with their
         lengths, original flags, blocking counts and flags and PDIs (``(k,)`` each; the
-        segments are :meth:`canonical_segments`); returns their ids ``(k,)``. Each joins
-        ``N+`` of its tail and ``N-`` of its head; its cost is :meth:`cost_values`."""
+        segments are :meth:`canonical_segments`); returns their ids ``(k,)``, free ids first.
+        Each joins ``N+`` of its tail and ``N-`` of its head; its cost is :meth:`cost_values`."""
         tails, heads = np.asarray(tails), np.asarray(heads)
         k = len(tails)
-        if self.m + k > self.tail.shape[0]:
-            self._grow_edges(self.m + k)
-        es = np.arange(self.m, self.m + k)
-        self.m += k
+        free = self._free_edges
+        reuse = min(k, len(free))
+        fresh = k - reuse
+        if self.m + fresh > self.tail.shape[0]:
+            self._grow_edges(self.m + fresh)
+        es = np.arange(self.m, self.m + fresh)
+        if reuse:
+            es = np.concatenate([np.asarray(free[len(free) - reuse :], dtype=np.int64), es])
+            del free[len(free) - reuse :]
+        self.m += fresh
         self.tail[es] = tails
         self.head[es] = heads
         self.length[es] = lengths
@@ -237,7 +355,7 @@ class Graph:
         nz = pdi != 0.0
         if np.any(nz):
             self.pdi_edges = np.concatenate([self.pdi_edges, es[nz]])
-        self.edge_index.add(0.5 * (a + b))
+        self.edge_index.insert(es, 0.5 * (a + b))
         self.max_spatial_length = max(self.max_spatial_length, float(self.spatial_length[es].max()))
         out_e, in_e, out_arr, in_arr = self.out_edges, self.in_edges, self._out_arr, self._in_arr
         for e, t, h in zip(es.tolist(), tails.tolist(), heads.tolist()):
@@ -315,9 +433,16 @@ class Graph:
     def cull(self, v: int, keep: np.ndarray, drop: np.ndarray) -> None:
         """Drop the out-edges ``drop`` of ``v`` (they leave both ends' sets: ``N-`` of their
         heads drops them when next read); ``keep`` is the rest of ``N+(v)``."""
-        self.alive[drop] = False
-        self.topology += 1
+        self.kill_edges(drop)
         self.set_n_plus(v, keep)
+
+    def kill_edges(self, es: np.ndarray) -> None:
+        """Mark the edges ``es`` dead (culled): out of the edge index, their ids reusable
+        after the next :meth:`recycle`. The caller rewrites ``N+`` of their tails."""
+        self.alive[es] = False
+        self.edge_index.remove(es)
+        self._dead_edges.append(np.asarray(es, dtype=np.int64))
+        self.topology += 1
 
     def set_n_plus(self, v: int, es: np.ndarray) -> None:
         """Replace ``N+(v)`` by the live edge ids ``es``, and its longest running edge."""

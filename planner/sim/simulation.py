@@ -32,7 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 
 import hrdanger as hd
-from planner.constants import GOAL_TOLERANCE, ROBOT_RADIUS, SENSOR_RADIUS, T_MAX, TICK, V_MAX
+from planner.constants import GOAL_TOLERANCE, HORIZON, ROBOT_RADIUS, SENSOR_RADIUS, TICK, V_MAX
 from planner.costs import DangerCost
 from planner.navigator import Navigator, NavigatorProtocol
 from planner.sim import metrics as metrics_mod
@@ -54,7 +54,7 @@ class RunConfig:
       seed: RRTX sampling seed.
       n_init: nodes grown before the robot starts.
       samples_per_tick: samples drawn each tick while the robot moves.
-      t_max: the space-time countdown of method §8 (longer than any time limit).
+      horizon: the space-time window ahead of the robot (method §8).
       epsilon: RRTX epsilon-consistency.
     """
 
@@ -72,7 +72,7 @@ class RunConfig:
     v_max: float = V_MAX
     robot_radius: float = ROBOT_RADIUS
     goal_tolerance: float = GOAL_TOLERANCE
-    t_max: float = T_MAX
+    horizon: float = HORIZON
     epsilon: float = 0.05
 
     def resolve(self, scene: Scene) -> RunConfig:
@@ -96,10 +96,13 @@ class RunConfig:
             )
         del lo
         limit = scene.time_limit if self.time_limit is None else float(self.time_limit)
-        if not (math.isfinite(limit) and 0.0 < limit < self.t_max):
+        if not (math.isfinite(limit) and limit > 0.0):
+            raise ValueError(f"time_limit must be a positive number of seconds; got {limit!r}")
+        remaining = hi - t0
+        if limit > remaining + 1e-9:
             raise ValueError(
-                f"time_limit must be in (0, {self.t_max:g}) s (the space-time horizon); "
-                f"got {limit!r}"
+                f"time_limit {limit:g} s is longer than the {remaining:g} s of the {scene.name} "
+                f"sequence left after t0 = {t0:g} s"
             )
         if not (self.sensor_radius > 0):  # inf is allowed: every pedestrian in range
             raise ValueError(f"sensor_radius must be > 0; got {self.sensor_radius!r}")
@@ -243,7 +246,7 @@ def make_navigator(scene: Scene, config: RunConfig, model=None, max_humans: int 
         samples_per_tick=config.samples_per_tick,
         max_humans=max_humans,
         tick=config.dt,
-        horizon=config.t_max,
+        horizon=config.horizon,
         v_max=config.v_max,
         robot_radius=config.robot_radius,
         goal_tolerance=config.goal_tolerance,

@@ -37,3 +37,36 @@ def test_hundred_thousand_points():
         d = np.linalg.norm(pts - q, axis=1)
         np.testing.assert_array_equal(idx.query_ball(q, 1.0), np.flatnonzero(d <= 1.0))
         assert idx.nearest(q)[1] == d.min()
+
+
+def test_ids_removed_and_reused_match_brute_force():
+    """Points leave and come back under the same ids with new coordinates (the planner's
+    reused storage): ball and nearest queries see exactly the present points."""
+    rng = np.random.default_rng(3)
+    idx = PointIndex(3, min_tail=16, tail_frac=0.25)
+    pts = np.full((600, 3), np.nan)
+    present = np.zeros(600, dtype=bool)
+    ids = np.arange(200)
+    pts[ids] = rng.uniform(0, 10, (200, 3))
+    idx.insert(ids, pts[ids])
+    present[ids] = True
+    for step in range(120):
+        gone = rng.choice(np.flatnonzero(present), size=int(rng.integers(0, 8)), replace=False)
+        idx.remove(gone)
+        present[gone] = False
+        free = np.flatnonzero(~present)
+        new = rng.choice(free, size=int(rng.integers(0, 9)), replace=False)
+        pts[new] = rng.uniform(0, 10, (new.size, 3))
+        idx.insert(new, pts[new])
+        present[new] = True
+        if step % 3 == 0:  # a present point moves (re-inserted under its id)
+            mv = rng.choice(np.flatnonzero(present), size=2, replace=False)
+            pts[mv] = rng.uniform(0, 10, (2, 3))
+            idx.insert(mv, pts[mv])
+        q = rng.uniform(0, 10, 3)
+        have = np.flatnonzero(present)
+        d = np.linalg.norm(pts[have] - q, axis=1)
+        np.testing.assert_array_equal(idx.query_ball(q, 2.0), have[d <= 2.0])
+        j, dj = idx.nearest(q)
+        assert dj == d.min() and j == have[np.argmin(d)]
+        np.testing.assert_array_equal(np.flatnonzero(idx.present), have)

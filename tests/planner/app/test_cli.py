@@ -52,7 +52,7 @@ def test_help(capsys, argv):
         (["simulate", "--rerun", "web"], "--rerun must be one of off, save, spawn, serve"),
         (["simulate", "--scene", "mall"], "--scene must be one of sidewalk, biwi-hotel"),
         (["simulate", "--t0", "1e6"], "--t0 must be a time in"),
-        (["simulate", "--time-limit", "100"], "--time-limit must be in (0, 30) s"),
+        (["simulate", "--time-limit", "1000"], "--time-limit 1000 s is longer than the"),
         (["simulate", "--data-dir", "x"], "--data-dir is only for --scene biwi-hotel"),
         (["experiment", "--costs", "length,fast"], "--costs must be a subset"),
         (["frobnicate"], "invalid choice"),

@@ -1,11 +1,10 @@
 """RRTX: the invariants of docs/rrtx.md after every operation, and a Dijkstra oracle.
 
-The oracle is an independent heap Dijkstra from the root over the reversed live edges of the
-snapshot (their stored costs, which ``check_invariants`` separately recomputes from scratch):
-after ``reduce(drain=True)`` with epsilon = 0 every ``lmc`` is the shortest-path cost.
+The oracle (``planner.rrtx.invariants.dijkstra_oracle``) is an independent heap Dijkstra from
+the root over the reversed live edges of the snapshot (their stored costs, which
+``check_invariants`` separately recomputes from scratch): after ``reduce(drain=True)`` with
+epsilon = 0 every ``lmc`` is the shortest-path cost.
 """
-
-import heapq
 
 import numpy as np
 import pytest
@@ -25,40 +24,13 @@ from planner import (
 )
 from planner.obstacles import segments_in_collision
 from planner.rrtx.humans import human_hit_edges
-from planner.rrtx.invariants import check_invariants
+from planner.rrtx.invariants import check_invariants, check_optimal, dijkstra_oracle
 
 BOUNDS = ((0.0, 10.0), (0.0, 10.0))
 
 
-def dijkstra(snap) -> np.ndarray:
-    n = len(snap["lmc"])
-    adj = [[] for _ in range(n)]
-    for (t, h), w in zip(snap["edges"].tolist(), snap["edge_cost"].tolist()):
-        if w < np.inf:
-            adj[h].append((t, w))
-    dist = np.full(n, np.inf)
-    dist[snap["root"]] = 0.0
-    pq = [(0.0, snap["root"])]
-    while pq:
-        d, u = heapq.heappop(pq)
-        if d > dist[u]:
-            continue
-        for t, w in adj[u]:
-            if d + w < dist[t]:
-                dist[t] = d + w
-                heapq.heappush(pq, (d + w, t))
-    return dist
-
-
-def assert_optimal(planner: RRTX) -> None:
-    planner.reduce(drain=True)
-    check_invariants(planner, drained=True)
-    snap = planner.snapshot()
-    want = dijkstra(snap)
-    got = snap["lmc"]
-    np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
-    f = np.isfinite(want)
-    assert np.all(np.abs(got[f] - want[f]) <= 1e-9 * (1.0 + want[f]))
+dijkstra = dijkstra_oracle  # an independent heap Dijkstra over the snapshot's live edges
+assert_optimal = check_optimal  # drain (epsilon = 0), invariants, every lmc against it
 
 
 def make(space, cost=None, seed=0, n=400, obstacles=None, epsilon=0.0, rebuild=0.1):
@@ -77,7 +49,7 @@ def make(space, cost=None, seed=0, n=400, obstacles=None, epsilon=0.0, rebuild=0
     return p
 
 
-SPACES = {"plane": Euclidean2D(BOUNDS), "spacetime": SpaceTime(BOUNDS, t_max=30.0)}
+SPACES = {"plane": Euclidean2D(BOUNDS), "spacetime": SpaceTime(BOUNDS, horizon=30.0)}
 
 
 def _costs():
@@ -180,8 +152,8 @@ def test_unchanged_costs_are_skipped():
 
 
 def test_rebuild_keeps_the_waiting_chain_and_cut_off_nodes():
-    """A rebuild in space-time: the root copies keep lmc = 0 through their zero-cost waiting
-    edges (explicit zeros stay arcs), and nodes a wall cuts off end at lmc = inf, no parent."""
+    """A rebuild in space-time: the goal copies keep lmc = 0 through their zero-cost waits into
+    the root (explicit zeros stay arcs), and nodes a wall cuts off end at lmc = inf, no parent."""
     wall = Polygon([(0.0, 5.0), (10.0, 5.0), (10.0, 5.5), (0.0, 5.5)])
     p = make(SPACES["spacetime"], seed=7, n=250, rebuild=0.0)
     p.update_obstacles(add=[wall])
@@ -190,8 +162,8 @@ def test_rebuild_keeps_the_waiting_chain_and_cut_off_nodes():
     s = p.snapshot()
     goal_nodes = s["goal_nodes"]
     assert np.all(s["lmc"][goal_nodes] == 0.0)
-    assert np.all(s["parent"][goal_nodes[1:]] == goal_nodes[:-1])
-    below = s["states"][:, 1] < 5.0 - p.robot_radius
+    assert np.all(s["parent"][goal_nodes[1:]] == goal_nodes[0])
+    below = s["node_alive"] & (s["states"][:, 1] < 5.0 - p.robot_radius)
     assert np.all(np.isinf(s["lmc"][below])) and np.all(s["parent"][below] == -1)
     assert_optimal(p)
 
@@ -247,7 +219,9 @@ def test_blocked_edges_come_back_with_their_length():
 def test_new_target_when_the_robot_node_is_cut_off():
     p = make(SPACES["plane"], seed=4, n=400, obstacles=[])
     p.reduce()
-    p.move_robot(0.3)  # between two nodes
+    p.move_robot(0.05)
+    while np.linalg.norm(p.robot_state - p.snapshot()["states"][p.v_bot]) < 0.4:
+        p.move_robot(0.05)  # between two nodes, clear of the blocker below
     old = p.v_bot
     blocker = Disc(p.snapshot()["states"][old, :2], 0.05)
     p.update_obstacles(add=[blocker])
@@ -266,7 +240,8 @@ def test_robot_reaches_the_goal_along_the_tree(space):
         p.move_robot(0.1)
         step = p.robot_state - prev
         if sp.is_spacetime:
-            assert step[2] <= 0.0 and np.linalg.norm(step[:2]) <= sp.v_max * 0.1 + 1e-9
+            assert step[2] == pytest.approx(0.1)  # the robot's clock runs with time
+            assert np.linalg.norm(step[:2]) <= sp.v_max * 0.1 + 1e-9
         else:
             assert np.linalg.norm(step) <= sp.v_max * 0.1 + 1e-9
         prev = p.robot_state.copy()
@@ -274,7 +249,7 @@ def test_robot_reaches_the_goal_along_the_tree(space):
 
 
 def test_snapshot_shapes():
-    p = make(SPACES["spacetime"], seed=0, n=200)
+    p = make(SPACES["spacetime"], seed=0, n=400)
     s = p.snapshot()
     n = s["states"].shape[0]
     assert s["states"].shape == (n, 3)
@@ -282,10 +257,12 @@ def test_snapshot_shapes():
     m = s["edges"].shape[0]
     assert s["edges"].shape == (m, 2) and s["edge_cost"].shape == (m,)
     assert s["root"] == 0 and 0 <= s["robot"] < n
-    # Root copies at the goal wait for free (method §8).
+    # Goal copies wait for free into the root, the goal at the end of time (method §8).
     g = s["goal_nodes"]
     np.testing.assert_array_equal(s["states"][g, :2], np.tile([9.0, 9.0], (len(g), 1)))
     assert np.all(s["lmc"][g] == 0.0)
+    assert s["states"][s["root"], 2] == np.inf and np.all(np.diff(s["states"][g[1:], 2]) > 0)
+    assert np.all(s["parent"][g[1:]] == s["root"])
 
 
 @pytest.mark.parametrize("space", SPACES)
@@ -324,8 +301,8 @@ def test_bad_arguments():
         p.update_obstacles(remove=[Disc((2, 2), 0.1)])
     with pytest.raises(ValueError, match="dt"):
         p.move_robot(-0.1)
-    with pytest.raises(ValueError, match="goal"):
-        RRTX(SpaceTime(BOUNDS, t_max=2.0), (1, 1), (9, 9))
+    with pytest.raises(ValueError, match="^goal .* farther from the robot .* v_max \\* horizon"):
+        RRTX(SpaceTime(BOUNDS, horizon=2.0), (1, 1), (9, 9))
 
 
 def test_unreachable_goal_waits_without_crashing():
