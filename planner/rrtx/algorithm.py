@@ -942,7 +942,7 @@ class RRTX:
             if x is None:
                 continue
             j, dj = G.node_index.nearest(self.space.embed(x))
-            if dj <= 1e-9:
+            if j < 0 or dj <= 1e-9:
                 continue
             if not is_start and dj > self.delta:
                 x = self.space.steer(x, G.states[j], self.delta)
@@ -951,7 +951,9 @@ class RRTX:
             obs = _near(self._obstacles, x, 0.0, rr) + _near(self._humans, x, 0.0, rr)
             if obs and points_in_collision(x[None, :2], obs, rr)[0]:
                 continue
-            v = self.extend(x, r, nearest=j)
+            # (an unsteered start sample far from every node waits for the graph to come
+            # near: an edge longer than delta would carry the robot far on one segment)
+            v = self.extend(x, r, nearest=-1 if is_start and dj > self.delta else j)
             if v < 0:
                 continue
             added += 1
