@@ -50,6 +50,20 @@ METRIC_NAMES = (
     "tick_ms_max",
 )
 
+#: The metrics of a long run: goals, graph size, memory, planning time per minute, latency.
+LONG_RUN_METRIC_NAMES = (
+    "goals_reached",
+    "graph_nodes_max",
+    "rss_mb_max",
+    "tick_ms_p95_per_minute",
+    "tick_cpu_ms_p95_per_minute",
+    "graph_nodes_per_minute",
+    "rss_mb_per_minute",
+    "latency_ticks_mean",
+    "ticks_late",
+    "tick_compiles",
+)
+
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
     """Angles wrapped to [-pi, pi)."""
@@ -294,6 +308,86 @@ def _none_if_nan(x: float) -> float | None:
     return None if (x is None or not math.isfinite(x)) else float(x)
 
 
+def per_minute(t: np.ndarray, values: np.ndarray, reduce) -> list[float | None]:
+    """``reduce`` of ``values`` over each simulated minute ``[60 m, 60 (m + 1))`` of ``t``
+    (NaN values left out; ``None`` for a minute without values), one entry per minute begun."""
+    t = np.asarray(t, dtype=float)
+    values = np.asarray(values, dtype=float)
+    if t.size == 0:
+        return []
+    minute = np.floor((t - t[0]) / 60.0 + 1e-9).astype(int)
+    out: list[float | None] = []
+    for m in range(int(minute.max()) + 1):
+        v = values[(minute == m) & np.isfinite(values)]
+        out.append(float(reduce(v)) if v.size else None)
+    return out
+
+
+def long_run_metrics(
+    t: np.ndarray,
+    tick_ms: np.ndarray,
+    *,
+    goals_reached: int = 0,
+    graph_nodes: np.ndarray | None = None,
+    rss_mb: np.ndarray | None = None,
+    rss_peak_mb: float | None = None,
+    latency_ticks: np.ndarray | None = None,
+    tick_compiles: np.ndarray | None = None,
+    tick_cpu_ms: np.ndarray | None = None,
+    dt: float = 0.1,
+) -> dict[str, object]:
+    """The metrics of :data:`LONG_RUN_METRIC_NAMES` (``docs/simulation.md``).
+
+    Args:
+      t: ``(T,)`` tick times (s from the start of the run).
+      tick_ms: ``(T,)`` planning time of each tick (ms; NaN at ticks where the planner was busy
+        with an earlier call, in latency mode).
+      goals_reached: arrivals at a goal (each visit of a patrol counts).
+      graph_nodes: ``(T,)`` live nodes of the planner's graph after each tick (``None``: a
+        planner without a graph).
+      rss_mb: ``(T,)`` resident memory of the process after each tick (MB, NaN where not
+        sampled): ``rss_mb_per_minute`` holds each minute's largest sample.
+      rss_peak_mb: the process's peak resident memory at the end of the run (``ru_maxrss``):
+        ``rss_mb_max`` (the largest sample without it).
+      latency_ticks: per planning call, the ticks until its plan took over (0: at once).
+      tick_compiles: ``(T,)`` XLA compilations inside each tick's planning call.
+      tick_cpu_ms: ``(T,)`` process CPU time of each tick's planning call (ms, every thread,
+        XLA's included; NaN as ``tick_ms``): on a shared machine it counts this process only.
+      dt: the tick (s): a planning call longer than it ran late.
+    """
+    ms = np.asarray(tick_ms, dtype=float)
+    planned = np.isfinite(ms)
+    out: dict[str, object] = {
+        "goals_reached": int(goals_reached),
+        "graph_nodes_max": None,
+        "rss_mb_max": None,
+        "tick_ms_p95_per_minute": per_minute(t, ms, lambda v: np.percentile(v, 95)),
+        "tick_cpu_ms_p95_per_minute": None
+        if tick_cpu_ms is None
+        else per_minute(t, tick_cpu_ms, lambda v: np.percentile(v, 95)),
+        "graph_nodes_per_minute": None,
+        "rss_mb_per_minute": None,
+        "latency_ticks_mean": 0.0,
+        "ticks_late": int(np.count_nonzero(ms[planned] > 1e3 * dt)),
+        "tick_compiles": 0 if tick_compiles is None else int(np.sum(tick_compiles)),
+    }
+    if graph_nodes is not None and len(graph_nodes):
+        nodes = np.asarray(graph_nodes, dtype=float)
+        out["graph_nodes_max"] = int(np.max(nodes))
+        out["graph_nodes_per_minute"] = [
+            None if v is None else int(v) for v in per_minute(t, nodes, np.max)
+        ]
+    if rss_mb is not None and np.any(np.isfinite(rss_mb)):
+        rss = np.asarray(rss_mb, dtype=float)
+        out["rss_mb_max"] = float(np.nanmax(rss))
+        out["rss_mb_per_minute"] = per_minute(t, rss, np.max)
+    if rss_peak_mb is not None:
+        out["rss_mb_max"] = float(rss_peak_mb)
+    if latency_ticks is not None and len(latency_ticks):
+        out["latency_ticks_mean"] = float(np.mean(latency_ticks))
+    return out
+
+
 def compute_metrics(
     t: np.ndarray,
     xy: np.ndarray,
@@ -307,6 +401,8 @@ def compute_metrics(
     success: bool | None = None,
     robot_radius: float = ROBOT_RADIUS,
     goal_tolerance: float = GOAL_TOLERANCE,
+    goals: np.ndarray | None = None,
+    goal_index: np.ndarray | None = None,
 ) -> dict[str, float | int | bool | None]:
     """All metrics of method §10 for one run, keyed by :data:`METRIC_NAMES`.
 
@@ -314,6 +410,11 @@ def compute_metrics(
       t: ``(T,)`` sample times (s, from 0 at the start of the run), uniform for ``jerk``.
       xy: ``(T, 2)`` robot positions.
       start, goal: ``(2,)``; ``path_length_ratio`` is relative to ``|goal - start|``.
+      goals, goal_index: a run through several goals: ``goals`` ``(G, 2)`` in the order
+        visited and ``goal_index`` ``(T,)`` the goal driven to at each tick. Then ``goal`` is
+        the last goal of the run, ``time_to_goal`` the first arrival there after the robot set
+        off for it, ``path_length_ratio`` relative to the straight legs from the start through
+        the goals driven to, and ``time_not_moving`` measures from the current goal.
       ped_pose: ``(T, P, 3)`` pedestrian poses at the same instants, NaN where absent. Every
         pedestrian in the scene counts (ground truth), not only the sensed ones.
       ped_velocity: ``(T, P, 2)``, for ``side_switches`` (zero if omitted).
@@ -334,14 +435,24 @@ def compute_metrics(
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     n_t = t.shape[0]
-    dist_goal = np.linalg.norm(xy - goal, axis=1)
+    if goals is None or goal_index is None:
+        goals = goal[None]
+        goal_index = np.zeros(n_t, dtype=int)
+    goals = np.asarray(goals, dtype=float).reshape(-1, 2)
+    goal_index = np.asarray(goal_index, dtype=int)
+    if goal_index.shape != (n_t,) or goal_index.min() < 0 or goal_index.max() >= len(goals):
+        raise ValueError(f"goal_index must be (T={n_t},) indices into goals; got {goal_index!r}")
+    current = goals[goal_index]
+    dist_goal = np.linalg.norm(xy - current, axis=1)
     if success is None:
-        success = bool(dist_goal[-1] <= goal_tolerance)
-    reached = np.nonzero(dist_goal <= goal_tolerance)[0]
-    time_to_goal = float(t[reached[0]] - t[0]) if (success and reached.size) else None
+        success = bool(np.linalg.norm(xy[-1] - goal) <= goal_tolerance)
+    last = goal_index == goal_index[-1]
+    at_last = np.nonzero(last & (np.linalg.norm(xy - goal, axis=1) <= goal_tolerance))[0]
+    time_to_goal = float(t[at_last[0]] - t[0]) if (success and at_last.size) else None
 
     length = path_length(xy)
-    straight = float(np.linalg.norm(goal - start))
+    legs = np.concatenate([start[None], goals[: goal_index.max() + 1]])
+    straight = float(np.sum(np.linalg.norm(np.diff(legs, axis=0), axis=1)))
     ratio = length / straight if straight > 0 else None
 
     speed = np.linalg.norm(step_velocity(t, xy), axis=1)
@@ -401,8 +512,9 @@ def compute_metrics(
                 )
                 out["side_switches"] = side_switches(plans, t, ped_pose, vel)
 
-    if tick_ms is not None and len(tick_ms) > 0:
+    if tick_ms is not None and np.any(np.isfinite(tick_ms)):
         ms = np.asarray(tick_ms, dtype=float)
+        ms = ms[np.isfinite(ms)]  # (latency mode: NaN while the planner was busy)
         out["tick_ms_median"] = float(np.median(ms))
         out["tick_ms_p95"] = float(np.percentile(ms, 95))
         out["tick_ms_max"] = float(np.max(ms))

@@ -1,21 +1,30 @@
-"""The replay simulation of method §10: a robot replanning with RRTX among replayed pedestrians.
+"""The simulation of method §10: a robot navigating with RRTX among the people of a scene.
 
 One run, every ``dt`` = 0.1 s of simulated time (a *tick*):
 
-1. the pedestrians' poses at the tick are read from the scene (ground truth, for the metrics);
-   the robot senses those whose centre is within 4 m;
-2. the planner is given the sensed pedestrians: their 0.5 m x 0.3 m rectangles block all future
-   times until the next observation, and the danger cost moves with them (method §8); a few new
-   samples are added and the queue is reduced; the planning time of this step is the tick time
-   of method §13;
-3. the run ends when the robot is within 0.2 m of the goal, collides with a static obstacle, or
-   reaches the time limit; otherwise the robot advances ``dt`` along the current path (at most
-   2 m/s) and the next tick begins. Without a path the robot waits where it is, and the run
+1. the people present are read from a :class:`~planner.sim.pedestrians.Pedestrians` (ground
+   truth, for the metrics; the scene's crowd replayed by default); the robot senses those whose
+   centre is within 4 m (and, with ``discover_obstacles``, the static obstacles within 4 m,
+   which it then remembers);
+2. the navigator (:class:`~planner.navigator.NavigatorProtocol`; the RRTX one by default) is
+   given what the robot senses and returns a velocity command; the time of this call is the
+   planning time of the tick (method §13);
+3. the robot moves by the command for ``dt`` (at most 2 m/s) and the people step. The run ends
+   when the robot is within 0.2 m of its last goal, collides with a static obstacle, or reaches
+   the time limit; a goal reached with more to come (``goals``, ``patrol``) hands the next one
+   to the navigator (``set_goal``). Without a path the robot waits where it is, and the run
    reports the time it spent without one: an unreachable goal never crashes a run.
 
-The RRTX graph is grown before the start (``n_init`` nodes) and by ``samples_per_tick`` nodes a
-tick afterwards. Time: ``t`` counts from 0 at the start of the run; the scene clock at tick k is
-``t0 + k dt``. Positions are in the scene's world frame.
+**Planning latency** (``latency``): with 0 (the default) the command of a tick comes from the
+plan computed at that tick, as if planning took no time. With ``"measured"`` the robot keeps
+executing the plan it has while the planner computes, and the new plan takes over only once
+the measured planning time has elapsed in simulated time, rounded up to whole ticks (at least
+one); the planner is called again when it is free, with what the robot senses then. A number
+of seconds instead of ``"measured"`` is a fixed latency (reproducible).
+
+The RRTX graph is grown, and every danger kernel the run can need compiled, before the start
+(``n_init`` nodes). Time: ``t`` counts from 0 at the start of the run (the navigator's clock);
+the scene clock at tick k is ``t0 + k dt``. Positions are in the scene's world frame.
 """
 
 from __future__ import annotations
@@ -24,24 +33,28 @@ import csv
 import dataclasses
 import json
 import math
+import resource
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
 
+import jax
 import numpy as np
 
 import hrdanger as hd
 from planner.constants import GOAL_TOLERANCE, HORIZON, ROBOT_RADIUS, SENSOR_RADIUS, TICK, V_MAX
 from planner.costs import DangerCost
-from planner.navigator import Navigator, NavigatorProtocol
+from planner.navigator import Navigator, NavigatorProtocol, follow_plan
+from planner.obstacles import Disc
 from planner.sim import metrics as metrics_mod
 from planner.sim.pedestrians import Pedestrians, ReplayPedestrians
-from planner.sim.scenes import Scene
+from planner.sim.scenes import Scene, polygon_signed_distance
 
 COSTS = ("danger", "length")
 MODELS = ("sm", "gmr", "gmm")
 OUTCOMES = ("goal", "collision", "time_limit")
+LATENCY_MODES = ("measured",)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,10 +69,19 @@ class RunConfig:
       samples_per_tick: samples drawn each tick while the robot moves.
       horizon: the space-time window ahead of the robot (method §8).
       epsilon: RRTX epsilon-consistency.
+      goals: the goals visited in order (``goal`` is then the first; ``None``: ``goal`` alone).
+      patrol: after the last goal, start again with the first, until the time limit (with one
+        goal: back and forth between the start and the goal).
+      latency: ``0`` (planning takes no simulated time), ``"measured"`` (the measured
+        planning time, rounded up to whole ticks, passes before a plan takes over) or a fixed
+        latency in seconds (module docstring).
+      discover_obstacles: the static obstacles are unknown until they come within the sensor
+        radius (method §10's partial knowledge); the robot then remembers them.
     """
 
     start: tuple[float, float] | None = None
     goal: tuple[float, float] | None = None
+    goals: tuple[tuple[float, float], ...] | None = None
     t0: float | None = None
     time_limit: float | None = None
     cost: str = "danger"
@@ -74,6 +96,9 @@ class RunConfig:
     goal_tolerance: float = GOAL_TOLERANCE
     horizon: float = HORIZON
     epsilon: float = 0.05
+    patrol: bool = False
+    latency: float | str = 0.0
+    discover_obstacles: bool = False
 
     def resolve(self, scene: Scene) -> RunConfig:
         """This config with the scene's defaults filled in, checked; ``ValueError`` names the
@@ -85,9 +110,21 @@ class RunConfig:
         start = scene.check_free(
             scene.start if self.start is None else self.start, "start", self.robot_radius
         )
-        goal = scene.check_free(
-            scene.goal if self.goal is None else self.goal, "goal", self.robot_radius
-        )
+        if self.goals is not None:
+            if len(self.goals) == 0:
+                raise ValueError("goals must hold at least one goal (x, y); got ()")
+            goals = tuple(
+                tuple(float(v) for v in scene.check_free(g, "goal", self.robot_radius))
+                for g in self.goals
+            )
+        else:
+            goal = scene.check_free(
+                scene.goal if self.goal is None else self.goal, "goal", self.robot_radius
+            )
+            goals = ((float(goal[0]), float(goal[1])),)
+        if self.patrol and len(goals) == 1:  # back and forth between the start and the goal
+            goals = (goals[0], (float(start[0]), float(start[1])))
+        goal = goals[0]
         t0 = scene.t0 if self.t0 is None else float(self.t0)
         lo, hi = scene.crowd.t_first, scene.crowd.t_last
         if not (math.isfinite(t0) and 0.0 <= t0 <= hi):
@@ -106,6 +143,21 @@ class RunConfig:
             )
         if not (self.sensor_radius > 0):  # inf is allowed: every pedestrian in range
             raise ValueError(f"sensor_radius must be > 0; got {self.sensor_radius!r}")
+        latency = self.latency
+        if isinstance(latency, str):
+            if latency not in LATENCY_MODES:
+                raise ValueError(
+                    f"latency must be {' or '.join(LATENCY_MODES)} or a number of seconds "
+                    f">= 0; got {latency!r}"
+                )
+        elif isinstance(latency, bool) or not (
+            isinstance(latency, int | float) and math.isfinite(latency) and latency >= 0
+        ):
+            raise ValueError(
+                f"latency must be measured or a number of seconds >= 0; got {latency!r}"
+            )
+        else:
+            latency = float(latency)
         for name in ("n_init", "samples_per_tick"):
             value = getattr(self, name)
             if not (isinstance(value, int | np.integer) and value >= 0):
@@ -113,9 +165,11 @@ class RunConfig:
         return dataclasses.replace(
             self,
             start=(float(start[0]), float(start[1])),
-            goal=(float(goal[0]), float(goal[1])),
+            goal=goal,
+            goals=goals,
             t0=t0,
             time_limit=limit,
+            latency=latency,
         )
 
 
@@ -154,11 +208,19 @@ class RunResult:
       ped_ids: ``(P,)`` ids of every pedestrian present at some tick.
       ped_pose: ``(T, P, 3)`` their poses, NaN while absent; ``ped_velocity`` ``(T, P, 2)``.
       sensed: ``(T, P)`` whether the robot sensed them.
-      plans: per tick the plan ``(N, 3)`` ``(x, y, t)`` on the run clock (empty: no path).
-      tick_ms: ``(T,)`` planning time of each tick (ms).
-      grow_s: seconds spent growing the initial graph.
+      plans: per tick the plan ``(N, 3)`` ``(x, y, t)`` on the run clock the robot executed
+        (empty: no path).
+      tick_ms: ``(T,)`` planning time of each tick (ms; NaN at ticks where the planner was
+        still busy with an earlier call, in latency mode).
+      grow_s: seconds spent growing the initial graph and compiling the danger kernels.
       time_no_path: seconds the robot had no path to the goal.
-      metrics: the method §10 metrics (:func:`planner.sim.metrics.compute_metrics`).
+      metrics: the method §10 metrics (:func:`planner.sim.metrics.compute_metrics`) and those
+        of a long run (:func:`planner.sim.metrics.long_run_metrics`).
+      goal_index: ``(T,)`` the goal driven to at each tick, an index into ``config.goals``.
+      graph_nodes: ``(T,)`` live nodes of the navigator's graph (``None`` without a graph).
+      rss_mb: ``(T,)`` resident memory of the process (MB, sampled once a second, NaN between).
+      plan_from: ``(T,)`` the tick whose planning call made the executed plan (latency mode:
+        earlier than the tick while a stale plan is executed; -1 before any plan).
     """
 
     scene: str
@@ -176,6 +238,10 @@ class RunResult:
     grow_s: float
     time_no_path: float
     metrics: dict[str, Any]
+    goal_index: np.ndarray | None = None
+    graph_nodes: np.ndarray | None = None
+    rss_mb: np.ndarray | None = None
+    plan_from: np.ndarray | None = None
 
     def metrics_json(self) -> dict[str, Any]:
         """``metrics.json``: the method §10 metrics, then how the run ended and what it was."""
@@ -190,20 +256,27 @@ class RunResult:
             seed=self.config.seed,
             start=list(self.config.start),
             goal=list(self.config.goal),
+            goals=[list(g) for g in self.config.goals or (self.config.goal,)],
+            patrol=self.config.patrol,
+            latency=self.config.latency,
+            discover_obstacles=self.config.discover_obstacles,
             t0=self.config.t0,
             time_limit=self.config.time_limit,
         )
         return out
 
     def write(self, out_dir: str | Path) -> None:
-        """Writes ``trajectory.csv`` (``t,x,y,vx,vy``) and ``metrics.json`` into ``out_dir``."""
+        """Writes ``trajectory.csv`` (``t,x,y,vx,vy,goal``: ``goal`` the index into the run's
+        goals of the one being driven to) and ``metrics.json`` into ``out_dir``."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
+        goal = np.zeros(self.t.size, dtype=int) if self.goal_index is None else self.goal_index
         with open(out / "trajectory.csv", "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(["t", "x", "y", "vx", "vy"])
-            for tk, (x, y), (vx, vy) in zip(self.t, self.xy, self.velocity):
-                w.writerow([f"{tk:.1f}", f"{x:.6f}", f"{y:.6f}", f"{vx:.6f}", f"{vy:.6f}"])
+            w.writerow(["t", "x", "y", "vx", "vy", "goal"])
+            for tk, (x, y), (vx, vy), g in zip(self.t, self.xy, self.velocity, goal):
+                row = [f"{tk:.1f}", f"{x:.6f}", f"{y:.6f}", f"{vx:.6f}", f"{vy:.6f}", int(g)]
+                w.writerow(row)
         with open(out / "metrics.json", "w") as f:
             json.dump(self.metrics_json(), f, indent=2)
             f.write("\n")
@@ -236,7 +309,7 @@ def make_navigator(scene: Scene, config: RunConfig, model=None, max_humans: int 
     cost = None if config.cost == "length" else DangerCost(model)
     return Navigator(
         ((x0, x1), (y0, y1)),
-        scene.obstacles(),
+        [] if config.discover_obstacles else scene.obstacles(),
         config.goal,
         cost=cost,
         nodes=config.n_init,
@@ -258,7 +331,9 @@ class StraightLineNavigator:
     """A stand-in navigator: straight to the goal at ``v_max``, obstacles and people ignored
     (``reachable=False``: it never finds a path and the robot waits). For tests of the
     simulation loop, the metrics and the viewer that should not depend on RRTX. It records
-    what each step was given (``humans``: ``(poses, t)`` per step)."""
+    what each step was given (``humans``: ``(poses, t)`` per step). With ``stop_within`` it
+    plans to stand still while a sensed person is that close; ``delay`` makes each step take
+    that many seconds of wall time (a planner that is slow, for the latency mode)."""
 
     def __init__(
         self,
@@ -267,27 +342,38 @@ class StraightLineNavigator:
         reachable: bool = True,
         tick: float = TICK,
         goal_tolerance: float = GOAL_TOLERANCE,
+        stop_within: float | None = None,
+        delay: float = 0.0,
     ):
         self.goal = np.asarray(goal, dtype=float)
         self.v_max = float(v_max)
         self.reachable = reachable
         self.tick = float(tick)
         self.goal_tolerance = float(goal_tolerance)
+        self.stop_within = stop_within
+        self.delay = float(delay)
         self.humans: list[tuple[np.ndarray, float]] = []
         self.reached = False
         self._plan = np.zeros((0, 3))
         self._robot = None
 
     def step(self, t, robot_xy, humans_xytheta, obstacles=None, *, humans_velocity=None):
+        if self.delay > 0:
+            time.sleep(self.delay)
         robot = np.asarray(robot_xy, dtype=float)
+        humans = np.asarray(humans_xytheta, dtype=float)
         self._robot = robot.copy()
-        self.humans.append((np.asarray(humans_xytheta, dtype=float).copy(), float(t)))
+        self.humans.append((humans.copy(), float(t)))
         d = self.goal - robot
         n = float(np.linalg.norm(d))
         self.reached = n <= self.goal_tolerance
         if not self.reachable:
             self._plan = np.zeros((0, 3))
             return np.zeros(2)
+        if self.stop_within is not None and len(humans):
+            if np.min(np.linalg.norm(humans[:, :2] - robot, axis=1)) <= self.stop_within:
+                self._plan = np.array([[*robot, t], [*robot, t + 60.0]])  # stand still
+                return np.zeros(2)
         self._plan = np.array([[*robot, t], [*self.goal, t + n / self.v_max]])
         if self.reached:
             return np.zeros(2)
@@ -333,6 +419,58 @@ def tick_timing(
     }
 
 
+class _Compiles:
+    """XLA compilations in this process (``jax.monitoring``'s compile events, which also fire
+    when a kernel comes from the persistent cache: any of them inside a tick stalls it)."""
+
+    count = 0
+    _registered = False
+
+    @classmethod
+    def now(cls) -> int:
+        if not cls._registered:
+
+            def on_event(name, *args, **kwargs):
+                if name == "/jax/core/compile/backend_compile_duration":
+                    cls.count += 1
+
+            jax.monitoring.register_event_duration_secs_listener(on_event)
+            cls._registered = True
+        return cls.count
+
+
+def resident_mb() -> float:
+    """The process's resident memory now (MB): ``/proc/self/statm`` where there is one, else
+    the peak (``ru_maxrss``)."""
+    try:
+        with open("/proc/self/statm") as f:
+            pages = int(f.read().split()[1])
+        return pages * resource.getpagesize() / 2**20
+    except (OSError, ValueError, IndexError):
+        return peak_rss_mb()
+
+
+def peak_rss_mb() -> float:
+    """The process's peak resident memory (MB; Linux reports ``ru_maxrss`` in KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def obstacle_distance(ob, point: np.ndarray) -> float:
+    """Distance (m) from ``point (2,)`` to a static obstacle's surface (negative inside)."""
+    if isinstance(ob, Disc):
+        return float(np.hypot(*(point - ob.center)) - ob.radius)
+    return float(polygon_signed_distance(point, ob.vertices))
+
+
+def planning_ticks(latency: float | str, seconds: float, dt: float) -> int:
+    """Ticks until a plan computed in ``seconds`` takes over: 0 without latency; else the
+    latency (measured: ``seconds``) rounded up to whole ticks, at least one."""
+    if latency == 0.0:
+        return 0
+    wait = seconds if latency == "measured" else float(latency)
+    return max(1, math.ceil(wait / dt - 1e-9))
+
+
 def simulate(
     scene: Scene,
     config: RunConfig | None = None,
@@ -348,8 +486,9 @@ def simulate(
     Args:
       scene: the map and the crowd (:mod:`planner.sim.scenes`).
       config: the run; ``None`` is the scene's default danger-aware SM run.
-      planner: a navigator (:class:`~planner.navigator.NavigatorProtocol`); by default the
-        RRTX one of :func:`make_navigator`, grown and compiled before the robot starts.
+      planner: a navigator (:class:`~planner.navigator.NavigatorProtocol`) heading for the
+        first goal; by default the RRTX one of :func:`make_navigator`, grown and compiled for
+        every human bucket the run can need before the robot starts.
       pedestrians: the people (:class:`~planner.sim.pedestrians.Pedestrians`); by default
         the scene's crowd replayed.
       model: the danger model; by default :func:`load_danger_model` of ``config.model``.
@@ -370,29 +509,78 @@ def simulate(
     if observer is not None:
         observer.start(scene, cfg, planner, model)
 
-    goal = np.asarray(cfg.goal)
+    goals = [np.asarray(g, dtype=float) for g in cfg.goals]
+    visit = 0  # the goal driven to: goals[visit % len(goals)]
+    goal = goals[0]
+    unknown = list(scene.obstacles()) if cfg.discover_obstacles else []
+    discovered: list = []
     robot = np.asarray(cfg.start, dtype=float)
     pedestrians.reset(cfg.t0)
     n_max = int(math.floor(cfg.time_limit / cfg.dt + 1e-9)) + 1
-    times, positions, plans, tick_ms = [], [], [], []
+    times, positions, plans, tick_ms, visits, nodes, rss = [], [], [], [], [], [], []
+    plan_from, compiles, latency_ticks, tick_cpu = [], [], [], []
     seen: dict[int, int] = {}  # pedestrian id -> column
     rows_ids, rows_pose, rows_vel, rows_sensed = [], [], [], []
     time_no_path = 0.0
+    goals_reached = 0
     outcome = "time_limit"
+    # latency mode: the robot executes the last plan that took over (its command held where
+    # the navigator gives no timed plan); a new one waits in `pending` until its tick comes
+    active, active_cmd, active_from = np.zeros((0, 3)), np.zeros(2), -1
+    pending = None  # (plan, command, tick it was computed at, tick it takes over)
+    free_at = 0  # latency mode: the first tick at which the planner is free again
     for k in range(n_max):
         t = k * cfg.dt
         ids, poses, vel = pedestrians.state()
         sensed = np.linalg.norm(poses[:, :2] - robot, axis=1) <= cfg.sensor_radius
-        tic = time.perf_counter()
-        command = planner.step(t, robot, poses[sensed], humans_velocity=vel[sensed])
-        plan = planner.path()
-        ms = 1e3 * (time.perf_counter() - tic)
+        if unknown:
+            near = [obstacle_distance(ob, robot) <= cfg.sensor_radius for ob in unknown]
+            discovered += [ob for ob, n in zip(unknown, near) if n]
+            unknown = [ob for ob, n in zip(unknown, near) if not n]
+        if pending is not None and k >= pending[3]:
+            active, active_cmd, active_from = pending[:3]
+            pending = None
+        ms = cpu_ms = math.nan
+        if k >= free_at:
+            c0 = _Compiles.now()
+            cpu0 = time.process_time()
+            tic = time.perf_counter()
+            command = planner.step(
+                t,
+                robot,
+                poses[sensed],
+                list(discovered) if cfg.discover_obstacles else None,
+                humans_velocity=vel[sensed],
+            )
+            plan = planner.path()
+            seconds = time.perf_counter() - tic
+            ms = 1e3 * seconds
+            cpu_ms = 1e3 * (time.process_time() - cpu0)
+            compiles.append(_Compiles.now() - c0)
+            wait = planning_ticks(cfg.latency, seconds, cfg.dt)
+            latency_ticks.append(wait)
+            if wait == 0:
+                active, active_cmd, active_from = plan, np.asarray(command, dtype=float), k
+            else:
+                pending = (plan, np.asarray(command, dtype=float), k, k + wait)
+                free_at = k + wait
+        else:
+            compiles.append(0)
+        if cfg.latency != 0.0:
+            command = (
+                follow_plan(active, t, robot, cfg.dt, cfg.v_max) if len(active) else active_cmd
+            )
         for i in ids:
             seen.setdefault(int(i), len(seen))
         times.append(t)
         positions.append(robot.copy())
-        plans.append(plan)
+        plans.append(active)
+        plan_from.append(active_from)
         tick_ms.append(ms)
+        tick_cpu.append(cpu_ms)
+        visits.append(visit)
+        nodes.append(getattr(planner, "graph_nodes", math.nan))
+        rss.append(resident_mb() if k % round(1.0 / cfg.dt) == 0 else math.nan)
         rows_ids.append(ids)
         rows_pose.append(poses)
         rows_vel.append(vel)
@@ -408,7 +596,7 @@ def simulate(
                     ped_ids=ids,
                     ped_pose=poses,
                     sensed=sensed,
-                    plan=plan,
+                    plan=active,
                     tick_ms=ms,
                     clearance_center=float(centre.min()) if centre.size else math.inf,
                     clearance_surface=float(surface.min()) if surface.size else math.inf,
@@ -417,19 +605,31 @@ def simulate(
             )
         if progress is not None:
             progress(t, cfg.time_limit)
+        no_path = active.shape[0] == 0
         if np.linalg.norm(robot - goal) <= cfg.goal_tolerance:
-            outcome = "goal"
-            break
+            goals_reached += 1
+            if visit + 1 == len(goals) and not cfg.patrol:
+                outcome = "goal"
+                break
+            visit += 1
+            goal = goals[visit % len(goals)]
+            planner.set_goal(goal)
+            # the plan for the old goal ends here; the next planning call is for the new one
+            active, active_cmd, active_from, pending = np.zeros((0, 3)), np.zeros(2), -1, None
+            free_at = k + 1
+            command = np.zeros(2)
+            no_path = False
         if float(scene.static_clearance(robot)) < cfg.robot_radius - 1e-9:
             outcome = "collision"
             break
         if k == n_max - 1:
             break
-        if plan.shape[0] == 0:
+        if no_path:
             time_no_path += cfg.dt  # no path: the robot waits (method §11)
         command = np.asarray(command, dtype=float)
         robot = robot + cfg.dt * command
         pedestrians.step(cfg.dt, robot, command)
+    rss_end = peak_rss_mb()  # before the run's arrays are assembled below
 
     t_arr = np.asarray(times)
     xy = np.asarray(positions)
@@ -446,18 +646,41 @@ def simulate(
             ped_pose[k, cols] = rows_pose[k]
             ped_vel[k, cols] = rows_vel[k]
             sensed_m[k, cols] = rows_sensed[k]
+    visits_a = np.asarray(visits, dtype=int)
+    sequence = np.array([goals[i % len(goals)] for i in range(int(visits_a.max()) + 1)])
+    # a patrol never ends at a goal: it succeeds once it has been round every goal
+    success = outcome == "goal" or (cfg.patrol and goals_reached >= len(goals))
     metrics = metrics_mod.compute_metrics(
         t_arr,
         xy,
         np.asarray(cfg.start),
-        goal,
+        sequence[-1],
         ped_pose=ped_pose,
         ped_velocity=ped_vel,
         plans=plans,
         tick_ms=np.asarray(tick_ms),
-        success=outcome == "goal",
+        success=success,
         robot_radius=cfg.robot_radius,
         goal_tolerance=cfg.goal_tolerance,
+        goals=sequence,
+        goal_index=visits_a,
+    )
+    graph_nodes = np.asarray(nodes, dtype=float)
+    has_graph = bool(np.all(np.isfinite(graph_nodes)))
+    rss_a = np.asarray(rss, dtype=float)
+    metrics.update(
+        metrics_mod.long_run_metrics(
+            t_arr,
+            np.asarray(tick_ms),
+            goals_reached=goals_reached,
+            graph_nodes=graph_nodes if has_graph else None,
+            rss_mb=rss_a,
+            rss_peak_mb=rss_end,
+            latency_ticks=np.asarray(latency_ticks),
+            tick_compiles=np.asarray(compiles),
+            tick_cpu_ms=np.asarray(tick_cpu),
+            dt=cfg.dt,
+        )
     )
     result = RunResult(
         scene=scene.name,
@@ -475,6 +698,10 @@ def simulate(
         grow_s=grow_s,
         time_no_path=round(time_no_path, 10),
         metrics=metrics,
+        goal_index=visits_a % len(goals),
+        graph_nodes=graph_nodes.astype(int) if has_graph else None,
+        rss_mb=rss_a,
+        plan_from=np.asarray(plan_from, dtype=int),
     )
     if observer is not None:
         observer.end(result)

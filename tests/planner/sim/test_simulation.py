@@ -8,6 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from planner import HumanRect
+from planner.navigator import follow_plan
+from planner.obstacles import segments_in_collision
 from planner.sim import scenes
 from planner.sim import simulation as sim
 from planner.sim.metrics import METRIC_NAMES
@@ -80,7 +83,7 @@ def test_outputs_written(sidewalk, tmp_path):
     result.write(tmp_path)
     with open(tmp_path / "trajectory.csv") as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["t", "x", "y", "vx", "vy"]
+    assert rows[0] == ["t", "x", "y", "vx", "vy", "goal"]
     table = np.array(rows[1:], dtype=float)
     np.testing.assert_allclose(table[:, 0], result.t, atol=1e-9)
     np.testing.assert_allclose(table[:, 1:3], result.xy, atol=1e-6)
@@ -106,7 +109,7 @@ def test_bad_config(sidewalk):
 
 def check_run(scene, result):
     """Properties every run has: 0.1 s ticks, at most 2 m/s, never inside a static obstacle,
-    plans that start at the robot at the tick's time."""
+    plans that start at the robot at the time of the tick they were made at."""
     np.testing.assert_allclose(result.t, 0.1 * np.arange(result.t.size), atol=1e-12)
     speed = np.linalg.norm(np.diff(result.xy, axis=0), axis=1) / 0.1
     assert speed.max(initial=0.0) <= 2.0 + 1e-9
@@ -114,8 +117,9 @@ def check_run(scene, result):
     assert result.outcome in sim.OUTCOMES
     for k, plan in enumerate(result.plans):
         if len(plan):
-            np.testing.assert_allclose(plan[0, :2], result.xy[k], atol=1e-9)
-            assert plan[0, 2] == pytest.approx(result.t[k], abs=1e-6)
+            j = result.plan_from[k]  # the tick it was made at (earlier with latency)
+            np.testing.assert_allclose(plan[0, :2], result.xy[j], atol=1e-9)
+            assert plan[0, 2] == pytest.approx(result.t[j], abs=1e-6)
             assert np.all(np.diff(plan[:, 2]) > 0)  # time runs forward along a plan
             steps = np.linalg.norm(np.diff(plan[:, :2], axis=0), axis=1)
             assert np.all(steps <= 2.0 * np.diff(plan[:, 2]) + 1e-9)  # feasible at 2 m/s
@@ -169,3 +173,200 @@ def test_rrtx_unreachable_goal_waits_and_reports(sidewalk):
     assert result.outcome == "time_limit" and result.metrics["success"] is False
     assert result.time_no_path == pytest.approx(1.5)
     assert np.all(result.xy == result.xy[0])
+
+
+# -- goals, patrols, latency, discovered obstacles, long-run metrics --------------------------
+
+
+def test_goals_visited_in_order_and_the_goal_column(sidewalk, tmp_path):
+    goals = ((3.0, -5.0), (1.0, -5.0), (1.0, -8.0))
+    result, planner = straight_run(sidewalk, (3.0, -9.0), None, goals=goals, time_limit=10.0)
+    assert result.outcome == "goal" and result.metrics["goals_reached"] == 3
+    np.testing.assert_allclose(planner.goal, goals[-1])
+    # the goal column steps 0 -> 1 -> 2, each step at a tick where the robot is at the goal
+    g = result.goal_index
+    assert g[0] == 0 and g[-1] == 2 and np.all(np.diff(g) >= 0)
+    for k in np.flatnonzero(np.diff(g)):
+        assert np.linalg.norm(result.xy[k] - goals[g[k]]) <= 0.2
+    legs = np.linalg.norm(np.diff(np.array([(3.0, -9.0), *goals]), axis=0), axis=1).sum()
+    assert result.metrics["path_length_ratio"] == pytest.approx(
+        np.linalg.norm(np.diff(result.xy, axis=0), axis=1).sum() / legs
+    )
+    result.write(tmp_path)
+    with open(tmp_path / "trajectory.csv") as f:
+        rows = list(csv.reader(f))
+    np.testing.assert_array_equal(np.array([r[5] for r in rows[1:]], dtype=int), g)
+
+
+def test_patrol_goes_back_and_forth_until_the_time_limit(sidewalk):
+    result, _ = straight_run(sidewalk, (3.0, -9.0), (3.0, -5.0), patrol=True, time_limit=12.0)
+    assert result.outcome == "time_limit" and result.metrics["success"] is True
+    # an arrival at each end in turn, a 4 m leg at 2 m/s apart (to within a tick: the robot
+    # arrives within 0.2 m, and stands one tick at each end)
+    switch = np.flatnonzero(np.diff(result.goal_index) != 0)
+    ends = np.array([(3.0, -5.0), (3.0, -9.0)])
+    for j, k in enumerate(switch):
+        assert np.linalg.norm(result.xy[k] - ends[j % 2]) <= 0.2
+    gaps = np.diff(result.t[switch])
+    assert np.all((gaps >= 1.9 - 1e-9) & (gaps <= 2.1 + 1e-9))
+    last = np.linalg.norm(result.xy[-1] - ends[len(switch) % 2]) <= 0.2
+    assert result.metrics["goals_reached"] == len(switch) + last >= 5
+    assert set(result.goal_index.tolist()) == {0, 1}
+    assert result.config.goals == ((3.0, -5.0), (3.0, -9.0))
+
+
+class Crossing:
+    """One person walking across the sidewalk at 1.2 m/s, through the robot's straight path
+    from (0.5, -8) to (0.5, 2) about 2.5 s into the run (a Pedestrians of the protocol)."""
+
+    def reset(self, t0):
+        self.t = 0.0
+
+    def state(self):
+        x = 3.5 - 1.2 * self.t
+        return np.array([7]), np.array([[x, -3.0, np.pi]]), np.array([[-1.2, 0.0]])
+
+    def step(self, dt, robot_xy, robot_velocity):
+        self.t += dt
+
+
+def crossing_run(sidewalk, latency):
+    cfg = sim.RunConfig(
+        start=(0.5, -8.0),
+        goal=(0.5, 2.0),
+        cost="length",
+        n_init=700,
+        seed=3,
+        time_limit=8.0,
+        latency=latency,
+    )
+    return sim.simulate(sidewalk, cfg, pedestrians=Crossing())
+
+
+@pytest.mark.parametrize("latency", [0.5, "measured"])
+def test_latency_executes_the_stale_plan_for_the_planning_time(sidewalk, latency):
+    result = crossing_run(sidewalk, latency)
+    check_run(sidewalk, result)
+    ms, came = result.tick_ms, result.plan_from
+    calls = np.flatnonzero(np.isfinite(ms))
+    wait = [sim.planning_ticks(latency, ms[j] / 1e3, 0.1) for j in calls]
+    # the planner is called when it is free: each call waits for the previous one's plan
+    np.testing.assert_array_equal(calls[1:], (calls + wait)[:-1])
+    # the plan of the call at tick j takes over at j + wait, and runs until the next one
+    want = np.full(result.t.size, -1)
+    for j, n in zip(calls, wait):
+        want[j + n :] = j
+    np.testing.assert_array_equal(came, want)
+    if latency == 0.5:
+        assert set(wait) == {5}
+    assert result.metrics["latency_ticks_mean"] == pytest.approx(np.mean(wait))
+    assert result.metrics["ticks_late"] == int(np.sum(ms[calls] > 100.0))
+    # the robot moves along the plan it executes (the stale one), at most 2 m/s
+    for k in range(result.t.size - 1):
+        v = follow_plan(result.plans[k], result.t[k], result.xy[k], 0.1, 2.0)
+        np.testing.assert_allclose(result.xy[k + 1], result.xy[k] + 0.1 * v, atol=1e-9)
+
+
+@pytest.mark.parametrize("latency", [0.0, 0.3, "measured"])
+def test_a_late_plan_matters(sidewalk, latency):
+    """A walker crosses the robot's path; the planner holds the robot where it is when it sees
+    someone within 2 m. Without latency the robot stops at the tick it sees the walker; with
+    latency it goes on along the stale plan until the new one takes over: a planning call
+    that takes 0.25 s (measured) or a fixed 0.3 s lets it drive 3 ticks blind, 0.2 m each."""
+    cfg = sim.RunConfig(start=(0.5, -8.0), goal=(0.5, 2.0), cost="length", time_limit=3.0)
+    cfg = dataclasses.replace(cfg, latency=latency)
+    delay = 0.25 if latency == "measured" else 0.0
+    planner = sim.StraightLineNavigator((0.5, 2.0), stop_within=2.0, delay=delay)
+    result = sim.simulate(sidewalk, cfg, planner=planner, pedestrians=Crossing())
+    near = np.linalg.norm(result.ped_pose[:, 0, :2] - result.xy, axis=1) <= 2.0
+    k_seen = int(np.flatnonzero(near)[0])
+    calls = np.flatnonzero(np.isfinite(result.tick_ms))
+    first = calls[calls >= k_seen][0]  # the first planning call that sees the walker
+    wait = sim.planning_ticks(cfg.latency, result.tick_ms[first] / 1e3, 0.1)
+    takeover = first + wait
+    if latency == 0.0:
+        assert takeover == k_seen
+    else:
+        assert wait == 3 and takeover - k_seen >= 3
+    steps = np.linalg.norm(np.diff(result.xy, axis=0), axis=1)
+    np.testing.assert_allclose(steps[k_seen:takeover], 0.2, atol=1e-9)  # blind, stale plan
+    # the new plan holds the robot where it was when the call was made: it goes back there
+    # (a timed plan says where to be when), so its farthest point is where the plan took over
+    y = result.xy[:, 1]
+    assert y[takeover] == pytest.approx(y[k_seen] + 0.2 * (takeover - k_seen), abs=1e-9)
+    assert y[takeover] == pytest.approx(y[k_seen : takeover + 10].max(), abs=1e-12)
+    assert np.all(result.plan_from[k_seen:takeover] < k_seen)
+
+
+def test_without_latency_the_new_plan_acts_at_once(sidewalk):
+    result = crossing_run(sidewalk, 0.0)
+    np.testing.assert_array_equal(result.plan_from, np.arange(result.t.size))
+    assert np.all(np.isfinite(result.tick_ms)) and result.metrics["latency_ticks_mean"] == 0.0
+    k_seen = int(np.flatnonzero(result.sensed.any(axis=1))[0])
+    rect = [HumanRect(result.ped_pose[k_seen, 0])]
+    plan = result.plans[k_seen]
+    assert not segments_in_collision(plan[:-1, :2], plan[1:, :2], rect, 0.2).any()
+
+
+def test_discovered_obstacles_join_the_planner_and_are_never_touched(sidewalk):
+    cfg = sim.RunConfig(
+        start=(-0.2, -9.5),
+        goal=(-1.2, 3.0),
+        cost="length",
+        n_init=900,
+        time_limit=15.0,
+        discover_obstacles=True,
+    )
+    seen = []
+
+    class Watch:
+        def start(self, scene, config, planner, model):
+            assert planner.planner._obstacles == []  # nothing is known a priori
+
+        def tick(self, state, planner):
+            seen.append((state.robot.copy(), len(planner.planner._obstacles)))
+
+        def end(self, result):
+            pass
+
+    result = sim.simulate(sidewalk, cfg, observer=Watch())
+    check_run(sidewalk, result)  # never inside an obstacle
+    assert result.outcome == "goal"
+    obstacles = sidewalk.obstacles()
+    for k, (_, known) in enumerate(seen[:-1]):
+        # the planner holds exactly the obstacles that came within 4 m so far
+        near = [
+            any(sim.obstacle_distance(ob, p) <= 4.0 for p, _ in seen[: k + 1]) for ob in obstacles
+        ]
+        assert known == sum(near)
+    assert seen[-1][1] >= 3  # it walked past the bench and poles
+
+
+def test_long_run_metrics_in_metrics_json(sidewalk, tmp_path):
+    result, _ = straight_run(sidewalk, (3.0, -9.0), (3.0, -1.0))
+    result.write(tmp_path)
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    for key in (
+        "goals_reached",
+        "graph_nodes_max",
+        "rss_mb_max",
+        "tick_ms_p95_per_minute",
+        "latency_ticks_mean",
+        "ticks_late",
+    ):
+        assert key in data
+    assert data["goals_reached"] == 1 and data["graph_nodes_max"] is None  # no graph
+    assert data["rss_mb_max"] > 0 and len(data["tick_ms_p95_per_minute"]) == 1
+
+
+def test_bad_long_run_config(sidewalk):
+    with pytest.raises(ValueError, match="^latency must be measured or a number"):
+        sim.RunConfig(latency=-1.0).resolve(sidewalk)
+    with pytest.raises(ValueError, match="^latency must be measured or a number"):
+        sim.RunConfig(latency="fast").resolve(sidewalk)
+    with pytest.raises(ValueError, match="^goals must hold at least one goal"):
+        sim.RunConfig(goals=()).resolve(sidewalk)
+    with pytest.raises(ValueError, match=r"^goal \(30, 0\) is outside the map"):
+        sim.RunConfig(goals=((1.0, 1.0), (30.0, 0.0))).resolve(sidewalk)
+    with pytest.raises(ValueError, match=r"^time_limit 500 s is longer than the .* t0 = 20 s"):
+        sim.RunConfig(time_limit=500.0).resolve(sidewalk)
