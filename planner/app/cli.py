@@ -6,8 +6,8 @@
 - ``hrnav experiment``: the many-scenario comparison of method §10 (:mod:`planner.app.experiment`).
 - ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the data layer
   (:data:`DATA_COMMANDS`; their own options follow the subcommand).
-- ``hrnav bench``: the benchmarks of method §13 (:func:`planner.app.engine_bench.run` and
-  :func:`planner.app.bench.run`).
+- ``hrnav bench``: the benchmarks of method §13 (:func:`planner.app.engine_bench.run`,
+  :func:`planner.app.bench.run` and the soak run of :mod:`planner.app.soak`).
 
 Bad input exits with status 2 and one line ``hrnav <command>: error: <reason>``. The library
 names the parameter that was wrong (``cost must be one of ...``); the command line says the
@@ -28,7 +28,7 @@ from pathlib import Path
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
 from planner.app import bench as planner_bench
-from planner.app import engine_bench, experiment
+from planner.app import engine_bench, experiment, soak
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import scenes, simulation, viewer
 
@@ -58,6 +58,8 @@ OPTIONS = {
         "n_init": "--nodes",
         "sensor_radius": "--sensor-radius",
         "mode": "--rerun",
+        "goals": "--goal",
+        "latency": "--latency",
     },
     "experiment": {
         "data_dir": "--data-dir",
@@ -106,6 +108,22 @@ def _positive(text: str) -> float:
     v = _finite(text)
     if v <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive number; got {text!r}")
+    return v
+
+
+def _latency(text: str) -> float | str:
+    if text.strip().lower() == "measured":
+        return "measured"
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected measured or a number of seconds >= 0; got {text!r}"
+        ) from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(
+            f"expected measured or a number of seconds >= 0; got {text!r}"
+        )
     return v
 
 
@@ -164,7 +182,19 @@ def _add_simulate(sub) -> None:
     p.add_argument("--scene", default="sidewalk", help="sidewalk (default) or biwi-hotel")
     p.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
     p.add_argument("--start", type=_point, default=None, metavar="X,Y", help="robot start (m)")
-    p.add_argument("--goal", type=_point, default=None, metavar="X,Y", help="robot goal (m)")
+    p.add_argument(
+        "--goal",
+        type=_point,
+        action="append",
+        default=None,
+        metavar="X,Y",
+        help="robot goal (m); give it several times to visit the goals in order",
+    )
+    p.add_argument(
+        "--patrol",
+        action="store_true",
+        help="after the last goal start again with the first, until the time limit",
+    )
     p.add_argument(
         "--t0",
         type=_finite,
@@ -172,7 +202,13 @@ def _add_simulate(sub) -> None:
         metavar="SECONDS",
         help="start time in the sequence (s since its first annotated frame)",
     )
-    p.add_argument("--time-limit", type=_positive, default=None, metavar="SECONDS")
+    p.add_argument(
+        "--time-limit",
+        type=_positive,
+        default=None,
+        metavar="SECONDS",
+        help="length of the run (default: the scene's; at most what is left of the scene)",
+    )
     p.add_argument("--cost", default="danger", help="danger (default) or length")
     p.add_argument("--model", default="sm", help="sm (default), gmr or gmm")
     p.add_argument("--seed", type=_count, default=0, help="planner and scene seed")
@@ -183,6 +219,19 @@ def _add_simulate(sub) -> None:
         default=None,
         metavar="M",
         help="sensing radius (default 4 m; inf: every pedestrian in range)",
+    )
+    p.add_argument(
+        "--latency",
+        type=_latency,
+        default=0.0,
+        metavar="measured|SECONDS",
+        help="0 (default): plans act at once; measured: the robot executes its previous plan "
+        "until the measured planning time has passed in simulated time; or a fixed latency",
+    )
+    p.add_argument(
+        "--discover-obstacles",
+        action="store_true",
+        help="static obstacles unknown until they come within the sensor radius",
     )
     p.add_argument("--out", default="out/simulate", help="output folder (default out/simulate)")
     p.add_argument("--rerun", default="off", help="off (default), save, spawn or serve")
@@ -208,7 +257,10 @@ def cmd_simulate(args) -> int:
         kw["sensor_radius"] = args.sensor_radius
     config = simulation.RunConfig(
         start=args.start,
-        goal=args.goal,
+        goals=None if args.goal is None else tuple(args.goal),
+        patrol=args.patrol,
+        latency=args.latency,
+        discover_obstacles=args.discover_obstacles,
         t0=args.t0,
         time_limit=args.time_limit,
         cost=args.cost,
@@ -255,6 +307,8 @@ def format_metrics(metrics: dict) -> str:
     for k, v in metrics.items():
         if isinstance(v, float):
             v = f"{v:.4g}"
+        elif isinstance(v, list) and v and all(isinstance(x, float | None) for x in v):
+            v = "[" + ", ".join("-" if x is None else f"{x:.4g}" for x in v) + "]"
         lines.append(f"{k:<{width}}  {v}")
     return "\n".join(lines)
 
@@ -339,6 +393,17 @@ def cmd_bench(args) -> int:
         cfg = simulation.RunConfig(t0=640.0, time_limit=6.0)
         replay = simulation.tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=3000)
         merged.update({f"hotel_replay_{k}": v for k, v in replay.items()})
+        if args.soak > 0:
+            # the long run: a Hotel patrol in a fresh process (planner.app.soak)
+            print(f"bench: soak, {args.soak:g} s of Hotel patrol ...", file=sys.stderr, flush=True)
+            result = soak.run_soak(args.soak, data_dir=str(data))
+            print(soak.format_curve(result["metrics"]), file=sys.stderr)
+            merged.update({f"soak_{k}": v for k, v in result["checks"].items()})
+            for key in ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute"):
+                merged[f"soak_{key}"] = result["metrics"][key]
+            merged["soak_wall_s"], merged["soak_cpu_s"] = result["wall_s"], result["cpu_s"]
+            if args.soak_plot:
+                soak.plot_soak(result, args.soak_plot)
     print(json.dumps(merged, indent=2, default=float))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -372,6 +437,14 @@ def build_parser() -> argparse.ArgumentParser:
         "and print their figures.",
     )
     p.add_argument("--json", default=None, metavar="FILE", help="also write the figures here")
+    p.add_argument(
+        "--soak",
+        type=_finite,
+        default=600.0,
+        metavar="SECONDS",
+        help="simulated seconds of the Hotel patrol soak run (default 600; 0 skips it)",
+    )
+    p.add_argument("--soak-plot", default=None, metavar="FILE", help="draw the soak curve here")
     p.set_defaults(func=cmd_bench)
     return parser
 

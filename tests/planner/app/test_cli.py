@@ -54,6 +54,9 @@ def test_help(capsys, argv):
         (["simulate", "--t0", "1e6"], "--t0 must be a time in"),
         (["simulate", "--time-limit", "1000"], "--time-limit 1000 s is longer than the"),
         (["simulate", "--data-dir", "x"], "--data-dir is only for --scene biwi-hotel"),
+        (["simulate", "--latency", "soon"], "--latency: expected measured or a number"),
+        (["simulate", "--latency", "-0.1"], "--latency: expected measured or a number"),
+        (["simulate", "--goal", "1,1", "--goal", "30,0"], "--goal (30, 0) is outside the map"),
         (["experiment", "--costs", "length,fast"], "--costs must be a subset"),
         (["frobnicate"], "invalid choice"),
     ],
@@ -89,7 +92,7 @@ def test_fit_and_evaluate_hand_their_options_to_the_data_layer(capsys):
 def read_trajectory(path):
     with open(path) as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["t", "x", "y", "vx", "vy"]
+    assert rows[0] == ["t", "x", "y", "vx", "vy", "goal"]
     return np.array(rows[1:], dtype=float)
 
 
@@ -133,6 +136,8 @@ def test_default_run_needs_no_arguments_and_no_dataset(tmp_path):
     metrics = json.loads((tmp_path / "out" / "simulate" / "metrics.json").read_text())
     assert metrics["scene"] == "sidewalk" and metrics["cost"] == "danger"
     assert metrics["outcome"] == "goal"
+    # every kernel compiled before the robot started: none in a tick, the first included
+    assert metrics["tick_compiles"] == 0
     traj = read_trajectory(tmp_path / "out" / "simulate" / "trajectory.csv")
     assert 5.0 <= traj[-1, 0] <= 20.0
 
@@ -146,3 +151,52 @@ def test_a_missing_optional_extra_is_named(capsys, monkeypatch, tmp_path):
     assert rc == 2 and len(err.splitlines()) == 1
     assert "pip install 'hrdanger[viewer]'" in err
     assert not (tmp_path / "metrics.json").exists()
+
+
+def hrnav(tmp_path, *argv, env=None):
+    """``hrnav`` in a fresh process (its own JAX, its own random state)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "planner.app.cli", *argv, "--quiet"],
+        cwd=tmp_path,
+        env=env or dict(os.environ),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+@pytest.mark.parametrize("extra", [[], ["--latency", "0.3"]], ids=["no-latency", "fixed"])
+def test_the_same_command_twice_writes_the_same_trajectory(tmp_path, extra):
+    # reproducible: fresh processes, same seed -> identical files (a fixed latency too; with
+    # --latency measured the plan switches follow the machine's timing)
+    argv = ["simulate", "--cost", "length", "--nodes", "500", "--time-limit", "4", *extra]
+    for name in ("a", "b"):
+        hrnav(tmp_path, *argv, "--out", name)
+    a = (tmp_path / "a" / "trajectory.csv").read_bytes()
+    assert a == (tmp_path / "b" / "trajectory.csv").read_bytes()
+    assert len(a.splitlines()) > 30
+
+
+@pytest.mark.slow
+def test_the_same_danger_run_twice_writes_the_same_trajectory(tmp_path):
+    argv = ["simulate", "--nodes", "600", "--time-limit", "5"]
+    for name in ("a", "b"):
+        hrnav(tmp_path, *argv, "--out", name)
+    a = (tmp_path / "a" / "trajectory.csv").read_bytes()
+    assert a == (tmp_path / "b" / "trajectory.csv").read_bytes()
+
+
+def test_goals_patrol_and_long_run_metrics_from_the_command_line(capsys, tmp_path):
+    argv = ["simulate", "--cost", "length", "--nodes", "500", "--start", "3,-9"]
+    argv += ["--goal", "3,-6", "--goal", "1.5,-8", "--patrol", "--time-limit", "12"]
+    rc, stdout, _ = run_cli(capsys, *argv, "--out", str(tmp_path))
+    assert rc == 0, stdout
+    traj = read_trajectory(tmp_path / "trajectory.csv")
+    assert set(traj[:, 5].astype(int).tolist()) == {0, 1}  # the goal column
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["goals"] == [[3.0, -6.0], [1.5, -8.0]] and metrics["patrol"] is True
+    assert metrics["goals_reached"] >= 2
+    assert metrics["graph_nodes_max"] >= 500 and metrics["rss_mb_max"] > 0
+    assert len(metrics["tick_ms_p95_per_minute"]) == 1
+    assert "goals_reached" in stdout

@@ -1,0 +1,203 @@
+"""The soak run of ``hrnav bench``: ten minutes of patrol on BIWI Hotel, in bounded memory and time.
+
+The robot patrols between the two ends of the Hotel sidewalk, ``(0, -9)`` and ``(0, 3.5)``,
+with the danger-aware SM cost among the replayed people (every pedestrian within the 4 m
+sensor), for 600 s of simulated time from ``t0`` = 100 s. It runs as ``hrnav simulate`` in a
+fresh process (its resident memory is the run's own), and its ``metrics.json`` is checked:
+
+- no crash (exit status 0), goals reached over and over;
+- ``graph_nodes_max`` within 1.5x of the graph size during the first minute
+  (``graph_nodes_per_minute[0]``): the receding horizon keeps the graph bounded;
+- memory flat after the first minute: the largest resident memory of any later minute at most
+  10 % above the first minute's (``rss_mb_per_minute``);
+- the last minute's tick p95 within 1.5x of the first minute's (``tick_ms_p95_per_minute``).
+
+:func:`run_soak` returns the curve (tick p95, nodes and memory per minute) and the checks;
+:func:`plot_soak` draws it (``docs/figures/soak.png``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["SOAK_ARGS", "run_soak", "soak_checks", "plot_soak", "format_curve"]
+
+#: The soak's ``hrnav simulate`` options (the scene, the patrol, the length).
+SOAK_ARGS = (
+    "--scene",
+    "biwi-hotel",
+    "--start",
+    "0,-9",
+    "--goal",
+    "0,3.5",
+    "--patrol",
+    "--t0",
+    "100",
+    "--cost",
+    "danger",
+)
+
+
+def soak_checks(metrics: dict) -> dict:
+    """The soak's criteria (module docstring) from a run's ``metrics.json``: each ratio and
+    whether it holds."""
+    nodes = [v for v in metrics["graph_nodes_per_minute"] if v is not None]
+    rss = [v for v in metrics["rss_mb_per_minute"] if v is not None]
+    p95 = [v for v in metrics["tick_ms_p95_per_minute"] if v is not None]
+    out = {
+        "goals_reached": metrics["goals_reached"],
+        "nodes_max_over_first_minute": metrics["graph_nodes_max"] / nodes[0],
+        "rss_growth_after_first_minute": (max(rss[1:]) - rss[0]) / rss[0] if len(rss) > 1 else 0.0,
+        "tick_p95_last_over_first_minute": p95[-1] / p95[0],
+    }
+    cpu = [v for v in metrics.get("tick_cpu_ms_p95_per_minute") or [] if v is not None]
+    if cpu:  # beside the wall time: on a shared machine, this process's own CPU time
+        out["tick_cpu_p95_last_over_first_minute"] = cpu[-1] / cpu[0]
+    out["ok"] = bool(
+        out["goals_reached"] >= 2
+        and out["nodes_max_over_first_minute"] <= 1.5
+        and out["rss_growth_after_first_minute"] < 0.10
+        and out["tick_p95_last_over_first_minute"] <= 1.5
+    )
+    return out
+
+
+def run_soak(
+    duration: float = 600.0,
+    data_dir: str | None = None,
+    out_dir: str | Path | None = None,
+    extra: tuple[str, ...] = (),
+) -> dict:
+    """Run the soak (``hrnav simulate`` with :data:`SOAK_ARGS` for ``duration`` seconds) in a
+    fresh process, writing its files to ``out_dir`` (default: a temporary folder); returns
+    ``{"metrics": ..., "checks": ..., "wall_s": ..., "cpu_s": ...}`` (the child's CPU time)."""
+    out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="hrnav-soak-"))
+    argv = [sys.executable, "-m", "planner.app.cli", "simulate", *SOAK_ARGS]
+    argv += ["--time-limit", f"{duration:g}", "--out", str(out), "--quiet", *extra]
+    if data_dir is not None:
+        argv += ["--data-dir", str(data_dir)]
+    before = os.times()
+    tic = time.perf_counter()
+    proc = subprocess.run(argv, capture_output=True, text=True)
+    wall = time.perf_counter() - tic
+    after = os.times()
+    if proc.returncode != 0:
+        raise RuntimeError(f"soak: hrnav simulate failed ({proc.returncode}): {proc.stderr[-500:]}")
+    metrics = json.loads((out / "metrics.json").read_text())
+    return {
+        "metrics": metrics,
+        "checks": soak_checks(metrics),
+        "wall_s": wall,
+        "cpu_s": (after.children_user + after.children_system)
+        - (before.children_user + before.children_system),
+        "out_dir": str(out),
+    }
+
+
+def format_curve(metrics: dict) -> str:
+    """The per-minute curve as a table: minute, tick p95 (ms), live nodes, memory (MB)."""
+    rows = ["minute  tick_p95_ms  cpu_p95_ms  nodes_max  rss_mb"]
+    cpu = metrics.get("tick_cpu_ms_p95_per_minute") or [None] * len(
+        metrics["tick_ms_p95_per_minute"]
+    )
+    series = zip(
+        metrics["tick_ms_p95_per_minute"],
+        cpu,
+        metrics["graph_nodes_per_minute"],
+        metrics["rss_mb_per_minute"],
+    )
+
+    def f(v, fmt):
+        return "-" if v is None else format(v, fmt)
+
+    for m, (p, c, n, r) in enumerate(series, start=1):
+        cells = (f(p, ".1f"), f(c, ".1f"), f(n, "d"), f(r, ".0f"))
+        rows.append(f"{m:>6}  {cells[0]:>11}  {cells[1]:>10}  {cells[2]:>9}  {cells[3]:>6}")
+    return "\n".join(rows)
+
+
+def plot_soak(result: dict, path: str | Path, title: str = "") -> Path:
+    """The soak's curve per simulated minute: tick p95, live nodes and resident memory."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    m = result["metrics"]
+    minutes = range(1, len(m["tick_ms_p95_per_minute"]) + 1)
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
+    panels = (
+        ("tick_ms_p95_per_minute", "tick p95 (ms, wall)", "tab:red"),
+        ("graph_nodes_per_minute", "live nodes (max)", "tab:blue"),
+        ("rss_mb_per_minute", "resident memory (MB)", "tab:green"),
+    )
+    for ax, (key, label, color) in zip(axes, panels):
+        values = [float("nan") if v is None else v for v in m[key]]
+        ax.plot(list(minutes), values, "o-", color=color)
+        ax.set_ylabel(label)
+        ax.set_ylim(0, max(v for v in values if v == v) * 1.25)
+        ax.grid(alpha=0.3)
+    if m.get("tick_cpu_ms_p95_per_minute"):
+        cpu = [float("nan") if v is None else v for v in m["tick_cpu_ms_p95_per_minute"]]
+        axes[0].plot(list(minutes), cpu, "s--", color="tab:orange", label="p95 of CPU time")
+    first = m["tick_ms_p95_per_minute"][0]
+    axes[0].axhline(1.5 * first, color="0.5", ls=":", label="1.5x the first minute")
+    axes[0].legend(loc="lower right", fontsize=8)
+    axes[1].axhline(
+        1.5 * m["graph_nodes_per_minute"][0], color="0.5", ls=":", label="1.5x the first minute"
+    )
+    axes[1].legend(loc="lower right", fontsize=8)
+    axes[2].axhline(1.1 * m["rss_mb_per_minute"][0], color="0.5", ls=":", label="+10 %")
+    axes[2].legend(loc="lower right", fontsize=8)
+    axes[-1].set_xlabel("simulated minute")
+    c = result["checks"]
+    fig.suptitle(
+        title
+        or f"Hotel patrol, {len(m['tick_ms_p95_per_minute'])} min: {c['goals_reached']} goals "
+        f"reached, nodes {c['nodes_max_over_first_minute']:.2f}x, memory "
+        f"{100 * c['rss_growth_after_first_minute']:+.1f} %, tick p95 "
+        f"{c['tick_p95_last_over_first_minute']:.2f}x",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m planner.app.soak [--duration S] [--json FILE] [--plot FILE]``."""
+    ap = argparse.ArgumentParser(
+        prog="python -m planner.app.soak", description=__doc__.split("\n")[0]
+    )
+    ap.add_argument("--duration", type=float, default=600.0, help="simulated seconds (600)")
+    ap.add_argument("--data-dir", default=None, help="BIWI folder (default: $HRDANGER_DATA)")
+    ap.add_argument("--out", default=None, help="the run's folder (default: a temporary one)")
+    ap.add_argument("--json", default=None, help="write the metrics and checks here")
+    ap.add_argument("--plot", default=None, help="draw the curve here (PNG)")
+    args = ap.parse_args(argv)
+    if not args.duration > 0:
+        print(f"error: --duration must be > 0, got {args.duration}", file=sys.stderr)
+        return 2
+    result = run_soak(args.duration, data_dir=args.data_dir, out_dir=args.out)
+    print(format_curve(result["metrics"]))
+    print(json.dumps(result["checks"], indent=2))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    if args.plot:
+        plot_soak(result, args.plot)
+    return 0 if result["checks"]["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""The soak run of ``hrnav bench``: its criteria by hand, and a short run end to end."""
+
+import pytest
+
+from planner.app import soak
+
+
+def metrics(p95, nodes, rss, goals=12):
+    return {
+        "goals_reached": goals,
+        "graph_nodes_max": max(nodes),
+        "tick_ms_p95_per_minute": p95,
+        "graph_nodes_per_minute": nodes,
+        "rss_mb_per_minute": rss,
+    }
+
+
+def test_criteria_by_hand():
+    ok = soak.soak_checks(metrics([40.0, 50.0, 59.0], [2000, 2100, 2050], [500.0, 520.0, 540.0]))
+    assert ok["nodes_max_over_first_minute"] == pytest.approx(2100 / 2000)
+    assert ok["rss_growth_after_first_minute"] == pytest.approx(0.08)
+    assert ok["tick_p95_last_over_first_minute"] == pytest.approx(59.0 / 40.0)
+    assert ok["ok"] is True
+    for bad in (
+        metrics([40.0, 61.0], [2000, 2000], [500.0, 500.0]),  # ticks 1.525x slower
+        metrics([40.0, 40.0], [2000, 3100], [500.0, 500.0]),  # graph 1.55x larger
+        metrics([40.0, 40.0], [2000, 2000], [500.0, 551.0]),  # memory +10.2 %
+        metrics([40.0, 40.0], [2000, 2000], [500.0, 500.0], goals=1),  # stuck
+    ):
+        assert soak.soak_checks(bad)["ok"] is False
+
+
+@pytest.mark.slow
+@pytest.mark.biwi
+def test_a_short_soak_end_to_end(biwi_dir, tmp_path):
+    result = soak.run_soak(70.0, data_dir=str(biwi_dir), extra=("--nodes", "400"))
+    m = result["metrics"]
+    assert len(m["tick_ms_p95_per_minute"]) == len(m["graph_nodes_per_minute"]) == 2
+    assert m["tick_compiles"] == 0 and result["cpu_s"] > 0
+    assert set(result["checks"]) >= {"ok", "goals_reached", "nodes_max_over_first_minute"}
+    print(soak.format_curve(m))
+    png = soak.plot_soak(result, tmp_path / "soak.png")
+    assert png.stat().st_size > 10_000
