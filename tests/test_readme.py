@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -66,3 +67,16 @@ def test_readme_example_runs(line, tmp_path, biwi_dir):
         assert (out_dir / "metrics.json").exists() and (out_dir / "trajectory.csv").exists()
         if "save" in argv:
             assert (out_dir / "recording.rrd").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_readme_navigator_example_runs():
+    """The Python example of the navigator runs as written, and does what it says."""
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    code = next(b for b in blocks if "Navigator(" in b)
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    nav, robot = scope["nav"], scope["robot"]
+    assert nav.reached and np.allclose(nav.goal, (1, 9))  # both new goals handed over, reached
+    assert np.linalg.norm(robot - (1, 9)) <= nav.goal_tolerance
+    assert scope["plan"].shape[1] == 3
