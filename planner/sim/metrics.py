@@ -28,6 +28,11 @@ STOP_SPEED = 0.05
 SIDE_NEAR = 2.0
 #: Prediction horizon (s) over which a plan that ends early is held at its last point.
 SIDE_HORIZON = 4.0
+#: HuNavSim's proxemic bands of the intrusion shares (m, robot surface to person centre):
+#: intimate [0, 0.45), personal [0.45, 1.2), social [1.2, 3.6).
+INTRUSION_BANDS = {"intimate": (0.0, 0.45), "personal": (0.45, 1.2), "social": (1.2, 3.6)}
+#: CrowdNav's discomfort distance (m, surface to surface) of the "frequency of being in danger".
+DANGER_DISTANCE = 0.2
 
 METRIC_NAMES = (
     "success",
@@ -48,6 +53,18 @@ METRIC_NAMES = (
     "tick_ms_median",
     "tick_ms_p95",
     "tick_ms_max",
+)
+
+#: The metrics of the social-navigation benchmark besides :data:`METRIC_NAMES` (the field's
+#: names, ``docs/simulation.md``); :func:`compute_metrics` returns them too.
+BENCHMARK_METRIC_NAMES = (
+    "collisions_robot_on_person",
+    "collisions_person_on_robot",
+    "min_distance",
+    "intimate_intrusions",
+    "personal_intrusions",
+    "social_intrusions",
+    "danger_frequency",
 )
 
 
@@ -290,6 +307,48 @@ def _count_onsets(mask: np.ndarray) -> int:
     return int(np.count_nonzero(mask[1:] & ~mask[:-1]) + (1 if mask.size and mask[0] else 0))
 
 
+def contact_onsets(surface: np.ndarray) -> list[tuple[int, int]]:
+    """``(tick, pedestrian)`` of every onset of contact: surface distance ``<= 0`` at the tick
+    and ``> 0`` (or absent) at the one before; ``surface (T, P)``, ``inf`` where absent."""
+    contact = np.asarray(surface) <= 0.0
+    before = np.zeros_like(contact)
+    before[1:] = contact[:-1]
+    ks, ps = np.nonzero(contact & ~before)
+    return list(zip(ks.tolist(), ps.tolist()))
+
+
+def attribute_collisions(
+    t: np.ndarray, xy: np.ndarray, ped_pose: np.ndarray, surface: np.ndarray
+) -> tuple[int, int]:
+    """Contact onsets split as ``(robot_on_person, person_on_robot)`` (SEAN 2.0, HuNavSim).
+
+    For an onset at tick ``k`` with pedestrian ``p``, ``n`` is the unit vector from the robot
+    to the person at tick ``k - 1``; the robot's closing speed is ``a_r = (xy_k - xy_{k-1}) . n
+    / dt`` and the person's ``a_p = -(x^p_k - x^p_{k-1}) . n / dt``. The contact is the robot's
+    when it was closing in (``a_r > 0``) at least as fast as the person (``a_r >= a_p``), the
+    person's otherwise: a robot standing still is never the one that collides, and of two
+    agents walking into each other the faster one is. An onset at the first tick, or the tick
+    a person appears, is the person's (the robot had not moved towards them). Every onset is
+    counted once, on one side: the two counts add up to ``collisions``.
+    """
+    robot = person = 0
+    for k, p in contact_onsets(surface):
+        prev = ped_pose[k - 1, p, :2] if k > 0 else np.full(2, np.nan)
+        if k == 0 or not np.all(np.isfinite(prev)):
+            person += 1
+            continue
+        dt = float(t[k] - t[k - 1])
+        d = prev - xy[k - 1]
+        n = d / max(float(np.linalg.norm(d)), 1e-12)
+        a_r = float(np.dot(xy[k] - xy[k - 1], n)) / dt
+        a_p = -float(np.dot(ped_pose[k, p, :2] - prev, n)) / dt
+        if a_r > 0.0 and a_r >= a_p:
+            robot += 1
+        else:
+            person += 1
+    return robot, person
+
+
 def _none_if_nan(x: float) -> float | None:
     return None if (x is None or not math.isfinite(x)) else float(x)
 
@@ -321,6 +380,13 @@ def compute_metrics(
       tick_ms: planner time per tick (ms).
       success: whether the run ended at the goal; by default, whether the last sample is within
         ``goal_tolerance`` of the goal.
+
+    The benchmark's metrics (:data:`BENCHMARK_METRIC_NAMES`) follow: ``collisions`` split by
+    :func:`attribute_collisions`; ``min_distance`` the least surface distance (as
+    ``min_clearance_surface``); ``intimate/personal/social_intrusions`` the share of the run's
+    time with the nearest person's centre within HuNavSim's bands of the robot's surface
+    (:data:`INTRUSION_BANDS`); ``danger_frequency`` CrowdNav's share of the time with a surface
+    distance under 0.2 m.
 
     Returns:
       A dict of plain Python values; a metric without data (no pedestrian ever present, the goal
@@ -366,7 +432,15 @@ def compute_metrics(
         "tick_ms_median": None,
         "tick_ms_p95": None,
         "tick_ms_max": None,
+        "collisions_robot_on_person": 0,
+        "collisions_person_on_robot": 0,
+        "min_distance": None,
+        "intimate_intrusions": 0.0,
+        "personal_intrusions": 0.0,
+        "social_intrusions": 0.0,
+        "danger_frequency": 0.0,
     }
+    duration = float(t[-1] - t[0])
 
     if ped_pose is not None:
         ped_pose = np.asarray(ped_pose, dtype=float)
@@ -393,6 +467,19 @@ def compute_metrics(
             out["collisions"] = sum(_count_onsets(contact[:, p]) for p in range(contact.shape[1]))
             out["time_intimate"] = _interval_time(t, min_centre < INTIMATE)
             out["time_personal"] = _interval_time(t, min_centre < PERSONAL)
+            robot_on, person_on = attribute_collisions(t, xy, ped_pose, surface)
+            out["collisions_robot_on_person"] = robot_on
+            out["collisions_person_on_robot"] = person_on
+            out["min_distance"] = out["min_clearance_surface"]
+            if duration > 0:
+                # HuNavSim: the nearest person's centre from the robot's surface, in bands
+                gap_surface = min_centre - robot_radius
+                for band, (lo, hi) in INTRUSION_BANDS.items():
+                    inside = (gap_surface >= lo) & (gap_surface < hi)
+                    out[f"{band}_intrusions"] = _interval_time(t, inside) / duration
+                out["danger_frequency"] = (
+                    _interval_time(t, min_surface < DANGER_DISTANCE) / duration
+                )
             if plans is not None:
                 vel = (
                     np.zeros(ped_pose.shape[:2] + (2,))

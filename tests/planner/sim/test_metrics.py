@@ -32,7 +32,7 @@ def test_straight_line():
     assert out["time_not_moving"] == 0.0
     assert out["min_clearance_center"] is None  # no pedestrian: no clearance, not a made-up number
     assert out["collisions"] == 0
-    assert set(out) == set(m.METRIC_NAMES)
+    assert set(out) == set(m.METRIC_NAMES) | set(m.BENCHMARK_METRIC_NAMES)
 
 
 def test_circle_heading_change_and_irregularity():
@@ -225,3 +225,82 @@ def test_step_velocity_and_bad_input():
         m.compute_metrics(t, bad, start=(0, 0), goal=(1, 0))
     with pytest.raises(ValueError, match="ped_pose"):
         m.compute_metrics(t, xy, start=(0, 0), goal=(1, 0), ped_pose=np.zeros((3, 1, 3)))
+
+
+# --- the benchmark's metrics -------------------------------------------------------------------
+
+
+def test_person_walking_into_a_standing_robot_is_the_persons_collision():
+    # the two passes of test_collision_onsets_and_intimate_zone: the robot stands still
+    y = np.concatenate([np.linspace(-2, 2, 41), np.linspace(2, -2, 41)[1:]])
+    t = DT * np.arange(y.size)
+    xy = np.zeros((t.size, 2))
+    theta = np.where(np.arange(y.size) < 41, np.pi / 2, -np.pi / 2)
+    peds = np.stack([np.zeros_like(y), y, theta], axis=1)[:, None, :]
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0), ped_pose=peds)
+    assert out["collisions_person_on_robot"] == 2
+    assert out["collisions_robot_on_person"] == 0
+
+
+def test_robot_driving_into_a_standing_person_is_the_robots_collision():
+    t, xy = straight(speed=1.0, duration=5.0)  # along +x through a person standing at x = 2
+    peds = np.tile([2.0, 0.0, np.pi / 2], (t.size, 1))[:, None, :]
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0), ped_pose=peds)
+    assert out["collisions"] == 1
+    assert out["collisions_robot_on_person"] == 1 and out["collisions_person_on_robot"] == 0
+
+
+def test_the_faster_of_two_closing_agents_collides():
+    # head on along x: the robot at 0.5 m/s, the person at 1.5 m/s towards it (their
+    # closing speeds 0.5 and 1.5), then the same with the speeds swapped
+    for v_robot, v_person, robots in ((0.5, 1.5, 0), (1.5, 0.5, 1)):
+        t = DT * np.arange(40)
+        xy = np.stack([v_robot * t, np.zeros_like(t)], axis=1)
+        px = 4.0 - v_person * t
+        peds = np.stack([px, np.zeros_like(t), np.full_like(t, np.pi)], axis=1)[:, None, :]
+        out = m.compute_metrics(t, xy, start=(0, 0), goal=(9, 0), ped_pose=peds)
+        assert out["collisions"] == 1
+        assert out["collisions_robot_on_person"] == robots
+        assert out["collisions_person_on_robot"] == 1 - robots
+
+
+def test_split_adds_up_to_the_onsets():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        t = DT * np.arange(60)
+        xy = np.cumsum(rng.normal(0, 0.15, (60, 2)), axis=0)
+        peds = np.concatenate(
+            [np.cumsum(rng.normal(0, 0.15, (60, 3, 2)), axis=0), rng.uniform(-3, 3, (60, 3, 1))],
+            axis=2,
+        )
+        peds[rng.random((60, 3)) < 0.1] = np.nan  # people absent now and then
+        out = m.compute_metrics(t, xy, start=xy[0], goal=(50, 50), ped_pose=peds)
+        assert out["collisions_robot_on_person"] + out["collisions_person_on_robot"] == (
+            out["collisions"]
+        )
+
+
+def test_intrusion_shares_and_danger_frequency():
+    # the robot stands at the origin for 10 s (101 samples); a person stands at distance d(k):
+    # 50 intervals at 0.5 m, 30 at 1.0 m, 20 at 2.0 m (centre to centre)
+    t = DT * np.arange(101)
+    xy = np.zeros((101, 2))
+    d = np.concatenate([np.full(50, 0.5), np.full(30, 1.0), np.full(21, 2.0)])
+    peds = np.stack([d, np.zeros(101), np.zeros(101)], axis=1)[:, None, :]
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0), ped_pose=peds)
+    # robot surface to person centre: 0.3 (intimate), 0.8 (personal), 1.8 (social)
+    assert out["intimate_intrusions"] == pytest.approx(0.5, abs=1e-12)
+    assert out["personal_intrusions"] == pytest.approx(0.3, abs=1e-12)
+    assert out["social_intrusions"] == pytest.approx(0.2, abs=1e-12)
+    # surface to surface (the person faces +x: half depth 0.15 along x): 0.15, 0.65, 1.65 m;
+    # under 0.2 m only the first 50 intervals
+    assert out["danger_frequency"] == pytest.approx(0.5, abs=1e-12)
+    assert out["min_distance"] == pytest.approx(0.5 - 0.15 - 0.2, abs=1e-12)
+
+
+def test_benchmark_metrics_without_people():
+    t, xy = straight()
+    out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0))
+    for name in m.BENCHMARK_METRIC_NAMES:
+        assert name in out
+    assert out["min_distance"] is None and out["danger_frequency"] == 0.0
