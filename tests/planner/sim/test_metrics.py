@@ -275,8 +275,9 @@ def test_split_adds_up_to_the_onsets():
         )
         peds[rng.random((60, 3)) < 0.1] = np.nan  # people absent now and then
         out = m.compute_metrics(t, xy, start=xy[0], goal=(50, 50), ped_pose=peds)
-        assert out["collisions_robot_on_person"] + out["collisions_person_on_robot"] == (
-            out["collisions"]
+        assert (
+            out["collisions_robot_on_person"] + out["collisions_person_on_robot"]
+            == (out["collisions"])
         )
 
 
