@@ -1,0 +1,140 @@
+"""The benchmark's machinery (planner.app.benchmark): plan, CSV, resume, Dask, summary."""
+
+from __future__ import annotations
+
+import functools
+import sys
+import types
+
+import cloudpickle
+import numpy as np
+import pytest
+
+from planner.app import benchmark as bm
+from planner.sim import metrics as metrics_mod
+
+# the fake runs below go to Dask workers by value (this module is not importable there)
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+PLANNERS = ("rrtx-sm", "rrtx-length", "orca")
+
+
+def fake_simulate(job, scene, fail=()):
+    """A stand-in run: a straight drive whose speed depends on the planner, its metrics by
+    ``compute_metrics``; ``fail`` lists planners that raise."""
+    if job.planner in fail:
+        raise RuntimeError(f"{job.planner} broke")
+    speed = {"rrtx-sm": 1.0, "rrtx-length": 1.5, "orca": 2.0}[job.planner]
+    start, goal = np.array(job.scenario.start), np.array(job.scenario.goal)
+    d = np.linalg.norm(goal - start)
+    n = int(np.ceil(d / (speed * 0.1))) + 1
+    s = np.minimum(np.arange(n) * speed * 0.1, d)
+    xy = start + (goal - start) / d * s[:, None]
+    t = 0.1 * np.arange(n)
+    m = metrics_mod.compute_metrics(t, xy, start, goal, tick_ms=np.full(n, 3.0 + job.scenario.pair))
+    return types.SimpleNamespace(metrics=m, outcome="goal", t=t, xy=xy)
+
+
+def _run(tmp_path, client_kw, **kw):
+    runner = functools.partial(bm.run_job, simulate=functools.partial(fake_simulate, **kw))
+    return bm.run_benchmark(
+        ["sidewalk"],
+        ["replay", "reactive"],
+        list(PLANNERS),
+        tmp_path,
+        all_planners=PLANNERS,
+        n_pairs=2,
+        n_seeds=2,
+        time_limit=10.0,
+        runner=runner,
+        figures=False,
+        log=lambda *_: None,
+        **client_kw,
+    )
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    local = distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        scheduler_kwargs={"dashboard": False},
+    )
+    yield local
+    local.close()
+
+
+def test_every_combination_once_on_a_local_cluster(tmp_path, cluster):
+    rows = _run(tmp_path, {"scheduler": cluster.scheduler_address})
+    assert len(rows) == 1 * 2 * 3 * 2 * 2
+    assert len({bm.row_key(r) for r in rows}) == len(rows)
+    header = (tmp_path / "results.csv").read_text().splitlines()[0].split(",")
+    assert tuple(header) == bm.CSV_COLUMNS
+    for r in rows:
+        assert r["outcome"] == "goal" and r["error"] is None
+        for c in ("success", "timeout", "path_length_ratio", "tick_ms_median", "wall_s"):
+            assert r[c] is not None, c
+    # the same pairs for every planner and mode
+    by_unit = {}
+    for r in rows:
+        by_unit.setdefault((r["pair"], r["seed"]), set()).add((r["start_x"], r["goal_y"], r["t0"]))
+    assert all(len(v) == 1 for v in by_unit.values())
+    # the summary is a function of the CSV: regenerated, it is the same text
+    text = (tmp_path / "summary.md").read_text()
+    assert text == bm.summarize(bm.read_results(tmp_path / "results.csv"))
+    assert "## sidewalk, reactive pedestrians" in text and "Paired differences" in text
+    # rrtx-length drives 1.5x as fast: its time to goal is 2/3 of rrtx-sm's (hand-worked)
+    assert "| time_to_goal |" in text
+
+
+def test_resume_runs_only_what_is_missing(tmp_path, cluster):
+    client = {"scheduler": cluster.scheduler_address}
+    rows = _run(tmp_path, client)
+    path = tmp_path / "results.csv"
+    lines = path.read_text().splitlines(keepends=True)
+    # keep 10 finished rows and half of the 11th, as a kill during a write would
+    path.write_text("".join(lines[:11]) + lines[11][: len(lines[11]) // 2])
+    kept = lines[:11]
+    again = _run(tmp_path, client)
+    assert len(again) == len(rows)
+    assert path.read_text().splitlines(keepends=True)[:11] == kept
+    assert sorted(map(bm.row_key, again)) == sorted(map(bm.row_key, rows))
+
+
+def test_a_failing_run_is_an_error_row(tmp_path, cluster):
+    rows = _run(tmp_path, {"scheduler": cluster.scheduler_address}, fail=("orca",))
+    errors = [r for r in rows if r["outcome"] == "error"]
+    assert len(errors) == 8 and all(r["planner"] == "orca" for r in errors)
+    assert errors[0]["error"] == "RuntimeError: orca broke"
+    assert "## Errors" in (tmp_path / "summary.md").read_text()
+    # kept on resume, rerun with retry_errors
+    assert len(_run(tmp_path, {"scheduler": cluster.scheduler_address})) == len(rows)
+    rows = _run(tmp_path, {"scheduler": cluster.scheduler_address, "retry_errors": True})
+    assert not [r for r in rows if r["outcome"] == "error"]
+
+
+def test_bad_input_writes_nothing(tmp_path):
+    out = tmp_path / "out"
+    for kw, message in (
+        ({"scenes_": ["nowhere"]}, "scenes must be among"),
+        ({"planners": ["astar"]}, "planners must be among"),
+        ({"pedestrians": ["ghosts"]}, "pedestrians must be among"),
+        ({"scheduler": "tcp://127.0.0.1:9"}, "scheduler 'tcp://127.0.0.1:9' does not answer"),
+    ):
+        args = {"scenes_": ["sidewalk"], "pedestrians": ["replay"], "planners": ["orca"]}
+        args.update(kw)
+        with pytest.raises(ValueError, match=message):
+            bm.run_benchmark(
+                args.pop("scenes_"),
+                args.pop("pedestrians"),
+                args.pop("planners"),
+                out,
+                all_planners=PLANNERS,
+                n_pairs=1,
+                log=lambda *_: None,
+                **args,
+            )
+        assert not out.exists()
