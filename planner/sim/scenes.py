@@ -32,6 +32,7 @@ import numpy as np
 from hrdanger.datasets import load_biwi, resample_track
 from planner.constants import ROBOT_RADIUS, TICK
 from planner.obstacles import Disc, Polygon
+from planner.sim import scenarios
 
 #: BIWI videos run at 25 fps; frame numbers count video frames.
 BIWI_FPS = 25.0
@@ -451,3 +452,121 @@ def hotel_from_map(path: str | os.PathLike | None = None) -> list:
                 Disc((float(lines.get("x")), float(lines.get("y"))), float(lines.get("radius")))
             )
     return out
+
+
+# --- The benchmark's recorded scenes -------------------------------------------------------------
+
+#: Walls from map.xml lines are drawn as polygons this thick (m), on the side away from the people.
+WALL_THICKNESS = 0.1
+#: zara02's tracks sit in zara01's world frame shifted by this much (m): the occupied 0.5 m cells
+#: of the two scenes' tracks overlap best (Jaccard 0.77) at this shift; the two share one camera
+#: (the same H.txt and static.txt), so zara01's image outline is placed in zara02's frame by it.
+ZARA02_SHIFT = (0.0, -15.75)
+#: zara01's parked car at the street's edge: the closed part of its map.xml (world, m).
+ZARA01_CAR = ((-7.0, 11.5), (-5.0, 11.5), (-5.0, 7.0), (-7.0, 6.5))
+
+
+def _crowd_of(tracks) -> Crowd:
+    packed = []
+    for tr in tracks:
+        res = resample_track(tr, dt=TICK)
+        packed.append(
+            (
+                int(tr.ped_id),
+                float(res.t[0]),
+                np.asarray(res.xy),
+                np.asarray(res.heading),
+                np.asarray(res.velocity),
+            )
+        )
+    return Crowd.from_tracks(packed)
+
+
+def wall_polygon(a, b, away_from, thickness: float = WALL_THICKNESS) -> np.ndarray:
+    """The segment ``[a, b]`` as a ``thickness`` m thick rectangle on the side away from the
+    point ``away_from`` (the people's side stays where the line is)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = b - a
+    n = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-12)
+    if np.dot(np.asarray(away_from, float) - a, n) > 0:
+        n = -n
+    return np.array([a, b, b + thickness * n, a + thickness * n])
+
+
+def static_outline(path: Path) -> np.ndarray:
+    """The pixel outline ``(M, 2)`` of ``static.txt`` (UCY: the buildings, ``(col, row)``)."""
+    file = Path(path) / "static.txt"
+    try:
+        out = np.loadtxt(file, ndmin=2)
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{file}: not a two-column pixel outline ({e})") from None
+    if out.shape[1] != 2 or len(out) < 3 or not np.all(np.isfinite(out)):
+        raise ValueError(f"{file}: not a two-column pixel outline; got shape {out.shape}")
+    if np.allclose(out[0], out[-1]):
+        out = out[:-1]
+    return out
+
+
+def _scene_obstacles(name: str, rec) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """Static obstacles of a recorded scene (``docs/simulation.md``, scenes table)."""
+    circles = np.zeros((0, 3))
+    centre = np.concatenate([np.asarray(t.xy, float) for t in rec.tracks.values()]).mean(axis=0)
+    if name == "biwi-hotel":
+        return (
+            tuple(np.asarray(p, float) for p in rec.polygons),
+            np.asarray(rec.circles, float).reshape(-1, 3),
+        )
+    if name == "biwi-eth":
+        # the building front (with its door) and the walkway's two edges: no recorded person
+        # crosses any of the four lines
+        walls = tuple(wall_polygon(a, b, centre) for a, b in np.asarray(rec.lines, float))
+        return walls, circles
+    if name == "ucy-zara01":
+        shop = rec.image_to_world(static_outline(rec.path))
+        return (shop, np.asarray(ZARA01_CAR, float)), circles
+    if name == "ucy-zara02":
+        shop = rec.image_to_world(static_outline(rec.path)) + np.asarray(ZARA02_SHIFT)
+        return (shop,), circles
+    return (), circles  # ucy-students03: an open plaza, no map
+
+
+def recorded_scene(name: str, data_dir: str | os.PathLike | None = None) -> Scene:
+    """One of the benchmark's recorded scenes (``biwi-hotel``, ``biwi-eth``, ``ucy-zara01``,
+    ``ucy-zara02``, ``ucy-students03``) from the data folder: the people resampled at 0.1 s, the
+    bounds the box of every annotated position rounded out to 0.1 m, the static obstacles of
+    ``docs/simulation.md``, and as default run pair 0 of seed 0 of the scenario rule
+    (:mod:`planner.sim.scenarios`) with a 20 s time limit. The camera frame and the
+    homography come along where the homography maps the tracks onto it."""
+    if name == "biwi-hotel":
+        return biwi_hotel(data_dir)
+    rec = load_recording(name, data_dir)
+    tracks = list(rec.tracks.values())
+    if not tracks:
+        raise ValueError(f"data_dir: {name} holds no tracks")
+    xy = np.concatenate([np.asarray(tr.xy, dtype=float) for tr in tracks])
+    lo, hi = np.floor(xy.min(axis=0) * 10) / 10, np.ceil(xy.max(axis=0) * 10) / 10
+    polygons, circles = _scene_obstacles(name, rec)
+    image, to_image = None, None
+    if rec.homography_fits:
+        to_image = rec.world_to_image
+        try:
+            image = np.asarray(rec.reference_image())
+        except Exception:  # the camera frame is optional; overlays are skipped without it
+            image = None
+    scene = Scene(
+        name=name,
+        bounds=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
+        polygons=tuple(np.asarray(p, float) for p in polygons),
+        circles=circles,
+        crowd=_crowd_of(tracks),
+        start=np.zeros(2),
+        goal=np.zeros(2),
+        t0=0.0,
+        time_limit=20.0,
+        world_to_image=to_image,
+        reference_image=image,
+    )
+    first = scenarios.draw_scenarios(scene, 1, seeds=(0,), time_limit=scene.time_limit)[0]
+    return dataclasses.replace(
+        scene, start=np.asarray(first.start), goal=np.asarray(first.goal), t0=first.t0
+    )
