@@ -4,6 +4,7 @@
   the danger-aware SM cost (no dataset needed). Writes ``trajectory.csv``, ``metrics.json`` and,
   with ``--rerun save``, ``recording.rrd`` into ``--out``, and prints the metrics.
 - ``hrnav experiment``: the many-scenario comparison of method §10 (:mod:`planner.app.experiment`).
+- ``hrnav benchmark``: the social-navigation benchmark of method §14 (:mod:`planner.app.benchmark`).
 - ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the data layer
   (:data:`DATA_COMMANDS`; their own options follow the subcommand).
 - ``hrnav bench``: the benchmarks of method §13 (:func:`planner.app.engine_bench.run` and
@@ -28,9 +29,11 @@ from pathlib import Path
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
 from planner.app import bench as planner_bench
-from planner.app import engine_bench, experiment
+from planner.app import benchmark, engine_bench, experiment
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import scenes, simulation, viewer
+from planner.sim.pedestrians import PEDESTRIAN_MODES
+from planner.sim.planners import PLANNER_NAMES
 
 #: The data layer's commands, which parse their own options: ``main(argv) -> status``.
 DATA_COMMANDS = {"fit": fit_command, "evaluate": evaluate_command}
@@ -41,6 +44,8 @@ OPTIONAL_EXTRAS = {
     "matplotlib": "figures",
     "sklearn": "bench",
     "ompl": "bench",
+    "pyrvo": "orca",
+    "distributed": "benchmark",
 }
 
 #: Per command, the option that sets each library parameter: a library error that starts with
@@ -58,6 +63,18 @@ OPTIONS = {
         "n_init": "--nodes",
         "sensor_radius": "--sensor-radius",
         "mode": "--rerun",
+    },
+    "benchmark": {
+        "scenes": "--scenes",
+        "pedestrians": "--pedestrians",
+        "planners": "--planners",
+        "n_pairs": "--pairs",
+        "n_seeds": "--seeds",
+        "time_limit": "--time-limit",
+        "data_dir": "--data-dir",
+        "scheduler": "--scheduler",
+        "workers": "--workers",
+        "out": "--out",
     },
     "experiment": {
         "data_dir": "--data-dir",
@@ -312,6 +329,81 @@ def cmd_experiment(args) -> int:
     return 0
 
 
+# --- benchmark ---------------------------------------------------------------------------------
+
+
+def _names(text: str) -> list[str]:
+    return [t for t in text.replace(" ", "").split(",") if t]
+
+
+def _add_benchmark(sub) -> None:
+    p = sub.add_parser(
+        "benchmark",
+        help="the social-navigation benchmark: scenes x pedestrian modes x planners, resumable",
+        description="Run every combination of the scenes, pedestrian modes and planners over the "
+        "same seeded start/goal pairs (planner.app.benchmark): one CSV row per finished run "
+        "(resumable), a summary with 95 %% intervals and paired tests against rrtx-sm, figures. "
+        "Runs go over the cores (a local Dask cluster) or to --scheduler.",
+    )
+    p.add_argument(
+        "--scenes",
+        default=",".join(benchmark.SCENES),
+        help=f"comma-separated, of {','.join(benchmark.SCENES)} (and sidewalk)",
+    )
+    p.add_argument(
+        "--pedestrians",
+        default=",".join(PEDESTRIAN_MODES),
+        help=f"comma-separated, of {','.join(PEDESTRIAN_MODES)}",
+    )
+    p.add_argument(
+        "--planners",
+        default=",".join(PLANNER_NAMES),
+        help=f"comma-separated, of {','.join(PLANNER_NAMES)}",
+    )
+    p.add_argument("--pairs", type=_count, default=benchmark.PAIRS, help="start/goal pairs a seed")
+    p.add_argument("--seeds", type=_count, default=benchmark.SEEDS, help="seeds (0 .. S-1)")
+    p.add_argument("--time-limit", type=_positive, default=benchmark.TIME_LIMIT)
+    p.add_argument("--nodes", type=_count, default=benchmark.N_INIT, help="RRTX nodes grown first")
+    p.add_argument("--data-dir", default=None, help="data folder (default: $HRDANGER_DATA)")
+    p.add_argument("--out", default="out/benchmark", help="results folder")
+    p.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler (default: local)"
+    )
+    p.add_argument("--workers", type=_count, default=None, help="local processes (default: cores)")
+    p.add_argument("--retry-errors", action="store_true", help="rerun the runs that failed")
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_benchmark)
+
+
+def cmd_benchmark(args) -> int:
+    if args.pairs < 1:
+        raise CommandError(f"--pairs must be >= 1; got {args.pairs}")
+    if args.seeds < 1:
+        raise CommandError(f"--seeds must be >= 1; got {args.seeds}")
+    if args.workers == 0:
+        raise CommandError("--workers must be >= 1; got 0")
+    setup_jax_cache()
+    benchmark.run_benchmark(
+        _names(args.scenes),
+        _names(args.pedestrians),
+        _names(args.planners),
+        Path(args.out),
+        all_planners=PLANNER_NAMES,
+        n_pairs=args.pairs,
+        n_seeds=args.seeds,
+        time_limit=args.time_limit,
+        nodes=args.nodes,
+        data_dir=args.data_dir,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        retry_errors=args.retry_errors,
+        figures=not args.no_figures,
+        log=(lambda *_: None) if args.quiet else benchmark.main_log,
+    )
+    return 0
+
+
 # --- fit, evaluate, bench ----------------------------------------------------------------------
 
 
@@ -356,6 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     _add_simulate(sub)
     _add_experiment(sub)
+    _add_benchmark(sub)
     for name, text in (
         ("fit", "fit the GMM/GMR and calibrate the SM (writes data/models/)"),
         ("evaluate", "evaluate the motion models on held-out tracks"),

@@ -5,13 +5,13 @@
 one more row. Every navigator gets the scene's static obstacles, the run's goal, the speed limit
 (``RunConfig.v_max``, 2 m/s) and the robot radius (``RunConfig.robot_radius``, 0.2 m).
 
-| name | navigator |
-| --- | --- |
-| ``rrtx-length`` | RRTX in space-time, length-only cost (method §7, §8) |
-| ``rrtx-sm`` / ``rrtx-gmr`` / ``rrtx-gmm`` | RRTX with the danger cost of the SM / GMR / GMM |
-| ``rrtx-cv`` | RRTX, length cost, people extruded in space-time along a constant-velocity prediction for 3 s |
-| ``social-force`` | the robot as a social-force agent (:class:`planner.baselines.SocialForceNavigator`) |
-| ``orca`` | ORCA through RVO2 (:class:`planner.baselines.ORCANavigator`, extra ``hrdanger[orca]``) |
+- ``rrtx-length``: RRTX in space-time, length-only cost (method §7, §8);
+- ``rrtx-sm`` / ``rrtx-gmr`` / ``rrtx-gmm``: RRTX with the danger cost of the SM / GMR / GMM;
+- ``rrtx-cv``: RRTX, length cost, people extruded in space-time along a constant-velocity
+  prediction for 3 s (:mod:`planner.rrtx.predicted`);
+- ``social-force``: the robot as a social-force agent
+  (:class:`planner.baselines.SocialForceNavigator`);
+- ``orca``: ORCA through RVO2 (:class:`planner.baselines.ORCANavigator`, ``hrdanger[orca]``).
 """
 
 from __future__ import annotations
