@@ -1,9 +1,11 @@
-"""Pedestrians of a simulation: replayed from their recordings, or reacting (method §14).
+"""The people of a simulation, behind one protocol the loop drives (method §10, §14).
 
-Both implement :class:`Pedestrians`, what the simulation loop asks of the people each tick:
+Both kinds implement :class:`Pedestrians`, what the simulation loop asks of the people each tick
+(people that react see the robot's position and velocity there; replayed ones ignore it):
 
-- :class:`ReplayPedestrians`: the recorded tracks on the 0.1 s grid (``Crowd.state``); the
-  people ignore the robot (a replayed person walks through a robot that stopped).
+- :class:`ReplayPedestrians`: the recorded tracks of a scene's
+  :class:`~planner.sim.scenes.Crowd` on their 0.1 s grid (method §9, §10): the people walk as
+  they did, whatever the robot does (a replayed person walks through a robot that stopped).
 - :class:`ReactivePedestrians`: each person follows their recorded track and avoids the robot,
   the other people and the static obstacles with the social force model
   (:mod:`planner.socialforce`, Moussaid et al. 2009 with Helbing & Molnar 1995), one jitted,
@@ -27,7 +29,7 @@ their recordings (average displacement error per person-tick).
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import jax.numpy as jnp
 import numpy as np
@@ -58,8 +60,11 @@ KEEP_OUT = ROBOT_RADIUS + 0.5 * math.hypot(HUMAN_WIDTH, HUMAN_DEPTH)
 STILL = 0.05
 
 
+@runtime_checkable
 class Pedestrians(Protocol):
-    """The people of a simulation, advanced tick by tick by the loop."""
+    """The people of a simulation, advanced tick by tick by the loop: ``reset(t0)`` puts them at
+    the start time on the scene clock, ``state()`` gives those present now, ``step(dt,
+    robot_xy, robot_velocity)`` advances them by ``dt`` seconds."""
 
     def reset(self, t0: float) -> None:
         """Start at scene time ``t0``."""
@@ -72,21 +77,46 @@ class Pedestrians(Protocol):
 
 
 class ReplayPedestrians:
-    """The recorded tracks (:class:`~planner.sim.scenes.Crowd`), as they were."""
+    """The recorded tracks of ``crowd``, replayed: ``state`` at ``t0 + k dt`` after ``k``
+    steps of ``dt`` (the time is kept as ``t0`` plus a sum, held on the crowd's grid)."""
 
     def __init__(self, crowd: Crowd):
         self.crowd = crowd
         self.t = 0.0
+        self._t0 = 0.0
+        self._elapsed = 0.0
 
     def reset(self, t0: float) -> None:
-        self.t = float(t0)
+        self._t0 = float(t0)
+        self._elapsed = 0.0
+        self.t = self._t0
 
-    def state(self):
-        index, poses, vel = self.crowd.state(self.t)
-        return self.crowd.ids[index], poses, vel
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        index, poses, velocity = self.crowd.state(self.t)
+        return self.crowd.ids[index], poses, velocity
 
     def step(self, dt: float, robot_xy=None, robot_velocity=None) -> None:
-        self.t += float(dt)
+        if not (np.isfinite(dt) and dt >= 0):
+            raise ValueError(f"dt must be finite and >= 0; got {dt!r}")
+        self._elapsed += float(dt)
+        self.t = self._t0 + self._elapsed
+
+    def max_present(self, t_from: float, t_to: float) -> int:
+        """The most people present at once between scene times ``t_from`` and ``t_to``: an
+        upper bound on how many the robot can sense (for compiling the danger kernels)."""
+        c = self.crowd
+        k0, k1 = c.tick(t_from), c.tick(t_to)
+        start = np.maximum(c.k0, k0)
+        end = np.minimum(c.k0 + c.length, k1 + 1)  # exclusive
+        live = start < end
+        if not np.any(live):
+            return 0
+        # +1 at each track's first tick in the window, -1 after its last: the running sum is
+        # the number present at each tick
+        events = np.concatenate([start[live], end[live]])
+        delta = np.concatenate([np.ones(live.sum(), int), -np.ones(live.sum(), int)])
+        order = np.lexsort((delta, events))  # at one tick, leavers (-1) before arrivals
+        return int(np.max(np.cumsum(delta[order])))
 
 
 def _check_dt(dt: float, grid: float) -> int:

@@ -1,4 +1,4 @@
-"""Replayed and reactive pedestrians (planner.sim.pedestrians)."""
+"""The people of a simulation behind the ``Pedestrians`` protocol: replayed and reactive."""
 
 from __future__ import annotations
 
@@ -6,8 +6,38 @@ import numpy as np
 import pytest
 
 from planner.sim import pedestrians as peds_mod
+from planner.sim import scenes
 from planner.sim.metrics import rectangle_surface_distance
+from planner.sim.pedestrians import Pedestrians, ReplayPedestrians
 from planner.sim.scenes import Crowd, sidewalk
+
+
+@pytest.fixture(scope="module")
+def crowd():
+    return scenes.sidewalk(seed=0).crowd
+
+
+def test_replay_is_the_recording(crowd):
+    peds = ReplayPedestrians(crowd)
+    assert isinstance(peds, Pedestrians)
+    peds.reset(20.0)
+    for k in range(40):
+        ids, poses, vel = peds.state()
+        index, want_poses, want_vel = crowd.state(20.0 + 0.1 * k)
+        np.testing.assert_array_equal(ids, crowd.ids[index])
+        np.testing.assert_array_equal(poses, want_poses)
+        np.testing.assert_array_equal(vel, want_vel)
+        peds.step(0.1, np.zeros(2), np.zeros(2))  # the robot is ignored
+    with pytest.raises(ValueError, match="^dt must be finite"):
+        peds.step(np.nan, None, None)
+
+
+def test_max_present_is_the_most_at_once(crowd):
+    peds = ReplayPedestrians(crowd)
+    for t0, t1 in ((0.0, 5.0), (20.0, 40.0), (10.0, 10.0), (0.0, crowd.t_last)):
+        counts = [len(crowd.state(0.1 * k)[0]) for k in range(crowd.tick(t0), crowd.tick(t1) + 1)]
+        assert peds.max_present(t0, t1) == max(counts)
+    assert peds.max_present(crowd.t_last + 10.0, crowd.t_last + 20.0) == 0
 
 
 def _line_track(ped_id, t_first, start, velocity, n, dt=0.1):
@@ -17,17 +47,8 @@ def _line_track(ped_id, t_first, start, velocity, n, dt=0.1):
     return (ped_id, t_first, xy, heading, np.tile(velocity, (n, 1)))
 
 
-def test_replay_is_the_recording():
-    scene = sidewalk(seed=3, duration=40.0)
-    p = peds_mod.ReplayPedestrians(scene.crowd)
-    p.reset(20.0)
-    for k in range(30):
-        ids, poses, vel = p.state()
-        index, poses_ref, vel_ref = scene.crowd.state(20.0 + 0.1 * k)
-        np.testing.assert_array_equal(ids, scene.crowd.ids[index])
-        np.testing.assert_array_equal(poses, poses_ref)
-        np.testing.assert_array_equal(vel, vel_ref)
-        p.step(0.1, np.zeros(2), np.zeros(2))
+def test_reactive_is_a_pedestrians():
+    assert isinstance(peds_mod.ReactivePedestrians(sidewalk(seed=0).crowd), Pedestrians)
 
 
 def test_a_lone_walker_keeps_to_a_straight_recording():
