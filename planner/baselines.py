@@ -17,9 +17,12 @@ the sensed people's poses and velocities.
   velocities as their preferred ones (ORCA assumes they take half of every avoidance; replayed
   people take none), the robot with the preferred velocity straight to its goal at ``v_max``, and
   reads the robot's new velocity after one RVO2 step. Parameters as CrowdNav's ORCA (Chen et
-  al., ICRA 2019): neighbour distance 10 m, 10 neighbours, time horizons 5 s (agents and
-  obstacles); people as discs of 0.3 m (CrowdNav's human radius, which covers the 0.5 m x 0.3 m
-  rectangle's 0.29 m circumradius). Static discs become circumscribed 16-gons.
+  al., ICRA 2019): neighbour distance 10 m, 10 neighbours, time horizon 5 s; people as discs of
+  0.3 m (CrowdNav's human radius, which covers the 0.5 m x 0.3 m rectangle's 0.29 m
+  circumradius). **Choice**: the obstacles' time horizon is 1 s (CrowdNav has no static
+  obstacles; with RVO2's 5 s the speed towards a wall at distance ``d`` is held under
+  ``d / 5 s``, and a robot whose goal lies near a wall crawls). Static discs become
+  circumscribed 16-gons.
 
 ``path()`` of both is the straight line from the robot to the goal at ``v_max``, timed on the
 caller's clock: they plan nothing further ahead than their next command.
@@ -39,12 +42,14 @@ from planner.obstacles import Disc, Polygon
 
 __all__ = ["SocialForceNavigator", "ORCANavigator", "ORCA_PARAMS", "HUMAN_RADIUS"]
 
-#: CrowdNav's ORCA parameters (neighbor_dist, max_neighbors, time_horizon, time_horizon_obst).
+#: CrowdNav's ORCA parameters (neighbor_dist, max_neighbors, time_horizon), and 1 s for the
+#: obstacles' horizon (CrowdNav has no static obstacles; RVO2's 5 s keeps the speed towards a wall
+#: at distance d under d / 5 s, so a robot whose goal lies 0.7 m from a wall crawls at 0.14 m/s).
 ORCA_PARAMS = {
     "neighbor_dist": 10.0,
     "max_neighbors": 10,
     "time_horizon": 5.0,
-    "time_horizon_obst": 5.0,
+    "time_horizon_obst": 1.0,
 }
 #: People as ORCA discs (m), CrowdNav's human radius.
 HUMAN_RADIUS = 0.3

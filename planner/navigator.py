@@ -279,7 +279,7 @@ class Navigator:
         t = check_time(t, self._t)
         xy = check_xy("robot_xy", robot_xy)
         humans = check_humans(humans_xytheta)
-        check_velocities(humans_velocity, humans.shape[0])
+        velocity = check_velocities(humans_velocity, humans.shape[0])
         sensed = None if obstacles is None else self._check_obstacles(obstacles)
         if self.planner is None:
             self._start(xy, t)
@@ -287,7 +287,7 @@ class Navigator:
         self._localise(xy, t)
         if sensed is not None:
             self._sense_obstacles(sensed)
-        p.set_humans(humans, time=t)
+        p.set_humans(humans, time=t, velocities=velocity)
         if self._steps > 0:
             p.grow(self.samples_per_tick)
         p.reduce()

@@ -12,9 +12,10 @@ start/goal pairs of each scene (:mod:`planner.sim.scenarios`: ``--pairs`` pairs 
   process per core; ``--scheduler ADDRESS`` sends them to a running cluster instead, unchanged
   otherwise (the workers need the project installed and the data folder at the same path).
   Every worker uses the command line's persistent XLA compilation cache (``HRNAV_JAX_CACHE``),
-  so only the first run on a machine compiles; each row has ``compile_s`` (tracing, lowering and
-  compiling in that run, from ``jax.monitoring``), ``compiles`` (compilations the cache did not
-  answer), ``run_s`` (the rest of the run) and ``wall_s``.
+  so only the first run on a machine compiles; each row has ``compile_s`` (the wall time during
+  which the run was tracing, lowering or compiling, the union of those ``jax.monitoring``
+  intervals, several threads compiling at once counted once), ``compiles`` (compilations the
+  cache did not answer), ``run_s`` (the rest of the run) and ``wall_s``.
 - **Order**: scenario by scenario (an interrupted benchmark has whole scenarios), the slow GMM
   planner after the others.
 - ``summary.md`` is rendered from ``results.csv`` alone (:func:`summarize`), so it regenerates
@@ -41,8 +42,9 @@ import numpy as np
 from planner.app import benchmark_figures
 from planner.app.experiment import mean_ci, paired
 from planner.app.jax_cache import setup_jax_cache
+from planner.sim import planners as planners_mod
+from planner.sim import scenes, simulation
 from planner.sim import scenarios as scen
-from planner.sim import scenes
 from planner.sim.pedestrians import PEDESTRIAN_MODES
 
 __all__ = [
@@ -133,7 +135,8 @@ class Job:
 # --- the workers ------------------------------------------------------------------------------
 
 _SCENE_CACHE: dict = {}
-_COMPILE = {"seconds": 0.0, "misses": 0}
+_COMPILE = {"misses": 0}
+_INTERVALS: list[tuple[float, float]] = []
 _LISTENING = False
 #: What each worker process runs with: one XLA thread (the workers are the parallelism).
 WORKER_ENV = {
@@ -150,8 +153,27 @@ _COMPILE_EVENTS = (
 
 
 def _on_duration(name: str, seconds: float, **_) -> None:
+    # the event ends now; compilations on several threads overlap, so the wall time spent
+    # compiling is the length of the union of the intervals (kept in _compile_wall)
     if name in _COMPILE_EVENTS:
-        _COMPILE["seconds"] += seconds
+        end = time.perf_counter()
+        _INTERVALS.append((end - seconds, end))
+
+
+def _compile_wall(since: float) -> float:
+    """Seconds of wall time after ``since`` during which something was compiling."""
+    spans = sorted((max(a, since), b) for a, b in _INTERVALS if b > since)
+    total, cur_a, cur_b = 0.0, None, None
+    for a, b in spans:
+        if cur_b is None or a > cur_b:
+            if cur_b is not None:
+                total += cur_b - cur_a
+            cur_a, cur_b = a, b
+        else:
+            cur_b = max(cur_b, b)
+    if cur_b is not None:
+        total += cur_b - cur_a
+    return total
 
 
 def _on_event(name: str, **_) -> None:
@@ -206,16 +228,28 @@ def _base_row(job: Job) -> dict:
 
 
 def simulate_job(job: Job, scene):
-    """The run of ``job`` on ``scene``: :func:`planner.sim.simulation.simulate` with the job's
-    planner and pedestrians (a ``RunResult``)."""
-    raise NotImplementedError("the simulation loop drives navigators once it lands")
+    """The run of ``job`` on ``scene``: :func:`planner.sim.planners.simulate` with the job's
+    scenario, planner and pedestrians (a ``RunResult``)."""
+    s = job.scenario
+    cfg = simulation.RunConfig(
+        start=s.start,
+        goal=s.goal,
+        t0=s.t0,
+        time_limit=job.time_limit,
+        seed=s.planner_seed,
+        n_init=job.nodes,
+        pedestrians=job.pedestrians,
+        planner=job.planner,
+    )
+    return planners_mod.simulate(scene, cfg)
 
 
 def run_job(job: Job, simulate: Callable | None = None) -> dict:
     """One run on a worker: its CSV row, an ``error`` row instead of an exception."""
     worker_setup()
     row = _base_row(job)
-    c0, m0 = _COMPILE["seconds"], _COMPILE["misses"]
+    m0 = _COMPILE["misses"]
+    _INTERVALS.clear()
     tic = time.perf_counter()
     try:
         scene = load_scene(job.scenario.scene, job.data_dir)
@@ -233,7 +267,7 @@ def run_job(job: Job, simulate: Callable | None = None) -> dict:
     except Exception as e:  # a failed run is a row: the benchmark goes on
         row.update(outcome="error", error=f"{type(e).__name__}: {e}".splitlines()[0][:300])
     wall = time.perf_counter() - tic
-    compile_s = _COMPILE["seconds"] - c0
+    compile_s = min(_compile_wall(tic), wall)
     row.update(
         wall_s=round(wall, 4),
         compile_s=round(compile_s, 4),
@@ -549,7 +583,7 @@ def summarize(rows: list[dict]) -> str:
     ok = [r for r in rows if r.get("outcome") not in (None, "error")]
     errors = [r for r in rows if r.get("outcome") == "error"]
     scene_list = _ordered({r["scene"] for r in rows}, SCENES + ("sidewalk",))
-    planners = _ordered({r["planner"] for r in rows}, ())
+    planners = _ordered({r["planner"] for r in rows}, planners_mod.PLANNER_NAMES)
     planners = [REFERENCE] * (REFERENCE in planners) + [p for p in planners if p != REFERENCE]
     modes = _ordered({r["pedestrians"] for r in rows}, PEDESTRIAN_MODES)
     units = sorted({(int(r["pair"]), int(r["seed"])) for r in rows})

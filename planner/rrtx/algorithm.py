@@ -46,7 +46,8 @@ from planner.obstacles import (
     points_in_collision,
     segments_in_collision,
 )
-from planner.rrtx.humans import apply_humans
+from planner.rrtx.humans import apply_humans, predicted_hit_edges
+from planner.rrtx.predicted import moving_pair_hits
 from planner.rrtx.rebuild import ShortestPathTree, cull_all
 from planner.rrtx.storage import Graph, index_union
 from planner.spaces import Euclidean2D, SpaceTime
@@ -99,6 +100,11 @@ class RRTX:
       rebuild_fraction: a batch of cost changes touching more than this fraction of the live
         edges rebuilds the tree by one Dijkstra from the root (``_rebuild_tree``) instead of
         propagating the changes node by node (0: always, ``inf``: never).
+      predict_humans: ``None`` (method §8: a pedestrian's rectangle blocks all future times
+        until the next observation), or a horizon in seconds (space-time only, the ``rrtx-cv``
+        baseline): each pedestrian walks on at the velocity given to :meth:`set_humans` and
+        blocks an edge only where the robot would meet it at the same time, during that horizon
+        (:mod:`planner.rrtx.predicted`).
 
     Public state besides the settings above: ``robot_state`` (the robot's state ``(D,)``),
     ``v_bot`` (its target node, -1 until the start is in the graph), ``n`` (the number of
@@ -122,6 +128,7 @@ class RRTX:
         wait_step: float = WAIT_STEP,
         start_bias: float = 0.1,
         rebuild_fraction: float = 0.1,
+        predict_humans: float | None = None,
     ):
         self.space = space
         self._dim = space.dim
@@ -149,6 +156,14 @@ class RRTX:
             if not isinstance(ob, Disc | Polygon):
                 raise ValueError(f"obstacles must be Disc or Polygon, got {ob!r}")
         self._humans: list[HumanRect] = []
+        if predict_humans is not None:
+            if not self._st:
+                raise ValueError("predict_humans needs a SpaceTime space; got a planar one")
+            if not (np.isfinite(predict_humans) and predict_humans > 0):
+                raise ValueError(f"predict_humans must be > 0 seconds; got {predict_humans!r}")
+        self.predict_humans = None if predict_humans is None else float(predict_humans)
+        self._human_velocity = np.zeros((0, 2))
+        self._human_t = 0.0  # the state time of the last observation (predicted mode)
 
         q_start = self._check_point("start", start)
         q_goal = self._check_point("goal", goal)
@@ -332,7 +347,14 @@ class RRTX:
         reach = float(np.sqrt(np.max(np.sum((a - x[:2]) ** 2, axis=1))))
         rr = self.robot_radius
         sblock = _static_hits(a, b, _near(self._obstacles, x, reach, rr), rr)
-        hblock = segments_in_collision(a, b, _near(self._humans, x, reach, rr), rr)
+        if self.predict_humans is None:
+            hblock = segments_in_collision(a, b, _near(self._humans, x, reach, rr), rr)
+        else:
+            # each pair is one feasible move, from the later state (larger time to go) on
+            later = U[:, 2] >= x[2]
+            src = np.where(later[:, None], U, x[None])
+            dst = np.where(later[:, None], x[None], U)
+            hblock = self._predicted_hits(src, dst)
         pdi = gated_pdi(self.cost, a, b)
         blocked = (sblock > 0) | hblock
         cost = np.where(blocked, INF, d * (1.0 + pdi))
@@ -587,18 +609,45 @@ class RRTX:
             self.reduce_inconsistency()
         self._update_robot_target()
 
-    def set_humans(self, poses: np.ndarray, time: float | None = None) -> None:
+    def set_humans(
+        self, poses: np.ndarray, time: float | None = None, velocities: np.ndarray | None = None
+    ) -> None:
         """Pedestrians at ``poses (H, 3)`` (world frame, observed at ``time``): their rectangles
-        become the moving obstacles (blocking all future times until the next call, method §8)
-        and the danger cost's inputs. Every edge whose cost changes (near the old or new
+        become the moving obstacles (blocking all future times until the next call, method §8;
+        with ``predict_humans``, walking on at ``velocities (H, 2)`` for that horizon from the
+        robot's current time, zero velocity when not given) and the danger cost's inputs.
+        Every edge whose cost changes (near the old or new
         rectangles, near the new future regions, or with a nonzero PDI before) is re-costed
         in one batch (:func:`planner.rrtx.humans.apply_humans`), and the changes are
         propagated (module docstring)."""
         poses = check_poses(poses)
+        if velocities is None:
+            velocities = np.zeros((poses.shape[0], 2))
+        velocities = np.asarray(velocities, dtype=float).reshape(-1, 2)
+        if velocities.shape != (poses.shape[0], 2) or not np.all(np.isfinite(velocities)):
+            raise ValueError(
+                f"set_humans: velocities must be finite ({poses.shape[0]}, 2); got {velocities!r}"
+            )
         self._humans = [HumanRect(p) for p in poses]
+        self._human_velocity = velocities
+        if self._st:
+            self._human_t = float(self.robot_state[2])
         self.cost.set_humans(poses)
         G = self._graph
-        es, recosted = apply_humans(G, self.cost, self._humans, self.robot_radius)
+        hits = None
+        if self.predict_humans is not None:
+
+            def hits():
+                return predicted_hit_edges(
+                    G,
+                    self._humans,
+                    self.robot_radius,
+                    self._human_velocity,
+                    self.predict_humans,
+                    self._human_t,
+                )
+
+        es, recosted = apply_humans(G, self.cost, self._humans, self.robot_radius, hits)
         if es.size:
             self.last_recosted = recosted
             self._costs_changed(es, G.cost_values(es))
@@ -616,8 +665,33 @@ class RRTX:
             return True
         if not bool(self.space.valid_move(x, y)):
             return False
-        obs = self._obstacles + self._humans
+        if self.predict_humans is None:
+            obs = self._obstacles + self._humans
+        else:
+            obs = self._obstacles
+            if self._predicted_hits(x[None], y[None])[0]:
+                return False
         return not bool(segments_in_collision(x[None, :2], y[None, :2], obs, self.robot_radius)[0])
+
+    def _predicted_hits(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """``(k,)`` bool: the moves from states ``A`` to ``B`` (``(k, 3)`` each) that meet a
+        pedestrian walking on at their velocity (``predict_humans`` mode)."""
+        k, h = A.shape[0], len(self._humans)
+        if h == 0 or k == 0:
+            return np.zeros(k, dtype=bool)
+        which = np.repeat(np.arange(h), k)
+        hit = moving_pair_hits(
+            np.tile(A[:, :2], (h, 1)),
+            np.tile(B[:, :2], (h, 1)),
+            np.tile(self._human_t - A[:, 2], h),
+            np.tile(self._human_t - B[:, 2], h),
+            which,
+            self._humans,
+            self._human_velocity,
+            self.predict_humans,
+            self.robot_radius,
+        )
+        return hit.reshape(h, k).any(axis=0)
 
     def _update_robot_target(self, search_without_target: bool = False) -> None:
         """A new target when the robot's node is cut off (lmc inf) or its edge is blocked:
@@ -640,7 +714,8 @@ class RRTX:
         span = float(np.linalg.norm(hi - lo))
         if self._st:
             span += self.space.c_t * self.space.t_max
-        obs = self._obstacles + self._humans
+        predicted = self.predict_humans is not None
+        obs = self._obstacles + ([] if predicted else self._humans)
         while True:
             near = G.node_index.query_ball(self.space.embed(x), rr)
             near = near[np.isfinite(G.lmc[near])]
@@ -649,6 +724,8 @@ class RRTX:
                 U = G.states[near]
                 a = np.repeat(x[None, :2], near.size, axis=0)
                 free = ~segments_in_collision(a, U[:, :2], obs, self.robot_radius)
+                if predicted:
+                    free &= ~self._predicted_hits(np.repeat(x[None], near.size, axis=0), U)
                 near, U, a = near[free], U[free], a[free]
             if near.size:
                 d = self.space.distance(x, U)
@@ -741,9 +818,12 @@ class RRTX:
                 x = self.space.steer(x, G.states[j], self.delta)
             if not bool(self.space.in_bounds(x)):
                 continue
-            obs = _near(self._obstacles, x, 0.0, rr) + _near(self._humans, x, 0.0, rr)
+            humans = [] if self.predict_humans is not None else _near(self._humans, x, 0.0, rr)
+            obs = _near(self._obstacles, x, 0.0, rr) + humans
             if obs and points_in_collision(x[None, :2], obs, rr)[0]:
                 continue
+            if self.predict_humans is not None and self._predicted_hits(x[None], x[None])[0]:
+                continue  # a sample inside a pedestrian at its time
             v = self.extend(x, r)
             if v < 0:
                 continue

@@ -11,13 +11,16 @@ changes.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from planner.costs import CostModel
 from planner.obstacles import HumanRect, human_pair_hits
+from planner.rrtx.predicted import moving_pair_hits, swept_circle
 from planner.rrtx.storage import Graph, index_union
 
-__all__ = ["human_hit_edges", "apply_humans"]
+__all__ = ["human_hit_edges", "predicted_hit_edges", "apply_humans"]
 
 
 def human_hit_edges(graph: Graph, humans: list[HumanRect], robot_radius: float) -> np.ndarray:
@@ -36,15 +39,56 @@ def human_hit_edges(graph: Graph, humans: list[HumanRect], robot_radius: float) 
     return np.unique(es[human_pair_hits(a, b, which, humans, robot_radius)])
 
 
+def predicted_hit_edges(
+    graph: Graph,
+    humans: list[HumanRect],
+    robot_radius: float,
+    velocity: np.ndarray,
+    horizon: float,
+    t_obs: float,
+) -> np.ndarray:
+    """Sorted live space-time edges that meet a pedestrian walking on at ``velocity (H, 2)``
+    for ``horizon`` seconds from their observation at state time ``t_obs`` (the countdown of
+    method §8: ``tau = t_obs - t`` seconds after it), by
+    :func:`planner.rrtx.predicted.moving_pair_hits`.
+    An edge's robot moves from its tail at the tail's time to its head at the head's."""
+    if not humans or graph.m == 0:
+        return np.zeros(0, dtype=np.int64)
+    circles = [swept_circle(h, v, horizon) for h, v in zip(humans, velocity)]
+    inb = graph.edges_in_boxes([(c, r + robot_radius) for c, r in circles])
+    rows = [np.flatnonzero(row) for row in inb]
+    es = np.concatenate(rows)
+    which = np.repeat(np.arange(len(rows)), [r.size for r in rows])
+    A = graph.states[graph.tail[es]]
+    B = graph.states[graph.head[es]]
+    hit = moving_pair_hits(
+        A[:, :2],
+        B[:, :2],
+        t_obs - A[:, 2],
+        t_obs - B[:, 2],
+        which,
+        humans,
+        velocity,
+        horizon,
+        robot_radius,
+    )
+    return np.unique(es[hit])
+
+
 def apply_humans(
-    graph: Graph, cost: CostModel, humans: list[HumanRect], robot_radius: float
+    graph: Graph,
+    cost: CostModel,
+    humans: list[HumanRect],
+    robot_radius: float,
+    hit_edges: Callable[[], np.ndarray] | None = None,
 ) -> tuple[np.ndarray, int]:
     """Store the blocking flags and PDIs the pedestrians ``humans`` give the graph's edges
     (``cost`` has their poses already). Returns the edges whose cost may have changed (sorted;
     their stored costs are still the old ones) and the number of edges whose PDI was computed.
 
     The waiting edges at the goal are always among the returned edges (a pedestrian standing
-    on the goal blocks them)."""
+    on the goal blocks them). ``hit_edges`` replaces the static blocking test
+    (:func:`human_hit_edges`) by another (the constant-velocity one of ``rrtx-cv``)."""
     m = graph.m
     # Danger: only edges near a future region (now; the engine gates exactly) or with a
     # nonzero PDI (before). One engine call; it gates by the exact regions, the circles
@@ -56,7 +100,7 @@ def apply_humans(
         pending = cost.pdi_start(*graph.segments(pd_new))
     # Blocking: only edges near a pedestrian (now) or blocked by one (before) can change.
     hb_old = graph.human_edges[graph.alive[graph.human_edges]]
-    hb_new = human_hit_edges(graph, humans, robot_radius)
+    hb_new = human_hit_edges(graph, humans, robot_radius) if hit_edges is None else hit_edges()
     wait = np.flatnonzero(graph.waiting[:m])
     es = index_union([hb_old, hb_new, pd_old, pd_new, wait], m)
     if es.size:

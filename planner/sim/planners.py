@@ -21,9 +21,18 @@ from collections.abc import Callable
 
 from planner.baselines import ORCANavigator, SocialForceNavigator
 from planner.sim import simulation
+from planner.sim.pedestrians import ReplayPedestrians
 from planner.sim.scenes import Scene
 
-__all__ = ["PlannerSpec", "PLANNERS", "PLANNER_NAMES", "make", "benchmark_name", "CV_HORIZON"]
+__all__ = [
+    "PlannerSpec",
+    "PLANNERS",
+    "PLANNER_NAMES",
+    "make",
+    "simulate",
+    "benchmark_name",
+    "CV_HORIZON",
+]
 
 #: The constant-velocity prediction horizon of ``rrtx-cv`` (s).
 CV_HORIZON = 3.0
@@ -111,8 +120,29 @@ def benchmark_name(planner: str, cost: str = "danger", model: str = "sm") -> str
     return planner
 
 
-def make(name: str, scene: Scene, config, max_humans: int = 16):
-    """The navigator ``name`` of :data:`PLANNERS` for ``scene`` and ``config`` (resolved)."""
+def make(name: str, scene: Scene, config, max_humans: int | None = None):
+    """The navigator ``name`` of :data:`PLANNERS` for ``scene`` and ``config`` (resolved);
+    ``max_humans`` defaults to the most people present at once in the run's window."""
     if name not in PLANNERS:
         raise ValueError(f"planner must be one of {', '.join(PLANNERS)}; got {name!r}")
+    if max_humans is None:
+        crowd = ReplayPedestrians(scene.crowd)
+        max_humans = crowd.max_present(config.t0, config.t0 + config.time_limit)
     return PLANNERS[name].build(scene, config, max_humans)
+
+
+def simulate(scene: Scene, config, **kwargs):
+    """:func:`planner.sim.simulation.simulate` with the navigator ``config.planner`` of
+    :data:`PLANNERS` (``rrtx``: the one ``config.cost`` and ``config.model`` name)."""
+    cfg = config.resolve(scene)
+    name = benchmark_name(cfg.planner, cfg.cost, cfg.model)
+    cfg = dataclasses.replace(cfg, planner=name)
+    if name.startswith("rrtx-") and name != "rrtx-cv":
+        kind = name.removeprefix("rrtx-")
+        cfg = dataclasses.replace(
+            cfg,
+            cost="length" if kind == "length" else "danger",
+            model="sm" if kind == "length" else kind,
+        )
+        return simulation.simulate(scene, cfg, **kwargs)
+    return simulation.simulate(scene, cfg, planner=make(name, scene, cfg), **kwargs)

@@ -29,14 +29,16 @@ from pathlib import Path
 
 import numpy as np
 
-from hrdanger.datasets import data_folders, load_biwi, resample_track, scene_dir
+from hrdanger.datasets import data_folders, load_biwi, load_recording, resample_track, scene_dir
 from planner.constants import ROBOT_RADIUS, TICK
 from planner.obstacles import Disc, Polygon
 from planner.sim import scenarios
 
 #: BIWI videos run at 25 fps; frame numbers count video frames.
 BIWI_FPS = 25.0
-SCENE_NAMES = ("sidewalk", "biwi-hotel")
+#: The scenes of the command line's ``--scene``: the embedded sidewalk and the recorded ones.
+RECORDED_SCENES = ("biwi-hotel", "biwi-eth", "ucy-zara01", "ucy-zara02", "ucy-students03")
+SCENE_NAMES = ("sidewalk",) + RECORDED_SCENES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -408,11 +410,15 @@ def biwi_hotel(data_dir: str | os.PathLike | None = None) -> Scene:
 
 
 def load_scene(scene: str, data_dir: str | os.PathLike | None = None, seed: int = 0) -> Scene:
-    """A scene by name (``sidewalk`` or ``biwi-hotel``); ``ValueError`` on an unknown name."""
+    """A scene by name (:data:`SCENE_NAMES`); ``ValueError`` on an unknown name or a data
+    folder without the scene's files (naming the missing file)."""
     if scene == "sidewalk":
         return sidewalk(seed=seed)
-    if scene == "biwi-hotel":
-        return biwi_hotel(data_dir)
+    if scene in RECORDED_SCENES:
+        try:
+            return recorded_scene(scene, data_dir)
+        except FileNotFoundError as e:
+            raise ValueError(f"data_dir holds no {scene}: {e}") from None
     raise ValueError(f"scene must be one of {', '.join(SCENE_NAMES)}; got {scene!r}")
 
 

@@ -36,7 +36,12 @@ from planner.constants import GOAL_TOLERANCE, ROBOT_RADIUS, SENSOR_RADIUS, T_MAX
 from planner.costs import DangerCost
 from planner.navigator import Navigator, NavigatorProtocol
 from planner.sim import metrics as metrics_mod
-from planner.sim.pedestrians import Pedestrians, ReplayPedestrians
+from planner.sim.pedestrians import (
+    PEDESTRIAN_MODES,
+    Pedestrians,
+    ReplayPedestrians,
+    make_pedestrians,
+)
 from planner.sim.scenes import Scene
 
 COSTS = ("danger", "length")
@@ -56,6 +61,9 @@ class RunConfig:
       samples_per_tick: samples drawn each tick while the robot moves.
       t_max: the space-time countdown of method §8 (longer than any time limit).
       epsilon: RRTX epsilon-consistency.
+      pedestrians: ``"replay"`` or ``"reactive"`` (:mod:`planner.sim.pedestrians`, method §14).
+      planner: the name of the navigator driven (``planner.sim.planners``); ``"rrtx"`` is the
+        one :func:`make_navigator` builds from ``cost`` and ``model``.
     """
 
     start: tuple[float, float] | None = None
@@ -74,6 +82,8 @@ class RunConfig:
     goal_tolerance: float = GOAL_TOLERANCE
     t_max: float = T_MAX
     epsilon: float = 0.05
+    pedestrians: str = "replay"
+    planner: str = "rrtx"
 
     def resolve(self, scene: Scene) -> RunConfig:
         """This config with the scene's defaults filled in, checked; ``ValueError`` names the
@@ -82,6 +92,11 @@ class RunConfig:
             raise ValueError(f"cost must be one of {', '.join(COSTS)}; got {self.cost!r}")
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {', '.join(MODELS)}; got {self.model!r}")
+        if self.pedestrians not in PEDESTRIAN_MODES:
+            raise ValueError(
+                f"pedestrians must be one of {', '.join(PEDESTRIAN_MODES)}; "
+                f"got {self.pedestrians!r}"
+            )
         start = scene.check_free(
             scene.start if self.start is None else self.start, "start", self.robot_radius
         )
@@ -182,6 +197,8 @@ class RunResult:
             time_no_path=self.time_no_path,
             grow_s=self.grow_s,
             scene=self.scene,
+            planner=self.config.planner,
+            pedestrians=self.config.pedestrians,
             cost=self.config.cost,
             model=self.config.model,
             seed=self.config.seed,
@@ -225,10 +242,17 @@ def load_danger_model(model: str):
     return models[model]
 
 
-def make_navigator(scene: Scene, config: RunConfig, model=None, max_humans: int = 16) -> Navigator:
+def make_navigator(
+    scene: Scene,
+    config: RunConfig,
+    model=None,
+    max_humans: int = 16,
+    predict_humans: float | None = None,
+) -> Navigator:
     """The RRTX navigator of method §8 for ``config`` (resolved), with the run's cost, its graph
     grown from the start (at run time 0) and the danger kernels compiled for up to
-    ``max_humans`` sensed people."""
+    ``max_humans`` sensed people; ``predict_humans`` as :class:`~planner.rrtx.RRTX`'s (the
+    ``rrtx-cv`` baseline)."""
     x0, x1, y0, y1 = scene.bounds
     cost = None if config.cost == "length" else DangerCost(model)
     return Navigator(
@@ -248,6 +272,7 @@ def make_navigator(scene: Scene, config: RunConfig, model=None, max_humans: int 
         robot_radius=config.robot_radius,
         goal_tolerance=config.goal_tolerance,
         epsilon=config.epsilon,
+        predict_humans=predict_humans,
     )
 
 
@@ -357,7 +382,7 @@ def simulate(
     if model is None and cfg.cost == "danger":
         model = load_danger_model(cfg.model)
     if pedestrians is None:
-        pedestrians = ReplayPedestrians(scene.crowd)
+        pedestrians = make_pedestrians(cfg.pedestrians, scene)
     tic = time.perf_counter()
     if planner is None:
         # every human bucket the run can need: at most everyone present at once
@@ -425,8 +450,10 @@ def simulate(
         if plan.shape[0] == 0:
             time_no_path += cfg.dt  # no path: the robot waits (method §11)
         command = np.asarray(command, dtype=float)
-        robot = robot + cfg.dt * command
+        # people and robot move together from the tick's state: the reactive people react to
+        # the robot where it is now and to its command
         pedestrians.step(cfg.dt, robot, command)
+        robot = robot + cfg.dt * command
 
     t_arr = np.asarray(times)
     xy = np.asarray(positions)

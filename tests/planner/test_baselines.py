@@ -96,6 +96,27 @@ def test_keeps_off_static_obstacles(cls):
     assert not gap_wall.any() and gap_pole.min() >= 0.2 - 1e-6
 
 
+def test_orca_reaches_a_goal_beside_a_wall():
+    # the goal lies 0.5 m from a long wall, the robot drives straight at it: reached within
+    # 4 s (3.5 m at 2 m/s takes 1.75 s). With RVO2's 5 s obstacle horizon ORCA would hold its
+    # speed under d / 5 s and stop 1.4 m short.
+    wall = Polygon([(-5.0, 1.0), (5.0, 1.0), (5.0, 1.5), (-5.0, 1.5)])
+    nav = ORCANavigator(BOUNDS, [wall], (0.0, 0.5))
+    drive(nav, (0.0, -3.0), ticks=40)
+    assert nav.reached
+
+
+def test_social_force_stops_where_the_wall_balances_the_drive():
+    # hand-worked: at rest the drive v0 / tau = 4 m/s^2 meets the wall's U0/R exp(-(d - r)/R)
+    # at d = r + R ln(U0 / (R v0 / tau)) = 0.2 + 0.2 ln(12.5) = 0.705 m from the wall; a goal
+    # closer than that by more than the 0.2 m tolerance is never reached
+    wall = Polygon([(-5.0, 1.0), (5.0, 1.0), (5.0, 1.5), (-5.0, 1.5)])
+    nav = SocialForceNavigator(BOUNDS, [wall], (0.0, 0.8))  # the robot touching the wall
+    path, _, _ = drive(nav, (0.0, -3.0), ticks=150)
+    assert not nav.reached
+    assert 1.0 - path[-1, 1] == pytest.approx(0.2 + 0.2 * np.log(12.5), abs=0.01)
+
+
 def test_bad_input():
     nav = SocialForceNavigator(BOUNDS, [], (4.0, 0.0))
     with pytest.raises(ValueError, match="humans_xytheta must be a finite"):
