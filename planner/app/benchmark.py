@@ -43,8 +43,8 @@ from planner.app import benchmark_figures
 from planner.app.experiment import mean_ci, paired
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import planners as planners_mod
-from planner.sim import scenes, simulation
 from planner.sim import scenarios as scen
+from planner.sim import scenes, simulation
 from planner.sim.pedestrians import PEDESTRIAN_MODES
 
 __all__ = [
