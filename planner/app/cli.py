@@ -31,7 +31,7 @@ from hrdanger.datasets import fit as fit_command
 from planner.app import bench as planner_bench
 from planner.app import benchmark, engine_bench, experiment
 from planner.app.jax_cache import setup_jax_cache
-from planner.sim import scenes, simulation, viewer
+from planner.sim import planners, scenes, simulation, viewer
 from planner.sim.pedestrians import PEDESTRIAN_MODES
 from planner.sim.planners import PLANNER_NAMES
 
@@ -63,6 +63,8 @@ OPTIONS = {
         "n_init": "--nodes",
         "sensor_radius": "--sensor-radius",
         "mode": "--rerun",
+        "planner": "--planner",
+        "pedestrians": "--pedestrians",
     },
     "benchmark": {
         "scenes": "--scenes",
@@ -193,8 +195,18 @@ def _add_simulate(sub) -> None:
         help="start time in the sequence (s since its first annotated frame)",
     )
     p.add_argument("--time-limit", type=_positive, default=None, metavar="SECONDS")
-    p.add_argument("--cost", default="danger", help="danger (default) or length")
-    p.add_argument("--model", default="sm", help="sm (default), gmr or gmm")
+    p.add_argument(
+        "--planner",
+        default="rrtx",
+        help="rrtx (default; with --cost and --model), rrtx-cv, social-force or orca",
+    )
+    p.add_argument("--cost", default="danger", help="danger (default) or length (rrtx)")
+    p.add_argument("--model", default="sm", help="sm (default), gmr or gmm (rrtx)")
+    p.add_argument(
+        "--pedestrians",
+        default="replay",
+        help="replay (default: the recording) or reactive (social force, method §14)",
+    )
     p.add_argument("--seed", type=_count, default=0, help="planner and scene seed")
     p.add_argument("--nodes", type=_count, default=None, help="RRTX nodes grown before the start")
     p.add_argument(
@@ -220,7 +232,12 @@ def cmd_simulate(args) -> int:
             f"--scene must be one of {', '.join(scenes.SCENE_NAMES)}; got {args.scene!r}"
         )
     if args.scene == "sidewalk" and args.data_dir is not None:
-        raise CommandError("--data-dir is only for --scene biwi-hotel")
+        raise CommandError("--data-dir is only for the recorded scenes, not --scene sidewalk")
+    planner_name = planners.benchmark_name(args.planner, args.cost, args.model)
+    if args.pedestrians not in PEDESTRIAN_MODES:
+        raise CommandError(
+            f"--pedestrians must be one of {', '.join(PEDESTRIAN_MODES)}; got {args.pedestrians!r}"
+        )
     setup_jax_cache()
     scene = scenes.load_scene(args.scene, data_dir=args.data_dir, seed=args.seed)
     kw = {} if args.nodes is None else {"n_init": args.nodes}
@@ -234,15 +251,17 @@ def cmd_simulate(args) -> int:
         cost=args.cost,
         model=args.model,
         seed=args.seed,
+        pedestrians=args.pedestrians,
+        planner=args.planner,
         **kw,
     ).resolve(scene)
     out = Path(args.out)
     observer = None
     if args.rerun != "off":
         observer = viewer.RerunViewer(args.rerun, out / "recording.rrd")
-    progress = Progress(f"simulate {scene.name} ({config.cost})", enabled=not args.quiet)
+    progress = Progress(f"simulate {scene.name} ({planner_name})", enabled=not args.quiet)
     tic = time.perf_counter()
-    result = simulation.simulate(
+    result = planners.simulate(
         scene, config, observer=observer, progress=lambda t, total: progress(t, total)
     )
     progress.close()

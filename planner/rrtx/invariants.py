@@ -19,6 +19,16 @@ __all__ = ["check_invariants"]
 INF = math.inf
 
 
+def _blocked(P: RRTX, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """The moves from states ``A`` to ``B`` (``(k, D)``) that touch an obstacle or a pedestrian
+    now: the pedestrians' rectangles for all times (method §8), or walking on at their
+    velocities in the planner's ``predict_humans`` mode."""
+    if P.predict_humans is None:
+        return segments_in_collision(A[:, :2], B[:, :2], P._obstacles + P._humans, P.robot_radius)
+    static = segments_in_collision(A[:, :2], B[:, :2], P._obstacles, P.robot_radius)
+    return static | P._predicted_hits(A, B)
+
+
 def check_invariants(planner: RRTX, *, drained: bool = False, rtol: float = 1e-9) -> None:
     """Raise ``AssertionError`` naming the first broken invariant.
 
@@ -68,14 +78,13 @@ def check_invariants(planner: RRTX, *, drained: bool = False, rtol: float = 1e-9
         depth_ok[path] = True
 
     # 2 and 11. parent edges finite, feasible, collision-free now
-    obs = P._obstacles + P._humans
     kids = np.flatnonzero(par >= 0)
     if kids.size:
         pe = G.parent_edge[kids]
         assert np.all(np.isfinite(G.cost[pe])), "a parent edge has infinite cost"
         w = G.waiting[pe]
         assert np.all(sp.valid_move(X[kids[~w]], X[par[kids[~w]]])), "infeasible parent edge"
-        hit = segments_in_collision(X[kids, :2], X[par[kids], :2], obs, P.robot_radius)
+        hit = _blocked(P, X[kids], X[par[kids]])
         assert not np.any(hit), f"tree edges of {kids[hit][:5]} touch an obstacle"
 
     # 3, 5. g >= lmc; consistency outside Q
@@ -112,7 +121,7 @@ def check_invariants(planner: RRTX, *, drained: bool = False, rtol: float = 1e-9
     assert np.all(w | sp.valid_move(X[t], X[h])), "an edge is not a feasible move"
     lo, hi = np.minimum(t, h), np.maximum(t, h)
     a, b = X[lo, :2], X[hi, :2]
-    blocked = segments_in_collision(a, b, obs, P.robot_radius)
+    blocked = _blocked(P, X[t], X[h])
     pdi = np.zeros(live.size)
     nw = ~w
     if np.any(nw):
@@ -156,5 +165,5 @@ def check_invariants(planner: RRTX, *, drained: bool = False, rtol: float = 1e-9
     # 11. the robot's path is free
     path = P.path()
     if path.shape[0] >= 2:
-        hit = segments_in_collision(path[:-1, :2], path[1:, :2], obs, P.robot_radius)
+        hit = _blocked(P, path[:-1], path[1:])
         assert not np.any(hit), "the robot's path touches an obstacle"

@@ -113,10 +113,9 @@ def benchmark_name(planner: str, cost: str = "danger", model: str = "sm") -> str
             raise ValueError(f"model must be one of {', '.join(simulation.MODELS)}; got {model!r}")
         return "rrtx-length" if cost == "length" else f"rrtx-{model}"
     if planner not in PLANNERS:
-        names = ("rrtx",) + tuple(n for n in PLANNERS if not n.startswith("rrtx-")) + ("rrtx-cv",)
-        raise ValueError(
-            f"planner must be one of {', '.join(dict.fromkeys(names))}; got {planner!r}"
-        )
+        names = ("rrtx",) + tuple(n for n in PLANNERS if n.startswith("rrtx-cv"))
+        names += tuple(n for n in PLANNERS if not n.startswith("rrtx"))
+        raise ValueError(f"planner must be one of {', '.join(names)}; got {planner!r}")
     return planner
 
 

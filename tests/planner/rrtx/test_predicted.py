@@ -70,3 +70,56 @@ def test_swept_circle_holds_the_moving_rectangle():
         for tau in np.linspace(0, 3, 7):
             corners = h.vertices + v * tau
             assert np.all(np.linalg.norm(corners - c, axis=1) <= r + 1e-9)
+
+
+def test_rrtx_in_predicted_mode_keeps_its_invariants():
+    from planner.rrtx import RRTX
+    from planner.rrtx.invariants import check_invariants
+    from planner.spaces import SpaceTime
+
+    space = SpaceTime(((-5.0, 5.0), (-5.0, 5.0)), t_max=8.0)
+    p = RRTX(space, start=(-4.0, 0.0), goal=(4.0, 0.0), seed=3, epsilon=0.0, predict_humans=3.0)
+    p.grow(400)
+    walkers = np.array([[-2.5, -2.0, np.pi / 2], [-1.0, 2.5, -np.pi / 2]])
+    vel = np.array([[0.0, 1.2], [0.0, -1.0]])
+    for k in range(6):
+        p.set_humans(walkers + np.c_[vel * 0.1 * k, np.zeros(2)], time=0.1 * k, velocities=vel)
+        p.reduce(drain=True)
+        check_invariants(p, drained=True)
+        snap = p.snapshot()
+        states, edges = snap["states"], snap["edges"]
+        a, b = states[edges[:, 0]], states[edges[:, 1]]
+        # brute force: every live edge against every walker, straight from the definition
+        humans = [HumanRect(w + np.r_[v * 0.1 * k, 0.0]) for w, v in zip(walkers, vel)]
+        t_obs = p.robot_state[2]
+        hit = np.zeros(len(edges), bool)
+        for j in range(2):
+            hit |= moving_pair_hits(
+                a[:, :2],
+                b[:, :2],
+                t_obs - a[:, 2],
+                t_obs - b[:, 2],
+                np.full(len(edges), j),
+                humans,
+                vel,
+                3.0,
+                p.robot_radius,
+            )
+        assert np.array_equal(np.isinf(snap["edge_cost"]), hit)
+        assert hit.any() and not hit.all()
+        p.move_robot(0.1)
+
+
+def test_predicted_mode_needs_space_time_and_a_horizon():
+    import pytest
+
+    from planner.rrtx import RRTX
+    from planner.spaces import Euclidean2D, SpaceTime
+
+    with pytest.raises(ValueError, match="predict_humans needs a SpaceTime"):
+        RRTX(Euclidean2D(((0, 1), (0, 1))), start=(0.1, 0.1), goal=(0.9, 0.9), predict_humans=3.0)
+    with pytest.raises(ValueError, match="predict_humans must be > 0"):
+        RRTX(SpaceTime(((0, 1), (0, 1))), start=(0.1, 0.1), goal=(0.9, 0.9), predict_humans=0.0)
+    p = RRTX(SpaceTime(((0, 1), (0, 1))), start=(0.1, 0.1), goal=(0.9, 0.9), predict_humans=3.0)
+    with pytest.raises(ValueError, match="velocities must be finite"):
+        p.set_humans(np.zeros((1, 3)), velocities=np.zeros((2, 2)))
