@@ -45,7 +45,7 @@ from planner.app.jax_cache import setup_jax_cache
 from planner.sim import planners as planners_mod
 from planner.sim import scenarios as scen
 from planner.sim import scenes, simulation
-from planner.sim.pedestrians import PEDESTRIAN_MODES
+from planner.sim.pedestrians import PEDESTRIAN_MODES, reactive_ade
 
 __all__ = [
     "SCENES",
@@ -707,6 +707,34 @@ def write_summary(out_dir: Path) -> Path:
     path = out_dir / "summary.md"
     path.write_text(summarize(read_results(out_dir / "results.csv")))
     return path
+
+
+def ade_table(scene_names: Sequence[str], data_dir: str | None, window: float | None = None) -> str:
+    """A Markdown table of how far reactive people with no robot stray from their recordings,
+    per scene (:func:`planner.sim.pedestrians.reactive_ade` over the whole recording, or its
+    first ``window`` seconds)."""
+    lines = [
+        "# Reactive pedestrians without a robot: distance to their recordings",
+        "",
+        "The social force people of `--pedestrians reactive` (method §14) with no robot, over "
+        + ("the whole recording" if window is None else f"the first {window:g} s")
+        + " of each scene, compared with their recorded positions at every 0.1 s tick: ADE "
+        "(mean over person-ticks), its 95th percentile, and FDE (the displacement at each "
+        "track's last tick). Written by `hrnav benchmark --pedestrian-ade FILE`.",
+        "",
+        "| scene | people | ticks | ADE (m) | p95 (m) | FDE (m) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in scene_names:
+        scene = load_scene(name, data_dir)
+        t0 = scene.crowd.t_first
+        t1 = None if window is None else t0 + window
+        r = reactive_ade(scene, t0, t1)
+        lines.append(
+            f"| {name} | {r['people']} | {r['ticks']} | {r['ade']:.3f} | {r['p95']:.3f} | "
+            f"{r['fde']:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def main_log(message: str) -> None:

@@ -395,6 +395,16 @@ def _add_benchmark(sub) -> None:
     p.add_argument("--retry-errors", action="store_true", help="rerun the runs that failed")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--pedestrian-ade",
+        default=None,
+        metavar="FILE",
+        help="only measure the reactive people without a robot against their recordings, per "
+        "scene, into FILE (Markdown); no runs",
+    )
+    p.add_argument(
+        "--ade-window", type=_positive, default=None, metavar="SECONDS", help=argparse.SUPPRESS
+    )
     p.set_defaults(func=cmd_benchmark)
 
 
@@ -406,6 +416,15 @@ def cmd_benchmark(args) -> int:
     if args.workers == 0:
         raise CommandError("--workers must be >= 1; got 0")
     setup_jax_cache()
+    if args.pedestrian_ade:
+        names = benchmark.check_names(
+            "scenes", _names(args.scenes), benchmark.SCENES + ("sidewalk",)
+        )
+        text = benchmark.ade_table(names, args.data_dir, args.ade_window)
+        Path(args.pedestrian_ade).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.pedestrian_ade).write_text(text)
+        print(text, end="")
+        return 0
     benchmark.run_benchmark(
         _names(args.scenes),
         _names(args.pedestrians),

@@ -468,8 +468,6 @@ WALL_THICKNESS = 0.1
 #: of the two scenes' tracks overlap best (Jaccard 0.77) at this shift; the two share one camera
 #: (the same H.txt and static.txt), so zara01's image outline is placed in zara02's frame by it.
 ZARA02_SHIFT = (0.0, -15.75)
-#: zara01's parked car at the street's edge: the closed part of its map.xml (world, m).
-ZARA01_CAR = ((-7.0, 11.5), (-5.0, 11.5), (-5.0, 7.0), (-7.0, 6.5))
 
 
 def _crowd_of(tracks) -> Crowd:
@@ -528,8 +526,18 @@ def _scene_obstacles(name: str, rec) -> tuple[tuple[np.ndarray, ...], np.ndarray
         walls = tuple(wall_polygon(a, b, centre) for a, b in np.asarray(rec.lines, float))
         return walls, circles
     if name == "ucy-zara01":
+        # the shop front (static.txt through H) and the map.xml chains inside the recording's
+        # box (the parked car; the other chain lies outside it, in zara02's frame)
         shop = rec.image_to_world(static_outline(rec.path))
-        return (shop, np.asarray(ZARA01_CAR, float)), circles
+        (x0, x1), (y0, y1) = rec.bounds
+        chains = [np.asarray(c, float) for c in list(rec.polylines) + list(rec.polygons)]
+        inside = [
+            c for c in chains
+            if len(c) >= 3
+            and np.all((c[:, 0] >= x0 - 1) & (c[:, 0] <= x1 + 1))
+            and np.all((c[:, 1] >= y0 - 1) & (c[:, 1] <= y1 + 1))
+        ]  # fmt: skip
+        return (shop, *inside), circles
     if name == "ucy-zara02":
         shop = rec.image_to_world(static_outline(rec.path)) + np.asarray(ZARA02_SHIFT)
         return (shop,), circles

@@ -30,6 +30,7 @@ def run_cli(capsys, *argv):
         ["simulate", "--help"],
         ["experiment", "--help"],
         ["bench", "--help"],
+        ["benchmark", "--help"],
     ],
 )
 def test_help(capsys, argv):
