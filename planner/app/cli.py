@@ -183,7 +183,11 @@ def _add_simulate(sub) -> None:
         description="Simulate a robot crossing a sidewalk among replayed pedestrians (method §10). "
         "With no arguments: the embedded synthetic sidewalk, danger-aware SM cost.",
     )
-    p.add_argument("--scene", default="sidewalk", help="sidewalk (default) or biwi-hotel")
+    p.add_argument(
+        "--scene",
+        default="sidewalk",
+        help=f"sidewalk (default, embedded) or a recorded one: {', '.join(scenes.SCENE_NAMES[1:])}",
+    )
     p.add_argument("--data-dir", default=None, help=DATA_DIR_HELP)
     p.add_argument("--start", type=_point, default=None, metavar="X,Y", help="robot start (m)")
     p.add_argument("--goal", type=_point, default=None, metavar="X,Y", help="robot goal (m)")

@@ -12,7 +12,10 @@ Everything runs in float64.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import tempfile
 
 import jax
 import jax.numpy as jnp
@@ -21,12 +24,34 @@ import pytest
 
 from planner import socialforce as sf
 
-pysocialforce = pytest.importorskip("pysocialforce")
-from pysocialforce import forces as psf_forces  # noqa: E402
-from pysocialforce.utils import config as psf_config  # noqa: E402
 
-# PySocialForce configures the root logger at DEBUG on import; keep the test output readable.
-logging.getLogger().setLevel(logging.WARNING)
+@contextlib.contextmanager
+def _quiet_import():
+    """Undo what importing PySocialForce does to the process.
+
+    Its ``utils.logging`` sets the root logger to DEBUG and hangs a stream handler and a
+    ``FileHandler("file.log")`` (opened in the working directory) on it, so every later warning
+    of the test process (Dask's included) would land in a ``file.log`` beside the sources. The
+    import runs in a temporary folder and the root logger gets its handlers and level back.
+    """
+    root = logging.getLogger()
+    handlers, level, cwd = list(root.handlers), root.level, os.getcwd()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.chdir(tmp)
+        try:
+            yield
+        finally:
+            os.chdir(cwd)
+            for h in [h for h in root.handlers if h not in handlers]:
+                root.removeHandler(h)
+                h.close()
+            root.setLevel(level)
+
+
+with _quiet_import():
+    pysocialforce = pytest.importorskip("pysocialforce")
+    from pysocialforce import forces as psf_forces
+    from pysocialforce.utils import config as psf_config
 
 P = sf.MOUSSAID_2009
 
