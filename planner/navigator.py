@@ -294,7 +294,7 @@ class Navigator:
         t = check_time(t, self._t)
         xy = check_xy("robot_xy", robot_xy)
         humans = check_humans(humans_xytheta)
-        check_velocities(humans_velocity, humans.shape[0])
+        velocity = check_velocities(humans_velocity, humans.shape[0])
         sensed = None if obstacles is None else self._check_obstacles(obstacles)
         if self.planner is None:
             self._start(xy, t)
@@ -303,7 +303,7 @@ class Navigator:
         p.recede()  # the window moves on with the robot: the past is retired
         if sensed is not None:
             self._sense_obstacles(sensed)
-        p.set_humans(humans, time=t - self._epoch)
+        p.set_humans(humans, time=t - self._epoch, velocities=velocity)
         if self._steps > 0:
             p.grow(self.samples_per_tick)
             self._refill()

@@ -30,6 +30,7 @@ def run_cli(capsys, *argv):
         ["simulate", "--help"],
         ["experiment", "--help"],
         ["bench", "--help"],
+        ["benchmark", "--help"],
     ],
 )
 def test_help(capsys, argv):
@@ -53,10 +54,12 @@ def test_help(capsys, argv):
         (["simulate", "--scene", "mall"], "--scene must be one of sidewalk, biwi-hotel"),
         (["simulate", "--t0", "1e6"], "--t0 must be a time in"),
         (["simulate", "--time-limit", "1000"], "--time-limit 1000 s is longer than the"),
-        (["simulate", "--data-dir", "x"], "--data-dir is only for --scene biwi-hotel"),
+        (["simulate", "--data-dir", "x"], "--data-dir is only for the recorded scenes"),
         (["simulate", "--latency", "soon"], "--latency: expected measured or a number"),
         (["simulate", "--latency", "-0.1"], "--latency: expected measured or a number"),
         (["simulate", "--goal", "1,1", "--goal", "30,0"], "--goal (30, 0) is outside the map"),
+        (["simulate", "--planner", "astar"], "--planner must be one of rrtx, rrtx-cv"),
+        (["simulate", "--pedestrians", "ghosts"], "--pedestrians must be one of replay, reactive"),
         (["experiment", "--costs", "length,fast"], "--costs must be a subset"),
         (["frobnicate"], "invalid choice"),
     ],
