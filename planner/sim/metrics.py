@@ -368,13 +368,15 @@ def _none_if_nan(x: float) -> float | None:
 
 
 def per_minute(t: np.ndarray, values: np.ndarray, reduce) -> list[float | None]:
-    """``reduce`` of ``values`` over each simulated minute ``[60 m, 60 (m + 1))`` of ``t``
-    (NaN values left out; ``None`` for a minute without values), one entry per minute begun."""
+    """``reduce`` of ``values`` over each simulated minute ``(60 m, 60 (m + 1)]`` of ``t``
+    from its start (the first minute also holds ``t[0]``; NaN values left out; ``None`` for a
+    minute without values), one entry per minute begun: a 600 s run has ten minutes of 600
+    ticks each (the first 601), not an eleventh holding its last tick alone."""
     t = np.asarray(t, dtype=float)
     values = np.asarray(values, dtype=float)
     if t.size == 0:
         return []
-    minute = np.floor((t - t[0]) / 60.0 + 1e-9).astype(int)
+    minute = np.maximum(np.ceil((t - t[0]) / 60.0 - 1e-9) - 1, 0).astype(int)
     out: list[float | None] = []
     for m in range(int(minute.max()) + 1):
         v = values[(minute == m) & np.isfinite(values)]

@@ -305,3 +305,19 @@ def test_benchmark_metrics_without_people():
     for name in m.BENCHMARK_METRIC_NAMES:
         assert name in out
     assert out["min_distance"] is None and out["danger_frequency"] == 0.0
+
+
+def test_per_minute_by_hand():
+    per_minute = m.per_minute
+    # 600 s of 0.1 s ticks: ten minutes, (60 m, 60 (m + 1)] s, the first also holding t = 0
+    t = 0.1 * np.arange(6001)
+    v = np.arange(6001.0)
+    assert per_minute(t, v, np.max) == [600.0 * (m + 1) for m in range(10)]
+    assert per_minute(t, v, np.min) == [0.0] + [600.0 * m + 1 for m in range(1, 10)]
+    p95 = per_minute(t, v, lambda x: np.percentile(x, 95))
+    assert p95[3] == pytest.approx(np.percentile(np.arange(1801.0, 2401.0), 95))
+    # a minute begun counts; NaN values are left out, a minute without any is None
+    t = 0.1 * np.arange(701)
+    v = np.where(t > 60.0, np.nan, 1.0)
+    assert per_minute(t, v, np.max) == [1.0, None]
+    assert per_minute(np.zeros(0), np.zeros(0), np.max) == []
