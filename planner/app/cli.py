@@ -65,6 +65,7 @@ OPTIONS = {
         "mode": "--rerun",
         "goals": "--goal",
         "latency": "--latency",
+        "discover_obstacles": "--discover-obstacles",
         "planner": "--planner",
         "pedestrians": "--pedestrians",
     },

@@ -136,6 +136,11 @@ def simulate(scene: Scene, config, **kwargs):
     cfg = config.resolve(scene)
     name = benchmark_name(cfg.planner, cfg.cost, cfg.model)
     cfg = dataclasses.replace(cfg, planner=name)
+    if cfg.discover_obstacles and not name.startswith("rrtx-"):
+        # the baselines are built with the map and take no obstacle updates
+        raise ValueError(
+            f"discover_obstacles needs an RRTX planner (rrtx, rrtx-cv); got planner {name!r}"
+        )
     if name.startswith("rrtx-") and name != "rrtx-cv":
         kind = name.removeprefix("rrtx-")
         cfg = dataclasses.replace(

@@ -60,6 +60,10 @@ def test_help(capsys, argv):
         (["simulate", "--goal", "1,1", "--goal", "30,0"], "--goal (30, 0) is outside the map"),
         (["simulate", "--planner", "astar"], "--planner must be one of rrtx, rrtx-cv"),
         (["simulate", "--pedestrians", "ghosts"], "--pedestrians must be one of replay, reactive"),
+        (
+            ["simulate", "--planner", "orca", "--discover-obstacles"],
+            "--discover-obstacles needs an RRTX planner (rrtx, rrtx-cv); got planner 'orca'",
+        ),
         (["experiment", "--costs", "length,fast"], "--costs must be a subset"),
         (["frobnicate"], "invalid choice"),
     ],
