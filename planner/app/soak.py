@@ -27,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["SOAK_ARGS", "run_soak", "soak_checks", "plot_soak", "format_curve"]
+__all__ = ["SOAK_ARGS", "run_soak", "soak_checks", "plot_soak", "format_curve", "markdown"]
 
 #: The soak's ``hrnav simulate`` options (the scene, the patrol, the length).
 SOAK_ARGS = (
@@ -123,6 +123,57 @@ def format_curve(metrics: dict) -> str:
     return "\n".join(rows)
 
 
+def markdown(result: dict, note: str = "") -> str:
+    """The soak's report (``docs/results/soak.md``): the command, the per-minute curve, the
+    criteria and whether each holds, the run's wall and CPU time; ``note`` says on what
+    machine, under what load."""
+    m, c = result["metrics"], result["checks"]
+    minutes = len(m["tick_ms_p95_per_minute"])
+    lines = [
+        f"# Soak: {m['time_limit']:g} s of patrol on BIWI Hotel ({minutes} simulated minutes)",
+        "",
+        "Written by `python -m planner.app.soak --markdown FILE` (`planner/app/soak.py`): "
+        f"`hrnav simulate {' '.join(SOAK_ARGS)} --time-limit {m['time_limit']:g}` in a fresh "
+        "process, every pedestrian within the 4 m sensor, the danger-aware SM cost.",
+        "",
+    ]
+    if note:
+        lines += [note, ""]
+    lines += ["```", format_curve(m), "```", ""]
+    ok = {True: "holds", False: "fails"}
+    lines += [
+        "| criterion | measured | target | |",
+        "| --- | --- | --- | --- |",
+        f"| goals reached | {c['goals_reached']} | over and over (>= 2) "
+        f"| {ok[c['goals_reached'] >= 2]} |",
+        f"| `graph_nodes_max` / nodes in the first minute | "
+        f"{c['nodes_max_over_first_minute']:.3f} | <= 1.5 "
+        f"| {ok[c['nodes_max_over_first_minute'] <= 1.5]} |",
+        f"| memory growth after the first minute | "
+        f"{100 * c['rss_growth_after_first_minute']:+.1f} % | < 10 % "
+        f"| {ok[c['rss_growth_after_first_minute'] < 0.10]} |",
+        f"| tick p95, last minute / first minute (wall) | "
+        f"{c['tick_p95_last_over_first_minute']:.2f} | <= 1.5 "
+        f"| {ok[c['tick_p95_last_over_first_minute'] <= 1.5]} |",
+    ]
+    if "tick_cpu_p95_last_over_first_minute" in c:
+        lines.append(
+            "| tick p95, last minute / first minute (process CPU time) | "
+            f"{c['tick_cpu_p95_last_over_first_minute']:.2f} | (beside the wall time) | |"
+        )
+    lines += [
+        "",
+        f"Ticks: median {m['tick_ms_median']:.1f} ms, p95 {m['tick_ms_p95']:.1f} ms, max "
+        f"{m['tick_ms_max']:.0f} ms (wall); {m['ticks_late']} planning calls longer than a "
+        f"tick; {m['tick_compiles']} compilations inside ticks; peak resident memory "
+        f"{m['rss_mb_max']:.0f} MB; outcome `{m['outcome']}`, {m['collisions']} contacts "
+        f"counted. The run took {result['wall_s']:.0f} s of wall time, {result['cpu_s']:.0f} s "
+        "of CPU time. Curve: `docs/figures/soak.png`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
 def plot_soak(result: dict, path: str | Path, title: str = "") -> Path:
     """The soak's curve per simulated minute: tick p95, live nodes and resident memory."""
     import matplotlib
@@ -184,11 +235,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="the run's folder (default: a temporary one)")
     ap.add_argument("--json", default=None, help="write the metrics and checks here")
     ap.add_argument("--plot", default=None, help="draw the curve here (PNG)")
+    ap.add_argument("--markdown", default=None, help="write the report here (Markdown)")
+    ap.add_argument("--note", default="", help="the machine and its load, for the report")
+    ap.add_argument(
+        "--from-json", default=None, help="report on an earlier run's --json instead of running"
+    )
     args = ap.parse_args(argv)
     if not args.duration > 0:
         print(f"error: --duration must be > 0, got {args.duration}", file=sys.stderr)
         return 2
-    result = run_soak(args.duration, data_dir=args.data_dir, out_dir=args.out)
+    if args.from_json:
+        result = json.loads(Path(args.from_json).read_text())
+        result["checks"] = soak_checks(result["metrics"])
+    else:
+        result = run_soak(args.duration, data_dir=args.data_dir, out_dir=args.out)
     print(format_curve(result["metrics"]))
     print(json.dumps(result["checks"], indent=2))
     if args.json:
@@ -196,6 +256,9 @@ def main(argv: list[str] | None = None) -> int:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     if args.plot:
         plot_soak(result, args.plot)
+    if args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(markdown(result, args.note))
     return 0 if result["checks"]["ok"] else 1
 
 
