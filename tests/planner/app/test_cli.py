@@ -12,6 +12,7 @@ import pytest
 from planner.app import cli
 from planner.sim import scenes
 from planner.sim.metrics import METRIC_NAMES
+from planner.sim.pedestrians import ReplayPedestrians
 
 
 def run_cli(capsys, *argv):
@@ -210,3 +211,26 @@ def test_goals_patrol_and_long_run_metrics_from_the_command_line(capsys, tmp_pat
     assert metrics["graph_nodes_max"] >= 500 and metrics["rss_mb_max"] > 0
     assert len(metrics["tick_ms_p95_per_minute"]) == 1
     assert "goals_reached" in stdout
+
+
+@pytest.mark.slow
+@pytest.mark.biwi
+def test_no_tick_compiles_when_more_people_come_into_view(tmp_path, biwi_dir):
+    # Hotel from t0 = 5 s: more people come into the 4 m sensor while the robot drives (a
+    # larger human bucket of the danger kernels); in a fresh process, everything the run can
+    # need is compiled before the robot starts, so no tick compiles (or loads from the cache)
+    argv = ["simulate", "--scene", "biwi-hotel", "--data-dir", str(biwi_dir), "--t0", "5"]
+    argv += ["--start", "0,-9", "--goal", "0,3.5", "--time-limit", "6", "--nodes", "500"]
+    hrnav(tmp_path, *argv, "--out", "run")
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["tick_compiles"] == 0
+    # the run did see more people than at its start (the case that compiled mid-run before)
+    traj = read_trajectory(tmp_path / "run" / "trajectory.csv")
+    people = ReplayPedestrians(scenes.biwi_hotel(biwi_dir).crowd)
+    people.reset(5.0)
+    sensed = []
+    for x, y in traj[:, 1:3]:
+        _, poses, _ = people.state()
+        sensed.append(int(np.sum(np.linalg.norm(poses[:, :2] - (x, y), axis=1) <= 4.0)))
+        people.step(0.1, np.array([x, y]), np.zeros(2))
+    assert max(sensed) > sensed[0]
