@@ -643,6 +643,16 @@ def to_markdown(res: dict) -> str:
         + ", ".join(f"{s} {res['scenes'][s]['n_windows']}" for s in scenes)
         + ".",
         "",
+    ]
+    missing = [s for s in BENCHMARK_SCENES if s not in scenes]
+    if missing:
+        out += [
+            f"**Not evaluated yet: {', '.join(missing)}.** The column avg is the mean of the "
+            f"{len(scenes)} scenes above, not comparable with the published five-scene averages; "
+            "`hrnav evaluate --benchmark eth-ucy --resume` adds the missing scenes.",
+            "",
+        ]
+    out += [
         "## ADE / FDE of the most likely path [m]",
         "",
         head,
@@ -654,8 +664,8 @@ def to_markdown(res: dict) -> str:
             + " | ".join("{:.2f} / {:.2f}".format(*get[c]["ade_fde"][name]) for c in cols)
             + " |"
         )
-    for name, row in anchors.items():
-        if "/" in next(iter(row.values()), ""):
+    for name, row in sorted(anchors.items()):
+        if any("/" in v for v in row.values()):  # an ADE / FDE row
             out.append(
                 f"| *published: {name}* | " + " | ".join(row.get(c, "–") for c in cols) + " |"
             )
@@ -663,7 +673,8 @@ def to_markdown(res: dict) -> str:
         "",
         "## NLL of the true position, mean over the 12 steps [nats]",
         "",
-        "Exact NLL under each model's density; KDE NLL from 2,000 samples per step",
+        "Exact NLL under each model's density; KDE NLL from "
+        f"{res['protocol']['kde_samples']:,} samples per step",
         "(Trajectron++'s estimator, floored at -20 per step).",
         "",
         head,
@@ -677,7 +688,7 @@ def to_markdown(res: dict) -> str:
         out.append(
             f"| {name}, KDE | " + " | ".join(f"{get[c]['kde_nll'][name]:.2f}" for c in cols) + " |"
         )
-    for name, row in anchors.items():
+    for name, row in sorted(anchors.items()):
         if "NLL" in name:
             out.append(
                 f"| *published: {name}* | " + " | ".join(row.get(c, "–") for c in cols) + " |"
@@ -714,8 +725,10 @@ def nll_figure(res: dict, path: str | Path) -> Path:
 
     scenes = list(res["scenes"])
     t = BENCHMARK_PERIOD * np.arange(1, PRED_LEN + 1)
-    fig, axes = plt.subplots(1, len(scenes), figsize=(3.2 * len(scenes), 3.4), sharey=True)
-    axes = np.atleast_1d(axes)
+    fig, axes = plt.subplots(
+        1, len(scenes), figsize=(max(3.2 * len(scenes), 5.0), 3.4), sharey=True, squeeze=False
+    )
+    axes = axes[0]
     for ax, s in zip(axes, scenes):
         for name in DENSITY_ROWS:
             ax.plot(t, res["scenes"][s]["nll"][name], marker=".", label=name)
@@ -724,7 +737,7 @@ def nll_figure(res: dict, path: str | Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("NLL of the true position [nats]")
     axes[-1].legend(fontsize=8)
-    fig.suptitle("ETH/UCY leave-one-out: exact NLL per step (lower is better)")
+    fig.suptitle("ETH/UCY leave-one-out: exact NLL per step (lower is better)", fontsize=9)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
