@@ -29,6 +29,9 @@ from pathlib import Path
 
 __all__ = ["SOAK_ARGS", "run_soak", "soak_checks", "plot_soak", "format_curve", "markdown"]
 
+#: The per-minute series of the curve (``metrics.json``), as plotted.
+SOAK_CURVE = ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute")
+
 #: The soak's ``hrnav simulate`` options (the scene, the patrol, the length).
 SOAK_ARGS = (
     "--scene",
@@ -184,29 +187,31 @@ def plot_soak(result: dict, path: str | Path, title: str = "") -> Path:
     m = result["metrics"]
     minutes = range(1, len(m["tick_ms_p95_per_minute"]) + 1)
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
-    panels = (
-        ("tick_ms_p95_per_minute", "tick p95 (ms, wall)", "tab:red"),
-        ("graph_nodes_per_minute", "live nodes (max)", "tab:blue"),
-        ("rss_mb_per_minute", "resident memory (MB)", "tab:green"),
+    first = {k: next(v for v in m[k] if v is not None) for k in SOAK_CURVE}
+    panels = (  # (key, label, colour, the criterion's line, its label)
+        ("tick_ms_p95_per_minute", "tick p95 (ms)", "tab:red", 1.5, "1.5x the first minute"),
+        ("graph_nodes_per_minute", "live nodes (max)", "tab:blue", 1.5, "1.5x the first minute"),
+        ("rss_mb_per_minute", "resident memory (MB)", "tab:green", 1.1, "+10 %"),
     )
-    for ax, (key, label, color) in zip(axes, panels):
+    for ax, (key, label, color, factor, text) in zip(axes, panels):
         values = [float("nan") if v is None else v for v in m[key]]
-        ax.plot(list(minutes), values, "o-", color=color)
+        ax.plot(
+            list(minutes),
+            values,
+            "o-",
+            color=color,
+            label=label.split(" (")[0] + " (wall)" if key.startswith("tick") else label,
+        )
+        limit = factor * first[key]
+        ax.axhline(limit, color="0.5", ls=":", label=text)
         ax.set_ylabel(label)
-        ax.set_ylim(0, max(v for v in values if v == v) * 1.25)
+        ax.set_ylim(0, 1.45 * max(limit, max(v for v in values if v == v)))
         ax.grid(alpha=0.3)
     if m.get("tick_cpu_ms_p95_per_minute"):
         cpu = [float("nan") if v is None else v for v in m["tick_cpu_ms_p95_per_minute"]]
         axes[0].plot(list(minutes), cpu, "s--", color="tab:orange", label="p95 of CPU time")
-    first = m["tick_ms_p95_per_minute"][0]
-    axes[0].axhline(1.5 * first, color="0.5", ls=":", label="1.5x the first minute")
-    axes[0].legend(loc="lower right", fontsize=8)
-    axes[1].axhline(
-        1.5 * m["graph_nodes_per_minute"][0], color="0.5", ls=":", label="1.5x the first minute"
-    )
-    axes[1].legend(loc="lower right", fontsize=8)
-    axes[2].axhline(1.1 * m["rss_mb_per_minute"][0], color="0.5", ls=":", label="+10 %")
-    axes[2].legend(loc="lower right", fontsize=8)
+    for ax in axes:
+        ax.legend(loc="upper right", fontsize=8, ncol=3)
     axes[-1].set_xlabel("simulated minute")
     c = result["checks"]
     fig.suptitle(

@@ -41,3 +41,15 @@ def test_a_short_soak_end_to_end(biwi_dir, tmp_path):
     print(soak.format_curve(m))
     png = soak.plot_soak(result, tmp_path / "soak.png")
     assert png.stat().st_size > 10_000
+
+
+def test_the_report_states_each_criterion_as_checked():
+    m = metrics([40.0, 61.0], [2000, 2000], [500.0, 500.0])
+    m.update(time_limit=120.0, tick_ms_median=30.0, tick_ms_p95=50.0, tick_ms_max=70.0)
+    m.update(ticks_late=0, tick_compiles=0, rss_mb_max=501.0, outcome="time_limit", collisions=0)
+    result = {"metrics": m, "checks": soak.soak_checks(m), "wall_s": 10.0, "cpu_s": 5.0}
+    text = soak.markdown(result, note="on a quiet machine")
+    assert "| tick p95, last minute / first minute (wall) | 1.52 | <= 1.5 | fails |" in text
+    assert "| memory growth after the first minute | +0.0 % | < 10 % | holds |" in text
+    assert "| `graph_nodes_max` / nodes in the first minute | 1.000 | <= 1.5 | holds |" in text
+    assert "on a quiet machine" in text and "--time-limit 120" in text
