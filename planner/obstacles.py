@@ -23,6 +23,8 @@ __all__ = [
     "points_in_collision",
     "segments_in_collision",
     "human_pair_hits",
+    "humans_hit",
+    "humans_contain",
     "point_segment_distance",
     "human_rect_vertices",
     "check_poses",
@@ -254,20 +256,55 @@ def human_pair_hits(
     which = np.asarray(which, dtype=np.int64)
     if which.size == 0:
         return np.zeros(0, dtype=bool)
-    circles = [h.bounding_circle() for h in humans]
-    cen = np.array([c for c, _ in circles])
-    rad = np.array([r for _, r in circles])
+    cen, rad, va, vb = _rect_arrays(humans)
     # in-radius about the centre (a rectangle holds the disc of that radius about its centre)
-    inr = np.array(
-        [point_segment_distance(c, h._a, h._b).min() for (c, _), h in zip(circles, humans)]
-    )
+    inr = point_segment_distance(cen[:, None, :], va, vb).min(axis=1)
     d0 = point_segment_distance(cen[which], a, b)
     sure = d0 <= margin + inr[which] - 1e-7
     maybe = (d0 <= rad[which] + margin) & ~sure  # Polygon.hits's own exact pre-filter
     out = sure
     if np.any(maybe):
         w = which[maybe]
-        pa = np.stack([h._a for h in humans])[w]  # (P, 4, 2) vertices
-        pb = np.stack([h._b for h in humans])[w]  # their successors
-        out[maybe] = _polygon_hits(a[maybe], b[maybe], pa, pb, margin)
+        out[maybe] = _polygon_hits(a[maybe], b[maybe], va[w], vb[w], margin)
+    return out
+
+
+def _rect_arrays(humans: Sequence[Polygon]):
+    """Bounding-circle centres ``(H, 2)`` and radii ``(H,)``, edge starts and ends ``(H, V, 2)``
+    of polygons with the same number of vertices (pedestrian rectangles)."""
+    cen = np.array([h._circle[0] for h in humans])
+    rad = np.array([h._circle[1] for h in humans])
+    return cen, rad, np.stack([h._a for h in humans]), np.stack([h._b for h in humans])
+
+
+def humans_hit(a: np.ndarray, b: np.ndarray, humans: Sequence[HumanRect], margin: float):
+    """``segments_in_collision(a, b, humans, margin)`` for pedestrian rectangles, bit for bit,
+    without a loop over the people: every (segment, pedestrian) pair in one batch of
+    :func:`human_pair_hits`. ``a, b (E, 2)`` -> ``(E,)`` bool."""
+    a = np.asarray(a, dtype=float).reshape(-1, 2)
+    b = np.asarray(b, dtype=float).reshape(-1, 2)
+    e, h = a.shape[0], len(humans)
+    if e == 0 or h == 0:
+        return np.zeros(e, dtype=bool)
+    which = np.repeat(np.arange(h), e)
+    hit = human_pair_hits(np.tile(a, (h, 1)), np.tile(b, (h, 1)), which, humans, margin)
+    return hit.reshape(h, e).any(axis=0)
+
+
+def humans_contain(points: np.ndarray, humans: Sequence[HumanRect], margin: float):
+    """``points_in_collision(points, humans, margin)`` for pedestrian rectangles, bit for bit
+    (``Polygon.contains``'s operations on every (point, pedestrian) pair at once, those farther
+    than ``margin`` from the bounding circle skipped). ``points (N, 2)`` -> ``(N,)`` bool."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    out = np.zeros(p.shape[0], dtype=bool)
+    if p.shape[0] == 0 or len(humans) == 0:
+        return out
+    cen, rad, va, vb = _rect_arrays(humans)
+    d2 = np.sum((p[:, None, :] - cen[None]) ** 2, axis=2)
+    i, j = np.nonzero(d2 <= ((rad + margin) * (1 + 1e-9) + 1e-12) ** 2)  # a superset
+    if i.size:
+        q = p[i]
+        d = point_segment_distance(q[:, None, :], va[j], vb[j]).min(axis=1)
+        hit = _inside(q, va[j], vb[j]) | (d <= margin)
+        out[i[hit]] = True
     return out

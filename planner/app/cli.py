@@ -531,6 +531,8 @@ def cmd_bench(args) -> int:
         cfg = simulation.RunConfig(t0=640.0, time_limit=6.0)
         replay = simulation.tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=3000)
         merged.update({f"hotel_replay_{k}": v for k, v in replay.items()})
+        print("bench: UCY plaza replay ticks and the free Hotel crossing ...", file=sys.stderr)
+        merged.update(planner_bench.replay_figures(data))
         if args.soak > 0:
             # the long run: a Hotel patrol in a fresh process (planner.app.soak)
             print(f"bench: soak, {args.soak:g} s of Hotel patrol ...", file=sys.stderr, flush=True)

@@ -49,6 +49,8 @@ from planner.obstacles import (
     HumanRect,
     Polygon,
     check_poses,
+    humans_contain,
+    humans_hit,
     points_in_collision,
     segments_in_collision,
 )
@@ -363,7 +365,7 @@ class RRTX:
         rr = self.robot_radius
         sblock = _static_hits(a, b, _near(self._obstacles, x, reach, rr), rr)
         if self.predict_humans is None:
-            hblock = segments_in_collision(a, b, _near(self._humans, x, reach, rr), rr)
+            hblock = humans_hit(a, b, self._humans, rr)
         else:
             # each pair is one feasible move, from the earlier state on (time increases)
             earlier = U[:, 2] <= x[2]
@@ -684,12 +686,13 @@ class RRTX:
         if not bool(self.space.valid_move(x, y)):
             return False
         if self.predict_humans is None:
-            obs = self._obstacles + self._humans
-        else:
-            obs = self._obstacles
-            if self._predicted_hits(x[None], y[None])[0]:
+            if humans_hit(x[None, :2], y[None, :2], self._humans, self.robot_radius)[0]:
                 return False
-        return not bool(segments_in_collision(x[None, :2], y[None, :2], obs, self.robot_radius)[0])
+        elif self._predicted_hits(x[None], y[None])[0]:
+            return False
+        return not bool(
+            segments_in_collision(x[None, :2], y[None, :2], self._obstacles, self.robot_radius)[0]
+        )
 
     def _predicted_hits(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """``(k,)`` bool: the moves from states ``A`` to ``B`` (``(k, 3)`` each, ``A`` the
@@ -733,7 +736,6 @@ class RRTX:
         if self._st:
             span += self.space.c_t * self.space.horizon
         predicted = self.predict_humans is not None
-        obs = self._obstacles + ([] if predicted else self._humans)
         while True:
             near = G.node_index.query_ball(self.space.embed(x), rr)
             near = near[np.isfinite(G.lmc[near])]
@@ -741,9 +743,11 @@ class RRTX:
             if near.size:
                 U = G.states[near]
                 a = np.repeat(x[None, :2], near.size, axis=0)
-                free = ~segments_in_collision(a, U[:, :2], obs, self.robot_radius)
+                free = ~segments_in_collision(a, U[:, :2], self._obstacles, self.robot_radius)
                 if predicted:
                     free &= ~self._predicted_hits(np.repeat(x[None], near.size, axis=0), U)
+                else:
+                    free &= ~humans_hit(a, U[:, :2], self._humans, self.robot_radius)
                 near, U, a = near[free], U[free], a[free]
             if near.size:
                 d = self.space.distance(x, U)
@@ -856,7 +860,7 @@ class RRTX:
         near = G.node_index.query_ball(sp.embed(x), self.radius())
         c = G.add_node(x, sp.embed(x))
         if self.predict_humans is None:
-            person = segments_in_collision(q, q, self._humans, rr)
+            person = humans_hit(q, q, self._humans, rr)
         else:  # waiting at the goal from t on, while the prediction lasts
             person = self._predicted_hits(x[None], G.states[self._root][None])
         free = ~((_static_hits(q, q, self._obstacles, rr) > 0) | person)
@@ -886,7 +890,7 @@ class RRTX:
             reach = float(np.sqrt(np.max(np.sum((a - x[:2]) ** 2, axis=1))))
             sblock = _static_hits(a, b, _near(self._obstacles, x, reach, rr), rr)
             if self.predict_humans is None:
-                hblock = segments_in_collision(a, b, _near(self._humans, x, reach, rr), rr)
+                hblock = humans_hit(a, b, self._humans, rr)
             else:  # u (earlier) -> the copy
                 hblock = self._predicted_hits(U, np.broadcast_to(x, U.shape))
             pdi = gated_pdi(self.cost, a, b)
@@ -918,7 +922,7 @@ class RRTX:
         a, b = G.orient(U, x)
         rr = self.robot_radius
         sblock = _static_hits(a, b, self._obstacles, rr)
-        hblock = segments_in_collision(a, b, self._humans, rr)
+        hblock = humans_hit(a, b, self._humans, rr)
         pdi = gated_pdi(self.cost, a, b)
         k = near.size
         G.add_edges(
@@ -1031,9 +1035,10 @@ class RRTX:
                 if not self._in_window(x):
                     continue
             predicted = self.predict_humans is not None
-            humans = [] if predicted else _near(self._humans, x, 0.0, rr)
-            obs = _near(self._obstacles, x, 0.0, rr) + humans
+            obs = _near(self._obstacles, x, 0.0, rr)
             if obs and points_in_collision(x[None, :2], obs, rr)[0]:
+                continue
+            if not predicted and humans_contain(x[None, :2], self._humans, rr)[0]:
                 continue
             if predicted and self._predicted_hits(x[None], x[None])[0]:
                 continue  # a sample inside a pedestrian at its time

@@ -6,7 +6,13 @@ import pytest
 from matplotlib.path import Path
 
 from planner import Disc, HumanRect, Polygon
-from planner.obstacles import human_pair_hits, points_in_collision, segments_in_collision
+from planner.obstacles import (
+    human_pair_hits,
+    humans_contain,
+    humans_hit,
+    points_in_collision,
+    segments_in_collision,
+)
 
 R = 0.2
 BENCH = [(-0.618, -10.065), (-0.719, -7.755), (-1.306, -7.737), (-1.301, -10.015)]
@@ -77,6 +83,30 @@ def test_batched_pedestrian_hits_equal_the_obstacle_test():
     )
     assert 200 < want.sum() < want.size - 200
     assert human_pair_hits(a[:0], b[:0], which[:0], humans, R).shape == (0,)
+
+
+def test_crowd_checks_equal_the_obstacle_tests():
+    """``humans_hit`` and ``humans_contain`` (all people in one batch) flag exactly what
+    ``segments_in_collision`` and ``points_in_collision`` (one rectangle at a time) flag, in a
+    crowd of 60 on an 18 m square, for segments and points spread over it and points on and
+    near the rectangles' corners and edges; no people and no segments give empty results."""
+    rng = np.random.default_rng(7)
+    poses = np.c_[rng.uniform(-9, 9, (60, 2)), rng.uniform(-np.pi, np.pi, 60)]
+    humans = [HumanRect(p) for p in poses]
+    a = rng.uniform(-9, 9, (4000, 2))
+    b = a + rng.normal(0, 1.0, a.shape)
+    np.testing.assert_array_equal(
+        humans_hit(a, b, humans, R), segments_in_collision(a, b, humans, R)
+    )
+    corners = np.concatenate([h.vertices for h in humans])
+    pts = np.concatenate(
+        [a, corners + rng.normal(0, 0.05, corners.shape), corners + rng.normal(0, R, corners.shape)]
+    )
+    want = points_in_collision(pts, humans, R)
+    np.testing.assert_array_equal(humans_contain(pts, humans, R), want)
+    assert 100 < want.sum() < want.size - 100
+    assert not humans_hit(a, b, [], R).any() and humans_hit(a[:0], b[:0], humans, R).shape == (0,)
+    assert not humans_contain(pts, [], R).any()
 
 
 def test_disc_hits_by_hand():

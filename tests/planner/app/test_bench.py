@@ -7,7 +7,20 @@ import numpy as np
 import pytest
 
 from planner import Disc, Polygon
-from planner.app.bench import main, visibility_optimum
+from planner.app.bench import (
+    crowd_tick_benchmark,
+    growth_rates,
+    main,
+    ompl_time_to,
+    python_validity,
+    race_problems,
+    rrtx_time_to,
+    scaling_markdown,
+    tick_scaling,
+    visibility_optimum,
+)
+from planner.constants import ROBOT_RADIUS
+from planner.obstacles import points_in_collision
 
 
 def test_visibility_optimum_around_one_disc_by_hand():
@@ -30,7 +43,16 @@ def test_bench_smoke(tmp_path):
     out = tmp_path / "bench.json"
     assert main(["--quick", "--json", str(out)]) == 0
     res = json.loads(out.read_text())
-    for key in ("rrtx_vs_ompl_time_ratio", "tick_median_ms", "tick_p95_ms", "nodes_per_s"):
+    for key in (
+        "rrtx_vs_ompl_time_ratio",
+        "rrtx_vs_ompl_informed_time_ratio",
+        "tick_median_ms",
+        "tick_p95_ms",
+        "nodes_per_s",
+        "nodes_per_s_2d",
+        "nodes_per_s_spacetime_danger",
+        "plaza_tick_median_ms_40",
+    ):
         assert key in res
     assert res["tick_nodes"] >= 300 and res["tick_median_ms"] > 0
     assert res["optimum_m"] > np.hypot(2.5, 14.0)  # longer than the straight line
@@ -39,3 +61,76 @@ def test_bench_smoke(tmp_path):
 def test_bench_bad_argument(capsys):
     assert main(["--seeds", "0"]) == 2
     assert "--seeds" in capsys.readouterr().err
+
+
+def test_gap_map_optimum_by_hand():
+    """The narrow gap's optimum wraps the lower wall's two rounded corners: tangent from the
+    start to the corner circle at (4.8, 5.6), its arc to the top, 0.4 m along the gap's floor,
+    the arc of the corner at (5.2, 5.6) and the tangent to the goal."""
+    _, obstacles, start, goal = race_problems()["gap"]
+    r = ROBOT_RADIUS
+    c1, c2 = np.array([4.8, 5.6]), np.array([5.2, 5.6])
+    u, v = c1 - np.array(start), np.array(goal) - c2
+    t1 = math.atan2(u[1], u[0]) + math.pi - math.acos(r / np.hypot(*u))  # tangent point angle
+    t2 = math.atan2(v[1], v[0]) + math.acos(r / np.hypot(*v))
+    want = (
+        math.sqrt(u @ u - r * r)
+        + r * (t1 - math.pi / 2)
+        + 0.4
+        + r * (math.pi / 2 - t2)
+        + math.sqrt(v @ v - r * r)
+    )
+    got = visibility_optimum(start, goal, obstacles, r, n_arc=720)
+    assert want <= got < want * (1 + 1e-5)
+
+
+@pytest.mark.parametrize("name", ["hotel", "disc", "gap"])
+def test_python_validity_is_points_in_collision(name):
+    """The OMPL baseline's plain Python checker flags the same points as the planner's
+    vectorised one, on uniform points and on points near every obstacle's boundary."""
+    bounds, obstacles, _, _ = race_problems()[name]
+    rng = np.random.default_rng(3)
+    (x0, x1), (y0, y1) = bounds
+    pts = [np.c_[rng.uniform(x0, x1, 4000), rng.uniform(y0, y1, 4000)]]
+    for ob in obstacles:
+        c, rad = ob.bounding_circle()
+        pts.append(np.asarray(c) + rng.normal(size=(2000, 2)) * (rad + ROBOT_RADIUS))
+    pts = np.concatenate(pts)
+    valid = python_validity(obstacles, ROBOT_RADIUS)
+    got = np.array([not valid(p) for p in pts.tolist()])
+    want = points_in_collision(pts, obstacles, ROBOT_RADIUS)
+    assert 0 < want.sum() < want.size
+    assert np.array_equal(got, want)
+
+
+def test_ompl_and_rrtx_reach_a_loose_target_on_the_disc_map():
+    """Both racers stop at the first path within the target, and OMPL's path is no shorter
+    than the visibility optimum (the reference is a lower bound for any free path)."""
+    pytest.importorskip("ompl")
+    prob = race_problems()["disc"]
+    opt = visibility_optimum(prob[2], prob[3], prob[1])
+    t, best = ompl_time_to(opt * 1.05, 0, 20.0, prob)
+    assert np.isfinite(t) and opt * (1 - 1e-4) <= best <= opt * 1.05
+    t, n = rrtx_time_to(opt * 1.05, 0, 20.0, prob)
+    assert np.isfinite(t) and n > 0
+
+
+def test_crowd_tick_and_growth_rates_smoke():
+    c = crowd_tick_benchmark(3, n_nodes=150, n_ticks=3, warmup=1)
+    assert c["nodes"] >= 150 and c["median_ms"] > 0 and c["p95_ms"] >= c["median_ms"]
+    g = growth_rates(n_2d=300, n_st=150, n_humans=2)
+    assert g["nodes_per_s_2d"] > 0 and g["nodes_per_s_spacetime_danger"] > 0
+
+
+def test_tick_scaling_writes_rows_as_it_goes_and_resumes(tmp_path):
+    """Each row is on disk once measured; a second run with the same sizes reads it back
+    instead of measuring again (the timings are the stored ones, bit for bit)."""
+    path = tmp_path / "rows.jsonl"
+    kw = dict(nodes=(150,), n_people_fixed=2, n_nodes_fixed=150, n_ticks=2, path=str(path))
+    first = tick_scaling(people=(2,), say=lambda *a: None, **kw)
+    assert len(path.read_text().splitlines()) == 1 and first[0]["people"] == 2
+    again = tick_scaling(people=(2,), say=lambda *a: None, **kw)
+    assert again == first
+    table = scaling_markdown(again)
+    assert table.count("\n") == 3 and "| 2 | 150 |" in table.replace(",", "")
+    assert main(["--scaling", str(path), "--ticks", "0"]) == 2
