@@ -658,7 +658,8 @@ def replay_figures(data_dir, n_nodes: int = 3000, time_limit: float = 6.0) -> di
     """The whole simulation tick on the UCY university plaza (``ucy-students03``, its default
     run pair, ``time_limit`` s, ``n_nodes`` nodes, SM danger): with the 4 m sensor
     (``univ_replay_tick_ms_*``) and with every pedestrian of the plaza sensed
-    (``univ_replay_all_tick_ms_*``, ``univ_replay_all_pedestrians_mean``); and the graph's speed
+    (``univ_replay_all_tick_ms_*``), with the people present and sensed per tick on average
+    (``univ_replay_pedestrians_mean``, ``univ_replay_sensed_mean``); and the graph's speed
     efficiency on the free Hotel crossing :data:`CROSSING` with the danger and the length cost:
     ``hotel_crossing_time_ratio_<cost>`` = ``time_to_goal`` over the straight-line time at
     ``v_max`` (inf when the goal is not reached)."""
@@ -666,10 +667,12 @@ def replay_figures(data_dir, n_nodes: int = 3000, time_limit: float = 6.0) -> di
     univ = recorded_scene("ucy-students03", data_dir)
     cfg = simulation.RunConfig(time_limit=time_limit, n_init=n_nodes)
     res = simulation.simulate(univ, cfg)
-    sensed = np.all(np.isfinite(res.ped_pose), axis=2).sum(axis=1)
     for k in ("tick_ms_median", "tick_ms_p95", "tick_ms_max"):
         out[f"univ_replay_{k}"] = res.metrics[k]
-    out["univ_replay_pedestrians_mean"] = float(sensed.mean())
+    out["univ_replay_pedestrians_mean"] = float(
+        np.all(np.isfinite(res.ped_pose), axis=2).sum(axis=1).mean()
+    )
+    out["univ_replay_sensed_mean"] = float(res.sensed.sum(axis=1).mean())
     full = simulation.tick_timing(univ, cfg, n_nodes=n_nodes)
     out.update({f"univ_replay_all_{k}": v for k, v in full.items()})
     hotel = biwi_hotel(data_dir)
