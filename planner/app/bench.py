@@ -100,14 +100,15 @@ def race_problems() -> dict[str, RaceProblem]:
     """The static 2-D race maps: the Hotel scene (start to goal across the whole sidewalk,
     past the bench and a pole), one disc between start and goal on a 10 m square, and a
     10 m square split by a 0.4 m thick wall with a 0.8 m gap (0.4 m of free width for the
-    robot's centre) 2.5 m off the straight line from start to goal."""
-    wall_lo = Polygon([(4.8, 0.0), (5.2, 0.0), (5.2, 5.6), (4.8, 5.6)])
-    wall_hi = Polygon([(4.8, 6.4), (5.2, 6.4), (5.2, 10.0), (4.8, 10.0)])
+    robot's centre) on the straight line from start to goal (the narrow passage the optimal
+    path, 7 m straight, runs through)."""
+    wall_lo = Polygon([(4.8, 0.0), (5.2, 0.0), (5.2, 4.6), (4.8, 4.6)])
+    wall_hi = Polygon([(4.8, 5.4), (5.2, 5.4), (5.2, 10.0), (4.8, 10.0)])
     square = ((0.0, 10.0), (0.0, 10.0))
     return {
         "hotel": (HOTEL_BOUNDS, hotel_obstacles(), HOTEL_START, HOTEL_GOAL),
         "disc": (square, [Disc((5.0, 5.0), 0.5)], (1.0, 5.0), (9.0, 5.4)),
-        "gap": (square, [wall_lo, wall_hi], (1.5, 2.0), (8.5, 5.0)),
+        "gap": (square, [wall_lo, wall_hi], (1.5, 5.0), (8.5, 5.0)),
     }
 
 

@@ -20,7 +20,7 @@ from planner.app.bench import (
     visibility_optimum,
 )
 from planner.constants import ROBOT_RADIUS
-from planner.obstacles import points_in_collision
+from planner.obstacles import points_in_collision, segments_in_collision
 
 
 def test_visibility_optimum_around_one_disc_by_hand():
@@ -64,24 +64,14 @@ def test_bench_bad_argument(capsys):
 
 
 def test_gap_map_optimum_by_hand():
-    """The narrow gap's optimum wraps the lower wall's two rounded corners: tangent from the
-    start to the corner circle at (4.8, 5.6), its arc to the top, 0.4 m along the gap's floor,
-    the arc of the corner at (5.2, 5.6) and the tangent to the goal."""
+    """The narrow gap's optimum is the straight line through the gap (7 m: the gap's free band
+    for the robot's centre, |y - 5| <= 0.2, holds it), and it is a narrow passage: 0.25 m off
+    the line, the straight path is blocked and the optimum leaves the line."""
     _, obstacles, start, goal = race_problems()["gap"]
-    r = ROBOT_RADIUS
-    c1, c2 = np.array([4.8, 5.6]), np.array([5.2, 5.6])
-    u, v = c1 - np.array(start), np.array(goal) - c2
-    t1 = math.atan2(u[1], u[0]) + math.pi - math.acos(r / np.hypot(*u))  # tangent point angle
-    t2 = math.atan2(v[1], v[0]) + math.acos(r / np.hypot(*v))
-    want = (
-        math.sqrt(u @ u - r * r)
-        + r * (t1 - math.pi / 2)
-        + 0.4
-        + r * (math.pi / 2 - t2)
-        + math.sqrt(v @ v - r * r)
-    )
-    got = visibility_optimum(start, goal, obstacles, r, n_arc=720)
-    assert want <= got < want * (1 + 1e-5)
+    assert visibility_optimum(start, goal, obstacles, ROBOT_RADIUS) == pytest.approx(7.0, rel=1e-12)
+    off = (start[0], start[1] + 0.25), (goal[0], goal[1] + 0.25)
+    assert segments_in_collision(np.array([off[0]]), np.array([off[1]]), obstacles, ROBOT_RADIUS)[0]
+    assert visibility_optimum(*off, obstacles, ROBOT_RADIUS) > 7.0 + 1e-6
 
 
 @pytest.mark.parametrize("name", ["hotel", "disc", "gap"])
