@@ -607,12 +607,13 @@ def run(
     n_ticks: int = 100,
     n_humans: int = 6,
     verbose: bool = True,
+    plaza: tuple[int, ...] = (20, 40),
     growth: tuple[int, int] = (20_000, 5_000),
 ) -> dict:
     """Run the planner benchmarks; returns the JSON dict (medians; per-seed lists included):
     :func:`race`, :func:`growth_rates` (``growth``: the 2-D and the space-time size),
     :func:`tick_benchmark`, and the crowd ticks of :func:`crowd_tick_benchmark` with 20 and 40
-    people (``plaza_tick_*_<H>``)."""
+    people (``plaza``; keys ``plaza_tick_*_<H>``)."""
     say = print if verbose else (lambda *a, **k: None)
     out = race(seeds, time_limit, say)
     # the Hotel race under its earlier key names
@@ -642,7 +643,7 @@ def run(
         f"{tick['tick_recosted_median']:.0f} re-costed edges; {tick['tick_compiles']} XLA "
         f"compilations inside timed ticks)"
     )
-    for h in (20, 40):
+    for h in plaza:
         c = crowd_tick_benchmark(h, n_nodes, n_ticks=max(10, n_ticks // 2))
         out.update({f"plaza_tick_{k}_{h}": v for k, v in c.items()})
         say(
@@ -708,9 +709,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.ticks is None:
         args.ticks = 30 if args.scaling else 100
+    plaza = (20, 40)
     growth = (20_000, 5_000)
     if args.quick:
         args.seeds, args.time_limit, args.nodes, args.ticks = 1, 5.0, 300, 5
+        plaza = (2, 4)
         growth = (2_000, 500)
     for name in ("seeds", "nodes", "ticks", "humans"):
         if getattr(args, name) < 1:
@@ -719,7 +722,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.scaling:
         print(scaling_markdown(tick_scaling(path=args.scaling, n_ticks=args.ticks)))
         return 0
-    out = run(args.seeds, args.time_limit, args.nodes, args.ticks, args.humans, growth=growth)
+    out = run(
+        args.seeds, args.time_limit, args.nodes, args.ticks, args.humans, plaza=plaza, growth=growth
+    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=2, allow_nan=True)

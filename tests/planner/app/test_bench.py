@@ -51,7 +51,7 @@ def test_bench_smoke(tmp_path):
         "nodes_per_s",
         "nodes_per_s_2d",
         "nodes_per_s_spacetime_danger",
-        "plaza_tick_median_ms_40",
+        "plaza_tick_median_ms_4",
     ):
         assert key in res
     assert res["tick_nodes"] >= 300 and res["tick_median_ms"] > 0
