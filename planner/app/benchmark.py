@@ -14,8 +14,9 @@ start/goal pairs of each scene (:mod:`planner.sim.scenarios`: ``--pairs`` pairs 
   Every worker uses the command line's persistent XLA compilation cache (``HRNAV_JAX_CACHE``),
   so only the first run on a machine compiles; each row has ``compile_s`` (the wall time during
   which the run was tracing, lowering or compiling, the union of those ``jax.monitoring``
-  intervals, several threads compiling at once counted once), ``compiles`` (compilations the
-  cache did not answer), ``run_s`` (the rest of the run) and ``wall_s``.
+  intervals, several threads compiling at once counted once), ``compiles`` (XLA compilations
+  the persistent cache did not answer: every one when the cache is off), ``run_s`` (the rest of
+  the run) and ``wall_s``.
 - **Order**: scenario by scenario (an interrupted benchmark has whole scenarios), the slow GMM
   planner after the others.
 - ``summary.md`` is rendered from ``results.csv`` alone (:func:`summarize`), so it regenerates
@@ -135,7 +136,8 @@ class Job:
 # --- the workers ------------------------------------------------------------------------------
 
 _SCENE_CACHE: dict = {}
-_COMPILE = {"misses": 0}
+#: XLA backend compilations asked for, and those the persistent cache answered
+_COMPILE = {"backend": 0, "hits": 0}
 _INTERVALS: list[tuple[float, float]] = []
 _LISTENING = False
 #: What each worker process runs with: one XLA thread (the workers are the parallelism).
@@ -145,16 +147,19 @@ WORKER_ENV = {
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
 }
+_BACKEND_COMPILE = "/jax/core/compile/backend_compile_duration"
 _COMPILE_EVENTS = (
     "/jax/core/compile/jaxpr_trace_duration",
     "/jax/core/compile/jaxpr_to_mlir_module_duration",
-    "/jax/core/compile/backend_compile_duration",
+    _BACKEND_COMPILE,
 )
 
 
 def _on_duration(name: str, seconds: float, **_) -> None:
     # the event ends now; compilations on several threads overlap, so the wall time spent
     # compiling is the length of the union of the intervals (kept in _compile_wall)
+    if name == _BACKEND_COMPILE:
+        _COMPILE["backend"] += 1
     if name in _COMPILE_EVENTS:
         end = time.perf_counter()
         _INTERVALS.append((end - seconds, end))
@@ -177,8 +182,14 @@ def _compile_wall(since: float) -> float:
 
 
 def _on_event(name: str, **_) -> None:
-    if name == "/jax/compilation_cache/cache_misses":
-        _COMPILE["misses"] += 1
+    # a cache hit still passes through the backend-compile interval (it wraps the cache read)
+    if name == "/jax/compilation_cache/cache_hits":
+        _COMPILE["hits"] += 1
+
+
+def _compiled() -> int:
+    """XLA compilations so far that the persistent cache did not answer."""
+    return _COMPILE["backend"] - _COMPILE["hits"]
 
 
 def worker_setup() -> None:
@@ -248,7 +259,7 @@ def run_job(job: Job, simulate: Callable | None = None) -> dict:
     """One run on a worker: its CSV row, an ``error`` row instead of an exception."""
     worker_setup()
     row = _base_row(job)
-    m0 = _COMPILE["misses"]
+    m0 = _compiled()
     _INTERVALS.clear()
     tic = time.perf_counter()
     try:
@@ -271,7 +282,7 @@ def run_job(job: Job, simulate: Callable | None = None) -> dict:
     row.update(
         wall_s=round(wall, 4),
         compile_s=round(compile_s, 4),
-        compiles=_COMPILE["misses"] - m0,
+        compiles=_compiled() - m0,
         run_s=round(max(wall - compile_s, 0.0), 4),
     )
     return row

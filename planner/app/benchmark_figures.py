@@ -1,7 +1,9 @@
 """The figures of ``hrnav benchmark`` (``DIR/figures/``), drawn from its results files.
 
 - ``SCENE_metrics.png``: a metric-by-planner chart, one panel per metric of :data:`CHART`,
-  bars per planner for each pedestrian mode with their 95 % Student-t intervals.
+  bars per planner for each pedestrian mode with their 95 % Student-t intervals, cut at the
+  range the metric can take (:data:`DOMAIN`: with a few pairs the t interval of a share can
+  reach far below 0 and above 1).
 - ``SCENE_trajectories.png``: the runs of pair 0 of the first seed (the rule fixed before any
   result: the first scenario), one panel per pedestrian mode: the map (bounds, obstacles), the
   people's recorded tracks during the run (grey), start, goal and each planner's path.
@@ -16,7 +18,15 @@ import numpy as np
 
 from planner.app.experiment import mean_ci
 
-__all__ = ["CHART", "write_figures", "metric_chart", "trajectory_overlay"]
+__all__ = [
+    "CHART",
+    "DOMAIN",
+    "write_figures",
+    "metric_chart",
+    "trajectory_overlay",
+    "overlay_row",
+    "clipped_errors",
+]
 
 #: The metrics charted, with their axis labels.
 CHART = (
@@ -30,6 +40,27 @@ CHART = (
     ("time_to_goal", "time to goal (s)"),
 )
 MODE_COLOURS = {"replay": "#4c72b0", "reactive": "#dd8452"}
+#: The values each charted metric can take, ``(low, high)`` (``None``: unbounded).
+DOMAIN = {
+    "success": (0.0, 1.0),
+    "collisions_robot_on_person": (0.0, None),
+    "collisions_person_on_robot": (0.0, None),
+    "min_distance": (None, None),  # negative when the robot overlaps a person
+    "danger_frequency": (0.0, 1.0),
+    "personal_intrusions": (0.0, 1.0),
+    "path_length_ratio": (0.0, None),
+    "time_to_goal": (0.0, None),
+}
+
+
+def clipped_errors(means, halves, domain) -> np.ndarray:
+    """The ``(2, n)`` lower and upper error-bar lengths of ``means ± halves`` cut at
+    ``domain = (low, high)``."""
+    means, halves = np.asarray(means, float), np.asarray(halves, float)
+    lo, hi = domain
+    low = means - halves if lo is None else np.maximum(means - halves, lo)
+    high = means + halves if hi is None else np.minimum(means + halves, hi)
+    return np.stack([np.maximum(means - low, 0.0), np.maximum(high - means, 0.0)])
 
 
 def _value(r, m) -> float:
@@ -67,7 +98,7 @@ def metric_chart(rows: list[dict], scene: str, path: Path) -> Path | None:
                 x + (k - (len(modes) - 1) / 2) * width,
                 means,
                 width,
-                yerr=halves,
+                yerr=clipped_errors(means, halves, DOMAIN.get(metric, (None, None))),
                 capsize=2,
                 color=MODE_COLOURS[mode],
                 label=mode,
@@ -88,6 +119,22 @@ def _planner_order(name: str) -> tuple:
     return (order.index(name) if name in order else len(order), name)
 
 
+def overlay_row(rows: list[dict], scene: str, seed: int) -> dict | None:
+    """The row whose scenario (start, goal, ``t0``) the overlay draws: pair 0 of ``seed``, the
+    seed of the kept trajectories (any planner and mode: they share the scenario)."""
+    return next(
+        (
+            r
+            for r in rows
+            if r["scene"] == scene
+            and int(r["pair"]) == 0
+            and int(r["seed"]) == seed
+            and r.get("t0") is not None
+        ),
+        None,
+    )
+
+
 def trajectory_overlay(rows: list[dict], scene_obj, traj_dir: Path, path: Path) -> Path | None:
     import matplotlib
 
@@ -98,19 +145,13 @@ def trajectory_overlay(rows: list[dict], scene_obj, traj_dir: Path, path: Path) 
     files = sorted(traj_dir.glob("*.csv")) if traj_dir.exists() else []
     if not files:
         return None
-    runs = {}
+    runs, seeds = {}, set()
     for f in files:
-        mode, planner, _ = f.stem.split("__")
+        mode, planner, tag = f.stem.split("__")  # tag: p{pair}s{seed}
         runs[(mode, planner)] = np.loadtxt(f, delimiter=",", skiprows=1, ndmin=2)
+        seeds.add(int(tag.split("s")[1]))
     modes = [m for m in MODE_COLOURS if any(k[0] == m for k in runs)]
-    first = next(
-        (
-            r
-            for r in rows
-            if r["scene"] == scene and int(r["pair"]) == 0 and r.get("t0") is not None
-        ),
-        None,
-    )
+    first = overlay_row(rows, scene, min(seeds))
     fig, axes = plt.subplots(1, len(modes), figsize=(6.5 * len(modes), 6.5), squeeze=False)
     cmap = plt.get_cmap("tab10")
     planners = sorted({k[1] for k in runs}, key=_planner_order)

@@ -7,10 +7,13 @@ import sys
 import types
 
 import cloudpickle
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from planner.app import benchmark as bm
+from planner.app import benchmark_figures
 from planner.sim import metrics as metrics_mod
 
 # the fake runs below go to Dask workers by value (this module is not importable there)
@@ -35,8 +38,19 @@ def fake_simulate(job, scene, fail=()):
     return types.SimpleNamespace(metrics=m, outcome="goal", t=t, xy=xy)
 
 
-def _run(tmp_path, client_kw, **kw):
-    runner = functools.partial(bm.run_job, simulate=functools.partial(fake_simulate, **kw))
+def _kernel(x):
+    return jnp.cumsum(jnp.sin(x) * jnp.cos(2.0 * x)) / (1.0 + x)
+
+
+def compiling_simulate(job, scene):
+    """``fake_simulate`` after one jitted kernel, the same in every run (a stand-in for the
+    danger kernels: what the persistent compilation cache should answer)."""
+    jax.block_until_ready(jax.jit(_kernel)(jnp.linspace(0.0, 1.0, 37)))
+    return fake_simulate(job, scene)
+
+
+def _run(tmp_path, client_kw, simulate=fake_simulate, **kw):
+    runner = functools.partial(bm.run_job, simulate=functools.partial(simulate, **kw))
     return bm.run_benchmark(
         ["sidewalk"],
         ["replay", "reactive"],
@@ -116,6 +130,36 @@ def test_a_failing_run_is_an_error_row(tmp_path, cluster):
     assert not [r for r in rows if r["outcome"] == "error"]
 
 
+@pytest.mark.slow
+def test_a_second_cluster_compiles_nothing_with_the_persistent_cache(tmp_path):
+    # each worker sets up the command line's cache (HRNAV_JAX_CACHE): a fresh cluster on the
+    # same cache (new processes, nothing compiled in memory) compiles nothing, only reads
+    distributed = pytest.importorskip("distributed")
+    cache = tmp_path / "jax-cache"
+
+    def benchmark_on_a_new_cluster(out):
+        with distributed.LocalCluster(
+            n_workers=1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",  # its HTTP server on a free port
+            scheduler_kwargs={"dashboard": False},
+            env={"HRNAV_JAX_CACHE": str(cache)},
+        ) as local:
+            return _run(out, {"scheduler": local.scheduler_address}, simulate=compiling_simulate)
+
+    first = benchmark_on_a_new_cluster(tmp_path / "first")
+    assert sum(r["compiles"] for r in first) >= 1
+    assert max(r["compile_s"] for r in first) > 0
+    assert any(cache.iterdir())
+    second = benchmark_on_a_new_cluster(tmp_path / "second")
+    assert len(second) == len(first)
+    assert [r["compiles"] for r in second] == [0] * len(second)
+    for r in first + second:
+        assert r["outcome"] == "goal"
+        assert r["wall_s"] == pytest.approx(r["compile_s"] + r["run_s"], abs=2e-4)
+
+
 def test_bad_input_writes_nothing(tmp_path):
     out = tmp_path / "out"
     for kw, message in (
@@ -138,3 +182,26 @@ def test_bad_input_writes_nothing(tmp_path):
                 **args,
             )
         assert not out.exists()
+
+
+def test_the_overlay_draws_the_scenario_of_its_trajectories():
+    # the kept trajectories are pair 0 of the first seed; rows come in completion order
+    rows = [
+        {"scene": "s", "pair": 0, "seed": 1, "t0": 5.0},
+        {"scene": "t", "pair": 0, "seed": 0, "t0": 6.0},
+        {"scene": "s", "pair": 1, "seed": 0, "t0": 7.0},
+        {"scene": "s", "pair": 0, "seed": 0, "t0": 8.0},
+    ]
+    assert benchmark_figures.overlay_row(rows, "s", 0)["t0"] == 8.0
+    assert benchmark_figures.overlay_row(rows, "s", 1)["t0"] == 5.0
+    assert benchmark_figures.overlay_row(rows, "u", 0) is None
+
+
+def test_error_bars_are_cut_at_the_metric_range():
+    # hand-worked: a share of 0.5 ± 2 spans [0, 1]; 0.1 ± 0.05 is inside; unbounded is kept
+    e = benchmark_figures.clipped_errors([0.5, 0.1, np.nan], [2.0, 0.05, 1.0], (0.0, 1.0))
+    np.testing.assert_allclose(e[:, :2], [[0.5, 0.05], [0.5, 0.05]])
+    assert np.isnan(e[:, 2]).all()
+    e = benchmark_figures.clipped_errors([-0.2, 3.0], [1.0, 1.0], (None, None))
+    np.testing.assert_allclose(e, [[1.0, 1.0], [1.0, 1.0]])
+    assert set(benchmark_figures.DOMAIN) == {m for m, _ in benchmark_figures.CHART}
