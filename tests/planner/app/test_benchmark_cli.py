@@ -13,6 +13,7 @@ import pytest
 
 from planner.app import benchmark as bm
 from planner.app import cli
+from planner.sim.pedestrians import reactive_ade
 from planner.sim.planners import PLANNER_NAMES
 
 HRNAV = [sys.executable, "-c", "import sys; from planner.app.cli import main; sys.exit(main())"]
@@ -65,6 +66,25 @@ def test_a_data_folder_without_the_scene(capsys, tmp_path):
     assert not out.exists()
 
 
+def test_pedestrian_ade_writes_the_table_and_runs_nothing(capsys, tmp_path):
+    # the table's row is reactive_ade of the scene over the window, formatted; no benchmark
+    path = tmp_path / "docs" / "ade.md"
+    argv = ["benchmark", "--scenes", "sidewalk", "--pedestrian-ade", str(path)]
+    rc, out, _ = run_cli(capsys, *argv, "--ade-window", "3", "--out", str(tmp_path / "out"))
+    assert rc == 0 and path.read_text() == out
+    scene = bm.load_scene("sidewalk", None)
+    want = reactive_ade(scene, scene.crowd.t_first, scene.crowd.t_first + 3.0)
+    row = [line for line in out.splitlines() if line.startswith("| sidewalk |")]
+    assert row == [
+        f"| sidewalk | {want['people']} | {want['ticks']} | {want['ade']:.3f} | "
+        f"{want['p95']:.3f} | {want['fde']:.3f} |"
+    ]
+    assert want["ticks"] == 31 and want["people"] > 0
+    assert not (tmp_path / "out").exists()
+    rc, _, err = run_cli(capsys, *argv[:2], "mall", *argv[3:])
+    assert rc == 2 and "--scenes must be among" in err and err.count("\n") == 1
+
+
 @pytest.mark.slow
 def test_ci_benchmark(tmp_path, data_root, ucy_dir):
     # two scenes, both pedestrian modes, every planner, two pairs, sized for CI
@@ -84,9 +104,9 @@ def test_ci_benchmark(tmp_path, data_root, ucy_dir):
     for r in rows:
         assert r["outcome"] in ("goal", "time_limit", "collision"), (r["planner"], r["error"])
         assert r["error"] == ""
-        for c in ("success", "timeout", "collisions_robot_on_person", "path_irregularity",
-                  "jerk", "time_not_moving", "tick_ms_median", "tick_ms_p95", "wall_s",
-                  "compile_s", "run_s", "danger_frequency", "social_intrusions"):  # fmt: skip
+        # every column filled (somebody comes near in every scenario, so the distances and
+        # intrusions are defined), time_to_goal exactly when the goal was reached
+        for c in set(bm.CSV_COLUMNS) - {"error", "time_to_goal"}:
             assert r[c] != "", (r["planner"], c)
         assert (r["time_to_goal"] != "") == (r["success"] == "True")
     assert (out / "summary.md").read_text() == bm.summarize(bm.read_results(out / "results.csv"))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import types
+
 import numpy as np
 import pytest
 
@@ -111,6 +113,58 @@ def test_people_walking_at_a_standing_robot_never_overlap_it():
             worst = min(worst, float(rectangle_surface_distance(robot[None], poses).min()))
         r.step(0.1)
     assert worst < 0.0
+
+
+def _min_distance(crowd, peds, ids, ticks, dt=0.1):
+    peds.reset(0.0)
+    worst = np.inf
+    for _ in range(ticks):
+        got, poses, _ = peds.state()
+        if set(ids) <= set(got.tolist()):
+            a, b = (poses[got.tolist().index(i), :2] for i in ids)
+            worst = min(worst, float(np.linalg.norm(a - b)))
+        peds.step(dt, None, None)
+    return worst
+
+
+def test_reactive_ade_is_the_distance_to_the_recordings():
+    # two people walking head-on along (almost) one line swerve round each other; a third,
+    # far off, walks its line alone. reactive_ade against a brute force through the protocol:
+    # each present person's pose beside the recording of the same id at the same tick
+    tracks = [
+        _line_track(1, 0.0, (-4.0, 0.0), (1.2, 0.0), 60),
+        _line_track(2, 0.5, (4.0, 0.1), (-1.2, 0.0), 60),
+        _line_track(3, 0.2, (0.0, 30.0), (0.0, 1.0), 40),
+    ]
+    crowd = Crowd.from_tracks(tracks)
+    scene = types.SimpleNamespace(crowd=crowd, polygons=(), circles=None)
+    got = peds_mod.reactive_ade(scene, 0.0, 6.0)
+    p = peds_mod.ReactivePedestrians(crowd)
+    p.reset(0.0)
+    err, last = {}, {}
+    for k in range(61):
+        ids, poses, _ = p.state()
+        index, recorded, _ = crowd.state(0.1 * k)
+        rec = dict(zip(crowd.ids[index].tolist(), recorded[:, :2]))
+        assert sorted(ids.tolist()) == sorted(rec)
+        for i, pose in zip(ids.tolist(), poses):
+            e = float(np.linalg.norm(pose[:2] - rec[i]))
+            err.setdefault(i, []).append(e)
+            last[i] = e
+        p.step(0.1, None, None)
+    every = np.concatenate([err[i] for i in sorted(err)])
+    assert got["people"] == 3 and got["ticks"] == 61
+    assert got["ade"] == pytest.approx(every.mean(), rel=1e-12)
+    assert got["p95"] == pytest.approx(np.percentile(every, 95), rel=1e-12)
+    assert got["fde"] == pytest.approx(np.mean(list(last.values())), rel=1e-12)
+    # the lone walker is its recording (up to one float32 rounding a tick at |y| <= 34 m); the
+    # two who meet leave theirs to pass farther apart than their recordings do (0.1 m)
+    assert max(err[3]) <= 40 * float(np.spacing(np.float32(34.0)))
+    assert max(err[1]) > 0 and max(err[2]) > 0
+    replay = _min_distance(crowd, ReplayPedestrians(crowd), (1, 2), 61)
+    react = _min_distance(crowd, peds_mod.ReactivePedestrians(crowd), (1, 2), 61)
+    assert replay == pytest.approx(np.hypot(0.04, 0.1))  # at 3.6 s, x = 0.32 and 0.28
+    assert react > replay
 
 
 def test_keep_off_puts_people_on_the_circle():

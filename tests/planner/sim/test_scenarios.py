@@ -112,6 +112,39 @@ def test_static_obstacles_agree_with_the_tracks(recorded):
     assert {n: len(s.polygons) for n, s in recorded.items()} == expected
 
 
+def _tracks_crossing(scene) -> set[int]:
+    """Tracks of which one recorded 0.1 s step properly crosses an edge of a static polygon."""
+    c = scene.crowd
+    a, b, who = [], [], []
+    for i in range(len(c.ids)):
+        xy = c.xy[c.offset[i] : c.offset[i] + c.length[i]]
+        a.append(xy[:-1])
+        b.append(xy[1:])
+        who.append(np.full(len(xy) - 1, i))
+    a, b, who = np.concatenate(a), np.concatenate(b), np.concatenate(who)
+
+    def side(u, v, w):
+        cross = (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1])
+        return np.sign(cross - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0]))
+
+    hit = set()
+    for poly in scene.polygons:
+        for p, q in zip(poly, np.roll(poly, -1, axis=0)):
+            proper = (side(p, q, a) * side(p, q, b) < 0) & (side(a, b, p) * side(a, b, q) < 0)
+            hit |= set(who[proper].tolist())
+    return hit
+
+
+def test_no_recorded_step_crosses_a_wall(recorded):
+    # the walls of ETH stand where nobody walks through; elsewhere at most the one person whose
+    # positions lie inside an outline (above: the Zara shopper), and in zara01 the track that
+    # clips the parked car's corner (docs/simulation.md)
+    crossing = {name: len(_tracks_crossing(s)) for name, s in recorded.items()}
+    assert crossing["biwi-eth"] == 0 and crossing["ucy-students03"] == 0
+    assert crossing["biwi-hotel"] <= 1 and crossing["ucy-zara02"] <= 1
+    assert crossing["ucy-zara01"] <= 2
+
+
 def test_zara02_shift_aligns_it_with_zara01(recorded):
     # zara02's tracks moved by -ZARA02_SHIFT land where zara01's people walk: the occupied
     # 0.5 m cells overlap far better than without the shift (the shift's evidence)
