@@ -7,8 +7,8 @@
 - ``hrnav benchmark``: the social-navigation benchmark of method §14 (:mod:`planner.app.benchmark`).
 - ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the data layer
   (:data:`DATA_COMMANDS`; their own options follow the subcommand).
-- ``hrnav bench``: the benchmarks of method §13 (:func:`planner.app.engine_bench.run` and
-  :func:`planner.app.bench.run`).
+- ``hrnav bench``: the benchmarks of method §13 (:func:`planner.app.engine_bench.run`,
+  :func:`planner.app.bench.run` and the soak run of :mod:`planner.app.soak`).
 
 Bad input exits with status 2 and one line ``hrnav <command>: error: <reason>``. The library
 names the parameter that was wrong (``cost must be one of ...``); the command line says the
@@ -29,7 +29,7 @@ from pathlib import Path
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
 from planner.app import bench as planner_bench
-from planner.app import benchmark, engine_bench, experiment
+from planner.app import benchmark, engine_bench, experiment, soak
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import planners, scenes, simulation, viewer
 from planner.sim.pedestrians import PEDESTRIAN_MODES
@@ -63,6 +63,9 @@ OPTIONS = {
         "n_init": "--nodes",
         "sensor_radius": "--sensor-radius",
         "mode": "--rerun",
+        "goals": "--goal",
+        "latency": "--latency",
+        "discover_obstacles": "--discover-obstacles",
         "planner": "--planner",
         "pedestrians": "--pedestrians",
     },
@@ -131,6 +134,22 @@ def _positive(text: str) -> float:
     return v
 
 
+def _latency(text: str) -> float | str:
+    if text.strip().lower() == "measured":
+        return "measured"
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected measured or a number of seconds >= 0; got {text!r}"
+        ) from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(
+            f"expected measured or a number of seconds >= 0; got {text!r}"
+        )
+    return v
+
+
 def _count(text: str) -> int:
     try:
         v = int(text)
@@ -190,7 +209,19 @@ def _add_simulate(sub) -> None:
     )
     p.add_argument("--data-dir", default=None, help=DATA_DIR_HELP)
     p.add_argument("--start", type=_point, default=None, metavar="X,Y", help="robot start (m)")
-    p.add_argument("--goal", type=_point, default=None, metavar="X,Y", help="robot goal (m)")
+    p.add_argument(
+        "--goal",
+        type=_point,
+        action="append",
+        default=None,
+        metavar="X,Y",
+        help="robot goal (m); give it several times to visit the goals in order",
+    )
+    p.add_argument(
+        "--patrol",
+        action="store_true",
+        help="after the last goal start again with the first, until the time limit",
+    )
     p.add_argument(
         "--t0",
         type=_finite,
@@ -198,7 +229,13 @@ def _add_simulate(sub) -> None:
         metavar="SECONDS",
         help="start time in the sequence (s since its first annotated frame)",
     )
-    p.add_argument("--time-limit", type=_positive, default=None, metavar="SECONDS")
+    p.add_argument(
+        "--time-limit",
+        type=_positive,
+        default=None,
+        metavar="SECONDS",
+        help="length of the run (default: the scene's; at most what is left of the scene)",
+    )
     p.add_argument(
         "--planner",
         default="rrtx",
@@ -219,6 +256,19 @@ def _add_simulate(sub) -> None:
         default=None,
         metavar="M",
         help="sensing radius (default 4 m; inf: every pedestrian in range)",
+    )
+    p.add_argument(
+        "--latency",
+        type=_latency,
+        default=0.0,
+        metavar="measured|SECONDS",
+        help="0 (default): plans act at once; measured: the robot executes its previous plan "
+        "until the measured planning time has passed in simulated time; or a fixed latency",
+    )
+    p.add_argument(
+        "--discover-obstacles",
+        action="store_true",
+        help="static obstacles unknown until they come within the sensor radius",
     )
     p.add_argument("--out", default="out/simulate", help="output folder (default out/simulate)")
     p.add_argument("--rerun", default="off", help="off (default), save, spawn or serve")
@@ -249,7 +299,10 @@ def cmd_simulate(args) -> int:
         kw["sensor_radius"] = args.sensor_radius
     config = simulation.RunConfig(
         start=args.start,
-        goal=args.goal,
+        goals=None if args.goal is None else tuple(args.goal),
+        patrol=args.patrol,
+        latency=args.latency,
+        discover_obstacles=args.discover_obstacles,
         t0=args.t0,
         time_limit=args.time_limit,
         cost=args.cost,
@@ -298,6 +351,8 @@ def format_metrics(metrics: dict) -> str:
     for k, v in metrics.items():
         if isinstance(v, float):
             v = f"{v:.4g}"
+        elif isinstance(v, list) and v and all(isinstance(x, float | None) for x in v):
+            v = "[" + ", ".join("-" if x is None else f"{x:.4g}" for x in v) + "]"
         lines.append(f"{k:<{width}}  {v}")
     return "\n".join(lines)
 
@@ -476,6 +531,17 @@ def cmd_bench(args) -> int:
         cfg = simulation.RunConfig(t0=640.0, time_limit=6.0)
         replay = simulation.tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=3000)
         merged.update({f"hotel_replay_{k}": v for k, v in replay.items()})
+        if args.soak > 0:
+            # the long run: a Hotel patrol in a fresh process (planner.app.soak)
+            print(f"bench: soak, {args.soak:g} s of Hotel patrol ...", file=sys.stderr, flush=True)
+            result = soak.run_soak(args.soak, data_dir=str(data))
+            print(soak.format_curve(result["metrics"]), file=sys.stderr)
+            merged.update({f"soak_{k}": v for k, v in result["checks"].items()})
+            for key in ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute"):
+                merged[f"soak_{key}"] = result["metrics"][key]
+            merged["soak_wall_s"], merged["soak_cpu_s"] = result["wall_s"], result["cpu_s"]
+            if args.soak_plot:
+                soak.plot_soak(result, args.soak_plot)
     print(json.dumps(merged, indent=2, default=float))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -510,6 +576,14 @@ def build_parser() -> argparse.ArgumentParser:
         "and print their figures.",
     )
     p.add_argument("--json", default=None, metavar="FILE", help="also write the figures here")
+    p.add_argument(
+        "--soak",
+        type=_finite,
+        default=600.0,
+        metavar="SECONDS",
+        help="simulated seconds of the Hotel patrol soak run (default 600; 0 skips it)",
+    )
+    p.add_argument("--soak-plot", default=None, metavar="FILE", help="draw the soak curve here")
     p.set_defaults(func=cmd_bench)
     return parser
 

@@ -48,8 +48,8 @@ def predicted_hit_edges(
     t_obs: float,
 ) -> np.ndarray:
     """Sorted live space-time edges that meet a pedestrian walking on at ``velocity (H, 2)``
-    for ``horizon`` seconds from their observation at state time ``t_obs`` (the countdown of
-    method §8: ``tau = t_obs - t`` seconds after it), by
+    for ``horizon`` seconds from their observation at state time ``t_obs`` (the planner's
+    clock of method §8: ``tau = t - t_obs`` seconds after it), by
     :func:`planner.rrtx.predicted.moving_pair_hits`.
     An edge's robot moves from its tail at the tail's time to its head at the head's."""
     if not humans or graph.m == 0:
@@ -64,8 +64,8 @@ def predicted_hit_edges(
     hit = moving_pair_hits(
         A[:, :2],
         B[:, :2],
-        t_obs - A[:, 2],
-        t_obs - B[:, 2],
+        A[:, 2] - t_obs,
+        B[:, 2] - t_obs,
         which,
         humans,
         velocity,

@@ -12,6 +12,7 @@ import pytest
 from planner.app import cli
 from planner.sim import scenes
 from planner.sim.metrics import METRIC_NAMES
+from planner.sim.pedestrians import ReplayPedestrians
 
 
 def run_cli(capsys, *argv):
@@ -53,10 +54,17 @@ def test_help(capsys, argv):
         (["simulate", "--rerun", "web"], "--rerun must be one of off, save, spawn, serve"),
         (["simulate", "--scene", "mall"], "--scene must be one of sidewalk, biwi-hotel"),
         (["simulate", "--t0", "1e6"], "--t0 must be a time in"),
-        (["simulate", "--time-limit", "100"], "--time-limit must be in (0, 30) s"),
+        (["simulate", "--time-limit", "1000"], "--time-limit 1000 s is longer than the"),
         (["simulate", "--data-dir", "x"], "--data-dir is only for the recorded scenes"),
+        (["simulate", "--latency", "soon"], "--latency: expected measured or a number"),
+        (["simulate", "--latency", "-0.1"], "--latency: expected measured or a number"),
+        (["simulate", "--goal", "1,1", "--goal", "30,0"], "--goal (30, 0) is outside the map"),
         (["simulate", "--planner", "astar"], "--planner must be one of rrtx, rrtx-cv"),
         (["simulate", "--pedestrians", "ghosts"], "--pedestrians must be one of replay, reactive"),
+        (
+            ["simulate", "--planner", "orca", "--discover-obstacles"],
+            "--discover-obstacles needs an RRTX planner (rrtx, rrtx-cv); got planner 'orca'",
+        ),
         (["experiment", "--costs", "length,fast"], "--costs must be a subset"),
         (["frobnicate"], "invalid choice"),
     ],
@@ -95,7 +103,7 @@ def test_fit_and_evaluate_hand_their_options_to_the_data_layer(capsys):
 def read_trajectory(path):
     with open(path) as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["t", "x", "y", "vx", "vy"]
+    assert rows[0] == ["t", "x", "y", "vx", "vy", "goal"]
     return np.array(rows[1:], dtype=float)
 
 
@@ -139,6 +147,8 @@ def test_default_run_needs_no_arguments_and_no_dataset(tmp_path):
     metrics = json.loads((tmp_path / "out" / "simulate" / "metrics.json").read_text())
     assert metrics["scene"] == "sidewalk" and metrics["cost"] == "danger"
     assert metrics["outcome"] == "goal"
+    # every kernel compiled before the robot started: none in a tick, the first included
+    assert metrics["tick_compiles"] == 0
     traj = read_trajectory(tmp_path / "out" / "simulate" / "trajectory.csv")
     assert 5.0 <= traj[-1, 0] <= 20.0
 
@@ -152,3 +162,75 @@ def test_a_missing_optional_extra_is_named(capsys, monkeypatch, tmp_path):
     assert rc == 2 and len(err.splitlines()) == 1
     assert "pip install 'hrdanger[viewer]'" in err
     assert not (tmp_path / "metrics.json").exists()
+
+
+def hrnav(tmp_path, *argv, env=None):
+    """``hrnav`` in a fresh process (its own JAX, its own random state)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "planner.app.cli", *argv, "--quiet"],
+        cwd=tmp_path,
+        env=env or dict(os.environ),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+@pytest.mark.parametrize("extra", [[], ["--latency", "0.3"]], ids=["no-latency", "fixed"])
+def test_the_same_command_twice_writes_the_same_trajectory(tmp_path, extra):
+    # reproducible: fresh processes, same seed -> identical files (a fixed latency too; with
+    # --latency measured the plan switches follow the machine's timing)
+    argv = ["simulate", "--cost", "length", "--nodes", "500", "--time-limit", "4", *extra]
+    for name in ("a", "b"):
+        hrnav(tmp_path, *argv, "--out", name)
+    a = (tmp_path / "a" / "trajectory.csv").read_bytes()
+    assert a == (tmp_path / "b" / "trajectory.csv").read_bytes()
+    assert len(a.splitlines()) > 30
+
+
+@pytest.mark.slow
+def test_the_same_danger_run_twice_writes_the_same_trajectory(tmp_path):
+    argv = ["simulate", "--nodes", "600", "--time-limit", "5"]
+    for name in ("a", "b"):
+        hrnav(tmp_path, *argv, "--out", name)
+    a = (tmp_path / "a" / "trajectory.csv").read_bytes()
+    assert a == (tmp_path / "b" / "trajectory.csv").read_bytes()
+
+
+def test_goals_patrol_and_long_run_metrics_from_the_command_line(capsys, tmp_path):
+    argv = ["simulate", "--cost", "length", "--nodes", "500", "--start", "3,-9"]
+    argv += ["--goal", "3,-6", "--goal", "1.5,-8", "--patrol", "--time-limit", "12"]
+    rc, stdout, _ = run_cli(capsys, *argv, "--out", str(tmp_path))
+    assert rc == 0, stdout
+    traj = read_trajectory(tmp_path / "trajectory.csv")
+    assert set(traj[:, 5].astype(int).tolist()) == {0, 1}  # the goal column
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["goals"] == [[3.0, -6.0], [1.5, -8.0]] and metrics["patrol"] is True
+    assert metrics["goals_reached"] >= 2
+    assert metrics["graph_nodes_max"] >= 500 and metrics["rss_mb_max"] > 0
+    assert len(metrics["tick_ms_p95_per_minute"]) == 1
+    assert "goals_reached" in stdout
+
+
+@pytest.mark.slow
+@pytest.mark.biwi
+def test_no_tick_compiles_when_more_people_come_into_view(tmp_path, biwi_dir):
+    # Hotel from t0 = 5 s: more people come into the 4 m sensor while the robot drives (a
+    # larger human bucket of the danger kernels); in a fresh process, everything the run can
+    # need is compiled before the robot starts, so no tick compiles (or loads from the cache)
+    argv = ["simulate", "--scene", "biwi-hotel", "--data-dir", str(biwi_dir), "--t0", "5"]
+    argv += ["--start", "0,-9", "--goal", "0,3.5", "--time-limit", "6", "--nodes", "500"]
+    hrnav(tmp_path, *argv, "--out", "run")
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["tick_compiles"] == 0
+    # the run did see more people than at its start (the case that compiled mid-run before)
+    traj = read_trajectory(tmp_path / "run" / "trajectory.csv")
+    people = ReplayPedestrians(scenes.biwi_hotel(biwi_dir).crowd)
+    people.reset(5.0)
+    sensed = []
+    for x, y in traj[:, 1:3]:
+        _, poses, _ = people.state()
+        sensed.append(int(np.sum(np.linalg.norm(poses[:, :2] - (x, y), axis=1) <= 4.0)))
+        people.step(0.1, np.array([x, y]), np.zeros(2))
+    assert max(sensed) > sensed[0]

@@ -77,11 +77,12 @@ def test_rrtx_in_predicted_mode_keeps_its_invariants():
     from planner.rrtx.invariants import check_invariants
     from planner.spaces import SpaceTime
 
-    space = SpaceTime(((-5.0, 5.0), (-5.0, 5.0)), t_max=8.0)
+    space = SpaceTime(((-5.0, 5.0), (-5.0, 5.0)), horizon=8.0)
     p = RRTX(space, start=(-4.0, 0.0), goal=(4.0, 0.0), seed=3, epsilon=0.0, predict_humans=3.0)
     p.grow(400)
     walkers = np.array([[-2.5, -2.0, np.pi / 2], [-1.0, 2.5, -np.pi / 2]])
     vel = np.array([[0.0, 1.2], [0.0, -1.0]])
+    retired = 0
     for k in range(6):
         p.set_humans(walkers + np.c_[vel * 0.1 * k, np.zeros(2)], time=0.1 * k, velocities=vel)
         p.reduce(drain=True)
@@ -97,8 +98,8 @@ def test_rrtx_in_predicted_mode_keeps_its_invariants():
             hit |= moving_pair_hits(
                 a[:, :2],
                 b[:, :2],
-                t_obs - a[:, 2],
-                t_obs - b[:, 2],
+                a[:, 2] - t_obs,
+                b[:, 2] - t_obs,
                 np.full(len(edges), j),
                 humans,
                 vel,
@@ -107,7 +108,9 @@ def test_rrtx_in_predicted_mode_keeps_its_invariants():
             )
         assert np.array_equal(np.isinf(snap["edge_cost"]), hit)
         assert hit.any() and not hit.all()
-        p.move_robot(0.1)
+        p.move_robot(0.6)
+        retired += p.recede()  # the window moves on: the past is retired in this mode too
+    assert retired > 0
 
 
 def test_predicted_mode_needs_space_time_and_a_horizon():
