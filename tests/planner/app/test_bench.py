@@ -7,7 +7,20 @@ import numpy as np
 import pytest
 
 from planner import Disc, Polygon
-from planner.app.bench import main, visibility_optimum
+from planner.app.bench import (
+    crowd_tick_benchmark,
+    growth_rates,
+    main,
+    ompl_time_to,
+    python_validity,
+    race_problems,
+    rrtx_time_to,
+    scaling_markdown,
+    tick_scaling,
+    visibility_optimum,
+)
+from planner.constants import ROBOT_RADIUS
+from planner.obstacles import points_in_collision, segments_in_collision
 
 
 def test_visibility_optimum_around_one_disc_by_hand():
@@ -30,7 +43,16 @@ def test_bench_smoke(tmp_path):
     out = tmp_path / "bench.json"
     assert main(["--quick", "--json", str(out)]) == 0
     res = json.loads(out.read_text())
-    for key in ("rrtx_vs_ompl_time_ratio", "tick_median_ms", "tick_p95_ms", "nodes_per_s"):
+    for key in (
+        "rrtx_vs_ompl_time_ratio",
+        "rrtx_vs_ompl_informed_time_ratio",
+        "tick_median_ms",
+        "tick_p95_ms",
+        "nodes_per_s",
+        "nodes_per_s_2d",
+        "nodes_per_s_spacetime_danger",
+        "plaza_tick_median_ms_4",
+    ):
         assert key in res
     assert res["tick_nodes"] >= 300 and res["tick_median_ms"] > 0
     assert res["optimum_m"] > np.hypot(2.5, 14.0)  # longer than the straight line
@@ -39,3 +61,66 @@ def test_bench_smoke(tmp_path):
 def test_bench_bad_argument(capsys):
     assert main(["--seeds", "0"]) == 2
     assert "--seeds" in capsys.readouterr().err
+
+
+def test_gap_map_optimum_by_hand():
+    """The narrow gap's optimum is the straight line through the gap (7 m: the gap's free band
+    for the robot's centre, |y - 5| <= 0.2, holds it), and it is a narrow passage: 0.25 m off
+    the line, the straight path is blocked and the optimum leaves the line."""
+    _, obstacles, start, goal = race_problems()["gap"]
+    assert visibility_optimum(start, goal, obstacles, ROBOT_RADIUS) == pytest.approx(7.0, rel=1e-12)
+    off = (start[0], start[1] + 0.25), (goal[0], goal[1] + 0.25)
+    assert segments_in_collision(np.array([off[0]]), np.array([off[1]]), obstacles, ROBOT_RADIUS)[0]
+    assert visibility_optimum(*off, obstacles, ROBOT_RADIUS) > 7.0 + 1e-6
+
+
+@pytest.mark.parametrize("name", ["hotel", "disc", "gap"])
+def test_python_validity_is_points_in_collision(name):
+    """The OMPL baseline's plain Python checker flags the same points as the planner's
+    vectorised one, on uniform points and on points near every obstacle's boundary."""
+    bounds, obstacles, _, _ = race_problems()[name]
+    rng = np.random.default_rng(3)
+    (x0, x1), (y0, y1) = bounds
+    pts = [np.c_[rng.uniform(x0, x1, 4000), rng.uniform(y0, y1, 4000)]]
+    for ob in obstacles:
+        c, rad = ob.bounding_circle()
+        pts.append(np.asarray(c) + rng.normal(size=(2000, 2)) * (rad + ROBOT_RADIUS))
+    pts = np.concatenate(pts)
+    valid = python_validity(obstacles, ROBOT_RADIUS)
+    got = np.array([not valid(p) for p in pts.tolist()])
+    want = points_in_collision(pts, obstacles, ROBOT_RADIUS)
+    assert 0 < want.sum() < want.size
+    assert np.array_equal(got, want)
+
+
+def test_ompl_and_rrtx_reach_a_loose_target_on_the_disc_map():
+    """Both racers stop at the first path within the target, and OMPL's path is no shorter
+    than the visibility optimum (the reference is a lower bound for any free path)."""
+    pytest.importorskip("ompl")
+    prob = race_problems()["disc"]
+    opt = visibility_optimum(prob[2], prob[3], prob[1])
+    t, best = ompl_time_to(opt * 1.05, 0, 20.0, prob)
+    assert np.isfinite(t) and opt * (1 - 1e-4) <= best <= opt * 1.05
+    t, n = rrtx_time_to(opt * 1.05, 0, 20.0, prob)
+    assert np.isfinite(t) and n > 0
+
+
+def test_crowd_tick_and_growth_rates_smoke():
+    c = crowd_tick_benchmark(3, n_nodes=150, n_ticks=3, warmup=1)
+    assert c["nodes"] >= 150 and c["median_ms"] > 0 and c["p95_ms"] >= c["median_ms"]
+    g = growth_rates(n_2d=300, n_st=150, n_humans=2)
+    assert g["nodes_per_s_2d"] > 0 and g["nodes_per_s_spacetime_danger"] > 0
+
+
+def test_tick_scaling_writes_rows_as_it_goes_and_resumes(tmp_path):
+    """Each row is on disk once measured; a second run with the same sizes reads it back
+    instead of measuring again (the timings are the stored ones, bit for bit)."""
+    path = tmp_path / "rows.jsonl"
+    kw = dict(nodes=(150,), n_people_fixed=2, n_nodes_fixed=150, n_ticks=2, path=str(path))
+    first = tick_scaling(people=(2,), say=lambda *a: None, **kw)
+    assert len(path.read_text().splitlines()) == 1 and first[0]["people"] == 2
+    again = tick_scaling(people=(2,), say=lambda *a: None, **kw)
+    assert again == first
+    table = scaling_markdown(again)
+    assert table.count("\n") == 3 and "| 2 | 150 |" in table.replace(",", "")
+    assert main(["--scaling", str(path), "--ticks", "0"]) == 2
