@@ -103,6 +103,9 @@ def metric_chart(rows: list[dict], scene: str, path: Path) -> Path | None:
                 color=MODE_COLOURS[mode],
                 label=mode,
             )
+        low = DOMAIN.get(metric, (None, None))[0]
+        if low is not None:  # an all-zero panel would otherwise span negative values
+            ax.set_ylim(bottom=low)
         ax.set_title(label, fontsize=10)
         ax.set_xticks(x, planners, rotation=45, ha="right", fontsize=8)
         ax.grid(axis="y", alpha=0.3)
