@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import types
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -43,6 +44,7 @@ def test_main_writes_only_to_out(tmp_path, monkeypatch, capsys):
         "sm_calibrated": hd.StochasticModel(v_ln=1.4),
         "class_gmms": {c: g for c in CLASS_NAMES},
         "counts": {"S": 1, "R": 2, "L": 3},
+        "calibration": types.SimpleNamespace(s_ln=0.25),  # the calibrated SM's speed spread
     }
     seen = {}
 
@@ -57,6 +59,7 @@ def test_main_writes_only_to_out(tmp_path, monkeypatch, capsys):
     assert fit.main(["--data-dir", "D", "--out", str(out), "--k-max", "3", "--quiet"]) == 0
     assert seen["root"] == "D" and seen["k_max"] == 3 and seen["n_init"] == 3
     assert float(modelio.load_models(out)["sm_calibrated"].v_ln) == 1.4
+    assert float(modelio.load_models(out)["sm_timed"].sigma_v) == 0.25
     assert capsys.readouterr().out.split() == [str(out / n) for n in modelio.MODEL_FILES]
     assert not (tmp_path / "pkg").exists()
     assert fit.main(["--out", str(tmp_path / "o2"), "--quiet"]) == 0
