@@ -1,9 +1,16 @@
 """Independent NumPy/SciPy implementations of the engine's formulas.
 
 Written from method §2-5 without reusing the JAX code: the tests compare the engine with these
-(and with scikit-learn / ``gmr`` / ``scipy.integrate`` directly), and the engine benchmark
-(``planner.app.engine_bench``) times :func:`edge_costs_sm` as the vectorised NumPy baseline.
-Float64 throughout.
+(and with scikit-learn / ``gmr`` / ``scipy.integrate`` directly). Two kinds:
+
+- **Oracles**, float64 and as plain as the formulas: :func:`edge_costs_sm` evaluates every
+  segment-human pair densely, with the interval mass of :func:`interval_mass`.
+- **Baselines**, written as a NumPy user who wants speed would write them, in the dtype of their
+  inputs (float32 like the engine, or float64): :func:`path_danger_index_sm` (the dense PDI of
+  human-frame segments, only the valid sample points) and :func:`edge_costs_sm_gated` (the
+  region gate first, then only the gated pairs' points), both with the symmetric two-``ndtr``
+  form of :func:`centred_interval_mass`. The engine benchmark (``planner.app.engine_bench``)
+  times these; the tests check them against the oracles.
 """
 
 from __future__ import annotations
@@ -28,6 +35,15 @@ def interval_mass(lo, hi, mean, sd):
     lower_side = special.ndtr(zh) - special.ndtr(zl)
     upper_side = special.ndtr(-zl) - special.ndtr(-zh)
     return np.where(upper, upper_side, lower_side)
+
+
+def centred_interval_mass(q, eps, sd):
+    """``P(|X - q| <= eps)``, ``X ~ N(0, sd^2)``: ``ndtr((eps - |q|) / sd) - ndtr(-(|q| + eps) /
+    sd)``, two ``ndtr`` calls and no branch (the interval reflected to ``|q|``, both terms on the
+    lower side, so nothing cancels in the tail). Computed in the dtype of the inputs."""
+    aq = np.abs(q)
+    inv = 1 / sd
+    return special.ndtr((eps - aq) * inv) - special.ndtr(-(aq + eps) * inv)
 
 
 def di_sm(q_ln, q_lt, eps=0.25, **params):
@@ -119,4 +135,105 @@ def edge_costs_sm(
         pdi = di.sum(axis=(1, 2))
     else:
         pdi = di.sum(axis=(1, 2)) / humans.shape[0]
+    return length * (1 + pdi), pdi
+
+
+def _float_dtype(*xs):
+    """float32 when every input is float32 (the engine's dtype), else float64."""
+    return np.float32 if all(np.asarray(x).dtype == np.float32 for x in xs) else np.float64
+
+
+def _flat_samples(a, b, n):
+    """The valid sample points of segments ``a, b (M, 2)`` with ``n (M,)`` points each (method
+    §5), as one flat list: ``(q_ln, q_lt)`` of every point, its segment, its slot ``i`` in
+    ``0..n-1`` and the index of each segment's first point."""
+    d = b - a
+    first = np.cumsum(n) - n
+    seg = np.repeat(np.arange(len(n)), n)
+    slot = np.arange(int(n.sum())) - first[seg]
+    t = slot.astype(a.dtype) / np.maximum(n - 1, 1).astype(a.dtype)[seg]
+    return a[seg, 0] + t * d[seg, 0], a[seg, 1] + t * d[seg, 1], seg, slot, first
+
+
+def _sample_count(length, ds, n_max):
+    return np.clip(1 + np.ceil(length / ds), 1, n_max).astype(np.int64)
+
+
+def _di_sm_fast(
+    q_ln, q_lt, eps, dtype, v_ln=1.2, dt=0.1, sigma2_lt=0.5, var_min=1e-6, sigma2_v0=0.0
+):
+    """DI_SM by :func:`centred_interval_mass`, every step in ``dtype`` (0 behind the human)."""
+    c = dtype(dt**4 * sigma2_lt / 6)
+    k = q_ln * dtype(1 / (v_ln * dt))
+    var = c * (k - 1) * k * (2 * k - 1) + dtype(sigma2_v0 * dt * dt) * k * k
+    sd = np.sqrt(np.maximum(var, dtype(var_min)))
+    di = centred_interval_mass(q_lt, dtype(eps), sd)
+    return np.where(q_ln >= 0, di, dtype(0))
+
+
+def path_danger_index_sm(a, b, eps=0.25, ds=0.1, n_max=64, **params):
+    """Vectorised NumPy/SciPy PDI_SM of human-frame segments (method §5), the baseline of
+    ``jax.jit(hd.path_danger_index)``: ``sum_i DI_SM(x_i)`` over the ``N = min(1 + ceil(|b - a| /
+    ds), n_max)`` points of each segment, evaluated on the valid points only (one flat array, no
+    padding to ``n_max``) and summed per segment by ``np.add.reduceat``.
+
+    Args:
+      a, b: ``(M, 2)`` segment end points ``(q_ln, q_lt)``; float32 in, float32 arithmetic.
+
+    Returns:
+      ``(M,)`` PDI.
+    """
+    dtype = _float_dtype(a, b)
+    a, b = np.asarray(a, dtype), np.asarray(b, dtype)
+    n = _sample_count(np.sqrt(np.sum((b - a) ** 2, axis=-1)), ds, n_max)
+    q_ln, q_lt, _, _, first = _flat_samples(a, b, n)
+    di = _di_sm_fast(q_ln, q_lt, eps, dtype, **params)
+    return np.add.reduceat(di, first) if len(first) else np.zeros(0, dtype)
+
+
+def edge_costs_sm_gated(
+    starts, ends, humans, eps=0.25, ds=0.1, n_max=64, horizon=4.0, combine="union", **params
+):
+    """:func:`edge_costs_sm` as a NumPy user who wants speed writes it: the region gate first,
+    then the sample points of the gated (segment, human) pairs only, DI_SM by the two-``ndtr``
+    form, the union per sample point as ``-expm1(sum_h log1p(-DI_h))`` over a ``bincount``, in
+    the dtype of the inputs (float32 like the engine, or float64).
+
+    Args:
+      starts, ends: ``(E, 2)`` world segments; humans: ``(H, 3)`` poses.
+
+    Returns:
+      ``(cost (E,), pdi (E,))``, equal to :func:`edge_costs_sm`'s (tested at 1e-12 in float64).
+    """
+    dtype = _float_dtype(starts, ends)
+    starts, ends = np.asarray(starts, dtype), np.asarray(ends, dtype)
+    humans = np.asarray(humans, dtype)
+    v_ln = params.get("v_ln", 1.2)
+    poly = sm_region(v_ln=v_ln, horizon=horizon, **{k: v for k, v in params.items() if k != "v_ln"})
+    e_idx, h_idx = np.nonzero(
+        segments_hit_convex(
+            to_human_frame(starts[:, None, :], humans[None]),
+            to_human_frame(ends[:, None, :], humans[None]),
+            poly.astype(dtype),
+        )
+    )
+    length = np.sqrt(np.sum((ends - starts) ** 2, axis=-1))
+    n = _sample_count(length, ds, n_max)  # from the world-frame length, as the oracle
+    a = to_human_frame(starts[e_idx], humans[h_idx])
+    b = to_human_frame(ends[e_idx], humans[h_idx])
+    q_ln, q_lt, pair, slot, _ = _flat_samples(a, b, n[e_idx])
+    di = _di_sm_fast(q_ln, q_lt, eps, dtype, **params)
+    edge = e_idx[pair]
+    n_edges = len(starts)
+    if combine == "union":
+        # 1 - prod_h (1 - DI_h) per (edge, sample slot), the product as a sum of logs
+        with np.errstate(divide="ignore"):  # DI = 1 in float32: log 0 = -inf, a union of 1
+            log_survive = np.log1p(-di)
+        log_survive = np.bincount(edge * n_max + slot, log_survive, minlength=n_edges * n_max)
+        pdi = np.sum(-np.expm1(log_survive).reshape(n_edges, n_max), axis=1)
+    else:
+        pdi = np.bincount(edge, di, minlength=n_edges)
+        if combine == "mean":
+            pdi = pdi / humans.shape[0]
+    pdi = pdi.astype(dtype)
     return length * (1 + pdi), pdi

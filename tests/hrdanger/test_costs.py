@@ -35,6 +35,24 @@ def test_sm_edge_costs_match_numpy_reference(scene, combine):
     assert 0.05 < np.mean(rpdi > 0) < 0.95  # the scene exercises both gated and costed edges
 
 
+@pytest.mark.parametrize("combine", ["union", "sum", "mean"])
+def test_gated_numpy_baseline_equals_the_dense_oracle(scene, combine):
+    """The benchmark's baseline (gate first, two ``ndtr``) computes the oracle's numbers."""
+    starts, ends, humans = scene
+    rcost, rpdi = ref.edge_costs_sm(starts, ends, humans, combine=combine)
+    gcost, gpdi = ref.edge_costs_sm_gated(starts, ends, humans, combine=combine)
+    np.testing.assert_allclose(gpdi, rpdi, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(gcost, rcost, rtol=1e-12, atol=1e-14)
+    # and in float32, the engine's dtype, within float32's precision per sample point
+    f = np.float32
+    _, p32 = ref.edge_costs_sm_gated(
+        starts.astype(f), ends.astype(f), humans.astype(f), combine=combine
+    )
+    assert p32.dtype == np.float32
+    n = 1 + np.ceil(np.linalg.norm(ends - starts, axis=1) / 0.1)
+    assert np.all(np.abs(p32 - rpdi) <= 4e-6 * n + 1e-5 * rpdi)
+
+
 def test_float32_edge_costs(scene):
     starts, ends, humans = scene
     cost, pdi = hd.edge_costs(SM, starts.astype(np.float32), ends.astype(np.float32), humans)

@@ -86,6 +86,7 @@ def test_di_gmm_box_vs_dblquad(eps, sigma):
 def test_pdi_gmm_closed_form_vs_quad(gmm3, rng):
     w, m, c = (np.asarray(x) for x in (gmm3.weights, gmm3.means, gmm3.covs))
     dens = [stats.multivariate_normal(mk, ck) for mk, ck in zip(m, c)]
+    checked = 0
     for _ in range(12):
         a = rng.uniform([-1, -2], [5, 2])
         b = rng.uniform([-1, -2], [5, 2])
@@ -102,6 +103,10 @@ def test_pdi_gmm_closed_form_vs_quad(gmm3, rng):
         got = float(hd.path_danger_index(gmm3, jnp.asarray(a), jnp.asarray(b)))
         if expect > 1e-12:
             assert got == pytest.approx(expect, rel=1e-10)
+            checked += 1
+        else:
+            assert 0.0 <= got <= 1e-12
+    assert checked >= 6  # most random segments cross the mixture's mass
 
 
 def test_pdi_sm_is_sum_over_uniform_points(rng):
@@ -113,6 +118,31 @@ def test_pdi_sm_is_sum_over_uniform_points(rng):
         expect = ref.di_sm(pts[:, 0], pts[:, 1]).sum()
         got = float(hd.path_danger_index(SM, jnp.asarray(a), jnp.asarray(b)))
         assert got == pytest.approx(expect, abs=1e-12)
+
+
+def test_pdi_sm_numpy_baseline_and_the_sample_loop_bound(rng):
+    """The benchmark's NumPy baseline equals the engine (float64), and the engine's result does
+    not depend on the static cap ``n_max`` once it covers every segment (the sample loop stops
+    at the batch's largest N)."""
+    a = rng.uniform([-1, -3], [6, 3], (500, 2))
+    ang = rng.uniform(-np.pi, np.pi, 500)
+    b = a + rng.uniform(0.0, 1.5, (500, 1)) * np.stack([np.cos(ang), np.sin(ang)], -1)
+    b[:5] = a[:5]  # zero-length segments: one point
+    got = np.asarray(hd.path_danger_index(SM, a, b))
+    np.testing.assert_allclose(ref.path_danger_index_sm(a, b), got, rtol=1e-12, atol=1e-14)
+    for cap in (16, 17, 24, 200):  # 1.5 m at 0.1 m: at most 16 points
+        np.testing.assert_array_equal(hd.path_danger_index(SM, a, b, n_max=cap), got)
+    # past the cap a segment is sampled more coarsely, as the reference does
+    np.testing.assert_allclose(
+        hd.path_danger_index(SM, a, b, n_max=6),
+        ref.path_danger_index_sm(a, b, n_max=6),
+        rtol=1e-12,
+        atol=1e-14,
+    )
+    f = np.float32
+    p32 = ref.path_danger_index_sm(a.astype(f), b.astype(f))
+    assert p32.dtype == np.float32
+    np.testing.assert_allclose(p32, got, atol=2e-5)
 
 
 def test_pdi_leading_batch_dims(gmm3, rng):
