@@ -1,16 +1,31 @@
 """Engine benchmarks of method §13, as ratios against baselines timed in the same run.
 
-``python -m planner.app.engine_bench [--json FILE] [--quick]`` prints:
+Every baseline is written as its own users would write it, and every ratio is timed
+interleaved with its baseline (wall time; the process CPU time beside it, which a loaded
+machine disturbs less). ``python -m planner.app.engine_bench [--json FILE] [--quick]`` prints:
 
 - ``pdi_sm_f32_vs_numpy``: batched SM edge costs (float32, 200,000 segments x 5 humans,
-  ds = 0.1 m, union) against the vectorised NumPy/SciPy reference of the same formulas
-  (:func:`hrdanger.reference.edge_costs_sm`), as a throughput ratio (target >= 20).
-- ``pdi_sm_f32_vs_erf_roofline``: the same kernel against a jitted ``erf`` over as many float32
-  values as the batch has sample points (target >= 0.5).
+  ds = 0.1 m, union, the eager gated ``edge_costs``) against the vectorised NumPy/SciPy
+  reference that gates first and evaluates only the gated pairs' points, in float32 with the
+  two-``ndtr`` form (:func:`hrdanger.reference.edge_costs_sm_gated`), as a throughput ratio
+  (target >= 20). The dense float64 reference (:func:`hrdanger.reference.edge_costs_sm`) is the
+  accuracy oracle (``pdi_sm_f32_max_abs_err_vs_numpy``).
+- ``pdi_sm_f32_vs_erf_roofline``: the same call against a jitted ``erf`` over as many float32
+  values as the points the engine evaluates (the gated pairs' sample points); the dense edge
+  cost kernel (every pair, the path under ``jit``) against ``erf`` over all the batch's points
+  is ``pdi_sm_f32_dense_kernel_vs_erf_roofline``. Reported, no target: the gated call also
+  gates every pair and sorts the gated ones, work the roofline does not count.
+- ``pdi_sm_dense_vs_numpy`` and ``pdi_sm_dense_vs_erf_roofline``: the dense path a user calls,
+  ``jax.jit(hd.path_danger_index)`` on a million human-frame segments (float32, SM, lengths
+  0.1-1.5 m, the default ``n_max``), against the vectorised NumPy/SciPy PDI of the same points
+  (:func:`hrdanger.reference.path_danger_index_sm`, float32) and against a jitted ``erf`` over
+  as many values as the segments have sample points (targets >= 20 and >= 0.5).
 - GMR and GMM PDI throughput (segment-human pairs per second).
 - ``em_vs_sklearn_k{3,6,9}``: 100 EM iterations on 20,000 points against scikit-learn's
-  ``GaussianMixture(tol=0, max_iter=100)`` from the same k-means labels, both in float64
-  (compile time apart; target >= 5), with the difference of their log-likelihoods.
+  ``GaussianMixture(tol=0, max_iter=100)`` from the same k-means labels, both in float64, in
+  steady state (target >= 5), with the difference of their log-likelihoods; the first call,
+  which compiles, is ``em_vs_sklearn_k*_first_call`` (scikit-learn's fit over JAX's first call
+  with its compilation, ``em_k*_compile_s``).
 - ``steady_state_compiles``: compilations during 600 edge-cost calls (a minute at 10 Hz) whose
   batch sizes change every call, after ``hrdanger.warm_up`` (target 0).
 """
@@ -30,6 +45,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import hrdanger as hd
 from hrdanger import reference
 from hrdanger.compiles import count_compilations
 from hrdanger.costs import EdgeCostCache, edge_costs, warm_up
@@ -39,23 +55,25 @@ from hrdanger.models import GMM, GMR, StochasticModel
 
 
 def _median_time(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return _timed([fn], repeat)[0][0]
 
 
-def _median_times(fns, repeat: int) -> list[float]:
-    """Median wall time of each of ``fns``, run in turn ``repeat`` times (interleaved)."""
-    times = [[] for _ in fns]
+def _timed(fns, repeat: int) -> list[tuple[float, float]]:
+    """Median wall time and median process CPU time of each of ``fns``, run in turn ``repeat``
+    times (interleaved, so that a load change on a shared machine hits all of them alike).
+
+    The CPU time counts every thread of the process (XLA's included), so on an idle two-core
+    machine it can exceed the wall time of a call that runs on both cores."""
+    wall = [[] for _ in fns]
+    cpu = [[] for _ in fns]
     for _ in range(repeat):
-        for fn, ts in zip(fns, times):
+        for fn, w, c in zip(fns, wall, cpu):
+            c0 = time.process_time()
             t0 = time.perf_counter()
             fn()
-            ts.append(time.perf_counter() - t0)
-    return [statistics.median(ts) for ts in times]
+            w.append(time.perf_counter() - t0)
+            c.append(time.process_time() - c0)
+    return [(statistics.median(w), statistics.median(c)) for w, c in zip(wall, cpu)]
 
 
 def _block(x):
@@ -86,63 +104,136 @@ HUMANS = np.array(
 )
 
 
+def _sample_counts(starts, ends, ds, n_max):
+    return np.minimum(1 + np.ceil(np.linalg.norm(ends - starts, axis=-1) / ds), n_max)
+
+
+def _erf_of(n_points: int, rng):
+    """A jitted ``erf`` over ``n_points`` float32 values (compiled), and its input."""
+    x = jnp.asarray(rng.uniform(-4, 4, n_points), jnp.float32)
+    erf = jax.jit(jax.scipy.special.erf)
+    _block(erf(x))
+    return lambda: _block(erf(x))
+
+
 def bench_sm(n_edges: int, n_numpy: int, repeat: int, rng) -> dict:
+    """Gated SM edge costs against the gated float32 NumPy reference and the erf roofline."""
     model = StochasticModel()
     ds, n_max = 0.1, 16
     starts, ends = _segments(rng, n_edges)
-    mask = np.ones(len(HUMANS), bool)
-    f32 = jnp.float32
+    f32 = np.float32
+    s32, e32, h32 = (x.astype(f32) for x in (starts, ends, HUMANS))
+    cache = EdgeCostCache()  # as a planner calls it
+    run = lambda: _block(edge_costs(model, s32, e32, h32, ds=ds, n_max=n_max, cache=cache))  # noqa: E731
+    run()
+
+    # the points the engine evaluates: those of the (segment, human) pairs the gate passes
+    n_seg = _sample_counts(starts, ends, ds, n_max)
+    poly = reference.sm_region()
+    gate = reference.segments_hit_convex(
+        reference.to_human_frame(starts[:, None, :], HUMANS[None]),
+        reference.to_human_frame(ends[:, None, :], HUMANS[None]),
+        poly,
+    )  # (E, H)
+    n_all = int(n_seg.sum()) * len(HUMANS)
+    n_gated = int(np.sum(gate * n_seg[:, None]))
+
+    # the dense edge cost kernel (every pair: the path under jit, grad and sharding)
     args = (
         jax.tree.map(lambda x: jnp.asarray(x, f32), model),
-        jnp.asarray(starts, f32),
-        jnp.asarray(ends, f32),
-        jnp.asarray(HUMANS, f32),
-        jnp.asarray(mask),
+        jnp.asarray(s32),
+        jnp.asarray(e32),
+        jnp.asarray(h32),
+        jnp.ones(len(HUMANS), bool),
         jnp.asarray(0.25, f32),
         jnp.asarray(ds, f32),
         jnp.asarray(4.0, f32),
     )
     dense = lambda: _block(dense_kernel(*args, combine="union", n_max=n_max))  # noqa: E731
     dense()
-    t_dense = _median_time(dense, repeat)
-    s32, e32, h32 = (x.astype(np.float32) for x in (starts, ends, HUMANS))
-    cache = EdgeCostCache()  # as a planner calls it
-    run = lambda: _block(edge_costs(model, s32, e32, h32, ds=ds, n_max=n_max, cache=cache))  # noqa: E731
-    run()
 
-    # same formulas in NumPy/SciPy (float64, on a slice: it is the slow side)
-    s_np, e_np = starts[:n_numpy], ends[:n_numpy]
-    t_np = _median_time(
-        lambda: reference.edge_costs_sm(s_np, e_np, HUMANS, ds=ds, n_max=n_max), max(1, repeat // 3)
-    )
-    _, p_ref = reference.edge_costs_sm(s_np, e_np, HUMANS, ds=ds, n_max=n_max)
+    # baseline: the gated reference in float32, on a slice (it is the slow side)
+    sn, en = s32[:n_numpy], e32[:n_numpy]
+    numpy_run = lambda: reference.edge_costs_sm_gated(sn, en, h32, ds=ds, n_max=n_max)  # noqa: E731
+    # accuracy against the dense float64 oracle
+    _, p_ref = reference.edge_costs_sm(starts[:n_numpy], ends[:n_numpy], HUMANS, ds=ds, n_max=n_max)
     p_jax = np.asarray(run()[1][:n_numpy])
     max_err = float(np.max(np.abs(p_jax - p_ref)))
 
-    # erf roofline: one jitted erf per sample point of the batch
-    n_pts = int(np.sum(np.minimum(1 + np.ceil(np.linalg.norm(ends - starts, axis=1) / ds), n_max)))
-    n_pts *= len(HUMANS)
-    x = jnp.asarray(rng.uniform(-4, 4, n_pts), f32)
-    erf = jax.jit(jax.scipy.special.erf)
-    _block(erf(x))
-    # The two timed alternately, three times as often as the rest: the erf's own time varies
-    # by half from run to run on a two-core machine (XLA spreads it over the free cores), and
-    # interleaving exposes both to the same conditions.
-    t_jax, t_erf = _median_times([run, lambda: _block(erf(x))], 3 * repeat)
+    erf_gated, erf_all = _erf_of(n_gated, rng), _erf_of(n_all, rng)
+    # Each ratio's two sides are timed alternately, three times as often as the rest: the erf's
+    # own time varies by half from run to run on a two-core machine (XLA spreads it over the
+    # free cores), and interleaving exposes both to the same conditions.
+    (t_jax, c_jax), (t_np, c_np) = _timed([run, numpy_run], max(3, repeat // 2))
+    (t_jax2, c_jax2), (t_erf, c_erf) = _timed([run, erf_gated], 3 * repeat)
+    (t_dense, c_dense), (t_erf_all, c_erf_all) = _timed([dense, erf_all], repeat)
 
-    jax_rate = n_edges / t_jax
-    np_rate = n_numpy / t_np
+    jax_rate, np_rate = n_edges / t_jax, n_numpy / t_np
     return {
         "pdi_sm_f32_vs_numpy": jax_rate / np_rate,
-        "pdi_sm_f32_vs_erf_roofline": t_erf / t_jax,
-        "pdi_sm_f32_ms": 1e3 * t_jax,
-        "pdi_sm_f32_dense_kernel_ms": 1e3 * t_dense,
-        "pdi_sm_f32_dense_vs_erf_roofline": t_erf / t_dense,
+        "pdi_sm_f32_vs_numpy_cpu": (n_edges / c_jax) / (n_numpy / c_np),
+        "pdi_sm_f32_vs_erf_roofline": t_erf / t_jax2,
+        "pdi_sm_f32_vs_erf_roofline_cpu": c_erf / c_jax2,
+        "pdi_sm_f32_ms": 1e3 * t_jax2,
+        "pdi_sm_f32_cpu_ms": 1e3 * c_jax2,
+        "pdi_sm_f32_edges_per_s": n_edges / t_jax2,
         "pdi_sm_numpy_edges_per_s": np_rate,
-        "pdi_sm_f32_edges_per_s": jax_rate,
-        "pdi_sm_sample_points": n_pts,
+        "pdi_sm_sample_points": n_all,
+        "pdi_sm_gated_sample_points": n_gated,
+        "pdi_sm_gated_pair_share": float(gate.mean()),
         "erf_roofline_ms": 1e3 * t_erf,
+        "pdi_sm_f32_dense_kernel_ms": 1e3 * t_dense,
+        "pdi_sm_f32_dense_kernel_vs_erf_roofline": t_erf_all / t_dense,
+        "erf_all_points_ms": 1e3 * t_erf_all,
         "pdi_sm_f32_max_abs_err_vs_numpy": max_err,
+    }
+
+
+def _human_frame_segments(rng, n, lo=0.1, hi=1.5):
+    """Human-frame segments in front of and beside a person (``q_ln`` in [-1, 6] m, ``q_lt``
+    in [-3, 3] m) with RRTX-like lengths uniform in [lo, hi] and any direction."""
+    a = rng.uniform([-1.0, -3.0], [6.0, 3.0], (n, 2))
+    ang = rng.uniform(-np.pi, np.pi, n)
+    ln = rng.uniform(lo, hi, n)
+    return a, a + ln[:, None] * np.stack([np.cos(ang), np.sin(ang)], -1)
+
+
+def bench_dense_path(n_segments: int, n_numpy: int, repeat: int, rng) -> dict:
+    """``jax.jit(hd.path_danger_index)`` on human-frame segments (float32, SM, the default
+    ``eps``, ``ds`` and ``n_max``) against the float32 NumPy reference and the erf roofline."""
+    model = StochasticModel()
+    a, b = _human_frame_segments(rng, n_segments)
+    a32, b32 = a.astype(np.float32), b.astype(np.float32)
+    aj, bj = jnp.asarray(a32), jnp.asarray(b32)
+    pdi = jax.jit(hd.path_danger_index)
+    run = lambda: _block(pdi(model, aj, bj))  # noqa: E731
+    run()
+    an, bn = a32[:n_numpy], b32[:n_numpy]
+    numpy_run = lambda: reference.path_danger_index_sm(an, bn)  # noqa: E731
+    n_points = int(_sample_counts(a, b, hd.DEFAULT_DS, hd.DEFAULT_N_MAX).sum())
+    erf = _erf_of(n_points, rng)
+    max_err = float(
+        np.max(
+            np.abs(
+                np.asarray(run())[:n_numpy]
+                - reference.path_danger_index_sm(a[:n_numpy], b[:n_numpy])
+            )
+        )
+    )
+    (t_jax, c_jax), (t_np, c_np) = _timed([run, numpy_run], max(3, repeat // 2))
+    (t_jax2, c_jax2), (t_erf, c_erf) = _timed([run, erf], 3 * repeat)
+    return {
+        "pdi_sm_dense_vs_numpy": (n_segments / t_jax) / (n_numpy / t_np),
+        "pdi_sm_dense_vs_numpy_cpu": (n_segments / c_jax) / (n_numpy / c_np),
+        "pdi_sm_dense_vs_erf_roofline": t_erf / t_jax2,
+        "pdi_sm_dense_vs_erf_roofline_cpu": c_erf / c_jax2,
+        "pdi_sm_dense_ms": 1e3 * t_jax2,
+        "pdi_sm_dense_cpu_ms": 1e3 * c_jax2,
+        "pdi_sm_dense_segments": n_segments,
+        "pdi_sm_dense_sample_points": n_points,
+        "pdi_sm_dense_numpy_segments_per_s": n_numpy / t_np,
+        "pdi_sm_dense_erf_ms": 1e3 * t_erf,
+        "pdi_sm_dense_max_abs_err_vs_numpy_f64": max_err,
     }
 
 
@@ -184,11 +275,7 @@ def bench_em(n_points: int, ks, n_iter: int, repeat: int, rng) -> dict:
         xj, lj = jnp.asarray(x), jnp.asarray(labels)
         t0 = time.perf_counter()
         res = _block(fit_gmm(xj, k, init=lj, tol=0.0, max_iter=n_iter))
-        compile_s = time.perf_counter() - t0
-        t_jax = _median_time(
-            lambda xj=xj, k=k, lj=lj: _block(fit_gmm(xj, k, init=lj, tol=0.0, max_iter=n_iter)),
-            repeat,
-        )
+        first_s = time.perf_counter() - t0  # the first call compiles (no persistent cache)
 
         def sk_fit(k=k):
             with warnings.catch_warnings():
@@ -197,15 +284,24 @@ def bench_em(n_points: int, ks, n_iter: int, repeat: int, rng) -> dict:
                     k, tol=0, max_iter=n_iter, init_params="kmeans", random_state=0
                 ).fit(x)
 
+        def jax_fit(xj=xj, k=k, lj=lj):
+            return _block(fit_gmm(xj, k, init=lj, tol=0.0, max_iter=n_iter))
+
+        def km_fit(k=k):
+            return KMeans(k, n_init=1, random_state=np.random.RandomState(0)).fit(x)
+
         # scikit-learn's fit includes its k-means: time that apart and subtract it
-        t_km = _median_time(
-            lambda k=k: KMeans(k, n_init=1, random_state=np.random.RandomState(0)).fit(x), repeat
+        (t_jax, c_jax), (t_sk_all, c_sk_all), (t_km, c_km) = _timed(
+            [jax_fit, sk_fit, km_fit], repeat
         )
-        t_sk = _median_time(sk_fit, repeat) - t_km
+        t_sk, c_sk = t_sk_all - t_km, c_sk_all - c_km
         sk = sk_fit()
         out[f"em_vs_sklearn_k{k}"] = t_sk / t_jax
+        out[f"em_vs_sklearn_k{k}_cpu"] = c_sk / c_jax
+        out[f"em_vs_sklearn_k{k}_first_call"] = t_sk / first_s
         out[f"em_k{k}_ms"] = 1e3 * t_jax
-        out[f"em_k{k}_compile_s"] = compile_s
+        out[f"em_k{k}_compile_s"] = first_s - t_jax
+        out[f"em_k{k}_first_call_s"] = first_s
         out[f"em_k{k}_sklearn_ms"] = 1e3 * t_sk
         out[f"em_k{k}_loglik_diff"] = abs(float(res.log_likelihood) - sk.score(x))
     return out
@@ -232,10 +328,13 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     if quick:
         sizes = dict(n_edges=20_000, n_numpy=5_000, repeat=3, em_points=4_000, em_iter=20)
+        dense = dict(n_segments=50_000, n_numpy=20_000)
     else:
-        sizes = dict(n_edges=200_000, n_numpy=20_000, repeat=7, em_points=20_000, em_iter=100)
+        sizes = dict(n_edges=200_000, n_numpy=50_000, repeat=7, em_points=20_000, em_iter=100)
+        dense = dict(n_segments=1_000_000, n_numpy=200_000)
     out = {"machine": machine(), "quick": quick}
     out.update(bench_sm(sizes["n_edges"], sizes["n_numpy"], sizes["repeat"], rng))
+    out.update(bench_dense_path(dense["n_segments"], dense["n_numpy"], sizes["repeat"], rng))
     out.update(bench_mixtures(sizes["n_edges"], sizes["repeat"], rng))
     with jax.enable_x64(True):  # EM in float64, as scikit-learn: equal log-likelihoods
         out.update(bench_em(sizes["em_points"], (3, 6, 9), sizes["em_iter"], sizes["repeat"], rng))
@@ -245,7 +344,8 @@ def run(quick: bool = False, seed: int = 0) -> dict:
 
 TARGETS = {
     "pdi_sm_f32_vs_numpy": (">=", 20.0),
-    "pdi_sm_f32_vs_erf_roofline": (">=", 0.5),
+    "pdi_sm_dense_vs_numpy": (">=", 20.0),
+    "pdi_sm_dense_vs_erf_roofline": (">=", 0.5),
     "em_vs_sklearn_k3": (">=", 5.0),
     "em_vs_sklearn_k6": (">=", 5.0),
     "em_vs_sklearn_k9": (">=", 5.0),
