@@ -33,8 +33,11 @@ def test_sm_region_is_the_convex_hull(params):
     # every hull vertex is a vertex of the polygon and vice versa (collinear repeats aside)
     for v in hull:
         assert np.min(np.linalg.norm(got - v, axis=1)) < 1e-9
-    inside = Path(np.vstack([hull, hull[:1]])).contains_points(got, radius=1e-9)
-    assert inside.all() or np.allclose(_area(poly), _area(hull))
+    # ... and every polygon vertex lies on or inside the hull (matplotlib's radius sign
+    # convention depends on the orientation: test with both)
+    closed = Path(np.vstack([hull, hull[:1]]))
+    inside = closed.contains_points(got, radius=1e-9) | closed.contains_points(got, radius=-1e-9)
+    assert inside.all()
 
 
 def test_gmr_region_contains_mean_path(gmm3):

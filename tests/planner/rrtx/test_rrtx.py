@@ -239,9 +239,10 @@ def test_blocked_edges_come_back_with_their_length():
     # Original (N0+) edges are never culled, so every original edge is back at its length.
     key = lambda s: {tuple(e): c for e, c in zip(s["edges"].tolist(), s["edge_cost"])}  # noqa: E731
     kb, ka = key(before), key(after)
-    for e in ka:
-        if e in kb:
-            assert ka[e] == kb[e]
+    common = [e for e in ka if e in kb]
+    assert len(common) >= 0.9 * len(kb)  # the original edges are all still there
+    for e in common:
+        assert ka[e] == kb[e]
 
 
 def test_new_target_when_the_robot_node_is_cut_off():

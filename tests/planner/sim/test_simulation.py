@@ -121,6 +121,7 @@ def check_run(scene, result):
     assert speed.max(initial=0.0) <= 2.0 + 1e-9
     assert np.all(scene.static_clearance(result.xy) >= 0.2 - 1e-9)
     assert result.outcome in sim.OUTCOMES
+    assert any(len(plan) for plan in result.plans)  # the checks below see some plans
     for k, plan in enumerate(result.plans):
         if len(plan):
             np.testing.assert_allclose(plan[0, :2], result.xy[k], atol=1e-9)
