@@ -25,13 +25,14 @@ at the last observation; standing people have no heading and no SM):
   GMM's longitudinal marginal spans the whole path, not the position at time ``h``). Mean and
   median over windows, in nats.
 - **Band coverage / width**: fraction of true positions within 3 standard deviations of the
-  lateral mean at the true ``p_ln`` (GMR and GMM: law-of-total-variance variance), and the
-  band's median half-width.
+  lateral mean at the true ``p_ln`` (GMR and GMM: law-of-total-variance variance, so labelled),
+  and the band's median half-width.
 - The NLL table also has the calibrated SM's full robust density (core + outlier component of
   :mod:`hrdanger.calibrate`), and the region table the GMR/GMM regions with the total variance.
 - **Region coverage**: fraction of true positions inside ``hd.future_region(model, pose,
-  horizon=4.0)`` (the region that gates the planner's danger; GMR/GMM regions use the engine's
-  defaults: 1.2 m/s and the paper's Calinon variance), and the region's area.
+  horizon=4.0)`` (the region that gates the planner's danger; GMR/GMM regions at the engine's
+  1.2 m/s, once with the paper's Calinon variance and once with the law of total variance, the
+  engine's default; every row names its variance), and the region's area.
 - **ADE/FDE** of the mean path over 4.8 s (12 steps of 0.4 s) on all windows, as published
   tables do: the SM's path is ``(v_ln t, 0)``; the time-free GMR and GMM follow their lateral mean
   ``m(p_ln)`` timed with the calibrated SM speed. A second column pair times every model with
@@ -69,17 +70,28 @@ from hrdanger.regions import future_region
 
 __all__ = [
     "MODEL_NAMES",
+    "VARIANCES",
     "evaluate",
     "lateral_log_pdf",
     "lateral_mean_var",
     "main",
     "points_in_convex_polygon",
     "polygon_area",
+    "to_json",
     "to_markdown",
 ]
 
 MODEL_NAMES = ("CV", "SM paper", "SM calibrated", "GMR", "GMM")
 REGION_HORIZON = 4.0
+#: The GMR summary variances (method §4), as the tables name them.
+VARIANCES = {"calinon": "Calinon variance", "total": "total variance"}
+#: The variance of the band table's GMR/GMM rows (its docstring's choice).
+BAND_VARIANCE = "total"
+
+
+def labelled(name: str, variance: str | None) -> str:
+    """A table row's model name with the GMR variance it uses, e.g. ``GMR (total variance)``."""
+    return name if variance is None else f"{name} ({VARIANCES[variance]})"
 
 
 @jax.jit
@@ -189,6 +201,7 @@ def evaluate(
         "nll_median": {},
         "band_coverage": {},
         "band_half_width": {},
+        "band_variance": {},
         "region_coverage": {},
         "region_area": {},
     }
@@ -204,12 +217,16 @@ def evaluate(
         nll = -np.asarray(lateral_log_pdf(model, p[..., 1], p[..., 0]))
         res["nll_mean"][name] = nll.mean(0).tolist()
         res["nll_median"][name] = np.median(nll, 0).tolist()
-        cov, half = cal.band_coverage(model, p)
+        variance = None if model_kind(model) == "sm" else BAND_VARIANCE
+        cov, half = cal.band_coverage(model, p, variance=variance or BAND_VARIANCE)
         res["band_coverage"][name] = cov.tolist()
         res["band_half_width"][name] = half.tolist()
+        res["band_variance"][name] = variance
+        # every region row names its variance: the default changed once, and an unlabelled
+        # row would silently follow it
         variants = [(name, {})]
         if model_kind(model) != "sm":
-            variants.append((f"{name} (total variance)", {"variance": "total"}))
+            variants = [(labelled(name, v), {"variance": v}) for v in VARIANCES]
         for label, kw in variants:
             poly = np.asarray(_region(model, jnp.asarray(w.pose), REGION_HORIZON, **kw))
             inside = points_in_convex_polygon(w.future_at, poly)
@@ -283,8 +300,8 @@ def _summary(res: dict) -> list[str]:
         f"{cv[0]:.2f}/{cv[1]:.2f} m over 4.8 s (published: 0.32/0.61 m); the mean paths of",
         f"all models, timed with the observed speed, give {obs[0]:.2f}/{obs[1]:.2f} m (their",
         "lateral means add nothing to a straight line). The GMR and GMM future regions with the",
-        f"paper's Calinon variance hold only {pct(reg['GMR'])}% of the true positions; with",
-        f"the total variance {pct(reg['GMR (total variance)'])}%.",
+        f"paper's Calinon variance hold only {pct(reg[labelled('GMR', 'calinon')])}% of the true",
+        f"positions; with the total variance {pct(reg[labelled('GMR', 'total')])}%.",
     ]
 
 
@@ -296,9 +313,10 @@ def to_markdown(res: dict) -> str:
     out = [
         "# Model evaluation on BIWI Hotel (trained on ETH)",
         "",
-        "Written by `python -m hrdanger.datasets.evaluate --data-dir DIR` (`hrnav evaluate`);",
-        "definitions in the docstring of `hrdanger/datasets/evaluate.py` and in",
-        "[docs/models.md](../models.md).",
+        "Written by `hrnav evaluate --data-dir DIR --out docs/results/evaluation.md`",
+        "(`python -m hrdanger.datasets.evaluate`) from the numbers it writes beside it,",
+        "`evaluation.json`; definitions in the docstring of `hrdanger/datasets/evaluate.py` and",
+        "in [docs/models.md](../models.md). Rows that use a GMR summary variance name it.",
         f"Hotel prediction windows: {res['n_windows_all']} (8 observed + 12 future annotations,",
         f"stride 0.4 s); {res['n_windows_walking']} of people walking (>= 0.5 m/s) at the last",
         "observation. Probabilistic metrics use the walking windows; ADE/FDE all windows.",
@@ -333,7 +351,7 @@ def to_markdown(res: dict) -> str:
             f"{100 * c:.1f} / {w:.2f}"
             for c, w in zip(res["band_coverage"][name], res["band_half_width"][name])
         ]
-        out.append(_fmt_row(name, vals, "{}"))
+        out.append(_fmt_row(labelled(name, res["band_variance"].get(name)), vals, "{}"))
     out += [
         "",
         "## Future position region (`hd.future_region`, T_R = 4 s): coverage [%], median area",
@@ -383,6 +401,12 @@ def to_markdown(res: dict) -> str:
     return "\n".join(out)
 
 
+def to_json(res: dict) -> str:
+    """The numbers as the JSON that :func:`to_markdown` renders the same text from (floats
+    written exactly, so a re-render from the file is identical)."""
+    return json.dumps(res, indent=1) + "\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: evaluate, print the tables, write Markdown (and JSON); 0 on success."""
     parser = argparse.ArgumentParser(
@@ -396,7 +420,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--out", default="docs/results/evaluation.md", help="Markdown output ('-' for none)"
     )
-    parser.add_argument("--json", default=None, help="also write the numbers as JSON here")
+    parser.add_argument(
+        "--json",
+        default=None,
+        help="write the numbers the Markdown is rendered from here (default: beside --out, "
+        "with the suffix .json; none with --out -)",
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     with jax.enable_x64(True):  # the models as fitted, in float64
@@ -409,11 +438,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
     md = to_markdown(res)
     print(md)
+    json_path = args.json
+    if json_path is None and args.out != "-":
+        json_path = str(Path(args.out).with_suffix(".json"))
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(to_json(res))
     if args.out != "-":
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(md)
-    if args.json:
-        Path(args.json).write_text(json.dumps(res, indent=1) + "\n")
     return 0
 
 

@@ -118,5 +118,12 @@ def test_markdown_and_main(result, biwi_dir, tmp_path, capsys):
     for name in ev.MODEL_NAMES:
         assert f"| {name} |" in md
     assert "| model | 1 s | 2 s | 3 s | 4 s |" in md
+    # every row built on a GMR summary variance names it, and the two variances differ
+    reg = result["region_coverage"]
+    for name in ("GMR", "GMM"):
+        calinon, total = reg[f"{name} (Calinon variance)"], reg[f"{name} (total variance)"]
+        assert f"| {name} (Calinon variance) |" in md and f"| {name} (total variance) |" in md
+        assert min(t - c for c, t in zip(calinon, total)) > 0.2  # Calinon's band is narrower
+        assert f"| {name} |" not in md.split("## Future position region")[1].split("##")[0]
     assert ev.main(["--data-dir", str(tmp_path / "missing"), "--out", "-"]) == 2
     assert "does not exist" in capsys.readouterr().err
