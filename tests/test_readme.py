@@ -2,7 +2,9 @@
 
 Every line of a ```bash block that starts with ``hrnav`` is run in a temporary folder, with
 ``$HRDANGER_DATA`` from the environment and the options written after ``# test:`` appended (the
-last value of an option wins in argparse), which keeps long commands short in the suite.
+last value of an option wins in argparse), which keeps long commands short in the suite. The
+examples that do not name ``$HRDANGER_DATA`` run with it unset: they must work without a
+dataset, and they run (not skip) whether or not one is there.
 """
 
 from __future__ import annotations
@@ -49,12 +51,23 @@ def test_quick_start_holds_two_commands_and_ci_runs_the_test_one():
     assert cmds[1] in (ROOT / ".ci" / "run").read_text()
 
 
+def test_some_examples_need_no_dataset():
+    free = [ln for ln in readme_examples() if "$HRDANGER_DATA" not in ln]
+    assert {shlex.split(ln)[1] for ln in free} >= {"simulate", "bench"}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("line", readme_examples())
-def test_readme_example_runs(line, tmp_path, biwi_dir):
+def test_readme_example_runs(line, tmp_path, request):
     argv = _command(line)
-    env = dict(os.environ, HRDANGER_DATA=str(biwi_dir), JAX_PLATFORMS="cpu")
-    argv = [os.path.expandvars(a.replace("$HRDANGER_DATA", str(biwi_dir))) for a in argv]
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    if "$HRDANGER_DATA" in line:
+        biwi_dir = str(request.getfixturevalue("biwi_dir"))
+        env["HRDANGER_DATA"] = biwi_dir
+        argv = [a.replace("$HRDANGER_DATA", biwi_dir) for a in argv]
+    else:
+        env.pop("HRDANGER_DATA", None)  # dataset-free: prove it
+    argv = [os.path.expandvars(a) for a in argv]
     exe = shutil.which("hrnav") or str(pathlib.Path(sys.executable).with_name("hrnav"))
     out = subprocess.run(
         [exe, *argv[1:]], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600

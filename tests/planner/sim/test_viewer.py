@@ -109,10 +109,13 @@ def _software_vulkan() -> bool:
     )
 
 
-@pytest.mark.skipif(not _software_vulkan(), reason="no software Vulkan (mesa-vulkan-drivers)")
 def test_headless_screenshot(recorded, tmp_path):
+    """Skips without software Vulkan (a failure under HRDANGER_STRICT=1, as in CI, where
+    ``.ci/run`` installs it)."""
     import matplotlib.image as mpimg
 
+    if not _software_vulkan():
+        pytest.skip("no software Vulkan (Debian: mesa-vulkan-drivers, libvulkan1)")
     if not (Path(sys.executable).parent / "rerun").exists() and shutil.which("rerun") is None:
         pytest.skip("the rerun viewer executable is not installed")
     result, path = recorded
