@@ -277,11 +277,14 @@ def run(
     n_ticks: int = 100,
     n_humans: int = 6,
     verbose: bool = True,
+    tolerance: float = TOLERANCE,
 ) -> dict:
-    """Run both benchmarks; returns the JSON dict (medians; per-seed lists included)."""
+    """Run both benchmarks; returns the JSON dict (medians; per-seed lists included).
+    ``tolerance``: how close to the optimum the race's paths must come (0.2 %; a smoke run
+    loosens it so that both planners finish in its short time limit)."""
     say = print if verbose else (lambda *a, **k: None)
     opt = visibility_optimum(HOTEL_START, HOTEL_GOAL)
-    target = opt * (1 + TOLERANCE)
+    target = opt * (1 + tolerance)
     say(f"static Hotel 2-D: optimum {opt:.5f} m (visibility graph), target {target:.5f} m")
     r_times, o_times, ratios, r_nodes = [], [], [], []
     for s in range(seeds):

@@ -342,29 +342,13 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     return out
 
 
-TARGETS = {
-    "pdi_sm_f32_vs_numpy": (">=", 20.0),
-    "pdi_sm_dense_vs_numpy": (">=", 20.0),
-    "pdi_sm_dense_vs_erf_roofline": (">=", 0.5),
-    "em_vs_sklearn_k3": (">=", 5.0),
-    "em_vs_sklearn_k6": (">=", 5.0),
-    "em_vs_sklearn_k9": (">=", 5.0),
-    "steady_state_compiles": ("<=", 0),
-}
-
-
 def report(figures: dict) -> str:
+    """The figures one per line (their targets: ``planner.app.results.BENCH_TABLE``)."""
     lines = [f"machine: {figures.get('machine')}"]
     for key, value in figures.items():
-        if key in ("machine",):
-            continue
-        tgt = TARGETS.get(key)
-        mark = ""
-        if tgt is not None:
-            ok = value >= tgt[1] if tgt[0] == ">=" else value <= tgt[1]
-            mark = f"   (target {tgt[0]} {tgt[1]}: {'met' if ok else 'MISSED'})"
-        val = f"{value:.4g}" if isinstance(value, float) else str(value)
-        lines.append(f"{key:36s} {val}{mark}")
+        if key != "machine":
+            val = f"{value:.4g}" if isinstance(value, float) else str(value)
+            lines.append(f"{key:40s} {val}")
     return "\n".join(lines)
 
 

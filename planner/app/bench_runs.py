@@ -1,0 +1,171 @@
+"""``hrnav bench``: every benchmark of method §13, run ``--runs N`` times, medians and ranges.
+
+One run is :func:`run_once`: the engine benchmarks (:mod:`planner.app.engine_bench`), the
+planner benchmarks (:mod:`planner.app.bench`) and, when the BIWI data is found, the Hotel
+replay ticks. :func:`run` repeats it, each repetition in a fresh process (so that a first call
+compiles in every run, as it does for a user), and writes after every run the document
+:func:`aggregate` makes of the runs so far, so a long benchmark never loses a finished run::
+
+    {"command": ..., "commit": ..., "date": ..., "machine": ..., "runs": N, "quick": ...,
+     "load_average": [[1-min load at the start, at the end] per run],
+     "figures": {key: {"median": m, "min": a, "max": b, "runs": [v1, ..., vN]}}}
+
+(a figure that is a list per run, the race's per-seed times say, has only ``"runs"``). The
+README's benchmark table is rendered from that file (:func:`planner.app.results.bench_table`).
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import math
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from planner.app import bench as planner_bench
+from planner.app import engine_bench
+from planner.sim import scenes, simulation
+
+__all__ = ["QUICK", "aggregate", "run", "run_once", "scalar_figures"]
+
+#: The smoke run's sizes: every figure exists, none means anything.
+QUICK = {
+    "planner": dict(seeds=1, time_limit=5.0, n_nodes=300, n_ticks=5, tolerance=0.05),
+    "replay": dict(n_nodes=300, time_limit=1.0),
+}
+FULL = {"planner": {}, "replay": dict(n_nodes=3000, time_limit=6.0)}
+
+
+def _say(message: str) -> None:
+    print(f"bench: {message}", file=sys.stderr, flush=True)
+
+
+def run_once(quick: bool = False) -> dict:
+    """One run of every benchmark; returns the figures (JSON-ready)."""
+    sizes = QUICK if quick else FULL
+    figures: dict = {}
+    _say(f"running {engine_bench.__name__} ...")
+    figures.update(engine_bench.run(quick=quick))
+    _say(f"running {planner_bench.__name__} ...")
+    figures.update(planner_bench.run(**sizes["planner"]))
+    # method §13's replay measurement: a BIWI Hotel replay with every pedestrian in range, on a
+    # 3,000-node graph (needs the dataset; skipped with a note when it is absent)
+    try:
+        data = scenes.resolve_data_dir(None)
+    except (ValueError, FileNotFoundError) as e:
+        _say(f"Hotel replay ticks skipped ({e})")
+    else:
+        _say("Hotel replay ticks (every pedestrian in range) ...")
+        cfg = simulation.RunConfig(t0=640.0, time_limit=sizes["replay"]["time_limit"])
+        replay = simulation.tick_timing(
+            scenes.biwi_hotel(data), cfg, n_nodes=sizes["replay"]["n_nodes"]
+        )
+        figures.update({f"hotel_replay_{k}": v for k, v in replay.items()})
+    return figures
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+
+
+def aggregate(runs: list[dict], meta: dict | None = None) -> dict:
+    """The ``bench.json`` document of ``runs`` (each :func:`run_once`'s figures): per numeric
+    figure its median, min and max over the runs (NaN runs left out of them) and the values;
+    strings that are the same in every run (``machine``) and flags go to the top level."""
+    doc = dict(meta or {})
+    doc["runs"] = len(runs)
+    figures: dict = {}
+    keys = list(dict.fromkeys(k for r in runs for k in r))
+    for key in keys:
+        values = [r.get(key) for r in runs]
+        if all(_is_number(v) for v in values):
+            vals = [float(v) for v in values]
+            ok = [v for v in vals if not math.isnan(v)]
+            figures[key] = {
+                "median": float(np.median(ok)) if ok else math.nan,
+                "min": min(ok) if ok else math.nan,
+                "max": max(ok) if ok else math.nan,
+                "runs": vals,
+            }
+        elif all(isinstance(v, (str, bool)) for v in values) and len(set(values)) == 1:
+            doc.setdefault(key, values[0])
+        else:
+            figures[key] = {"runs": values}
+    doc["figures"] = figures
+    return doc
+
+
+def scalar_figures(doc: dict) -> dict:
+    """``key -> median`` of every figure of a ``bench.json`` document that has one."""
+    return {k: v["median"] for k, v in doc["figures"].items() if "median" in v}
+
+
+def _commit() -> str:
+    """The checkout's commit (``-dirty`` when it has uncommitted changes), else ``unknown``."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+        )
+    except OSError:
+        return "unknown"
+    if sha.returncode != 0:
+        return "unknown"
+    return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+
+
+def run(
+    runs: int = 1,
+    quick: bool = False,
+    json_path: str | Path | None = None,
+    command: str = "hrnav bench",
+    write: Callable[[Path, dict], None] | None = None,
+) -> dict:
+    """Run the benchmarks ``runs`` times and return the aggregated document; with
+    ``json_path``, (re)write it after every run."""
+    if runs < 1:
+        raise ValueError(f"runs must be >= 1, got {runs}")
+    meta = {
+        "command": command,
+        "commit": _commit(),
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
+        "machine": engine_bench.machine(),
+        "quick": quick,
+        "load_average": [],
+    }
+    results: list[dict] = []
+    doc: dict = {}
+    for i in range(runs):
+        start = os.getloadavg()[0]
+        if runs == 1:
+            figures = run_once(quick)
+        else:
+            _say(f"run {i + 1} of {runs}, in a fresh process")
+            # spawn: a fresh interpreter, so compilation is counted in every run
+            with mp.get_context("spawn").Pool(1) as pool:
+                figures = pool.apply(run_once, (quick,))
+        meta["load_average"].append([start, os.getloadavg()[0]])
+        results.append(figures)
+        doc = aggregate(results, meta)
+        if json_path is not None:
+            (write or _write)(Path(json_path), doc)
+    return doc
+
+
+def _write(path: Path, doc: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n")
+    tmp.replace(path)  # a reader never sees half a file
