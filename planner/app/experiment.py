@@ -375,13 +375,53 @@ def _p(p: float) -> str:
     return f"{p:.2g}" if p >= 1e-4 else "<1e-4"
 
 
+def statistics(rows: list[dict], costs: Sequence[str] = COST_LABELS) -> dict:
+    """The numbers :func:`summary_tables` prints, as nested dicts (the context in which
+    ``docs/results/experiment.md`` and the README quote them, :mod:`planner.app.results`).
+
+    Returns:
+      ``pairs`` (the number of pairs), ``runs``, ``errors``; ``mean``, ``half`` (95 % interval
+      half-width) and ``n`` as ``[cost][metric]``; ``runs_with`` ``[cost][metric]``: the runs
+      where the metric is > 0; ``paired`` ``["A - B"][metric]``: :func:`paired`'s dict.
+    """
+    pairs, table = _by_cost(rows, costs)
+    out: dict = {
+        "pairs": len(pairs),
+        "runs": len(rows),
+        "errors": sum(r.get("outcome") == "error" for r in rows),
+        "mean": {},
+        "half": {},
+        "n": {},
+        "runs_with": {},
+        "paired": {},
+    }
+    for cost in costs:
+        stats_ = {name: mean_ci(table[cost][name]) for name in SUMMARY_METRICS}
+        out["mean"][cost] = {k: v[0] for k, v in stats_.items()}
+        out["half"][cost] = {k: v[1] for k, v in stats_.items()}
+        out["n"][cost] = {k: v[2] for k, v in stats_.items()}
+        out["runs_with"][cost] = {
+            k: int(np.sum(np.nan_to_num(v, nan=0.0) > 0)) for k, v in table[cost].items()
+        }
+    for a, b in COMPARISONS:
+        if a in costs and b in costs:
+            out["paired"][f"{a} - {b}"] = {
+                name: paired(table[a][name], table[b][name]) for name in SUMMARY_METRICS
+            }
+    return out
+
+
 def summarize(rows: list[dict], costs: Sequence[str] = COST_LABELS) -> str:
     """The Markdown summary: per-cost means with 95 % intervals, then paired comparisons."""
+    return "# Experiment summary\n\n" + summary_tables(rows, costs)
+
+
+def summary_tables(rows: list[dict], costs: Sequence[str] = COST_LABELS) -> str:
+    """:func:`summarize` without its title: the tables that ``docs/results/experiment.md``
+    carries, rendered from ``docs/results/experiment.csv``."""
     pairs, table = _by_cost(rows, costs)
     errors = [r for r in rows if r.get("outcome") == "error"]
     lines = [
-        "# Experiment summary",
-        "",
         f"{len(pairs)} start/goal pairs x {len(costs)} costs ({len(rows)} runs, "
         f"{len(errors)} errors). Means ± 95 % t-interval half-width over the runs where the "
         "metric is defined (n in brackets where fewer than all).",

@@ -1,0 +1,459 @@
+"""Results files rendered from the data the code writes: ``hrnav results [--check]``.
+
+Every figure the README and ``docs/`` publish traces to a file a command writes (its *source*:
+``docs/results/bench.json``, ``evaluation.json``, ``experiment.csv``). A committed Markdown file
+names what is generated in it with HTML comments, which Markdown does not show:
+
+- a **block** ``<!-- begin NAME -->`` ... ``<!-- end NAME -->``: the lines between are the output
+  of the block's renderer (a table, say);
+- an **inline value** ``<!--{EXPR}-->TEXT<!--/-->``: ``TEXT`` is ``"{EXPR}".format_map(context)``,
+  a number in a sentence, e.g. ``<!--{bench[pdi_sm_f32_vs_numpy]:.0f}-->35<!--/-->``;
+- or the whole file, for a file that is all tables (``docs/results/evaluation.md``).
+
+:data:`RESULTS` lists the rendered files, :data:`SOURCES` the data files with the commands that
+write them. ``hrnav results`` re-renders every file from its sources (nothing is re-measured);
+``--check`` only reports the files that differ, and ``tests/planner/app/test_results.py`` fails
+on any difference, so a committed figure cannot drift from its data. A new results file joins by
+one :class:`Rendered` entry (and a :class:`Source` for new data): a block renderer is a function
+of the context, the dict of every source's names.
+
+The benchmark table: :data:`BENCH_TABLE`, one :class:`BenchRow` ``(key, label, target)`` per
+figure of ``hrnav bench``, rendered by :func:`bench_table` from ``bench.json``'s medians and
+ranges over the runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import re
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+from hrdanger.datasets import evaluate
+from planner.app import experiment
+
+__all__ = [
+    "BENCH_TABLE",
+    "RESULTS",
+    "SOURCES",
+    "BenchRow",
+    "Rendered",
+    "Source",
+    "bench_table",
+    "load_context",
+    "main",
+    "render",
+    "render_text",
+    "repository_root",
+    "stale",
+    "target_met",
+    "update",
+]
+
+BLOCK = re.compile(
+    r"(<!-- begin (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end (?P=name) -->)", re.S
+)
+VALUE = re.compile(r"<!--\{(?P<expr>[^{}\n]+?)\}-->(?P<text>[^\n]*?)<!--/-->")
+
+
+def render_text(text: str, context: Mapping, blocks: Mapping[str, Callable[[Mapping], str]]) -> str:
+    """``text`` with every block replaced by its renderer's output and every inline value by
+    its expression formatted over ``context`` (the markers stay, so the text renders again)."""
+
+    def block(m: re.Match) -> str:
+        name = m["name"]
+        if name not in blocks:
+            raise KeyError(f"no renderer for the block {name!r} (known: {sorted(blocks)})")
+        body = blocks[name](context).rstrip("\n") + "\n"
+        return m.group(1) + body + m.group(4)
+
+    def value(m: re.Match) -> str:
+        expr = m["expr"]
+        return f"<!--{{{expr}}}-->" + ("{" + expr + "}").format_map(context) + "<!--/-->"
+
+    return VALUE.sub(value, BLOCK.sub(block, text))
+
+
+# --- sources ------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Source:
+    """A data file a command writes, and what its names are in a rendering context."""
+
+    name: str
+    path: str  # relative to the repository root
+    command: str  # the command that writes it
+    load: Callable[[Path], dict]  # the file -> context entries
+
+
+def _load_bench(path: Path) -> dict:
+    doc = json.loads(path.read_text())
+    figures = doc["figures"]
+    pick = lambda stat: {k: v[stat] for k, v in figures.items() if stat in v}  # noqa: E731
+    return {
+        "bench_json": doc,
+        "bench": pick("median"),
+        "bench_min": pick("min"),
+        "bench_max": pick("max"),
+        "bench_meta": {k: v for k, v in doc.items() if k != "figures"},
+    }
+
+
+def _load_evaluation(path: Path) -> dict:
+    return {"evaluation": json.loads(path.read_text())}
+
+
+def _load_experiment(path: Path) -> dict:
+    rows = experiment.read_results(path)
+    return {"experiment_rows": rows, "exp": experiment.statistics(rows)}
+
+
+SOURCES = {
+    s.name: s
+    for s in (
+        Source(
+            "bench",
+            "docs/results/bench.json",
+            "hrnav bench --runs 5 --json docs/results/bench.json",
+            _load_bench,
+        ),
+        Source(
+            "evaluation",
+            "docs/results/evaluation.json",
+            'hrnav evaluate --data-dir "$HRDANGER_DATA" --out docs/results/evaluation.md',
+            _load_evaluation,
+        ),
+        Source(
+            "experiment",
+            "docs/results/experiment.csv",
+            'hrnav experiment --data-dir "$HRDANGER_DATA" --pairs 50 --out out/experiment-full '
+            "(its results.csv, copied)",
+            _load_experiment,
+        ),
+    )
+}
+
+
+def load_context(root: Path, names: Sequence[str]) -> dict:
+    """The context of the sources ``names``, read from ``root``."""
+    context: dict = {}
+    for name in names:
+        source = SOURCES[name]
+        context.update(source.load(Path(root) / source.path))
+    return context
+
+
+# --- the benchmark table ------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchRow:
+    """One figure of the README's benchmark table.
+
+    Attributes:
+      key: the ``hrnav bench`` JSON key.
+      label: what the figure measures, as the table shows it (Markdown).
+      target: ``">= 20"``, ``"<= 30"``, ``"== 0"`` or ``None``.
+      fmt: format of the value (after ``scale``), e.g. ``"{:.0f}x"``.
+      scale: multiplies the value before formatting (``1e-6`` for millions).
+      cpu: show the ``key + "_cpu"`` figure (the same ratio in process CPU time) beside it.
+    """
+
+    key: str
+    label: str
+    target: str | None = None
+    fmt: str = "{:.3g}"
+    scale: float = 1.0
+    cpu: bool = False
+
+    def format(self, value: float) -> str:
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            return str(value)
+        return self.fmt.format(value * self.scale)
+
+
+#: The README's benchmark table, in its order. A benchmark that adds a figure adds its row here.
+BENCH_TABLE: list[BenchRow] = [
+    BenchRow(
+        "pdi_sm_f32_vs_numpy",
+        "SM edge costs, float32, 200,000 segments x 5 humans, ds = 0.1 m, union, the eager gated "
+        "`hd.edge_costs`: vs the gated float32 NumPy/SciPy reference",
+        ">= 20",
+        "{:.0f}x",
+        cpu=True,
+    ),
+    BenchRow("pdi_sm_f32_ms", "the same call: wall time", None, "{:.1f} ms"),
+    BenchRow(
+        "pdi_sm_f32_vs_erf_roofline",
+        "the same call vs a jitted `erf` over the points it evaluates (the gated pairs' samples; "
+        "the call also gates every pair)",
+        None,
+        "{:.2f}",
+        cpu=True,
+    ),
+    BenchRow(
+        "pdi_sm_f32_dense_kernel_vs_erf_roofline",
+        "the dense edge-cost kernel (every pair: the path under `jit`/`grad`) vs `erf` over all "
+        "the batch's points",
+        None,
+        "{:.2f}",
+    ),
+    BenchRow(
+        "pdi_sm_dense_vs_numpy",
+        "the dense path, `jax.jit(hd.path_danger_index)` on 1,000,000 human-frame segments "
+        "(float32, SM, 0.1-1.5 m): vs the vectorised float32 NumPy/SciPy PDI",
+        ">= 20",
+        "{:.0f}x",
+        cpu=True,
+    ),
+    BenchRow(
+        "pdi_sm_dense_vs_erf_roofline",
+        "the dense path vs a jitted `erf` over its sample points",
+        ">= 0.5",
+        "{:.2f}",
+        cpu=True,
+    ),
+    BenchRow(
+        "pdi_gmr_f32_pairs_per_s",
+        "GMR edge costs, same batch: segment-human pairs/s",
+        None,
+        "{:.1f} M",
+        1e-6,
+    ),
+    BenchRow(
+        "pdi_gmm_f32_pairs_per_s",
+        "GMM edge costs, same batch: segment-human pairs/s",
+        None,
+        "{:.1f} M",
+        1e-6,
+    ),
+    BenchRow(
+        "em_vs_sklearn_k3",
+        "EM, 20,000 points, 100 iterations, float64, K = 3, steady state (compiled): vs "
+        "scikit-learn from the same k-means labels",
+        ">= 5",
+        "{:.1f}x",
+        cpu=True,
+    ),
+    BenchRow("em_vs_sklearn_k6", "the same, K = 6", ">= 5", "{:.1f}x", cpu=True),
+    BenchRow("em_vs_sklearn_k9", "the same, K = 9", ">= 5", "{:.1f}x", cpu=True),
+    BenchRow(
+        "em_vs_sklearn_k6_first_call",
+        "EM, K = 6, a one-off fit: JAX's first call, compilation included, vs scikit-learn",
+        None,
+        "{:.2f}x",
+    ),
+    BenchRow("em_k6_compile_s", "JAX's compilation time of that first call", None, "{:.2f} s"),
+    BenchRow(
+        "steady_state_compiles",
+        "XLA compilations in 600 edge-cost calls of changing sizes after `hd.warm_up`",
+        "== 0",
+        "{:.0f}",
+    ),
+    BenchRow(
+        "rrtx_vs_ompl_time_ratio",
+        "static Hotel scene, time to a path within 0.2 % of the optimum: OMPL RRT* / RRTX, median "
+        "of 10 seeds",
+        ">= 2",
+        "{:.1f}x",
+    ),
+    BenchRow(
+        "tick_median_ms",
+        "space-time replanning tick (`set_humans` + `reduce`), 3,000 nodes, 6 walkers, SM "
+        "danger: median",
+        "<= 30",
+        "{:.1f} ms",
+    ),
+    BenchRow("tick_p95_ms", "the same: p95", "<= 100", "{:.1f} ms"),
+    BenchRow("nodes_per_s", "graph growth while building that graph: nodes/s", None, "{:,.0f}"),
+    BenchRow(
+        "hotel_replay_tick_ms_median",
+        "BIWI Hotel replay (t0 = 640 s), every pedestrian in range, 3,000 nodes, SM danger: whole "
+        "tick median",
+        "<= 30",
+        "{:.1f} ms",
+    ),
+    BenchRow("hotel_replay_tick_ms_p95", "the same: p95", "<= 100", "{:.1f} ms"),
+]
+
+_OPS = {
+    ">=": lambda a, b: a >= b,
+    "<=": lambda a, b: a <= b,
+    "==": lambda a, b: a == b,
+}
+
+
+def target_met(target: str, value: float) -> bool:
+    """Whether ``value`` meets ``target`` (``">= 20"``, ``"<= 30"``, ``"== 0"``)."""
+    op, _, bound = target.partition(" ")
+    if op not in _OPS:
+        raise ValueError(f"target must start with one of {sorted(_OPS)}, got {target!r}")
+    return bool(_OPS[op](value, float(bound)))
+
+
+def bench_table(doc: Mapping, rows: Sequence[BenchRow] | None = None) -> str:
+    """The Markdown table of ``rows`` (default :data:`BENCH_TABLE`) from a ``bench.json``
+    document: per figure the median over the runs and, for several runs, the range."""
+    rows = BENCH_TABLE if rows is None else rows
+    figures = doc["figures"]
+    n = doc.get("runs", 1)
+    head = "median (range)" if n > 1 else "measured"
+    lines = [
+        f"| figure (`hrnav bench` key) | {head} | CPU-time ratio | target |",
+        "|---|---|---|---|",
+    ]
+    for row in rows:
+        fig = figures.get(row.key)
+        if fig is None:
+            raise KeyError(f"bench.json has no figure {row.key!r} (a BENCH_TABLE row)")
+        value = f"**{row.format(fig['median'])}**"
+        if n > 1:
+            value += f" ({row.format(fig['min'])}-{row.format(fig['max'])})"
+        cpu = figures.get(row.key + "_cpu") if row.cpu else None
+        cpu_cell = row.format(cpu["median"]) if cpu else ""
+        target = ""
+        if row.target:
+            met = target_met(row.target, fig["median"])
+            target = f"{row.target}: {'met' if met else '**missed**'}"
+        lines.append(f"| {row.label} (`{row.key}`) | {value} | {cpu_cell} | {target} |")
+    return "\n".join(lines)
+
+
+def _bench_header(context: Mapping) -> str:
+    meta = context["bench_meta"]
+    n = meta.get("runs", 1)
+    loads = [x for run in meta.get("load_average", []) for x in run]
+    load = f"load average {min(loads):.1f}-{max(loads):.1f}" if loads else "load not recorded"
+    what = f"the median of {n} runs" if n > 1 else "one run"
+    command = meta.get("command", "hrnav bench")
+    commit, date = meta.get("commit", "unknown"), meta.get("date", "undated")
+    machine = meta.get("machine", "an unrecorded machine")
+    return (
+        f"Generated from `docs/results/bench.json` ({what} of `{command}`, commit {commit}, "
+        f"{date}) on {machine}, {load} during the runs. Every ratio is against a baseline timed "
+        "in the same run, interleaved with it; the CPU-time ratio is the same ratio in process "
+        "CPU time, which other jobs on the machine disturb less."
+    )
+
+
+def _readme_bench(context: Mapping) -> str:
+    return _bench_header(context) + "\n\n" + bench_table(context["bench_json"])
+
+
+# --- the README's evaluation and experiment tables -------------------------------------------
+
+
+def _readme_evaluation(context: Mapping) -> str:
+    res = context["evaluation"]
+    h = res["horizons_s"]
+    rows = (
+        ("SM paper", "SM, the paper's parameters (1.2 m/s, sigma2_lt = 0.5)"),
+        ("SM calibrated", "SM calibrated on ETH"),
+        ("GMR", "GMR (class-weighted)"),
+        ("GMM", "GMM (combined)"),
+        ("CV", "constant velocity (anchor)"),
+    )
+    lines = [
+        "| model | " + " | ".join(f"{x:g} s" for x in h) + " |",
+        "|---" * (len(h) + 1) + "|",
+    ]
+    for key, label in rows:
+        label = evaluate.labelled(label, res["band_variance"].get(key))
+        cells = [
+            f"{100 * c:.1f} % / {w:.2f} m"
+            for c, w in zip(res["band_coverage"][key], res["band_half_width"][key])
+        ]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# --- the rendered files ------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Rendered:
+    """A committed file generated (in whole or in parts) from ``sources``."""
+
+    path: str  # relative to the repository root
+    sources: tuple[str, ...]
+    blocks: Mapping[str, Callable[[Mapping], str]] = dataclasses.field(default_factory=dict)
+    whole: Callable[[Mapping], str] | None = None
+
+
+RESULTS: list[Rendered] = [
+    Rendered(
+        "README.md",
+        ("bench", "evaluation", "experiment"),
+        {"bench-table": _readme_bench, "evaluation-table": _readme_evaluation},
+    ),
+    Rendered("docs/engine.md", ("bench",)),
+    Rendered(
+        "docs/results/evaluation.md",
+        ("evaluation",),
+        whole=lambda c: evaluate.to_markdown(c["evaluation"]),
+    ),
+    Rendered(
+        "docs/results/experiment.md",
+        ("experiment",),
+        {"experiment-tables": lambda c: experiment.summary_tables(c["experiment_rows"])},
+    ),
+]
+
+
+def repository_root() -> Path:
+    """The checkout this module lies in (``planner/app/`` two levels down), else the current
+    folder."""
+    here = Path(__file__).resolve().parents[2]
+    return here if (here / "docs" / "results").is_dir() else Path.cwd()
+
+
+def render(entry: Rendered, root: Path) -> str:
+    """The text ``entry``'s file should have, rendered from its sources under ``root``."""
+    context = load_context(root, entry.sources)
+    if entry.whole is not None:
+        return entry.whole(context)
+    return render_text((Path(root) / entry.path).read_text(), context, entry.blocks)
+
+
+def stale(root: Path, entries: Sequence[Rendered] | None = None) -> list[str]:
+    """The files whose text differs from their rendering."""
+    entries = RESULTS if entries is None else entries
+    return [e.path for e in entries if render(e, root) != (Path(root) / e.path).read_text()]
+
+
+def update(root: Path, entries: Sequence[Rendered] | None = None) -> list[str]:
+    """Re-render every file from its sources; returns the files that changed."""
+    changed = []
+    for e in RESULTS if entries is None else entries:
+        path = Path(root) / e.path
+        text = render(e, root)
+        if text != path.read_text():
+            path.write_text(text)
+            changed.append(e.path)
+    return changed
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``hrnav results``: re-render the results files (``--check``: report, write nothing)."""
+    p = argparse.ArgumentParser(prog="hrnav results", description=__doc__.split("\n")[0])
+    p.add_argument("--check", action="store_true", help="only list the files that differ")
+    p.add_argument("--root", default=None, help="repository root (default: this checkout)")
+    args = p.parse_args(argv)
+    root = Path(args.root) if args.root else repository_root()
+    if args.check:
+        bad = stale(root)
+        for path in bad:
+            print(f"{path}: differs from its rendering (run hrnav results)")
+        return 1 if bad else 0
+    for path in update(root):
+        print(f"rendered {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
