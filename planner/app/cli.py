@@ -6,8 +6,10 @@
 - ``hrnav experiment``: the many-scenario comparison of method §10 (:mod:`planner.app.experiment`).
 - ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the data layer
   (:data:`DATA_COMMANDS`; their own options follow the subcommand).
-- ``hrnav bench``: the benchmarks of method §13 (:func:`planner.app.engine_bench.run` and
-  :func:`planner.app.bench.run`).
+- ``hrnav bench``: the benchmarks of method §13, ``--runs N`` times with medians and ranges
+  (:mod:`planner.app.bench_runs`, writing ``bench.json``).
+- ``hrnav results``: re-render the README's and ``docs/results/``'s generated tables and figures
+  from the data files (:mod:`planner.app.results`).
 
 Bad input exits with status 2 and one line ``hrnav <command>: error: <reason>``. The library
 names the parameter that was wrong (``cost must be one of ...``); the command line says the
@@ -27,8 +29,7 @@ from pathlib import Path
 
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
-from planner.app import bench as planner_bench
-from planner.app import engine_bench, experiment
+from planner.app import bench_runs, experiment, results
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import scenes, simulation, viewer
 
@@ -321,29 +322,25 @@ def _delegate(command: str, argv: Sequence[str]) -> int:
 
 
 def cmd_bench(args) -> int:
-    merged: dict = {}
-    for name, run in (
-        (engine_bench.__name__, engine_bench.run),
-        (planner_bench.__name__, planner_bench.run),
-    ):
-        print(f"bench: running {name} ...", file=sys.stderr, flush=True)
-        merged.update(run())
-    # method §13's replay measurement: a BIWI Hotel replay with every pedestrian in range, on a
-    # 3,000-node graph (needs the dataset; skipped with a note when it is absent)
-    try:
-        data = scenes.resolve_data_dir(None)
-    except (CommandError, ValueError, FileNotFoundError) as e:
-        print(f"bench: Hotel replay ticks skipped ({e})", file=sys.stderr)
-    else:
-        print("bench: Hotel replay ticks (every pedestrian in range) ...", file=sys.stderr)
-        cfg = simulation.RunConfig(t0=640.0, time_limit=6.0)
-        replay = simulation.tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=3000)
-        merged.update({f"hotel_replay_{k}": v for k, v in replay.items()})
-    print(json.dumps(merged, indent=2, default=float))
+    if args.runs < 1:
+        raise CommandError(f"--runs must be >= 1, got {args.runs}")
+    command = "hrnav bench" + (f" --runs {args.runs}" if args.runs > 1 else "")
+    command += " --quick" if args.quick else ""
+    command += f" --json {args.json}" if args.json else ""
+    doc = bench_runs.run(args.runs, quick=args.quick, json_path=args.json, command=command)
+    print(json.dumps(bench_runs.scalar_figures(doc), indent=2, default=float))
+    rows = [r for r in results.BENCH_TABLE if r.key in doc["figures"]]
+    print(results.bench_table(doc, rows))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(merged, indent=2, default=float) + "\n")
+        print(
+            f"bench: wrote {args.json} (render the README's table: hrnav results)", file=sys.stderr
+        )
     return 0
+
+
+def cmd_results(args) -> int:
+    argv = (["--check"] if args.check else []) + (["--root", args.root] if args.root else [])
+    return results.main(argv)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -368,11 +365,35 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "bench",
         help="the benchmarks of method §13",
-        description=f"Run {engine_bench.__name__}.run() and {planner_bench.__name__}.run() "
-        "and print their figures.",
+        description="Run every benchmark of method §13 (the engine's, the planner's, the Hotel "
+        "replay's when the BIWI data is found) and print the figures; with --runs N, N times, "
+        "each in a fresh process, with the median and range of every figure.",
     )
-    p.add_argument("--json", default=None, metavar="FILE", help="also write the figures here")
+    p.add_argument(
+        "--json",
+        default=None,
+        metavar="FILE",
+        help="write the figures here (rewritten after every run)",
+    )
+    p.add_argument(
+        "--runs",
+        type=int,
+        default=1,
+        help="repeat the whole benchmark this many times (default 1)",
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="tiny sizes: every figure exists, none means anything"
+    )
     p.set_defaults(func=cmd_bench)
+    p = sub.add_parser(
+        "results",
+        help="re-render the generated tables and figures of the README and docs/results",
+        description=results.__doc__.split("\n")[0]
+        + " Re-renders every results file from its data file; nothing is re-measured.",
+    )
+    p.add_argument("--check", action="store_true", help="list the files that differ, write none")
+    p.add_argument("--root", default=None, help="repository root (default: this checkout)")
+    p.set_defaults(func=cmd_results)
     return parser
 
 
