@@ -1,9 +1,18 @@
-"""Expectation-maximisation for bivariate GMMs (method §3), jit-compiled end to end.
+"""Expectation-maximisation for Gaussian mixtures in any dimension (method §3), jit-compiled
+end to end.
 
-The E-step works in the log domain (log-sum-exp responsibilities) with closed-form 2x2
-inverses and determinants; the M-step follows scikit-learn's ``GaussianMixture`` exactly
-(``nk + 10 eps``, centred covariances plus ``reg_covar`` on the diagonal), so from the same
+The paper fits bivariate mixtures of human-frame positions; users fit their own features, so
+``fit_gmm`` takes ``(n, d)`` data for any ``d``. The E-step works in the log domain (log-sum-exp
+responsibilities) with each covariance's Cholesky factor written out per entry (``d (d + 1) / 2``
+scalars); the M-step follows scikit-learn's ``GaussianMixture`` exactly (``nk + 10 eps``,
+covariances centred per component plus ``reg_covar`` on the diagonal), so from the same
 initialisation both reach the same log-likelihood after the same number of iterations.
+
+Layout: the points as ``d`` coordinate columns of length ``n`` and one row of length ``n`` per
+component, in static loops over the components and the coordinates: every operation is
+elementwise over the points and every reduction runs along them (an ``(n, K)`` layout, with
+its reductions over the short component axis, ran 1.3-2x slower; 2x2 closed forms were 3-9x
+faster than Cholesky solves through LAPACK on this CPU, which the per-entry factor keeps).
 """
 
 from __future__ import annotations
@@ -16,12 +25,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrdanger.models import GMM
-from hrdanger.numerics import safe_log
+from hrdanger.numerics import LOG_2PI, safe_log
 from hrdanger.validation import check_finite, check_positive, is_concrete
 
 
 class GMMInit(NamedTuple):
-    """Explicit EM starting point: ``weights (K,)``, ``means (K, 2)``, ``covs (K, 2, 2)``."""
+    """Explicit EM starting point: ``weights (K,)``, ``means (K, d)``, ``covs (K, d, d)``."""
 
     weights: jax.Array
     means: jax.Array
@@ -48,29 +57,47 @@ class FitResult(NamedTuple):
     history: jax.Array
 
     def bic(self, xi) -> jax.Array:
-        """Bayesian information criterion ``-2 n LL + p log n``, ``p = 6 K - 1`` (2-D, full)."""
+        """Bayesian information criterion ``-2 n LL + p log n`` with the free parameters of full
+        covariances, ``p = K d + K d (d + 1) / 2 + K - 1`` (``6 K - 1`` in 2-D)."""
         n = jnp.asarray(xi).shape[0]
-        p = 6 * self.gmm.n_components - 1
+        k, d = self.gmm.n_components, self.gmm.dim
+        p = k * d + k * d * (d + 1) // 2 + k - 1
         return -2.0 * n * self.log_likelihood + p * jnp.log(n)
 
 
-def _component_rows(gmm: GMM, x0, x1):
-    """``K`` arrays ``(n,)``: ``log w_k + log N(x; mu_k, Sigma_k)`` from coordinate columns.
+def cholesky_entries(cov):
+    """Lower Cholesky factor of one ``(d, d)`` covariance as nested lists ``L[i][j]``, ``j <= i``
+    (scalars): written out per entry, so that XLA fuses it with its users."""
+    d = cov.shape[-1]
+    low = [[None] * d for _ in range(d)]
+    for i in range(d):
+        for j in range(i + 1):
+            s = cov[i, j]
+            for m in range(j):
+                s = s - low[i][m] * low[j][m]
+            low[i][j] = jnp.sqrt(s) if i == j else s / low[j][j]
+    return low
 
-    One row per component in a static loop, closed-form 2x2 algebra written out per entry
-    (3-9x faster than Cholesky solves on this CPU, measured): every operation is elementwise
-    over the points and every reduction runs along them. The ``(n, K)`` layout, with its
-    reductions over the short component axis, ran 1.3-2x slower.
-    """
+
+def _component_rows(gmm: GMM, cols):
+    """``K`` arrays ``(n,)``: ``log w_k + log N(x; mu_k, Sigma_k)`` from ``d`` coordinate
+    columns ``cols``, the Mahalanobis term by forward substitution with the per-entry Cholesky
+    factor ``L``: ``y = L^-1 (x - mu)``, ``log |Sigma| = 2 sum log L_ii``."""
+    d = len(cols)
     rows = []
     for k in range(gmm.means.shape[0]):
-        dx = x0 - gmm.means[k, 0]
-        dy = x1 - gmm.means[k, 1]
-        c11, c12, c22 = gmm.covs[k, 0, 0], gmm.covs[k, 0, 1], gmm.covs[k, 1, 1]
-        det = c11 * c22 - c12 * c12
-        maha = (c22 * dx * dx - 2.0 * c12 * dx * dy + c11 * dy * dy) / det
+        low = cholesky_entries(gmm.covs[k])
+        maha, ys = 0.0, []
+        for i in range(d):
+            r = cols[i] - gmm.means[k, i]
+            for j in range(i):
+                r = r - low[i][j] * ys[j]
+            y = r * (1.0 / low[i][i])
+            ys.append(y)
+            maha = maha + y * y
+        log_det = 2.0 * sum(jnp.log(low[i][i]) for i in range(d))
         log_w = safe_log(gmm.weights[k])
-        rows.append(-0.5 * (maha + jnp.log(det)) - jnp.log(2.0 * jnp.pi) + log_w)
+        rows.append(-0.5 * (maha + log_det + d * LOG_2PI) + log_w)
     return rows
 
 
@@ -86,52 +113,53 @@ def _log_sum_exp(rows):
     return top + jnp.log(total)
 
 
+def _columns(xi):
+    return [xi[:, i] for i in range(xi.shape[1])]
+
+
 def e_step(gmm: GMM, xi):
-    """Mean log-likelihood and ``(n, K)`` log-responsibilities of ``xi (n, 2)``."""
-    rows = _component_rows(gmm, xi[:, 0], xi[:, 1])
+    """Mean log-likelihood and ``(n, K)`` log-responsibilities of ``xi (n, d)``."""
+    rows = _component_rows(gmm, _columns(xi))
     lse = _log_sum_exp(rows)
     return jnp.mean(lse), jnp.stack([r - lse for r in rows], axis=-1)
 
 
-def _em_step(gmm: GMM, x0, x1, reg_covar):
+def _moments(resp_rows, cols, reg_covar, eps):
+    """The M-step from per-component responsibility rows ``(n,)``: weights, means and
+    covariances centred per component (no raw-moment cancellation far from the origin)."""
+    d = len(cols)
+    nks, means, covs = [], [], []
+    for resp in resp_rows:
+        nk = jnp.sum(resp) + 10.0 * eps
+        m = [jnp.dot(resp, x) / nk for x in cols]
+        dev = [x - mi for x, mi in zip(cols, m)]
+        c = [[None] * d for _ in range(d)]
+        for i in range(d):
+            rd = resp * dev[i]
+            for j in range(i + 1):
+                c[i][j] = c[j][i] = jnp.sum(rd * dev[j]) / nk + (reg_covar if i == j else 0.0)
+        nks.append(nk)
+        means.append(jnp.stack(m))
+        covs.append(jnp.stack([jnp.stack(row) for row in c]))
+    nk = jnp.stack(nks)
+    return GMM(weights=nk / jnp.sum(nk), means=jnp.stack(means), covs=jnp.stack(covs))
+
+
+def _em_step(gmm: GMM, cols, reg_covar):
     """One EM iteration in the per-component layout: the mean log-likelihood of ``gmm`` (its
     E-step) and the M-step's mixture, the same formulas as :func:`e_step` and
     :func:`m_step`."""
-    rows = _component_rows(gmm, x0, x1)
+    rows = _component_rows(gmm, cols)
     lse = _log_sum_exp(rows)
-    eps = jnp.finfo(x0.dtype).eps
-    nks, means, covs = [], [], []
-    for r in rows:
-        resp = jnp.exp(r - lse)
-        nk = jnp.sum(resp) + 10.0 * eps
-        m0, m1 = jnp.dot(resp, x0) / nk, jnp.dot(resp, x1) / nk
-        dx, dy = x0 - m0, x1 - m1  # centred per component: no raw-moment cancellation
-        c11 = jnp.sum(resp * dx * dx) / nk + reg_covar
-        c12 = jnp.sum(resp * dx * dy) / nk
-        c22 = jnp.sum(resp * dy * dy) / nk + reg_covar
-        nks.append(nk)
-        means.append(jnp.stack([m0, m1]))
-        covs.append(jnp.stack([jnp.stack([c11, c12]), jnp.stack([c12, c22])]))
-    nk = jnp.stack(nks)
-    return jnp.mean(lse), GMM(
-        weights=nk / jnp.sum(nk), means=jnp.stack(means), covs=jnp.stack(covs)
-    )
+    eps = jnp.finfo(cols[0].dtype).eps
+    return jnp.mean(lse), _moments([jnp.exp(r - lse) for r in rows], cols, reg_covar, eps)
 
 
 def m_step(xi, resp, reg_covar) -> GMM:
     """Weights, means and centred covariances from ``(n, K)`` responsibilities."""
     eps = jnp.finfo(resp.dtype).eps
-    nk = jnp.sum(resp, axis=0) + 10.0 * eps
-    x0, x1 = xi[:, 0], xi[:, 1]
-    m0 = resp.T @ x0 / nk
-    m1 = resp.T @ x1 / nk
-    dx = x0[:, None] - m0  # centred per component: no raw-moment cancellation far from 0
-    dy = x1[:, None] - m1
-    c11 = jnp.sum(resp * dx * dx, axis=0) / nk + reg_covar
-    c12 = jnp.sum(resp * dx * dy, axis=0) / nk
-    c22 = jnp.sum(resp * dy * dy, axis=0) / nk + reg_covar
-    covs = jnp.stack([jnp.stack([c11, c12], -1), jnp.stack([c12, c22], -1)], -2)
-    return GMM(weights=nk / jnp.sum(nk), means=jnp.stack([m0, m1], -1), covs=covs)
+    rows = [resp[:, k] for k in range(resp.shape[1])]
+    return _moments(rows, _columns(xi), reg_covar, eps)
 
 
 def _kmeans(xi, k: int, key, n_iter: int = 100):
@@ -139,7 +167,7 @@ def _kmeans(xi, k: int, key, n_iter: int = 100):
     n = xi.shape[0]
     k0, key = jax.random.split(key)
     first = jax.random.randint(k0, (), 0, n)
-    centres = jnp.zeros((k, 2), xi.dtype).at[0].set(xi[first])
+    centres = jnp.zeros((k, xi.shape[1]), xi.dtype).at[0].set(xi[first])
     d2 = jnp.sum((xi - xi[first]) ** 2, -1)
 
     def seed(i, carry):
@@ -179,23 +207,27 @@ def _em(gmm0: GMM, xi, tol, reg_covar, max_iter: int):
         _, _, it, conv, _ = state
         return (it < max_iter) & ~conv
 
-    x0, x1 = xi[:, 0], xi[:, 1]
+    cols = _columns(xi)
 
     def body(state):
         gmm, prev, it, _, hist = state
-        ll, gmm = _em_step(gmm, x0, x1, reg_covar)
+        ll, gmm = _em_step(gmm, cols, reg_covar)
         conv = jnp.abs(ll - prev) < tol
         return gmm, ll, it + 1, conv, hist.at[it].set(ll)
 
     gmm, last, n_iter, conv, hist = jax.lax.while_loop(cond, body, state0)
     hist = jnp.where(jnp.arange(max_iter) < n_iter, hist, last)
-    ll = jnp.mean(_log_sum_exp(_component_rows(gmm, x0, x1)))
+    ll = jnp.mean(_log_sum_exp(_component_rows(gmm, cols)))
     return FitResult(gmm, ll, n_iter, conv, hist)
 
 
 @functools.partial(jax.jit, static_argnames=("n_components",))
 def _kmeans_init(xi, key, reg_covar, n_components: int) -> GMM:
     return gmm_from_labels(xi, _kmeans(xi, n_components, key), n_components, reg_covar)
+
+
+# one compiled M-step (op by op, the first call would compile every primitive of it)
+_labels_init = jax.jit(gmm_from_labels, static_argnames=("n_components",))
 
 
 def fit_gmm(
@@ -208,10 +240,13 @@ def fit_gmm(
     reg_covar=1e-6,
     init="kmeans",
 ) -> FitResult:
-    """Fit a bivariate GMM by EM (method §3; Calinon 2007).
+    """Fit a Gaussian mixture with full covariances by EM (method §3; Calinon 2007).
+
+    The paper's models are bivariate (human-frame positions ``(p_ln, p_lt)``, whose mixture the
+    danger functions take); any dimension ``d`` fits (the danger functions refuse ``d != 2``).
 
     Args:
-      xi: ``(n, 2)`` observations ``(p_ln, p_lt)``.
+      xi: ``(n, d)`` observations, ``d >= 1``.
       n_components: ``K`` (1 <= K <= n).
       key: PRNG key for the k-means seeding (default ``PRNGKey(0)``).
       max_iter: maximum EM iterations (static).
@@ -224,8 +259,8 @@ def fit_gmm(
       :class:`FitResult`.
     """
     shape = np.shape(xi)
-    if len(shape) != 2 or shape[1] != 2:
-        raise ValueError(f"xi must have shape (n, 2), got {tuple(shape)}")
+    if len(shape) != 2 or shape[1] < 1:
+        raise ValueError(f"xi must have shape (n, d), got {tuple(shape)}")
     if not isinstance(n_components, (int, np.integer)) or n_components < 1:
         raise ValueError(f"n_components must be a positive integer, got {n_components!r}")
     if n_components > shape[0]:
@@ -258,6 +293,10 @@ def fit_gmm(
             raise ValueError(
                 f"init has {gmm0.weights.shape[0]} components, n_components={n_components}"
             )
+        if gmm0.means.shape[-1] != shape[1]:
+            raise ValueError(
+                f"init has means of dimension {gmm0.means.shape[-1]}, xi has d={shape[1]}"
+            )
     else:
         labels = jnp.asarray(init)
         if labels.shape != (shape[0],) or not jnp.issubdtype(labels.dtype, jnp.integer):
@@ -272,5 +311,5 @@ def fit_gmm(
                     f"init labels must lie in [0, {n_components}), got range "
                     f"[{lab.min()}, {lab.max()}]"
                 )
-        gmm0 = gmm_from_labels(xi, labels, int(n_components), reg)
+        gmm0 = _labels_init(xi, labels, n_components=int(n_components), reg_covar=reg)
     return _em(gmm0, xi, jnp.asarray(tol, dtype), reg, max_iter=int(max_iter))

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.scipy.linalg import solve_triangular
 from jax.scipy.special import logsumexp
 
 from hrdanger.numerics import LOG_2PI, inv_det_2x2, safe_log
@@ -125,12 +126,16 @@ def covariance_recursion(model: StochasticModel, n_steps: int) -> np.ndarray:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class GMM:
-    """Bivariate Gaussian mixture ``f_GMM(xi) = sum_k gamma_k N(xi; mu_k, Sigma_k)`` (method §3).
+    """Gaussian mixture ``f_GMM(xi) = sum_k gamma_k N(xi; mu_k, Sigma_k)`` (method §3).
+
+    The paper's mixtures are bivariate, over human-frame positions ``(p_ln, p_lt)``: the danger
+    functions, regions and GMR take those only. :func:`hrdanger.fit_gmm` fits any dimension
+    ``d``, and the densities below work in any ``d``.
 
     Attributes:
       weights: ``(K,)`` priors ``gamma_k`` (non-negative, summing to 1; zeros allowed).
-      means: ``(K, 2)`` component means ``(mu_ln, mu_lt)``.
-      covs: ``(K, 2, 2)`` symmetric positive-definite covariances.
+      means: ``(K, d)`` component means (``(mu_ln, mu_lt)`` in 2-D).
+      covs: ``(K, d, d)`` symmetric positive-definite covariances.
     """
 
     weights: jax.Array
@@ -142,9 +147,10 @@ class GMM:
         if not all(_leaf_ok(x) for x in (w, m, c)):
             return
         w, m, c = np.asarray(w), np.asarray(m), np.asarray(c)
-        if w.ndim < 1 or m.shape[-1:] != (2,) or c.shape[-2:] != (2, 2):
+        d = m.shape[-1] if m.ndim else 0
+        if w.ndim < 1 or m.ndim < 2 or d < 1 or c.shape[-2:] != (d, d):
             raise ValueError(
-                "GMM needs weights (K,), means (K, 2), covs (K, 2, 2); got shapes "
+                "GMM needs weights (K,), means (K, d), covs (K, d, d); got shapes "
                 f"{w.shape}, {m.shape}, {c.shape}"
             )
         if m.shape[:-1] != w.shape or c.shape[:-2] != w.shape:
@@ -154,8 +160,11 @@ class GMM:
         check_finite("means", m)
         check_finite("covs", c)
         check_positive("weights", w, allow_zero=True)
-        det = c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] * c[..., 1, 0]
-        bad = (c[..., 0, 0] <= 0) | (det <= 0)
+        if d == 2:
+            det = c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] * c[..., 1, 0]
+            bad = (c[..., 0, 0] <= 0) | (det <= 0)
+        else:
+            bad = np.linalg.eigvalsh(c).min(axis=-1) <= 0
         if bad.any():
             k = tuple(int(i) for i in np.argwhere(bad)[0])
             raise ValueError(f"covs{list(k)} must be positive definite, got {c[k].tolist()}")
@@ -164,20 +173,34 @@ class GMM:
     def n_components(self) -> int:
         return self.weights.shape[-1]
 
+    @property
+    def dim(self) -> int:
+        """The dimension ``d`` of the mixture's space (2 for the paper's models)."""
+        return self.means.shape[-1]
+
     def component_log_pdf(self, xi):
-        """``(..., K)`` ``log N(xi; mu_k, Sigma_k)`` for ``xi`` of shape ``(..., 2)``."""
+        """``(..., K)`` ``log N(xi; mu_k, Sigma_k)`` for ``xi`` of shape ``(..., d)``: closed-form
+        2x2 algebra in 2-D (the danger functions' hot path), Cholesky factors otherwise."""
         xi = jnp.asarray(xi)
-        inv, det = inv_det_2x2(jnp.asarray(self.covs))
         diff = xi[..., None, :] - self.means
-        maha = jnp.einsum("...ki,kij,...kj->...k", diff, inv, diff)
-        return -0.5 * (maha + jnp.log(det)) - LOG_2PI
+        covs = jnp.asarray(self.covs)
+        if self.dim == 2:
+            inv, det = inv_det_2x2(covs)
+            maha = jnp.einsum("...ki,kij,...kj->...k", diff, inv, diff)
+            return -0.5 * (maha + jnp.log(det)) - LOG_2PI
+        low = jnp.linalg.cholesky(covs)
+        eye = jnp.broadcast_to(jnp.eye(self.dim, dtype=low.dtype), low.shape)
+        inv_low = solve_triangular(low, eye, lower=True)  # L^-1
+        y = jnp.einsum("kij,...kj->...ki", inv_low, diff)
+        log_det = 2.0 * jnp.sum(jnp.log(jnp.diagonal(low, axis1=-2, axis2=-1)), axis=-1)
+        return -0.5 * (jnp.sum(y * y, axis=-1) + log_det + self.dim * LOG_2PI)
 
     def log_pdf(self, xi):
-        """``(...)`` ``log f_GMM(xi)`` for ``xi (..., 2)``, by log-sum-exp."""
+        """``(...)`` ``log f_GMM(xi)`` for ``xi (..., d)``, by log-sum-exp."""
         return logsumexp(self.component_log_pdf(xi) + safe_log(self.weights), axis=-1)
 
     def pdf(self, xi):
-        """``(...)`` ``f_GMM(xi)`` for ``xi (..., 2)``."""
+        """``(...)`` ``f_GMM(xi)`` for ``xi (..., d)``."""
         return jnp.exp(self.log_pdf(xi))
 
 
@@ -333,6 +356,14 @@ Model = StochasticModel | GMR | MixtureGMR | GMM
 _KINDS = ((StochasticModel, "sm"), ((GMR, MixtureGMR), "gmr"), (GMM, "gmm"))
 
 
+def _mixtures(model):
+    if isinstance(model, GMM):
+        return [model]
+    if isinstance(model, GMR):
+        return [model.gmm]
+    return [g.gmm for g in model.gmrs]
+
+
 def model_kind(model) -> str:
     """Which formulas of method §5 apply to ``model``: the only place that maps model types to them.
 
@@ -343,9 +374,18 @@ def model_kind(model) -> str:
 
     Raises:
       TypeError: ``model`` is none of these.
+      ValueError: a mixture that is not over the human frame (``means`` not ``(K, 2)``).
     """
     for types, kind in _KINDS:
         if isinstance(model, types):
+            if kind != "sm":
+                for g in _mixtures(model):
+                    shape = np.shape(g.means)
+                    if len(shape) < 1 or shape[-1] != 2:
+                        raise ValueError(
+                            "the danger formulas of method §5 need a mixture over human-frame "
+                            f"positions (means of shape (K, 2)), got means of shape {shape}"
+                        )
             return kind
     raise TypeError(
         f"model must be a StochasticModel, GMR, MixtureGMR or GMM, got {type(model).__name__}"

@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy import stats
 from sklearn.cluster import KMeans
 from sklearn.mixture import GaussianMixture
 
@@ -30,6 +31,57 @@ def test_em_matches_sklearn_from_same_labels(rng, k):
     assert float(res.history[-1]) == pytest.approx(sk.lower_bound_, abs=1e-9)
     np.testing.assert_allclose(res.gmm.means, sk.means_, rtol=1e-7)
     np.testing.assert_allclose(res.gmm.weights, sk.weights_, rtol=1e-6, atol=1e-9)
+
+
+def _blobs_nd(rng, d, n=3000, k=5):
+    centres = rng.uniform(-3.0, 3.0, (k, d))
+    x = centres[rng.integers(0, k, n)] + rng.normal(scale=0.4, size=(n, d))
+    return x + 50.0  # far from the origin: covariances must be centred
+
+
+@pytest.mark.parametrize("d", [1, 3, 6])
+def test_em_in_any_dimension_matches_sklearn_from_same_labels(rng, d):
+    x = _blobs_nd(rng, d)
+    labels = KMeans(n_clusters=4, n_init=1, random_state=np.random.RandomState(0)).fit(x).labels_
+    sk = GaussianMixture(4, tol=0, max_iter=30, init_params="kmeans", random_state=0).fit(x)
+    res = hd.fit_gmm(x, 4, init=jnp.asarray(labels), tol=0.0, max_iter=30)
+    assert res.gmm.means.shape == (4, d) and res.gmm.covs.shape == (4, d, d)
+    assert res.gmm.dim == d
+    assert float(res.log_likelihood) == pytest.approx(sk.score(x), abs=1e-9)
+    assert float(res.history[-1]) == pytest.approx(sk.lower_bound_, abs=1e-9)
+    np.testing.assert_allclose(res.gmm.means, sk.means_, rtol=1e-9)
+    np.testing.assert_allclose(res.gmm.covs, sk.covariances_, rtol=1e-6, atol=1e-9)
+    # BIC with the free parameters of full covariances, as scikit-learn counts them
+    assert float(res.bic(x)) == pytest.approx(sk.bic(x), rel=1e-9)
+    # the mixture's density in d dimensions against SciPy
+    w, m, c = (np.asarray(a) for a in (res.gmm.weights, res.gmm.means, res.gmm.covs))
+    pts = x[:40]
+    expect = np.log(
+        sum(wk * stats.multivariate_normal(mk, ck).pdf(pts) for wk, mk, ck in zip(w, m, c))
+    )
+    np.testing.assert_allclose(res.gmm.log_pdf(jnp.asarray(pts)), expect, rtol=1e-10)
+    # k-means initialisation in d dimensions reaches scikit-learn's best of five
+    km = hd.fit_gmm(x, 5, tol=1e-8, max_iter=300)
+    best = GaussianMixture(5, tol=1e-8, max_iter=300, n_init=5, random_state=0).fit(x)
+    assert float(km.log_likelihood) >= best.score(x) - 0.01
+
+
+def test_danger_functions_take_planar_mixtures_only(rng):
+    x = _blobs_nd(rng, 3, n=500)
+    g3 = hd.fit_gmm(x, 2, tol=0.0, max_iter=5).gmm
+    match = (
+        r"need a mixture over human-frame positions \(means of shape \(K, 2\)\), "
+        r"got means of shape \(2, 3\)"
+    )
+    for call in (
+        lambda: hd.danger_index(g3, jnp.zeros(2)),
+        lambda: hd.path_danger_index(g3, jnp.zeros(2), jnp.ones(2)),
+        lambda: hd.path_danger_index(hd.GMR(g3), jnp.zeros(2), jnp.ones(2)),
+        lambda: hd.edge_costs(g3, np.zeros((3, 2)), np.ones((3, 2)), np.zeros((1, 3))),
+        lambda: hd.region_polygon(hd.GMR(g3), 4.0),
+    ):
+        with pytest.raises(ValueError, match=match):
+            call()
 
 
 def test_em_from_explicit_parameters(rng):
@@ -103,7 +155,11 @@ def test_bic_prefers_the_true_number_of_components(rng):
     [
         (dict(n_components=20), "larger than the number of points"),
         (dict(n_components=0), "n_components must be a positive integer"),
-        (dict(xi=np.zeros((10, 3))), r"xi must have shape \(n, 2\)"),
+        (dict(xi=np.zeros(10)), r"xi must have shape \(n, d\), got \(10,\)"),
+        (
+            dict(init=hd.GMMInit(np.ones(2) / 2, np.zeros((2, 3)), np.stack([np.eye(3)] * 2))),
+            "init has means of dimension 3, xi has d=2",
+        ),
         (dict(xi=np.r_[np.zeros((9, 2)), [[np.nan, 0]]]), "xi must be finite"),
         (dict(reg_covar=-1.0), "reg_covar must be >= 0"),
         (dict(init=np.full(10, 5)), r"init labels must lie in \[0, 2\)"),

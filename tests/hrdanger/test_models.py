@@ -115,3 +115,10 @@ def test_gmm_bad_inputs():
         hd.GMM(-jnp.ones(1), jnp.zeros((1, 2)), jnp.eye(2)[None])
     with pytest.raises(ValueError, match="shapes"):
         hd.GMM(jnp.ones(2), jnp.zeros((1, 2)), jnp.eye(2)[None])
+    # any dimension: the covariances must match the means and be positive definite
+    with pytest.raises(ValueError, match=r"means \(K, d\), covs \(K, d, d\)"):
+        hd.GMM(jnp.ones(1), jnp.zeros((1, 3)), jnp.eye(2)[None])
+    bad3 = jnp.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 2.0], [0.0, 2.0, 1.0]]])
+    with pytest.raises(ValueError, match=r"covs\[0\] must be positive definite"):
+        hd.GMM(jnp.ones(1), jnp.zeros((1, 3)), bad3)
+    assert hd.GMM(jnp.ones(1), jnp.zeros((1, 3)), jnp.eye(3)[None]).dim == 3
