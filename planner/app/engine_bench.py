@@ -21,11 +21,12 @@ machine disturbs less). ``python -m planner.app.engine_bench [--json FILE] [--qu
   (:func:`hrdanger.reference.path_danger_index_sm`, float32) and against a jitted ``erf`` over
   as many values as the segments have sample points (targets >= 20 and >= 0.5).
 - GMR and GMM PDI throughput (segment-human pairs per second).
-- ``em_vs_sklearn_k{3,6,9}``: 100 EM iterations on 20,000 points against scikit-learn's
+- ``em_vs_sklearn_k{3,6,9}``: 100 EM iterations on 20,000 2-D points against scikit-learn's
   ``GaussianMixture(tol=0, max_iter=100)`` from the same k-means labels, both in float64, in
   steady state (target >= 5), with the difference of their log-likelihoods; the first call,
   which compiles, is ``em_vs_sklearn_k*_first_call`` (scikit-learn's fit over JAX's first call
-  with its compilation, ``em_k*_compile_s``).
+  with its compilation, ``em_k*_compile_s``). ``em_vs_sklearn_d{3,6}_k6``: the same at K = 6
+  on 3-D and 6-D points (target >= 5 too).
 - ``steady_state_compiles``: compilations during 600 edge-cost calls (a minute at 10 Hz) whose
   batch sizes change every call, after ``hrdanger.warm_up`` (target 0).
 """
@@ -263,12 +264,18 @@ def bench_mixtures(n_edges: int, repeat: int, rng) -> dict:
     return out
 
 
-def bench_em(n_points: int, ks, n_iter: int, repeat: int, rng) -> dict:
+def bench_em(n_points: int, ks, n_iter: int, repeat: int, rng, dim: int = 2) -> dict:
+    """EM on ``n_points`` points of ``dim`` dimensions (nine clusters) against scikit-learn;
+    keys ``em_vs_sklearn_k{K}`` in 2-D, ``em_vs_sklearn_d{dim}_k{K}`` otherwise."""
     from sklearn.cluster import KMeans
     from sklearn.mixture import GaussianMixture
 
-    centres = rng.uniform([0, -2], [6, 2], (9, 2))
-    x = centres[rng.integers(0, 9, n_points)] + rng.normal(scale=0.3, size=(n_points, 2))
+    if dim == 2:
+        centres = rng.uniform([0, -2], [6, 2], (9, 2))
+    else:
+        centres = rng.uniform(-3.0, 3.0, (9, dim))
+    x = centres[rng.integers(0, 9, n_points)] + rng.normal(scale=0.3, size=(n_points, dim))
+    tag = "" if dim == 2 else f"d{dim}_"
     out = {}
     for k in ks:
         labels = KMeans(k, n_init=1, random_state=np.random.RandomState(0)).fit(x).labels_
@@ -296,14 +303,14 @@ def bench_em(n_points: int, ks, n_iter: int, repeat: int, rng) -> dict:
         )
         t_sk, c_sk = t_sk_all - t_km, c_sk_all - c_km
         sk = sk_fit()
-        out[f"em_vs_sklearn_k{k}"] = t_sk / t_jax
-        out[f"em_vs_sklearn_k{k}_cpu"] = c_sk / c_jax
-        out[f"em_vs_sklearn_k{k}_first_call"] = t_sk / first_s
-        out[f"em_k{k}_ms"] = 1e3 * t_jax
-        out[f"em_k{k}_compile_s"] = first_s - t_jax
-        out[f"em_k{k}_first_call_s"] = first_s
-        out[f"em_k{k}_sklearn_ms"] = 1e3 * t_sk
-        out[f"em_k{k}_loglik_diff"] = abs(float(res.log_likelihood) - sk.score(x))
+        out[f"em_vs_sklearn_{tag}k{k}"] = t_sk / t_jax
+        out[f"em_vs_sklearn_{tag}k{k}_cpu"] = c_sk / c_jax
+        out[f"em_vs_sklearn_{tag}k{k}_first_call"] = t_sk / first_s
+        out[f"em_{tag}k{k}_ms"] = 1e3 * t_jax
+        out[f"em_{tag}k{k}_compile_s"] = first_s - t_jax
+        out[f"em_{tag}k{k}_first_call_s"] = first_s
+        out[f"em_{tag}k{k}_sklearn_ms"] = 1e3 * t_sk
+        out[f"em_{tag}k{k}_loglik_diff"] = abs(float(res.log_likelihood) - sk.score(x))
     return out
 
 
@@ -337,7 +344,10 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     out.update(bench_dense_path(dense["n_segments"], dense["n_numpy"], sizes["repeat"], rng))
     out.update(bench_mixtures(sizes["n_edges"], sizes["repeat"], rng))
     with jax.enable_x64(True):  # EM in float64, as scikit-learn: equal log-likelihoods
-        out.update(bench_em(sizes["em_points"], (3, 6, 9), sizes["em_iter"], sizes["repeat"], rng))
+        em = (sizes["em_points"], (3, 6, 9), sizes["em_iter"], sizes["repeat"], rng)
+        out.update(bench_em(*em))
+        for dim in (3, 6):  # users' own features: the same fit in other dimensions, K = 6
+            out.update(bench_em(*em[:1], (6,), *em[2:], dim=dim))
     out.update(bench_steady_state(60 if quick else 600, rng))
     return out
 
