@@ -43,8 +43,10 @@ __all__ = [
     "BenchRow",
     "Rendered",
     "Source",
+    "bench_header",
     "bench_table",
     "load_context",
+    "may_be_infinite",
     "main",
     "render",
     "render_text",
@@ -172,9 +174,24 @@ class BenchRow:
     cpu: bool = False
 
     def format(self, value: float) -> str:
+        if isinstance(value, (int, float)) and math.isinf(value) and may_be_infinite(self.key):
+            return (
+                "inf (a planner did not reach the path within its limit)" if value > 0 else "-inf"
+            )
         if not isinstance(value, (int, float)) or not math.isfinite(value):
             return str(value)
         return self.fmt.format(value * self.scale)
+
+
+#: The figures that may be infinite: a race's time to a path is ``inf`` when the planner does
+#: not reach the path within its time limit, and a ratio over it is then ``inf`` or 0.
+INFINITE_ALLOWED = re.compile(r"^(rrtx|ompl).*_time")
+
+
+def may_be_infinite(key: str) -> bool:
+    """Whether the ``hrnav bench`` figure ``key`` may be ``inf`` ("not reached within the
+    limit"); every other figure is finite."""
+    return INFINITE_ALLOWED.match(key) is not None
 
 
 #: The README's benchmark table, in its order. A benchmark that adds a figure adds its row here.
@@ -324,7 +341,8 @@ def bench_table(doc: Mapping, rows: Sequence[BenchRow] | None = None) -> str:
     return "\n".join(lines)
 
 
-def _bench_header(context: Mapping) -> str:
+def bench_header(context: Mapping) -> str:
+    """The sentence above the benchmark table: which runs, commit, date, machine and load."""
     meta = context["bench_meta"]
     n = meta.get("runs", 1)
     loads = [x for run in meta.get("load_average", []) for x in run]
@@ -333,16 +351,24 @@ def _bench_header(context: Mapping) -> str:
     command = meta.get("command", "hrnav bench")
     commit, date = meta.get("commit", "unknown"), meta.get("date", "undated")
     machine = meta.get("machine", "an unrecorded machine")
-    return (
+    text = (
         f"Generated from `docs/results/bench.json` ({what} of `{command}`, commit {commit}, "
         f"{date}) on {machine}, {load} during the runs. Every ratio is against a baseline timed "
         "in the same run, interleaved with it; the CPU-time ratio is the same ratio in process "
         "CPU time, which other jobs on the machine disturb less."
     )
+    cores = re.search(r"(\d+) cores", machine)
+    if loads and cores and max(loads) > int(cores[1]):
+        text += (
+            f" **Measured on a loaded machine** (load average above its {cores[1]} cores): "
+            "other jobs shared the cores, so these figures are not final; re-measure them on "
+            "an idle machine."
+        )
+    return text
 
 
 def _readme_bench(context: Mapping) -> str:
-    return _bench_header(context) + "\n\n" + bench_table(context["bench_json"])
+    return bench_header(context) + "\n\n" + bench_table(context["bench_json"])
 
 
 # --- the README's evaluation and experiment tables -------------------------------------------
@@ -391,7 +417,7 @@ RESULTS: list[Rendered] = [
         ("bench", "evaluation", "experiment"),
         {"bench-table": _readme_bench, "evaluation-table": _readme_evaluation},
     ),
-    Rendered("docs/engine.md", ("bench",)),
+    Rendered("docs/engine.md", ("bench",)),  # inline values only
     Rendered(
         "docs/results/evaluation.md",
         ("evaluation",),

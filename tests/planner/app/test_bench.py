@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from planner import Disc, Polygon
+from planner.app import cli, results
 from planner.app.bench import main, visibility_optimum
 
 
@@ -26,14 +27,27 @@ def test_visibility_optimum_straight_when_free():
 
 
 @pytest.mark.slow
-def test_bench_smoke(tmp_path):
+def test_hrnav_bench_quick_has_every_figure_finite(tmp_path, capsys, biwi_dir, monkeypatch):
+    """``hrnav bench --quick``: every figure of the README's table, and every figure of the run,
+    exists and is finite (the sizes are a smoke run's: the targets are not checked)."""
+    monkeypatch.setenv("HRDANGER_DATA", str(biwi_dir))  # the Hotel replay's figures too
     out = tmp_path / "bench.json"
-    assert main(["--quick", "--json", str(out)]) == 0
-    res = json.loads(out.read_text())
-    for key in ("rrtx_vs_ompl_time_ratio", "tick_median_ms", "tick_p95_ms", "nodes_per_s"):
-        assert key in res
-    assert res["tick_nodes"] >= 300 and res["tick_median_ms"] > 0
-    assert res["optimum_m"] > np.hypot(2.5, 14.0)  # longer than the straight line
+    assert cli.main(["bench", "--quick", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["runs"] == 1 and doc["quick"] is True
+    figures = doc["figures"]
+    for row in results.BENCH_TABLE:
+        assert row.key in figures, row.key
+    for key, fig in figures.items():
+        values = fig["runs"][0] if "median" not in fig else [fig["median"]]
+        values = values if isinstance(values, list) else [values]
+        assert all(isinstance(v, (int, float)) for v in values), (key, fig)
+        # finite, but a race's time to a path is inf when it is not reached within the limit
+        ok = [math.isfinite(v) or (math.isinf(v) and results.may_be_infinite(key)) for v in values]
+        assert all(ok), (key, fig)
+    assert figures["tick_nodes"]["median"] >= 300 and figures["tick_median_ms"]["median"] > 0
+    assert figures["optimum_m"]["median"] > np.hypot(2.5, 14.0)  # longer than the straight line
+    assert "| figure (`hrnav bench` key) |" in capsys.readouterr().out
 
 
 def test_bench_bad_argument(capsys):

@@ -1,0 +1,148 @@
+"""Results files: every committed one equals its rendering from its data file, and the
+rendering mechanism itself on hand-worked cases."""
+
+import json
+import math
+
+import pytest
+
+from planner.app import bench_runs, results
+
+ROOT = results.repository_root()
+
+
+@pytest.mark.parametrize("entry", results.RESULTS, ids=lambda e: e.path)
+def test_committed_file_equals_its_rendering_from_its_data(entry):
+    """Fails on any difference: a figure edited by hand, or a data file re-measured without
+    re-rendering (``hrnav results`` re-renders them all)."""
+    committed = (ROOT / entry.path).read_text()
+    rendered = results.render(entry, ROOT)
+    assert rendered == committed, f"{entry.path} differs from its rendering: run hrnav results"
+
+
+def test_every_source_names_a_committed_file_and_its_command():
+    for source in results.SOURCES.values():
+        assert (ROOT / source.path).is_file(), source.path
+        assert source.command.startswith("hrnav "), source.command
+    for entry in results.RESULTS:
+        assert set(entry.sources) <= set(results.SOURCES), entry.path
+
+
+def test_every_generated_region_of_a_file_has_a_renderer():
+    for entry in results.RESULTS:
+        text = (ROOT / entry.path).read_text()
+        names = {m["name"] for m in results.BLOCK.finditer(text)}
+        assert names == set(entry.blocks), entry.path
+        for name in names:  # each block opened once and closed once
+            assert text.count(f"<!-- begin {name} -->") == text.count(f"<!-- end {name} -->") == 1
+
+
+def test_render_text_hand_worked():
+    text = (
+        "Speed: <!--{bench[ratio]:.0f}-->old<!--/-->x, then <!--{bench[ms]:.1f}-->9<!--/--> ms.\n"
+        "<!-- begin table -->\nstale line\n<!-- end table -->\nafter\n"
+    )
+    context = {"bench": {"ratio": 35.4, "ms": 24.25}, "rows": ["a", "b"]}
+    blocks = {"table": lambda c: "\n".join(f"| {r} |" for r in c["rows"])}
+    got = results.render_text(text, context, blocks)
+    assert got == (
+        "Speed: <!--{bench[ratio]:.0f}-->35<!--/-->x, then <!--{bench[ms]:.1f}-->24.2<!--/--> ms.\n"
+        "<!-- begin table -->\n| a |\n| b |\n<!-- end table -->\nafter\n"
+    )
+    assert results.render_text(got, context, blocks) == got  # a fixed point
+    with pytest.raises(KeyError, match="no renderer for the block 'table'"):
+        results.render_text(text, context, {})
+    with pytest.raises(KeyError, match="nope"):
+        results.render_text("<!--{bench[nope]}-->1<!--/-->", context, {})
+
+
+def _doc(values_per_run):
+    return bench_runs.aggregate([{"a": v, "machine": "m", "quick": False} for v in values_per_run])
+
+
+def test_aggregate_medians_ranges_and_runs():
+    runs = [
+        {"ratio": 30.0, "n": 3, "times": [1.0, 2.0], "machine": "cpu", "quick": False},
+        {"ratio": 40.0, "n": 3, "times": [1.5], "machine": "cpu", "quick": False},
+        {"ratio": 20.0, "n": 3, "times": [], "machine": "cpu", "quick": False, "late": math.nan},
+    ]
+    doc = bench_runs.aggregate(runs, {"commit": "abc"})
+    assert doc["runs"] == 3 and doc["commit"] == "abc"
+    assert doc["machine"] == "cpu" and doc["quick"] is False
+    assert doc["figures"]["ratio"] == {
+        "median": 30.0,
+        "min": 20.0,
+        "max": 40.0,
+        "runs": [30.0, 40.0, 20.0],
+    }
+    assert doc["figures"]["n"]["median"] == 3.0
+    assert doc["figures"]["times"] == {"runs": [[1.0, 2.0], [1.5], []]}
+    # a figure missing from some runs, or NaN in one, keeps its runs; the stats skip the NaN
+    assert doc["figures"]["late"]["runs"][0] is None
+    one = bench_runs.aggregate([{"x": 1.0}, {"x": math.nan}, {"x": 3.0}])
+    assert one["figures"]["x"]["median"] == 2.0 and math.isnan(one["figures"]["x"]["runs"][1])
+
+
+def test_bench_table_formats_ranges_cpu_and_targets():
+    doc = bench_runs.aggregate(
+        [
+            {"r": 35.2, "r_cpu": 50.0, "t": 31.0},
+            {"r": 18.0, "r_cpu": 40.0, "t": 29.0},
+            {"r": 40.7, "r_cpu": 45.0, "t": 20.0},
+        ]
+    )
+    rows = [
+        results.BenchRow("r", "a ratio", ">= 20", "{:.0f}x", cpu=True),
+        results.BenchRow("t", "a tick", "<= 30", "{:.1f} ms"),
+    ]
+    table = results.bench_table(doc, rows).splitlines()
+    assert table[2] == "| a ratio (`r`) | **35x** (18x-41x) | 45x | >= 20: met |"
+    assert table[3] == "| a tick (`t`) | **29.0 ms** (20.0 ms-31.0 ms) |  | <= 30: met |"
+    doc["figures"]["t"]["median"] = 30.5
+    assert results.bench_table(doc, rows).splitlines()[3].endswith("| <= 30: **missed** |")
+    with pytest.raises(KeyError, match="no figure 'absent'"):
+        results.bench_table(doc, [results.BenchRow("absent", "x")])
+
+
+def test_only_race_times_may_be_infinite():
+    assert results.may_be_infinite("rrtx_vs_ompl_time_ratio")
+    assert results.may_be_infinite("ompl_rrtstar_time_s") and results.may_be_infinite("rrtx_time_s")
+    assert not results.may_be_infinite("pdi_sm_f32_vs_numpy")
+    assert not results.may_be_infinite("tick_median_ms")
+    row = results.BenchRow("rrtx_vs_ompl_time_ratio", "race", ">= 2", "{:.1f}x")
+    assert (
+        row.format(math.inf).startswith("inf (a planner did not reach")
+        and row.format(2.5) == "2.5x"
+    )
+    assert results.BenchRow("tick_median_ms", "t").format(math.inf) == "inf"
+
+
+def test_bench_header_names_the_run_and_flags_a_loaded_machine():
+    meta = {"runs": 5, "command": "hrnav bench --runs 5", "commit": "abc1234", "date": "d"}
+    idle = dict(meta, machine="x86_64, 2 cores, cpu", load_average=[[0.3, 1.1], [0.5, 0.9]])
+    text = results.bench_header({"bench_meta": idle})
+    assert "the median of 5 runs of `hrnav bench --runs 5`, commit abc1234, d" in text
+    assert "load average 0.3-1.1" in text and "loaded machine" not in text
+    busy = dict(idle, load_average=[[0.3, 2.5]])
+    assert "**Measured on a loaded machine** (load average above its 2 cores)" in (
+        results.bench_header({"bench_meta": busy})
+    )
+    assert "load not recorded" in results.bench_header({"bench_meta": dict(meta)})
+
+
+def test_target_met():
+    assert results.target_met(">= 0.5", 0.5) and not results.target_met(">= 0.5", 0.49)
+    assert results.target_met("<= 15", 15.0) and results.target_met("== 0", 0)
+    with pytest.raises(ValueError, match="target must start with one of"):
+        results.target_met("> 3", 4)
+
+
+def test_committed_bench_json_has_every_table_figure():
+    doc = json.loads((ROOT / "docs/results/bench.json").read_text())
+    for row in results.BENCH_TABLE:
+        assert row.key in doc["figures"], row.key
+        median = doc["figures"][row.key]["median"]
+        assert math.isfinite(median) or results.may_be_infinite(row.key), (row.key, median)
+        assert not math.isnan(median), row.key
+    for key in ("command", "commit", "date", "machine", "runs", "load_average"):
+        assert key in doc, key
