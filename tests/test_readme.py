@@ -62,9 +62,9 @@ def test_readme_example_runs(line, tmp_path, request):
     argv = _command(line)
     env = dict(os.environ, JAX_PLATFORMS="cpu")
     if "$HRDANGER_DATA" in line:
-        biwi_dir = str(request.getfixturevalue("biwi_dir"))
-        env["HRDANGER_DATA"] = biwi_dir
-        argv = [a.replace("$HRDANGER_DATA", biwi_dir) for a in argv]
+        data_root = str(request.getfixturevalue("data_root"))
+        env["HRDANGER_DATA"] = data_root
+        argv = [a.replace("$HRDANGER_DATA", data_root) for a in argv]
     else:
         env.pop("HRDANGER_DATA", None)  # dataset-free: prove it
     argv = [os.path.expandvars(a) for a in argv]

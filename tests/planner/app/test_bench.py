@@ -27,10 +27,10 @@ def test_visibility_optimum_straight_when_free():
 
 
 @pytest.mark.slow
-def test_hrnav_bench_quick_has_every_figure_finite(tmp_path, capsys, biwi_dir, monkeypatch):
+def test_hrnav_bench_quick_has_every_figure_finite(tmp_path, capsys, data_root, monkeypatch):
     """``hrnav bench --quick``: every figure of the README's table, and every figure of the run,
     exists and is finite (the sizes are a smoke run's: the targets are not checked)."""
-    monkeypatch.setenv("HRDANGER_DATA", str(biwi_dir))  # the Hotel replay's figures too
+    monkeypatch.setenv("HRDANGER_DATA", str(data_root))  # the Hotel replay's figures too
     out = tmp_path / "bench.json"
     assert cli.main(["bench", "--quick", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
