@@ -12,6 +12,8 @@ compiles in every run, as it does for a user), and writes after every run the do
 
 (a figure that is a list per run, the race's per-seed times say, has only ``"runs"``). The
 README's benchmark table is rendered from that file (:func:`planner.app.results.bench_table`).
+``resume=True`` (``hrnav bench --resume``) continues an interrupted file: the runs it holds
+(:func:`runs_of`) count, if it was measured at the same commit with the same sizes.
 """
 
 from __future__ import annotations
@@ -32,7 +34,16 @@ from planner.app import bench as planner_bench
 from planner.app import engine_bench
 from planner.sim import scenes, simulation
 
-__all__ = ["QUICK", "aggregate", "run", "run_once", "scalar_figures"]
+__all__ = [
+    "QUICK",
+    "ResumeError",
+    "aggregate",
+    "current_commit",
+    "run",
+    "run_once",
+    "runs_of",
+    "scalar_figures",
+]
 
 #: The smoke run's sizes: every figure exists, none means anything.
 QUICK = {
@@ -101,12 +112,32 @@ def aggregate(runs: list[dict], meta: dict | None = None) -> dict:
     return doc
 
 
+#: The top-level keys of a ``bench.json`` document that describe the measurement, not a run.
+META_KEYS = ("command", "commit", "date", "load_average", "runs", "figures")
+
+
+def runs_of(doc: dict) -> list[dict]:
+    """The per-run figures a ``bench.json`` document was aggregated from (the inverse of
+    :func:`aggregate`: ``runs_of(aggregate(runs)) == runs`` up to figures missing from a run)."""
+    n = doc["runs"]
+    shared = {k: v for k, v in doc.items() if k not in META_KEYS}
+    runs: list[dict] = [dict(shared) for _ in range(n)]
+    for key, fig in doc["figures"].items():
+        values = fig["runs"]
+        if len(values) != n:
+            raise ValueError(f"figure {key!r} has {len(values)} runs, the document says {n}")
+        for run, v in zip(runs, values):
+            if v is not None:
+                run[key] = v
+    return runs
+
+
 def scalar_figures(doc: dict) -> dict:
     """``key -> median`` of every figure of a ``bench.json`` document that has one."""
     return {k: v["median"] for k, v in doc["figures"].items() if "median" in v}
 
 
-def _commit() -> str:
+def current_commit() -> str:
     """The checkout's commit (``-dirty`` when it has uncommitted changes), else ``unknown``."""
     root = Path(__file__).resolve().parents[2]
     try:
@@ -126,36 +157,79 @@ def _commit() -> str:
     return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
+class ResumeError(ValueError):
+    """A ``bench.json`` that cannot be resumed (another commit, other sizes, too many runs)."""
+
+
+def _resumed(json_path, meta: dict) -> tuple[list[dict], list]:
+    """The runs and load averages an interrupted ``json_path`` holds (none if it is absent),
+    checked to have been measured at this commit with these sizes."""
+    if meta["commit"].endswith("-dirty") or meta["commit"] == "unknown":
+        raise ResumeError(
+            f"cannot resume {json_path}: commit {meta['commit']!r} does not pin the code measured"
+        )
+    path = Path(json_path)
+    if not path.exists():
+        return [], []
+    doc = json.loads(path.read_text())
+    for key in ("commit", "quick"):
+        if doc.get(key) != meta[key]:
+            raise ResumeError(
+                f"cannot resume {path}: its {key} is {doc.get(key)!r}, this run's is "
+                f"{meta[key]!r} (measure afresh without --resume)"
+            )
+    return runs_of(doc), list(doc.get("load_average", []))
+
+
 def run(
     runs: int = 1,
     quick: bool = False,
     json_path: str | Path | None = None,
     command: str = "hrnav bench",
     write: Callable[[Path, dict], None] | None = None,
+    resume: bool = False,
+    once: Callable[[bool], dict] = run_once,
+    fresh_process: bool | None = None,
 ) -> dict:
     """Run the benchmarks ``runs`` times and return the aggregated document; with
-    ``json_path``, (re)write it after every run."""
+    ``json_path``, (re)write it after every run.
+
+    Args:
+      runs: how many runs the document holds at the end.
+      resume: continue ``json_path``'s runs (same commit, same sizes) up to ``runs``.
+      once: one run (``quick`` -> figures); the benchmarks by default.
+      fresh_process: each run in a fresh interpreter (default: when ``runs > 1``), so that its
+        first calls compile as a user's do.
+    """
     if runs < 1:
         raise ValueError(f"runs must be >= 1, got {runs}")
+    if resume and json_path is None:
+        raise ValueError("resume needs json_path, got None")
     meta = {
         "command": command,
-        "commit": _commit(),
+        "commit": current_commit(),
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
         "machine": engine_bench.machine(),
         "quick": quick,
         "load_average": [],
     }
     results: list[dict] = []
-    doc: dict = {}
-    for i in range(runs):
+    if resume:
+        results, meta["load_average"] = _resumed(json_path, meta)
+        if len(results) > runs:
+            raise ResumeError(f"{json_path} holds {len(results)} runs already, more than {runs}")
+        _say(f"resuming {json_path}: {len(results)} of {runs} runs done")
+    fresh = runs > 1 if fresh_process is None else fresh_process
+    doc: dict = aggregate(results, meta) if results else {}
+    for i in range(len(results), runs):
         start = os.getloadavg()[0]
-        if runs == 1:
-            figures = run_once(quick)
+        if not fresh:
+            figures = once(quick)
         else:
             _say(f"run {i + 1} of {runs}, in a fresh process")
             # spawn: a fresh interpreter, so compilation is counted in every run
             with mp.get_context("spawn").Pool(1) as pool:
-                figures = pool.apply(run_once, (quick,))
+                figures = pool.apply(once, (quick,))
         meta["load_average"].append([start, os.getloadavg()[0]])
         results.append(figures)
         doc = aggregate(results, meta)

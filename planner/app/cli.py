@@ -330,7 +330,14 @@ def cmd_bench(args) -> int:
     command = "hrnav bench" + (f" --runs {args.runs}" if args.runs > 1 else "")
     command += " --quick" if args.quick else ""
     command += f" --json {args.json}" if args.json else ""
-    doc = bench_runs.run(args.runs, quick=args.quick, json_path=args.json, command=command)
+    if args.resume and not args.json:
+        raise CommandError("--resume needs --json FILE, got none")
+    try:
+        doc = bench_runs.run(
+            args.runs, quick=args.quick, json_path=args.json, command=command, resume=args.resume
+        )
+    except bench_runs.ResumeError as e:
+        raise CommandError(str(e)) from None
     print(json.dumps(bench_runs.scalar_figures(doc), indent=2, default=float))
     rows = [r for r in results.BENCH_TABLE if r.key in doc["figures"]]
     print(results.bench_table(doc, rows))
@@ -386,6 +393,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--quick", action="store_true", help="tiny sizes: every figure exists, none means anything"
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the runs FILE holds (measured at this commit, same sizes) up to --runs",
     )
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser(

@@ -53,3 +53,16 @@ def test_hrnav_bench_quick_has_every_figure_finite(tmp_path, capsys, data_root, 
 def test_bench_bad_argument(capsys):
     assert main(["--seeds", "0"]) == 2
     assert "--seeds" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv, reason",
+    [
+        (["--runs", "0"], "--runs must be >= 1, got 0"),
+        (["--resume"], "--resume needs --json FILE, got none"),
+    ],
+)
+def test_hrnav_bench_bad_input_one_line(capsys, argv, reason):
+    assert cli.main(["bench", *argv]) == 2
+    err = capsys.readouterr().err
+    assert reason in err and len(err.strip().splitlines()) == 1, err

@@ -146,3 +146,45 @@ def test_committed_bench_json_has_every_table_figure():
         assert not math.isnan(median), row.key
     for key in ("command", "commit", "date", "machine", "runs", "load_average"):
         assert key in doc, key
+
+
+def test_runs_of_inverts_aggregate():
+    runs = [
+        {"ratio": 30.0, "times": [1.0, 2.0], "machine": "cpu", "quick": False},
+        {"ratio": 40.0, "times": [1.5], "machine": "cpu", "quick": False, "late": 2.0},
+    ]
+    doc = bench_runs.aggregate(runs, {"commit": "abc", "load_average": [[1, 1], [1, 1]]})
+    assert bench_runs.runs_of(doc) == runs
+    doc["figures"]["ratio"]["runs"].pop()
+    with pytest.raises(ValueError, match="figure 'ratio' has 1 runs, the document says 2"):
+        bench_runs.runs_of(doc)
+
+
+def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypatch):
+    calls = []
+
+    def once(quick):
+        calls.append(quick)
+        return {"ratio": 10.0 * len(calls), "machine": "cpu", "quick": quick}
+
+    monkeypatch.setattr(bench_runs, "current_commit", lambda: "abc1234")
+    path = tmp_path / "bench.json"
+    kw = dict(json_path=path, once=once, fresh_process=False)
+    bench_runs.run(2, **kw)  # "interrupted" after two of five runs
+    assert json.loads(path.read_text())["figures"]["ratio"]["runs"] == [10.0, 20.0]
+    doc = bench_runs.run(5, resume=True, **kw)
+    assert len(calls) == 5 and doc["runs"] == 5 and len(doc["load_average"]) == 5
+    assert doc["figures"]["ratio"]["runs"] == [10.0, 20.0, 30.0, 40.0, 50.0]
+    assert json.loads(path.read_text()) == json.loads(json.dumps(doc))
+    bench_runs.run(5, resume=True, **kw)  # complete: nothing more to run
+    assert len(calls) == 5
+    with pytest.raises(bench_runs.ResumeError, match="holds 5 runs already, more than 3"):
+        bench_runs.run(3, resume=True, **kw)
+    with pytest.raises(bench_runs.ResumeError, match="its quick is False, this run's is True"):
+        bench_runs.run(6, quick=True, resume=True, **kw)
+    monkeypatch.setattr(bench_runs, "current_commit", lambda: "def5678")
+    with pytest.raises(bench_runs.ResumeError, match="its commit is 'abc1234'"):
+        bench_runs.run(6, resume=True, **kw)
+    monkeypatch.setattr(bench_runs, "current_commit", lambda: "abc1234-dirty")
+    with pytest.raises(bench_runs.ResumeError, match="does not pin the code measured"):
+        bench_runs.run(6, resume=True, json_path=tmp_path / "new.json", once=once)
