@@ -73,14 +73,17 @@ def test_commands_obey_the_speed_limit_and_miss_the_obstacles(run):
 
 def test_plans_start_at_the_robot_and_run_forward_in_time(run):
     nav, xy, cmds, plans = run
+    checked = 0
     for k, plan in enumerate(plans):
         if len(plan) == 0:
             continue
+        checked += 1
         np.testing.assert_allclose(plan[0, :2], xy[k], atol=1e-6)
         assert plan[0, 2] == pytest.approx(0.1 * k, abs=1e-9)
         assert np.all(np.diff(plan[:, 2]) > 0)
         steps = np.linalg.norm(np.diff(plan[:, :2], axis=0), axis=1)
         assert np.all(steps <= nav.v_max * np.diff(plan[:, 2]) + 1e-9)
+    assert checked >= len(plans) // 2  # the loop saw plans: it cannot pass on none
 
 
 def test_the_command_follows_the_plan(run):
