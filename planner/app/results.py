@@ -1,7 +1,8 @@
 """Results files rendered from the data the code writes: ``hrnav results [--check]``.
 
 Every figure the README and ``docs/`` publish traces to a file a command writes (its *source*:
-``docs/results/bench.json``, ``evaluation.json``, ``experiment.csv``). A committed Markdown file
+``docs/results/bench.json``, ``evaluation.json``, ``experiment.csv``,
+``data/models/summary.json``). A committed Markdown file
 names what is generated in it with HTML comments, which Markdown does not show:
 
 - a **block** ``<!-- begin NAME -->`` ... ``<!-- end NAME -->``: the lines between are the output
@@ -110,6 +111,10 @@ def _load_evaluation(path: Path) -> dict:
     return {"evaluation": json.loads(path.read_text())}
 
 
+def _load_summary(path: Path) -> dict:
+    return {"summary": json.loads(path.read_text())}
+
+
 def _load_experiment(path: Path) -> dict:
     rows = experiment.read_results(path)
     return {"experiment_rows": rows, "exp": experiment.statistics(rows)}
@@ -129,6 +134,12 @@ SOURCES = {
             "docs/results/evaluation.json",
             'hrnav evaluate --data-dir "$HRDANGER_DATA" --out docs/results/evaluation.md',
             _load_evaluation,
+        ),
+        Source(
+            "summary",
+            "data/models/summary.json",
+            'hrnav fit --data-dir "$HRDANGER_DATA"',
+            _load_summary,
         ),
         Source(
             "experiment",
@@ -398,6 +409,23 @@ def _readme_evaluation(context: Mapping) -> str:
     return "\n".join(lines)
 
 
+def _calibration_coverage(context: Mapping) -> str:
+    """models.md's band table: the paper's and the calibrated SM on held-out Hotel."""
+    res = context["evaluation"]
+    h = res["horizons_s"]
+    lines = [
+        "| model | " + " | ".join(f"{x:g} s" for x in h) + " |",
+        "|---" * (len(h) + 1) + "|",
+    ]
+    for key, label in (("SM paper", "paper SM"), ("SM calibrated", "calibrated SM")):
+        cells = [
+            f"{100 * c:.1f}% / {w:.2f} m"
+            for c, w in zip(res["band_coverage"][key], res["band_half_width"][key])
+        ]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 # --- the rendered files ------------------------------------------------------------------------
 
 
@@ -418,6 +446,11 @@ RESULTS: list[Rendered] = [
         {"bench-table": _readme_bench, "evaluation-table": _readme_evaluation},
     ),
     Rendered("docs/engine.md", ("bench",)),  # inline values only
+    Rendered(
+        "docs/models.md",
+        ("evaluation", "summary"),
+        {"calibration-coverage": _calibration_coverage},
+    ),
     Rendered(
         "docs/results/evaluation.md",
         ("evaluation",),
