@@ -30,6 +30,7 @@ def run_cli(capsys, *argv):
         ["simulate", "--help"],
         ["experiment", "--help"],
         ["bench", "--help"],
+        ["benchmark", "--help"],
     ],
 )
 def test_help(capsys, argv):
@@ -53,7 +54,9 @@ def test_help(capsys, argv):
         (["simulate", "--scene", "mall"], "--scene must be one of sidewalk, biwi-hotel"),
         (["simulate", "--t0", "1e6"], "--t0 must be a time in"),
         (["simulate", "--time-limit", "100"], "--time-limit must be in (0, 30) s"),
-        (["simulate", "--data-dir", "x"], "--data-dir is only for --scene biwi-hotel"),
+        (["simulate", "--data-dir", "x"], "--data-dir is only for the recorded scenes"),
+        (["simulate", "--planner", "astar"], "--planner must be one of rrtx, rrtx-cv"),
+        (["simulate", "--pedestrians", "ghosts"], "--pedestrians must be one of replay, reactive"),
         (["experiment", "--costs", "length,fast"], "--costs must be a subset"),
         (["frobnicate"], "invalid choice"),
     ],
