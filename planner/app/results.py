@@ -271,6 +271,14 @@ BENCH_TABLE: list[BenchRow] = [
     BenchRow("em_vs_sklearn_k6", "the same, K = 6", ">= 5", "{:.1f}x", cpu=True),
     BenchRow("em_vs_sklearn_k9", "the same, K = 9", ">= 5", "{:.1f}x", cpu=True),
     BenchRow(
+        "em_vs_sklearn_d3_k6",
+        "the same on 3-D points (`fit_gmm` in any dimension), K = 6",
+        ">= 5",
+        "{:.1f}x",
+        cpu=True,
+    ),
+    BenchRow("em_vs_sklearn_d6_k6", "the same on 6-D points, K = 6", ">= 5", "{:.1f}x", cpu=True),
+    BenchRow(
         "em_vs_sklearn_k6_first_call",
         "EM, K = 6, a one-off fit: JAX's first call, compilation included, vs scikit-learn",
         None,
