@@ -58,6 +58,9 @@ __all__ = [
     "summarize",
     "write_summary",
     "REFERENCE",
+    "ade_figures",
+    "ade_markdown",
+    "ade_table",
 ]
 
 #: The benchmark's scenes (``sidewalk``, the embedded one, is accepted too: no dataset needed).
@@ -709,10 +712,27 @@ def write_summary(out_dir: Path) -> Path:
     return path
 
 
-def ade_table(scene_names: Sequence[str], data_dir: str | None, window: float | None = None) -> str:
-    """A Markdown table of how far reactive people with no robot stray from their recordings,
-    per scene (:func:`planner.sim.pedestrians.reactive_ade` over the whole recording, or its
-    first ``window`` seconds)."""
+def ade_figures(
+    scene_names: Sequence[str], data_dir: str | None, window: float | None = None
+) -> dict:
+    """How far reactive people with no robot stray from their recordings, per scene
+    (:func:`planner.sim.pedestrians.reactive_ade` over the whole recording, or its first
+    ``window`` seconds): ``{"window_s": window, "scenes": [{"scene", "people", "ticks", "ade",
+    "p95", "fde"}, ...]}``, the data ``reactive_ade.json`` holds and :func:`ade_markdown`
+    renders."""
+    rows = []
+    for name in scene_names:
+        scene = load_scene(name, data_dir)
+        t0 = scene.crowd.t_first
+        t1 = None if window is None else t0 + window
+        r = reactive_ade(scene, t0, t1)
+        rows.append({"scene": name, **{k: r[k] for k in ("people", "ticks", "ade", "p95", "fde")}})
+    return {"window_s": window, "scenes": rows}
+
+
+def ade_markdown(doc: dict) -> str:
+    """The Markdown table of :func:`ade_figures`' document."""
+    window = doc["window_s"]
     lines = [
         "# Reactive pedestrians without a robot: distance to their recordings",
         "",
@@ -720,21 +740,24 @@ def ade_table(scene_names: Sequence[str], data_dir: str | None, window: float | 
         + ("the whole recording" if window is None else f"the first {window:g} s")
         + " of each scene, compared with their recorded positions at every 0.1 s tick: ADE "
         "(mean over person-ticks), its 95th percentile, and FDE (the displacement at each "
-        "track's last tick). Written by `hrnav benchmark --pedestrian-ade FILE`.",
+        "track's last tick). Written by `hrnav benchmark --pedestrian-ade FILE` (the figures "
+        "in `FILE` with the suffix `.json`, which `hrnav results` renders this table from).",
         "",
         "| scene | people | ticks | ADE (m) | p95 (m) | FDE (m) |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
-    for name in scene_names:
-        scene = load_scene(name, data_dir)
-        t0 = scene.crowd.t_first
-        t1 = None if window is None else t0 + window
-        r = reactive_ade(scene, t0, t1)
+    for r in doc["scenes"]:
         lines.append(
-            f"| {name} | {r['people']} | {r['ticks']} | {r['ade']:.3f} | {r['p95']:.3f} | "
+            f"| {r['scene']} | {r['people']} | {r['ticks']} | {r['ade']:.3f} | {r['p95']:.3f} | "
             f"{r['fde']:.3f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def ade_table(scene_names: Sequence[str], data_dir: str | None, window: float | None = None) -> str:
+    """A Markdown table of how far reactive people with no robot stray from their recordings,
+    per scene (:func:`ade_figures` rendered by :func:`ade_markdown`)."""
+    return ade_markdown(ade_figures(scene_names, data_dir, window))
 
 
 def main_log(message: str) -> None:

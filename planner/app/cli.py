@@ -405,7 +405,7 @@ def _add_benchmark(sub) -> None:
         default=None,
         metavar="FILE",
         help="only measure the reactive people without a robot against their recordings, per "
-        "scene, into FILE (Markdown); no runs",
+        "scene, into FILE (Markdown) and its figures beside it (FILE with .json); no runs",
     )
     p.add_argument(
         "--ade-window", type=_positive, default=None, metavar="SECONDS", help=argparse.SUPPRESS
@@ -425,9 +425,13 @@ def cmd_benchmark(args) -> int:
         names = benchmark.check_names(
             "scenes", _names(args.scenes), benchmark.SCENES + ("sidewalk",)
         )
-        text = benchmark.ade_table(names, args.data_dir, args.ade_window)
-        Path(args.pedestrian_ade).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.pedestrian_ade).write_text(text)
+        doc = benchmark.ade_figures(names, args.data_dir, args.ade_window)
+        text = benchmark.ade_markdown(doc)
+        out = Path(args.pedestrian_ade)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        # the figures beside the table, which hrnav results renders from them
+        out.with_suffix(".json").write_text(json.dumps(doc, indent=1) + "\n")
+        out.write_text(text)
         print(text, end="")
         return 0
     benchmark.run_benchmark(

@@ -2,7 +2,7 @@
 
 Every figure the README and ``docs/`` publish traces to a file a command writes (its *source*:
 ``docs/results/bench.json``, ``evaluation.json``, ``experiment.csv``,
-``data/models/summary.json``). A committed Markdown file
+``data/models/summary.json``, ``reactive_ade.json``). A committed Markdown file
 names what is generated in it with HTML comments, which Markdown does not show:
 
 - a **block** ``<!-- begin NAME -->`` ... ``<!-- end NAME -->``: the lines between are the output
@@ -35,7 +35,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from hrdanger.datasets import evaluate
-from planner.app import experiment
+from planner.app import benchmark, experiment
 
 __all__ = [
     "BENCH_TABLE",
@@ -115,6 +115,10 @@ def _load_summary(path: Path) -> dict:
     return {"summary": json.loads(path.read_text())}
 
 
+def _load_reactive_ade(path: Path) -> dict:
+    return {"reactive_ade": json.loads(path.read_text())}
+
+
 def _load_experiment(path: Path) -> dict:
     rows = experiment.read_results(path)
     return {"experiment_rows": rows, "exp": experiment.statistics(rows)}
@@ -140,6 +144,13 @@ SOURCES = {
             "data/models/summary.json",
             'hrnav fit --data-dir "$HRDANGER_DATA"',
             _load_summary,
+        ),
+        Source(
+            "reactive_ade",
+            "docs/results/reactive_ade.json",
+            'hrnav benchmark --data-dir "$HRDANGER_DATA" --pedestrian-ade '
+            "docs/results/reactive_ade.md",
+            _load_reactive_ade,
         ),
         Source(
             "experiment",
@@ -463,6 +474,11 @@ RESULTS: list[Rendered] = [
         "docs/results/evaluation.md",
         ("evaluation",),
         whole=lambda c: evaluate.to_markdown(c["evaluation"]),
+    ),
+    Rendered(
+        "docs/results/reactive_ade.md",
+        ("reactive_ade",),
+        whole=lambda c: benchmark.ade_markdown(c["reactive_ade"]),
     ),
     Rendered(
         "docs/results/experiment.md",

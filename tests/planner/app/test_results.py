@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from planner.app import bench_runs, results
+from planner.app import bench_runs, benchmark, cli, results
 
 ROOT = results.repository_root()
 
@@ -188,3 +188,25 @@ def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypa
     monkeypatch.setattr(bench_runs, "current_commit", lambda: "abc1234-dirty")
     with pytest.raises(bench_runs.ResumeError, match="does not pin the code measured"):
         bench_runs.run(6, resume=True, json_path=tmp_path / "new.json", once=once)
+
+
+def test_reactive_ade_table_hand_worked():
+    doc = {
+        "window_s": 30.0,
+        "scenes": [{"scene": "s", "people": 3, "ticks": 10, "ade": 0.2, "p95": 0.5, "fde": 0.25}],
+    }
+    text = benchmark.ade_markdown(doc)
+    assert "over the first 30 s of each scene" in text
+    assert text.endswith("| s | 3 | 10 | 0.200 | 0.500 | 0.250 |\n")
+    doc["window_s"] = None
+    assert "over the whole recording of each scene" in benchmark.ade_markdown(doc)
+
+
+def test_pedestrian_ade_writes_the_figures_its_table_is_rendered_from(tmp_path, capsys):
+    out = tmp_path / "ade.md"
+    argv = ["benchmark", "--scenes", "sidewalk", "--pedestrian-ade", str(out)]
+    assert cli.main([*argv, "--ade-window", "2"]) == 0
+    doc = json.loads(out.with_suffix(".json").read_text())
+    assert [r["scene"] for r in doc["scenes"]] == ["sidewalk"] and doc["window_s"] == 2.0
+    assert out.read_text() == benchmark.ade_markdown(doc)
+    assert all(math.isfinite(doc["scenes"][0][k]) for k in ("ade", "p95", "fde"))
