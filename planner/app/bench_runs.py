@@ -2,11 +2,14 @@
 
 One run is :func:`run_once`: the engine benchmarks (:mod:`planner.app.engine_bench`), the
 planner benchmarks (:mod:`planner.app.bench`) and, when the BIWI data is found, the Hotel
-replay ticks. :func:`run` repeats it, each repetition in a fresh process (so that a first call
-compiles in every run, as it does for a user), and writes after every run the document
-:func:`aggregate` makes of the runs so far, so a long benchmark never loses a finished run::
+replay ticks and the soak run (:mod:`planner.app.soak`: ten minutes of Hotel patrol in a fresh
+process, its checks and per-minute curves as ``soak_*`` figures). :func:`run` repeats it,
+each repetition in a fresh process (so that a first call compiles in every run, as it does for
+a user), and writes after every run the document :func:`aggregate` makes of the runs so far, so
+a long benchmark never loses a finished run::
 
     {"command": ..., "commit": ..., "date": ..., "machine": ..., "runs": N, "quick": ...,
+     "soak_s": ...,
      "load_average": [[1-min load at the start, at the end] per run],
      "figures": {key: {"median": m, "min": a, "max": b, "runs": [v1, ..., vN]}}}
 
@@ -31,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.app import bench as planner_bench
-from planner.app import engine_bench
+from planner.app import engine_bench, soak
 from planner.sim import scenes, simulation
 
 __all__ = [
@@ -49,17 +52,29 @@ __all__ = [
 QUICK = {
     "planner": dict(seeds=1, time_limit=5.0, n_nodes=300, n_ticks=5, tolerance=0.05),
     "replay": dict(n_nodes=300, time_limit=1.0),
+    "soak_s": 0.0,  # the soak has its own test (tests/planner/app/test_soak.py)
 }
-FULL = {"planner": {}, "replay": dict(n_nodes=3000, time_limit=6.0)}
+FULL = {"planner": {}, "replay": dict(n_nodes=3000, time_limit=6.0), "soak_s": 600.0}
+
+
+def soak_seconds(quick: bool, soak_s: float | None) -> float:
+    """The soak's simulated seconds: ``soak_s``, else the size's default (0 skips it)."""
+    if soak_s is None:
+        return (QUICK if quick else FULL)["soak_s"]
+    if not math.isfinite(soak_s) or soak_s < 0:
+        raise ValueError(f"soak must be finite and >= 0, got {soak_s}")
+    return float(soak_s)
 
 
 def _say(message: str) -> None:
     print(f"bench: {message}", file=sys.stderr, flush=True)
 
 
-def run_once(quick: bool = False) -> dict:
-    """One run of every benchmark; returns the figures (JSON-ready)."""
+def run_once(quick: bool = False, soak_s: float | None = None, soak_plot=None) -> dict:
+    """One run of every benchmark; returns the figures (JSON-ready). ``soak_s``: the soak's
+    simulated seconds (default: the size's); ``soak_plot``: draw its curve there."""
     sizes = QUICK if quick else FULL
+    soak_s = soak_seconds(quick, soak_s)
     figures: dict = {}
     _say(f"running {engine_bench.__name__} ...")
     figures.update(engine_bench.run(quick=quick))
@@ -78,6 +93,16 @@ def run_once(quick: bool = False) -> dict:
             scenes.biwi_hotel(data), cfg, n_nodes=sizes["replay"]["n_nodes"]
         )
         figures.update({f"hotel_replay_{k}": v for k, v in replay.items()})
+        if soak_s > 0:
+            _say(f"soak, {soak_s:g} s of Hotel patrol ...")
+            result = soak.run_soak(soak_s, data_dir=str(data))
+            _say(soak.format_curve(result["metrics"]))
+            figures.update({f"soak_{k}": v for k, v in result["checks"].items()})
+            for key in ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute"):
+                figures[f"soak_{key}"] = result["metrics"][key]
+            figures["soak_wall_s"], figures["soak_cpu_s"] = result["wall_s"], result["cpu_s"]
+            if soak_plot:
+                soak.plot_soak(result, soak_plot)
     return figures
 
 
@@ -113,7 +138,7 @@ def aggregate(runs: list[dict], meta: dict | None = None) -> dict:
 
 
 #: The top-level keys of a ``bench.json`` document that describe the measurement, not a run.
-META_KEYS = ("command", "commit", "date", "load_average", "runs", "figures")
+META_KEYS = ("command", "commit", "date", "load_average", "runs", "soak_s", "figures")
 
 
 def runs_of(doc: dict) -> list[dict]:
@@ -172,7 +197,7 @@ def _resumed(json_path, meta: dict) -> tuple[list[dict], list]:
     if not path.exists():
         return [], []
     doc = json.loads(path.read_text())
-    for key in ("commit", "quick"):
+    for key in ("commit", "quick", "soak_s"):
         if doc.get(key) != meta[key]:
             raise ResumeError(
                 f"cannot resume {path}: its {key} is {doc.get(key)!r}, this run's is "
@@ -188,8 +213,10 @@ def run(
     command: str = "hrnav bench",
     write: Callable[[Path, dict], None] | None = None,
     resume: bool = False,
-    once: Callable[[bool], dict] = run_once,
+    once: Callable[..., dict] = run_once,
     fresh_process: bool | None = None,
+    soak: float | None = None,
+    soak_plot: str | None = None,
 ) -> dict:
     """Run the benchmarks ``runs`` times and return the aggregated document; with
     ``json_path``, (re)write it after every run.
@@ -197,9 +224,11 @@ def run(
     Args:
       runs: how many runs the document holds at the end.
       resume: continue ``json_path``'s runs (same commit, same sizes) up to ``runs``.
-      once: one run (``quick`` -> figures); the benchmarks by default.
+      once: one run (``quick, soak_s=, soak_plot=`` -> figures); the benchmarks by default.
       fresh_process: each run in a fresh interpreter (default: when ``runs > 1``), so that its
         first calls compile as a user's do.
+      soak: the soak's simulated seconds (default 600, 0 with ``quick``; 0 skips it).
+      soak_plot: draw the soak curve of each run there.
     """
     if runs < 1:
         raise ValueError(f"runs must be >= 1, got {runs}")
@@ -211,8 +240,10 @@ def run(
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
         "machine": engine_bench.machine(),
         "quick": quick,
+        "soak_s": soak_seconds(quick, soak),
         "load_average": [],
     }
+    options = {"soak_s": meta["soak_s"], "soak_plot": soak_plot}
     results: list[dict] = []
     if resume:
         results, meta["load_average"] = _resumed(json_path, meta)
@@ -224,12 +255,12 @@ def run(
     for i in range(len(results), runs):
         start = os.getloadavg()[0]
         if not fresh:
-            figures = once(quick)
+            figures = once(quick, **options)
         else:
             _say(f"run {i + 1} of {runs}, in a fresh process")
             # spawn: a fresh interpreter, so compilation is counted in every run
             with mp.get_context("spawn").Pool(1) as pool:
-                figures = pool.apply(once, (quick,))
+                figures = pool.apply(once, (quick,), options)
         meta["load_average"].append([start, os.getloadavg()[0]])
         results.append(figures)
         doc = aggregate(results, meta)

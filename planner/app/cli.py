@@ -7,7 +7,8 @@
 - ``hrnav benchmark``: the social-navigation benchmark of method §14 (:mod:`planner.app.benchmark`).
 - ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the data layer
   (:data:`DATA_COMMANDS`; their own options follow the subcommand).
-- ``hrnav bench``: the benchmarks of method §13, ``--runs N`` times with medians and ranges
+- ``hrnav bench``: the benchmarks of method §13 (the engine's, the planner's, the Hotel replay's
+  and the soak run of :mod:`planner.app.soak`), ``--runs N`` times with medians and ranges
   (:mod:`planner.app.bench_runs`, writing ``bench.json``).
 - ``hrnav results``: re-render the README's and ``docs/results/``'s generated tables and figures
   from the data files (:mod:`planner.app.results`).
@@ -64,6 +65,9 @@ OPTIONS = {
         "n_init": "--nodes",
         "sensor_radius": "--sensor-radius",
         "mode": "--rerun",
+        "goals": "--goal",
+        "latency": "--latency",
+        "discover_obstacles": "--discover-obstacles",
         "planner": "--planner",
         "pedestrians": "--pedestrians",
     },
@@ -132,6 +136,22 @@ def _positive(text: str) -> float:
     return v
 
 
+def _latency(text: str) -> float | str:
+    if text.strip().lower() == "measured":
+        return "measured"
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected measured or a number of seconds >= 0; got {text!r}"
+        ) from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(
+            f"expected measured or a number of seconds >= 0; got {text!r}"
+        )
+    return v
+
+
 def _count(text: str) -> int:
     try:
         v = int(text)
@@ -191,7 +211,19 @@ def _add_simulate(sub) -> None:
     )
     p.add_argument("--data-dir", default=None, help=DATA_DIR_HELP)
     p.add_argument("--start", type=_point, default=None, metavar="X,Y", help="robot start (m)")
-    p.add_argument("--goal", type=_point, default=None, metavar="X,Y", help="robot goal (m)")
+    p.add_argument(
+        "--goal",
+        type=_point,
+        action="append",
+        default=None,
+        metavar="X,Y",
+        help="robot goal (m); give it several times to visit the goals in order",
+    )
+    p.add_argument(
+        "--patrol",
+        action="store_true",
+        help="after the last goal start again with the first, until the time limit",
+    )
     p.add_argument(
         "--t0",
         type=_finite,
@@ -199,7 +231,13 @@ def _add_simulate(sub) -> None:
         metavar="SECONDS",
         help="start time in the sequence (s since its first annotated frame)",
     )
-    p.add_argument("--time-limit", type=_positive, default=None, metavar="SECONDS")
+    p.add_argument(
+        "--time-limit",
+        type=_positive,
+        default=None,
+        metavar="SECONDS",
+        help="length of the run (default: the scene's; at most what is left of the scene)",
+    )
     p.add_argument(
         "--planner",
         default="rrtx",
@@ -220,6 +258,19 @@ def _add_simulate(sub) -> None:
         default=None,
         metavar="M",
         help="sensing radius (default 4 m; inf: every pedestrian in range)",
+    )
+    p.add_argument(
+        "--latency",
+        type=_latency,
+        default=0.0,
+        metavar="measured|SECONDS",
+        help="0 (default): plans act at once; measured: the robot executes its previous plan "
+        "until the measured planning time has passed in simulated time; or a fixed latency",
+    )
+    p.add_argument(
+        "--discover-obstacles",
+        action="store_true",
+        help="static obstacles unknown until they come within the sensor radius",
     )
     p.add_argument("--out", default="out/simulate", help="output folder (default out/simulate)")
     p.add_argument("--rerun", default="off", help="off (default), save, spawn or serve")
@@ -250,7 +301,10 @@ def cmd_simulate(args) -> int:
         kw["sensor_radius"] = args.sensor_radius
     config = simulation.RunConfig(
         start=args.start,
-        goal=args.goal,
+        goals=None if args.goal is None else tuple(args.goal),
+        patrol=args.patrol,
+        latency=args.latency,
+        discover_obstacles=args.discover_obstacles,
         t0=args.t0,
         time_limit=args.time_limit,
         cost=args.cost,
@@ -299,6 +353,8 @@ def format_metrics(metrics: dict) -> str:
     for k, v in metrics.items():
         if isinstance(v, float):
             v = f"{v:.4g}"
+        elif isinstance(v, list) and v and all(isinstance(x, float | None) for x in v):
+            v = "[" + ", ".join("-" if x is None else f"{x:.4g}" for x in v) + "]"
         lines.append(f"{k:<{width}}  {v}")
     return "\n".join(lines)
 
@@ -467,12 +523,21 @@ def cmd_bench(args) -> int:
         raise CommandError(f"--runs must be >= 1, got {args.runs}")
     command = "hrnav bench" + (f" --runs {args.runs}" if args.runs > 1 else "")
     command += " --quick" if args.quick else ""
+    command += f" --soak {args.soak:g}" if args.soak is not None else ""
     command += f" --json {args.json}" if args.json else ""
     if args.resume and not args.json:
         raise CommandError("--resume needs --json FILE, got none")
+    if args.soak is not None and args.soak < 0:
+        raise CommandError(f"--soak must be >= 0, got {args.soak:g}")
     try:
         doc = bench_runs.run(
-            args.runs, quick=args.quick, json_path=args.json, command=command, resume=args.resume
+            args.runs,
+            quick=args.quick,
+            json_path=args.json,
+            command=command,
+            resume=args.resume,
+            soak=args.soak,
+            soak_plot=args.soak_plot,
         )
     except bench_runs.ResumeError as e:
         raise CommandError(str(e)) from None
@@ -538,6 +603,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="continue the runs FILE holds (measured at this commit, same sizes) up to --runs",
     )
+    p.add_argument(
+        "--soak",
+        type=_finite,
+        default=None,
+        metavar="SECONDS",
+        help="simulated seconds of the Hotel patrol soak run (default 600, with --quick 0; 0 "
+        "skips it)",
+    )
+    p.add_argument("--soak-plot", default=None, metavar="FILE", help="draw the soak curve here")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser(
         "results",

@@ -60,6 +60,7 @@ def test_bench_bad_argument(capsys):
     [
         (["--runs", "0"], "--runs must be >= 1, got 0"),
         (["--resume"], "--resume needs --json FILE, got none"),
+        (["--soak", "-1"], "--soak must be >= 0, got -1"),
     ],
 )
 def test_hrnav_bench_bad_input_one_line(capsys, argv, reason):

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from planner.app import bench_runs, benchmark, cli, results
+from planner.app import bench_runs, benchmark, cli, engine_bench, results
 
 ROOT = results.repository_root()
 
@@ -163,9 +163,11 @@ def test_runs_of_inverts_aggregate():
 def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypatch):
     calls = []
 
-    def once(quick):
+    def once(quick, soak_s, soak_plot):
         calls.append(quick)
-        return {"ratio": 10.0 * len(calls), "machine": "cpu", "quick": quick}
+        assert soak_s == (0.0 if quick else 600.0) and soak_plot is None  # the sizes' defaults
+        # a run names its machine as the document does (engine_bench.run's "machine")
+        return {"ratio": 10.0 * len(calls), "machine": engine_bench.machine(), "quick": quick}
 
     monkeypatch.setattr(bench_runs, "current_commit", lambda: "abc1234")
     path = tmp_path / "bench.json"
@@ -175,6 +177,7 @@ def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypa
     doc = bench_runs.run(5, resume=True, **kw)
     assert len(calls) == 5 and doc["runs"] == 5 and len(doc["load_average"]) == 5
     assert doc["figures"]["ratio"]["runs"] == [10.0, 20.0, 30.0, 40.0, 50.0]
+    assert set(doc["figures"]) == {"ratio"} and doc["soak_s"] == 600.0
     assert json.loads(path.read_text()) == json.loads(json.dumps(doc))
     bench_runs.run(5, resume=True, **kw)  # complete: nothing more to run
     assert len(calls) == 5
