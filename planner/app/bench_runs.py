@@ -1,9 +1,10 @@
 """``hrnav bench``: every benchmark of method §13, run ``--runs N`` times, medians and ranges.
 
 One run is :func:`run_once`: the engine benchmarks (:mod:`planner.app.engine_bench`), the
-planner benchmarks (:mod:`planner.app.bench`) and, when the BIWI data is found, the Hotel
-replay ticks and the soak run (:mod:`planner.app.soak`: ten minutes of Hotel patrol in a fresh
-process, its checks and per-minute curves as ``soak_*`` figures). :func:`run` repeats it,
+planner benchmarks (:mod:`planner.app.bench`) and, when the data is found, the Hotel replay
+ticks, the UCY plaza's and the free Hotel crossing's (``replay_figures``) and the soak run
+(:mod:`planner.app.soak`: ten minutes of Hotel patrol in a fresh process, its checks and
+per-minute curves as ``soak_*`` figures). :func:`run` repeats it,
 each repetition in a fresh process (so that a first call compiles in every run, as it does for
 a user), and writes after every run the document :func:`aggregate` makes of the runs so far, so
 a long benchmark never loses a finished run::
@@ -50,7 +51,9 @@ __all__ = [
 
 #: The smoke run's sizes: every figure exists, none means anything.
 QUICK = {
-    "planner": dict(seeds=1, time_limit=5.0, n_nodes=300, n_ticks=5, tolerance=0.05),
+    "planner": dict(
+        seeds=1, time_limit=5.0, n_nodes=300, n_ticks=5, plaza=(2, 4), growth=(2_000, 500)
+    ),
     "replay": dict(n_nodes=300, time_limit=1.0),
     "soak_s": 0.0,  # the soak has its own test (tests/planner/app/test_soak.py)
 }
@@ -93,6 +96,8 @@ def run_once(quick: bool = False, soak_s: float | None = None, soak_plot=None) -
             scenes.biwi_hotel(data), cfg, n_nodes=sizes["replay"]["n_nodes"]
         )
         figures.update({f"hotel_replay_{k}": v for k, v in replay.items()})
+        _say("UCY plaza replay ticks and the free Hotel crossing ...")
+        figures.update(planner_bench.replay_figures(data, **sizes["replay"]))
         if soak_s > 0:
             _say(f"soak, {soak_s:g} s of Hotel patrol ...")
             result = soak.run_soak(soak_s, data_dir=str(data))

@@ -30,6 +30,7 @@ import dataclasses
 import json
 import math
 import re
+import subprocess
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -48,6 +49,7 @@ __all__ = [
     "bench_table",
     "load_context",
     "may_be_infinite",
+    "measured_by",
     "main",
     "render",
     "render_text",
@@ -186,6 +188,9 @@ class BenchRow:
       fmt: format of the value (after ``scale``), e.g. ``"{:.0f}x"``.
       scale: multiplies the value before formatting (``1e-6`` for millions).
       cpu: show the ``key + "_cpu"`` figure (the same ratio in process CPU time) beside it.
+      since: the commit from which ``hrnav bench`` measures the figure as the label says (it
+        appeared, or its baseline changed, there); a ``bench.json`` measured at a commit that
+        does not descend from it shows "not measured" in this row instead of a stale value.
     """
 
     key: str
@@ -194,6 +199,7 @@ class BenchRow:
     fmt: str = "{:.3g}"
     scale: float = 1.0
     cpu: bool = False
+    since: str | None = None
 
     def format(self, value: float) -> str:
         if isinstance(value, (int, float)) and math.isinf(value) and may_be_infinite(self.key):
@@ -206,8 +212,9 @@ class BenchRow:
 
 
 #: The figures that may be infinite: a race's time to a path is ``inf`` when the planner does
-#: not reach the path within its time limit, and a ratio over it is then ``inf`` or 0.
-INFINITE_ALLOWED = re.compile(r"^(rrtx|ompl).*_time")
+#: not reach the path within its time limit, and a ratio over it is then ``inf`` or 0; the free
+#: crossing's time ratio is ``inf`` when the robot does not reach the goal.
+INFINITE_ALLOWED = re.compile(r"^((rrtx|ompl).*_time|race_.*_times?_s|hotel_crossing_time_ratio)")
 
 
 def may_be_infinite(key: str) -> bool:
@@ -215,6 +222,10 @@ def may_be_infinite(key: str) -> bool:
     limit"); every other figure is finite."""
     return INFINITE_ALLOWED.match(key) is not None
 
+
+#: The commit from which the race is against OMPL set up as its users do, on three maps, and the
+#: growth, plaza and crossing figures exist.
+FAIR_RACE = "8e2b171"
 
 #: The README's benchmark table, in its order. A benchmark that adds a figure adds its row here.
 BENCH_TABLE: list[BenchRow] = [
@@ -304,10 +315,32 @@ BENCH_TABLE: list[BenchRow] = [
     ),
     BenchRow(
         "rrtx_vs_ompl_time_ratio",
-        "static Hotel scene, time to a path within 0.2 % of the optimum: OMPL RRT* / RRTX, median "
-        "of 10 seeds",
-        ">= 2",
+        "static race, time to a path within 0.2 % of the optimum, OMPL RRT* / RRTX, median of 10 "
+        "seeds, smallest over the Hotel, one-disc and narrow-gap maps, OMPL set up as its users do",
+        ">= 1",
         "{:.1f}x",
+        since=FAIR_RACE,
+    ),
+    BenchRow(
+        "rrtx_vs_ompl_informed_time_ratio",
+        "the same against OMPL's Informed RRT*",
+        None,
+        "{:.1f}x",
+        since=FAIR_RACE,
+    ),
+    BenchRow(
+        "nodes_per_s_2d",
+        "graph growth, static 2-D, length cost, to 20,000 nodes: nodes/s",
+        ">= 20000",
+        "{:,.0f}",
+        since=FAIR_RACE,
+    ),
+    BenchRow(
+        "nodes_per_s_spacetime_danger",
+        "graph growth, space-time, SM danger, six walkers, to 5,000 nodes: nodes/s",
+        ">= 10000",
+        "{:,.0f}",
+        since=FAIR_RACE,
     ),
     BenchRow(
         "tick_median_ms",
@@ -326,6 +359,37 @@ BENCH_TABLE: list[BenchRow] = [
         "{:.1f} ms",
     ),
     BenchRow("hotel_replay_tick_ms_p95", "the same: p95", "<= 100", "{:.1f} ms"),
+    BenchRow(
+        "univ_replay_tick_ms_median",
+        "UCY university plaza replay (`ucy-students03`), 3,000 nodes, every pedestrian within the "
+        "4 m sensor: whole tick median",
+        "<= 30",
+        "{:.1f} ms",
+        since=FAIR_RACE,
+    ),
+    BenchRow("univ_replay_tick_ms_p95", "the same: p95", "<= 100", "{:.1f} ms", since=FAIR_RACE),
+    BenchRow(
+        "univ_replay_all_tick_ms_p95",
+        "the same with every pedestrian of the plaza sensed: p95",
+        "<= 100",
+        "{:.1f} ms",
+        since=FAIR_RACE,
+    ),
+    BenchRow(
+        "hotel_crossing_time_ratio_danger",
+        "free Hotel crossing (start 0,-9, goal 0,3.5, t0 = 5 s), SM danger: time to goal over the "
+        "straight-line time at v_max",
+        "<= 1.3",
+        "{:.2f}",
+        since=FAIR_RACE,
+    ),
+    BenchRow(
+        "hotel_crossing_time_ratio_length",
+        "the same with the length cost",
+        "<= 1.3",
+        "{:.2f}",
+        since=FAIR_RACE,
+    ),
 ]
 
 _OPS = {
@@ -343,9 +407,32 @@ def target_met(target: str, value: float) -> bool:
     return bool(_OPS[op](value, float(bound)))
 
 
+def measured_by(doc: Mapping, row: BenchRow, root: Path | None = None) -> bool:
+    """Whether ``doc`` (a ``bench.json`` document) measured ``row``'s figure as the row means it:
+    its commit descends from ``row.since`` (``git merge-base --is-ancestor``; always without a
+    ``since``)."""
+    if row.since is None:
+        return True
+    commit = str(doc.get("commit", "")).removesuffix("-dirty")
+    root = repository_root() if root is None else Path(root)
+    proc = subprocess.run(
+        ["git", "merge-base", "--is-ancestor", row.since, commit],
+        cwd=root,
+        capture_output=True,
+        text=True,
+    )
+    if proc.returncode not in (0, 1):
+        raise ValueError(
+            f"cannot tell whether bench.json's commit {commit!r} descends from {row.since!r} "
+            f"(row {row.key!r}): {proc.stderr.strip()}"
+        )
+    return proc.returncode == 0
+
+
 def bench_table(doc: Mapping, rows: Sequence[BenchRow] | None = None) -> str:
     """The Markdown table of ``rows`` (default :data:`BENCH_TABLE`) from a ``bench.json``
-    document: per figure the median over the runs and, for several runs, the range."""
+    document: per figure the median over the runs and, for several runs, the range; a row the
+    document's commit predates (:func:`measured_by`) says so."""
     rows = BENCH_TABLE if rows is None else rows
     figures = doc["figures"]
     n = doc.get("runs", 1)
@@ -355,6 +442,12 @@ def bench_table(doc: Mapping, rows: Sequence[BenchRow] | None = None) -> str:
         "|---|---|---|---|",
     ]
     for row in rows:
+        if not measured_by(doc, row):
+            lines.append(
+                f"| {row.label} (`{row.key}`) | not measured: bench.json predates commit "
+                f"{row.since} |  | {row.target or ''} |"
+            )
+            continue
         fig = figures.get(row.key)
         if fig is None:
             raise KeyError(f"bench.json has no figure {row.key!r} (a BENCH_TABLE row)")

@@ -140,6 +140,8 @@ def test_target_met():
 def test_committed_bench_json_has_every_table_figure():
     doc = json.loads((ROOT / "docs/results/bench.json").read_text())
     for row in results.BENCH_TABLE:
+        if not results.measured_by(doc, row):
+            continue  # rendered "not measured": the file predates the figure
         assert row.key in doc["figures"], row.key
         median = doc["figures"][row.key]["median"]
         assert math.isfinite(median) or results.may_be_infinite(row.key), (row.key, median)
@@ -213,3 +215,19 @@ def test_pedestrian_ade_writes_the_figures_its_table_is_rendered_from(tmp_path, 
     assert [r["scene"] for r in doc["scenes"]] == ["sidewalk"] and doc["window_s"] == 2.0
     assert out.read_text() == benchmark.ade_markdown(doc)
     assert all(math.isfinite(doc["scenes"][0][k]) for k in ("ade", "p95", "fde"))
+
+
+def test_a_row_shows_only_figures_measured_since_its_commit():
+    # 02bf61b (bench.json's measurement) predates the fair race of 8e2b171, not the layout e5685da
+    row = results.BenchRow("r", "a ratio", ">= 1", "{:.1f}x", since="8e2b171")
+    doc = bench_runs.aggregate([{"r": 10.4}], {"commit": "02bf61b"})
+    assert not results.measured_by(doc, row)
+    assert results.bench_table(doc, [row]).splitlines()[2] == (
+        "| a ratio (`r`) | not measured: bench.json predates commit 8e2b171 |  | >= 1 |"
+    )
+    later = results.BenchRow("r", "a ratio", ">= 1", "{:.1f}x", since="e5685da")
+    assert results.measured_by(doc, later)
+    assert "**10.4x**" in results.bench_table(doc, [later])
+    assert results.measured_by(doc, results.BenchRow("r", "a ratio"))  # no since: always
+    with pytest.raises(ValueError, match="cannot tell whether bench.json's commit 'nope'"):
+        results.measured_by(dict(doc, commit="nope"), row)
