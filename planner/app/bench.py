@@ -656,7 +656,13 @@ def run(
 CROSSING = {"start": (0.0, -9.0), "goal": (0.0, 3.5), "t0": 5.0}  # a free Hotel crossing
 
 
-def replay_figures(data_dir, n_nodes: int = 3000, time_limit: float = 6.0) -> dict:
+def replay_figures(
+    data_dir,
+    n_nodes: int = 3000,
+    time_limit: float = 6.0,
+    crossing_nodes: int | None = None,
+    crossing_time_limit: float | None = None,
+) -> dict:
     """The whole simulation tick on the UCY university plaza (``ucy-students03``, its default
     run pair, ``time_limit`` s, ``n_nodes`` nodes, SM danger): with the 4 m sensor
     (``univ_replay_tick_ms_*``) and with every pedestrian of the plaza sensed
@@ -664,7 +670,9 @@ def replay_figures(data_dir, n_nodes: int = 3000, time_limit: float = 6.0) -> di
     (``univ_replay_pedestrians_mean``, ``univ_replay_sensed_mean``); and the graph's speed
     efficiency on the free Hotel crossing :data:`CROSSING` with the danger and the length cost:
     ``hotel_crossing_time_ratio_<cost>`` = ``time_to_goal`` over the straight-line time at
-    ``v_max`` (inf when the goal is not reached)."""
+    ``v_max`` (inf when the goal is not reached); ``crossing_nodes`` and
+    ``crossing_time_limit`` size the crossings (default: ``RunConfig``'s, a smoke run's
+    smaller)."""
     out: dict = {}
     univ = recorded_scene("ucy-students03", data_dir)
     cfg = simulation.RunConfig(time_limit=time_limit, n_init=n_nodes)
@@ -680,7 +688,8 @@ def replay_figures(data_dir, n_nodes: int = 3000, time_limit: float = 6.0) -> di
     hotel = biwi_hotel(data_dir)
     straight = float(np.hypot(*np.subtract(CROSSING["goal"], CROSSING["start"]))) / V_MAX
     for cost in ("danger", "length"):
-        run = simulation.RunConfig(cost=cost, **CROSSING)
+        sizes = {} if crossing_nodes is None else {"n_init": crossing_nodes}
+        run = simulation.RunConfig(cost=cost, time_limit=crossing_time_limit, **sizes, **CROSSING)
         ttg = simulation.simulate(hotel, run).metrics["time_to_goal"]
         out[f"hotel_crossing_time_ratio_{cost}"] = float("inf") if ttg is None else ttg / straight
     out["hotel_crossing_straight_s"] = straight

@@ -55,9 +55,15 @@ QUICK = {
         seeds=1, time_limit=5.0, n_nodes=300, n_ticks=5, plaza=(2, 4), growth=(2_000, 500)
     ),
     "replay": dict(n_nodes=300, time_limit=1.0),
+    "crossing": dict(crossing_nodes=300, crossing_time_limit=8.0),
     "soak_s": 0.0,  # the soak has its own test (tests/planner/app/test_soak.py)
 }
-FULL = {"planner": {}, "replay": dict(n_nodes=3000, time_limit=6.0), "soak_s": 600.0}
+FULL = {
+    "planner": {},
+    "replay": dict(n_nodes=3000, time_limit=6.0),
+    "crossing": {},
+    "soak_s": 600.0,
+}
 
 
 def soak_seconds(quick: bool, soak_s: float | None) -> float:
@@ -97,7 +103,7 @@ def run_once(quick: bool = False, soak_s: float | None = None, soak_plot=None) -
         )
         figures.update({f"hotel_replay_{k}": v for k, v in replay.items()})
         _say("UCY plaza replay ticks and the free Hotel crossing ...")
-        figures.update(planner_bench.replay_figures(data, **sizes["replay"]))
+        figures.update(planner_bench.replay_figures(data, **sizes["replay"], **sizes["crossing"]))
         if soak_s > 0:
             _say(f"soak, {soak_s:g} s of Hotel patrol ...")
             result = soak.run_soak(soak_s, data_dir=str(data))

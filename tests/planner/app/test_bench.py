@@ -40,6 +40,7 @@ def test_visibility_optimum_straight_when_free():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1200)  # every benchmark at smoke sizes, several minutes on a loaded machine
 def test_hrnav_bench_quick_has_every_figure_finite(tmp_path, capsys, data_root, monkeypatch):
     """``hrnav bench --quick``: every figure of the README's table, and every figure of the run,
     exists and is finite (the sizes are a smoke run's: the targets are not checked)."""
