@@ -8,8 +8,11 @@
 - ``hrnav fit`` / ``hrnav evaluate``: the model fitting and evaluation of the data layer
   (:data:`DATA_COMMANDS`; their own options follow the subcommand); with ``--benchmark eth-ucy``
   the ETH/UCY leave-one-out fits and evaluation (:mod:`hrdanger.datasets.benchmark`).
-- ``hrnav bench``: the benchmarks of method §13 (:func:`planner.app.engine_bench.run`,
-  :func:`planner.app.bench.run` and the soak run of :mod:`planner.app.soak`).
+- ``hrnav bench``: the benchmarks of method §13 (the engine's, the planner's, the Hotel replay's
+  and the soak run of :mod:`planner.app.soak`), ``--runs N`` times with medians and ranges
+  (:mod:`planner.app.bench_runs`, writing ``bench.json``).
+- ``hrnav results``: re-render the README's and ``docs/results/``'s generated tables and figures
+  from the data files (:mod:`planner.app.results`).
 
 Bad input exits with status 2 and one line ``hrnav <command>: error: <reason>``. The library
 names the parameter that was wrong (``cost must be one of ...``); the command line says the
@@ -30,8 +33,7 @@ from pathlib import Path
 from hrdanger.datasets import benchmark as benchmark_command
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
-from planner.app import bench as planner_bench
-from planner.app import benchmark, engine_bench, experiment, soak
+from planner.app import bench_runs, benchmark, experiment, results
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import planners, scenes, simulation, viewer
 from planner.sim.pedestrians import PEDESTRIAN_MODES
@@ -461,7 +463,7 @@ def _add_benchmark(sub) -> None:
         default=None,
         metavar="FILE",
         help="only measure the reactive people without a robot against their recordings, per "
-        "scene, into FILE (Markdown); no runs",
+        "scene, into FILE (Markdown) and its figures beside it (FILE with .json); no runs",
     )
     p.add_argument(
         "--ade-window", type=_positive, default=None, metavar="SECONDS", help=argparse.SUPPRESS
@@ -481,9 +483,13 @@ def cmd_benchmark(args) -> int:
         names = benchmark.check_names(
             "scenes", _names(args.scenes), benchmark.SCENES + ("sidewalk",)
         )
-        text = benchmark.ade_table(names, args.data_dir, args.ade_window)
-        Path(args.pedestrian_ade).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.pedestrian_ade).write_text(text)
+        doc = benchmark.ade_figures(names, args.data_dir, args.ade_window)
+        text = benchmark.ade_markdown(doc)
+        out = Path(args.pedestrian_ade)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        # the figures beside the table, which hrnav results renders from them
+        out.with_suffix(".json").write_text(json.dumps(doc, indent=1) + "\n")
+        out.write_text(text)
         print(text, end="")
         return 0
     benchmark.run_benchmark(
@@ -520,42 +526,41 @@ def _delegate(command: str, argv: Sequence[str]) -> int:
 
 
 def cmd_bench(args) -> int:
-    merged: dict = {}
-    for name, run in (
-        (engine_bench.__name__, engine_bench.run),
-        (planner_bench.__name__, planner_bench.run),
-    ):
-        print(f"bench: running {name} ...", file=sys.stderr, flush=True)
-        merged.update(run())
-    # method §13's replay measurement: a BIWI Hotel replay with every pedestrian in range, on a
-    # 3,000-node graph (needs the dataset; skipped with a note when it is absent)
+    if args.runs < 1:
+        raise CommandError(f"--runs must be >= 1, got {args.runs}")
+    command = "hrnav bench" + (f" --runs {args.runs}" if args.runs > 1 else "")
+    command += " --quick" if args.quick else ""
+    command += f" --soak {args.soak:g}" if args.soak is not None else ""
+    command += f" --json {args.json}" if args.json else ""
+    if args.resume and not args.json:
+        raise CommandError("--resume needs --json FILE, got none")
+    if args.soak is not None and args.soak < 0:
+        raise CommandError(f"--soak must be >= 0, got {args.soak:g}")
     try:
-        data = scenes.resolve_data_dir(None)
-    except (CommandError, ValueError, FileNotFoundError) as e:
-        print(f"bench: Hotel replay ticks skipped ({e})", file=sys.stderr)
-    else:
-        print("bench: Hotel replay ticks (every pedestrian in range) ...", file=sys.stderr)
-        cfg = simulation.RunConfig(t0=640.0, time_limit=6.0)
-        replay = simulation.tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=3000)
-        merged.update({f"hotel_replay_{k}": v for k, v in replay.items()})
-        print("bench: UCY plaza replay ticks and the free Hotel crossing ...", file=sys.stderr)
-        merged.update(planner_bench.replay_figures(data))
-        if args.soak > 0:
-            # the long run: a Hotel patrol in a fresh process (planner.app.soak)
-            print(f"bench: soak, {args.soak:g} s of Hotel patrol ...", file=sys.stderr, flush=True)
-            result = soak.run_soak(args.soak, data_dir=str(data))
-            print(soak.format_curve(result["metrics"]), file=sys.stderr)
-            merged.update({f"soak_{k}": v for k, v in result["checks"].items()})
-            for key in ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute"):
-                merged[f"soak_{key}"] = result["metrics"][key]
-            merged["soak_wall_s"], merged["soak_cpu_s"] = result["wall_s"], result["cpu_s"]
-            if args.soak_plot:
-                soak.plot_soak(result, args.soak_plot)
-    print(json.dumps(merged, indent=2, default=float))
+        doc = bench_runs.run(
+            args.runs,
+            quick=args.quick,
+            json_path=args.json,
+            command=command,
+            resume=args.resume,
+            soak=args.soak,
+            soak_plot=args.soak_plot,
+        )
+    except bench_runs.ResumeError as e:
+        raise CommandError(str(e)) from None
+    print(json.dumps(bench_runs.scalar_figures(doc), indent=2, default=float))
+    rows = [r for r in results.BENCH_TABLE if r.key in doc["figures"]]
+    print(results.bench_table(doc, rows))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(merged, indent=2, default=float) + "\n")
+        print(
+            f"bench: wrote {args.json} (render the README's table: hrnav results)", file=sys.stderr
+        )
     return 0
+
+
+def cmd_results(args) -> int:
+    argv = (["--check"] if args.check else []) + (["--root", args.root] if args.root else [])
+    return results.main(argv)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -589,19 +594,49 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "bench",
         help="the benchmarks of method §13",
-        description=f"Run {engine_bench.__name__}.run() and {planner_bench.__name__}.run() "
-        "and print their figures.",
+        description="Run every benchmark of method §13 (the engine's, the planner's, the Hotel "
+        "replay's when the BIWI data is found) and print the figures; with --runs N, N times, "
+        "each in a fresh process, with the median and range of every figure.",
     )
-    p.add_argument("--json", default=None, metavar="FILE", help="also write the figures here")
+    p.add_argument(
+        "--json",
+        default=None,
+        metavar="FILE",
+        help="write the figures here (rewritten after every run)",
+    )
+    p.add_argument(
+        "--runs",
+        type=int,
+        default=1,
+        help="repeat the whole benchmark this many times (default 1)",
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="tiny sizes: every figure exists, none means anything"
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the runs FILE holds (measured at this commit, same sizes) up to --runs",
+    )
     p.add_argument(
         "--soak",
         type=_finite,
-        default=600.0,
+        default=None,
         metavar="SECONDS",
-        help="simulated seconds of the Hotel patrol soak run (default 600; 0 skips it)",
+        help="simulated seconds of the Hotel patrol soak run (default 600, with --quick 0; 0 "
+        "skips it)",
     )
     p.add_argument("--soak-plot", default=None, metavar="FILE", help="draw the soak curve here")
     p.set_defaults(func=cmd_bench)
+    p = sub.add_parser(
+        "results",
+        help="re-render the generated tables and figures of the README and docs/results",
+        description=results.__doc__.split("\n")[0]
+        + " Re-renders every results file from its data file; nothing is re-measured.",
+    )
+    p.add_argument("--check", action="store_true", help="list the files that differ, write none")
+    p.add_argument("--root", default=None, help="repository root (default: this checkout)")
+    p.set_defaults(func=cmd_results)
     return parser
 
 

@@ -1,0 +1,287 @@
+"""``hrnav bench``: every benchmark of method §13, run ``--runs N`` times, medians and ranges.
+
+One run is :func:`run_once`: the engine benchmarks (:mod:`planner.app.engine_bench`), the
+planner benchmarks (:mod:`planner.app.bench`) and, when the data is found, the Hotel replay
+ticks, the UCY plaza's and the free Hotel crossing's (``replay_figures``) and the soak run
+(:mod:`planner.app.soak`: ten minutes of Hotel patrol in a fresh process, its checks and
+per-minute curves as ``soak_*`` figures). :func:`run` repeats it,
+each repetition in a fresh process (so that a first call compiles in every run, as it does for
+a user), and writes after every run the document :func:`aggregate` makes of the runs so far, so
+a long benchmark never loses a finished run::
+
+    {"command": ..., "commit": ..., "date": ..., "machine": ..., "runs": N, "quick": ...,
+     "soak_s": ...,
+     "load_average": [[1-min load at the start, at the end] per run],
+     "figures": {key: {"median": m, "min": a, "max": b, "runs": [v1, ..., vN]}}}
+
+(a figure that is a list per run, the race's per-seed times say, has only ``"runs"``). The
+README's benchmark table is rendered from that file (:func:`planner.app.results.bench_table`).
+``resume=True`` (``hrnav bench --resume``) continues an interrupted file: the runs it holds
+(:func:`runs_of`) count, if it was measured at the same commit with the same sizes.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import math
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from planner.app import bench as planner_bench
+from planner.app import engine_bench, soak
+from planner.sim import scenes, simulation
+
+__all__ = [
+    "QUICK",
+    "ResumeError",
+    "aggregate",
+    "current_commit",
+    "run",
+    "run_once",
+    "runs_of",
+    "scalar_figures",
+]
+
+#: The smoke run's sizes: every figure exists, none means anything.
+QUICK = {
+    "planner": dict(
+        seeds=1, time_limit=5.0, n_nodes=300, n_ticks=5, plaza=(2, 4), growth=(2_000, 500)
+    ),
+    "replay": dict(n_nodes=300, time_limit=1.0),
+    "crossing": dict(crossing_nodes=300, crossing_time_limit=8.0),
+    "soak_s": 0.0,  # the soak has its own test (tests/planner/app/test_soak.py)
+}
+FULL = {
+    "planner": {},
+    "replay": dict(n_nodes=3000, time_limit=6.0),
+    "crossing": {},
+    "soak_s": 600.0,
+}
+
+
+def soak_seconds(quick: bool, soak_s: float | None) -> float:
+    """The soak's simulated seconds: ``soak_s``, else the size's default (0 skips it)."""
+    if soak_s is None:
+        return (QUICK if quick else FULL)["soak_s"]
+    if not math.isfinite(soak_s) or soak_s < 0:
+        raise ValueError(f"soak must be finite and >= 0, got {soak_s}")
+    return float(soak_s)
+
+
+def _say(message: str) -> None:
+    print(f"bench: {message}", file=sys.stderr, flush=True)
+
+
+def run_once(quick: bool = False, soak_s: float | None = None, soak_plot=None) -> dict:
+    """One run of every benchmark; returns the figures (JSON-ready). ``soak_s``: the soak's
+    simulated seconds (default: the size's); ``soak_plot``: draw its curve there."""
+    sizes = QUICK if quick else FULL
+    soak_s = soak_seconds(quick, soak_s)
+    figures: dict = {}
+    _say(f"running {engine_bench.__name__} ...")
+    figures.update(engine_bench.run(quick=quick))
+    _say(f"running {planner_bench.__name__} ...")
+    figures.update(planner_bench.run(**sizes["planner"]))
+    # method §13's replay measurement: a BIWI Hotel replay with every pedestrian in range, on a
+    # 3,000-node graph (needs the dataset; skipped with a note when it is absent)
+    try:
+        data = scenes.resolve_data_dir(None)
+    except (ValueError, FileNotFoundError) as e:
+        _say(f"Hotel replay ticks skipped ({e})")
+    else:
+        _say("Hotel replay ticks (every pedestrian in range) ...")
+        cfg = simulation.RunConfig(t0=640.0, time_limit=sizes["replay"]["time_limit"])
+        replay = simulation.tick_timing(
+            scenes.biwi_hotel(data), cfg, n_nodes=sizes["replay"]["n_nodes"]
+        )
+        figures.update({f"hotel_replay_{k}": v for k, v in replay.items()})
+        _say("UCY plaza replay ticks and the free Hotel crossing ...")
+        figures.update(planner_bench.replay_figures(data, **sizes["replay"], **sizes["crossing"]))
+        if soak_s > 0:
+            _say(f"soak, {soak_s:g} s of Hotel patrol ...")
+            result = soak.run_soak(soak_s, data_dir=str(data))
+            _say(soak.format_curve(result["metrics"]))
+            figures.update({f"soak_{k}": v for k, v in result["checks"].items()})
+            for key in ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute"):
+                figures[f"soak_{key}"] = result["metrics"][key]
+            figures["soak_wall_s"], figures["soak_cpu_s"] = result["wall_s"], result["cpu_s"]
+            if soak_plot:
+                soak.plot_soak(result, soak_plot)
+    return figures
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+
+
+def aggregate(runs: list[dict], meta: dict | None = None) -> dict:
+    """The ``bench.json`` document of ``runs`` (each :func:`run_once`'s figures): per numeric
+    figure its median, min and max over the runs (NaN runs left out of them) and the values;
+    strings that are the same in every run (``machine``) and flags go to the top level."""
+    doc = dict(meta or {})
+    doc["runs"] = len(runs)
+    figures: dict = {}
+    keys = list(dict.fromkeys(k for r in runs for k in r))
+    for key in keys:
+        values = [r.get(key) for r in runs]
+        if all(_is_number(v) for v in values):
+            vals = [float(v) for v in values]
+            ok = [v for v in vals if not math.isnan(v)]
+            figures[key] = {
+                "median": float(np.median(ok)) if ok else math.nan,
+                "min": min(ok) if ok else math.nan,
+                "max": max(ok) if ok else math.nan,
+                "runs": vals,
+            }
+        elif all(isinstance(v, (str, bool)) for v in values) and len(set(values)) == 1:
+            doc.setdefault(key, values[0])
+        else:
+            figures[key] = {"runs": values}
+    doc["figures"] = figures
+    return doc
+
+
+#: The top-level keys of a ``bench.json`` document that describe the measurement, not a run.
+META_KEYS = ("command", "commit", "date", "load_average", "runs", "soak_s", "figures")
+
+
+def runs_of(doc: dict) -> list[dict]:
+    """The per-run figures a ``bench.json`` document was aggregated from (the inverse of
+    :func:`aggregate`: ``runs_of(aggregate(runs)) == runs`` up to figures missing from a run)."""
+    n = doc["runs"]
+    shared = {k: v for k, v in doc.items() if k not in META_KEYS}
+    runs: list[dict] = [dict(shared) for _ in range(n)]
+    for key, fig in doc["figures"].items():
+        values = fig["runs"]
+        if len(values) != n:
+            raise ValueError(f"figure {key!r} has {len(values)} runs, the document says {n}")
+        for run, v in zip(runs, values):
+            if v is not None:
+                run[key] = v
+    return runs
+
+
+def scalar_figures(doc: dict) -> dict:
+    """``key -> median`` of every figure of a ``bench.json`` document that has one."""
+    return {k: v["median"] for k, v in doc["figures"].items() if "median" in v}
+
+
+def current_commit() -> str:
+    """The checkout's commit (``-dirty`` when it has uncommitted changes), else ``unknown``."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+        )
+    except OSError:
+        return "unknown"
+    if sha.returncode != 0:
+        return "unknown"
+    return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+
+
+class ResumeError(ValueError):
+    """A ``bench.json`` that cannot be resumed (another commit, other sizes, too many runs)."""
+
+
+def _resumed(json_path, meta: dict) -> tuple[list[dict], list]:
+    """The runs and load averages an interrupted ``json_path`` holds (none if it is absent),
+    checked to have been measured at this commit with these sizes."""
+    if meta["commit"].endswith("-dirty") or meta["commit"] == "unknown":
+        raise ResumeError(
+            f"cannot resume {json_path}: commit {meta['commit']!r} does not pin the code measured"
+        )
+    path = Path(json_path)
+    if not path.exists():
+        return [], []
+    doc = json.loads(path.read_text())
+    for key in ("commit", "quick", "soak_s"):
+        if doc.get(key) != meta[key]:
+            raise ResumeError(
+                f"cannot resume {path}: its {key} is {doc.get(key)!r}, this run's is "
+                f"{meta[key]!r} (measure afresh without --resume)"
+            )
+    return runs_of(doc), list(doc.get("load_average", []))
+
+
+def run(
+    runs: int = 1,
+    quick: bool = False,
+    json_path: str | Path | None = None,
+    command: str = "hrnav bench",
+    write: Callable[[Path, dict], None] | None = None,
+    resume: bool = False,
+    once: Callable[..., dict] = run_once,
+    fresh_process: bool | None = None,
+    soak: float | None = None,
+    soak_plot: str | None = None,
+) -> dict:
+    """Run the benchmarks ``runs`` times and return the aggregated document; with
+    ``json_path``, (re)write it after every run.
+
+    Args:
+      runs: how many runs the document holds at the end.
+      resume: continue ``json_path``'s runs (same commit, same sizes) up to ``runs``.
+      once: one run (``quick, soak_s=, soak_plot=`` -> figures); the benchmarks by default.
+      fresh_process: each run in a fresh interpreter (default: when ``runs > 1``), so that its
+        first calls compile as a user's do.
+      soak: the soak's simulated seconds (default 600, 0 with ``quick``; 0 skips it).
+      soak_plot: draw the soak curve of each run there.
+    """
+    if runs < 1:
+        raise ValueError(f"runs must be >= 1, got {runs}")
+    if resume and json_path is None:
+        raise ValueError("resume needs json_path, got None")
+    meta = {
+        "command": command,
+        "commit": current_commit(),
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
+        "machine": engine_bench.machine(),
+        "quick": quick,
+        "soak_s": soak_seconds(quick, soak),
+        "load_average": [],
+    }
+    options = {"soak_s": meta["soak_s"], "soak_plot": soak_plot}
+    results: list[dict] = []
+    if resume:
+        results, meta["load_average"] = _resumed(json_path, meta)
+        if len(results) > runs:
+            raise ResumeError(f"{json_path} holds {len(results)} runs already, more than {runs}")
+        _say(f"resuming {json_path}: {len(results)} of {runs} runs done")
+    fresh = runs > 1 if fresh_process is None else fresh_process
+    doc: dict = aggregate(results, meta) if results else {}
+    for i in range(len(results), runs):
+        start = os.getloadavg()[0]
+        if not fresh:
+            figures = once(quick, **options)
+        else:
+            _say(f"run {i + 1} of {runs}, in a fresh process")
+            # spawn: a fresh interpreter, so compilation is counted in every run
+            with mp.get_context("spawn").Pool(1) as pool:
+                figures = pool.apply(once, (quick,), options)
+        meta["load_average"].append([start, os.getloadavg()[0]])
+        results.append(figures)
+        doc = aggregate(results, meta)
+        if json_path is not None:
+            (write or _write)(Path(json_path), doc)
+    return doc
+
+
+def _write(path: Path, doc: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n")
+    tmp.replace(path)  # a reader never sees half a file

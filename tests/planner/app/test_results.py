@@ -1,0 +1,233 @@
+"""Results files: every committed one equals its rendering from its data file, and the
+rendering mechanism itself on hand-worked cases."""
+
+import json
+import math
+
+import pytest
+
+from planner.app import bench_runs, benchmark, cli, engine_bench, results
+
+ROOT = results.repository_root()
+
+
+@pytest.mark.parametrize("entry", results.RESULTS, ids=lambda e: e.path)
+def test_committed_file_equals_its_rendering_from_its_data(entry):
+    """Fails on any difference: a figure edited by hand, or a data file re-measured without
+    re-rendering (``hrnav results`` re-renders them all)."""
+    committed = (ROOT / entry.path).read_text()
+    rendered = results.render(entry, ROOT)
+    assert rendered == committed, f"{entry.path} differs from its rendering: run hrnav results"
+
+
+def test_every_source_names_a_committed_file_and_its_command():
+    for source in results.SOURCES.values():
+        assert (ROOT / source.path).is_file(), source.path
+        assert source.command.startswith("hrnav "), source.command
+    for entry in results.RESULTS:
+        assert set(entry.sources) <= set(results.SOURCES), entry.path
+
+
+def test_every_generated_region_of_a_file_has_a_renderer():
+    for entry in results.RESULTS:
+        text = (ROOT / entry.path).read_text()
+        names = {m["name"] for m in results.BLOCK.finditer(text)}
+        assert names == set(entry.blocks), entry.path
+        for name in names:  # each block opened once and closed once
+            assert text.count(f"<!-- begin {name} -->") == text.count(f"<!-- end {name} -->") == 1
+
+
+def test_render_text_hand_worked():
+    text = (
+        "Speed: <!--{bench[ratio]:.0f}-->old<!--/-->x, then <!--{bench[ms]:.1f}-->9<!--/--> ms.\n"
+        "<!-- begin table -->\nstale line\n<!-- end table -->\nafter\n"
+    )
+    context = {"bench": {"ratio": 35.4, "ms": 24.25}, "rows": ["a", "b"]}
+    blocks = {"table": lambda c: "\n".join(f"| {r} |" for r in c["rows"])}
+    got = results.render_text(text, context, blocks)
+    assert got == (
+        "Speed: <!--{bench[ratio]:.0f}-->35<!--/-->x, then <!--{bench[ms]:.1f}-->24.2<!--/--> ms.\n"
+        "<!-- begin table -->\n| a |\n| b |\n<!-- end table -->\nafter\n"
+    )
+    assert results.render_text(got, context, blocks) == got  # a fixed point
+    with pytest.raises(KeyError, match="no renderer for the block 'table'"):
+        results.render_text(text, context, {})
+    with pytest.raises(KeyError, match="nope"):
+        results.render_text("<!--{bench[nope]}-->1<!--/-->", context, {})
+
+
+def _doc(values_per_run):
+    return bench_runs.aggregate([{"a": v, "machine": "m", "quick": False} for v in values_per_run])
+
+
+def test_aggregate_medians_ranges_and_runs():
+    runs = [
+        {"ratio": 30.0, "n": 3, "times": [1.0, 2.0], "machine": "cpu", "quick": False},
+        {"ratio": 40.0, "n": 3, "times": [1.5], "machine": "cpu", "quick": False},
+        {"ratio": 20.0, "n": 3, "times": [], "machine": "cpu", "quick": False, "late": math.nan},
+    ]
+    doc = bench_runs.aggregate(runs, {"commit": "abc"})
+    assert doc["runs"] == 3 and doc["commit"] == "abc"
+    assert doc["machine"] == "cpu" and doc["quick"] is False
+    assert doc["figures"]["ratio"] == {
+        "median": 30.0,
+        "min": 20.0,
+        "max": 40.0,
+        "runs": [30.0, 40.0, 20.0],
+    }
+    assert doc["figures"]["n"]["median"] == 3.0
+    assert doc["figures"]["times"] == {"runs": [[1.0, 2.0], [1.5], []]}
+    # a figure missing from some runs, or NaN in one, keeps its runs; the stats skip the NaN
+    assert doc["figures"]["late"]["runs"][0] is None
+    one = bench_runs.aggregate([{"x": 1.0}, {"x": math.nan}, {"x": 3.0}])
+    assert one["figures"]["x"]["median"] == 2.0 and math.isnan(one["figures"]["x"]["runs"][1])
+
+
+def test_bench_table_formats_ranges_cpu_and_targets():
+    doc = bench_runs.aggregate(
+        [
+            {"r": 35.2, "r_cpu": 50.0, "t": 31.0},
+            {"r": 18.0, "r_cpu": 40.0, "t": 29.0},
+            {"r": 40.7, "r_cpu": 45.0, "t": 20.0},
+        ]
+    )
+    rows = [
+        results.BenchRow("r", "a ratio", ">= 20", "{:.0f}x", cpu=True),
+        results.BenchRow("t", "a tick", "<= 30", "{:.1f} ms"),
+    ]
+    table = results.bench_table(doc, rows).splitlines()
+    assert table[2] == "| a ratio (`r`) | **35x** (18x-41x) | 45x | >= 20: met |"
+    assert table[3] == "| a tick (`t`) | **29.0 ms** (20.0 ms-31.0 ms) |  | <= 30: met |"
+    doc["figures"]["t"]["median"] = 30.5
+    assert results.bench_table(doc, rows).splitlines()[3].endswith("| <= 30: **missed** |")
+    with pytest.raises(KeyError, match="no figure 'absent'"):
+        results.bench_table(doc, [results.BenchRow("absent", "x")])
+
+
+def test_only_race_times_may_be_infinite():
+    assert results.may_be_infinite("rrtx_vs_ompl_time_ratio")
+    assert results.may_be_infinite("ompl_rrtstar_time_s") and results.may_be_infinite("rrtx_time_s")
+    assert not results.may_be_infinite("pdi_sm_f32_vs_numpy")
+    assert not results.may_be_infinite("tick_median_ms")
+    row = results.BenchRow("rrtx_vs_ompl_time_ratio", "race", ">= 2", "{:.1f}x")
+    assert (
+        row.format(math.inf).startswith("inf (a planner did not reach")
+        and row.format(2.5) == "2.5x"
+    )
+    assert results.BenchRow("tick_median_ms", "t").format(math.inf) == "inf"
+
+
+def test_bench_header_names_the_run_and_flags_a_loaded_machine():
+    meta = {"runs": 5, "command": "hrnav bench --runs 5", "commit": "abc1234", "date": "d"}
+    idle = dict(meta, machine="x86_64, 2 cores, cpu", load_average=[[0.3, 1.1], [0.5, 0.9]])
+    text = results.bench_header({"bench_meta": idle})
+    assert "the median of 5 runs of `hrnav bench --runs 5`, commit abc1234, d" in text
+    assert "load average 0.3-1.1" in text and "loaded machine" not in text
+    busy = dict(idle, load_average=[[0.3, 2.5]])
+    assert "**Measured on a loaded machine** (load average above its 2 cores)" in (
+        results.bench_header({"bench_meta": busy})
+    )
+    assert "load not recorded" in results.bench_header({"bench_meta": dict(meta)})
+
+
+def test_target_met():
+    assert results.target_met(">= 0.5", 0.5) and not results.target_met(">= 0.5", 0.49)
+    assert results.target_met("<= 15", 15.0) and results.target_met("== 0", 0)
+    with pytest.raises(ValueError, match="target must start with one of"):
+        results.target_met("> 3", 4)
+
+
+def test_committed_bench_json_has_every_table_figure():
+    doc = json.loads((ROOT / "docs/results/bench.json").read_text())
+    for row in results.BENCH_TABLE:
+        if not results.measured_by(doc, row):
+            continue  # rendered "not measured": the file predates the figure
+        assert row.key in doc["figures"], row.key
+        median = doc["figures"][row.key]["median"]
+        assert math.isfinite(median) or results.may_be_infinite(row.key), (row.key, median)
+        assert not math.isnan(median), row.key
+    for key in ("command", "commit", "date", "machine", "runs", "load_average"):
+        assert key in doc, key
+
+
+def test_runs_of_inverts_aggregate():
+    runs = [
+        {"ratio": 30.0, "times": [1.0, 2.0], "machine": "cpu", "quick": False},
+        {"ratio": 40.0, "times": [1.5], "machine": "cpu", "quick": False, "late": 2.0},
+    ]
+    doc = bench_runs.aggregate(runs, {"commit": "abc", "load_average": [[1, 1], [1, 1]]})
+    assert bench_runs.runs_of(doc) == runs
+    doc["figures"]["ratio"]["runs"].pop()
+    with pytest.raises(ValueError, match="figure 'ratio' has 1 runs, the document says 2"):
+        bench_runs.runs_of(doc)
+
+
+def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypatch):
+    calls = []
+
+    def once(quick, soak_s, soak_plot):
+        calls.append(quick)
+        assert soak_s == (0.0 if quick else 600.0) and soak_plot is None  # the sizes' defaults
+        # a run names its machine as the document does (engine_bench.run's "machine")
+        return {"ratio": 10.0 * len(calls), "machine": engine_bench.machine(), "quick": quick}
+
+    monkeypatch.setattr(bench_runs, "current_commit", lambda: "abc1234")
+    path = tmp_path / "bench.json"
+    kw = dict(json_path=path, once=once, fresh_process=False)
+    bench_runs.run(2, **kw)  # "interrupted" after two of five runs
+    assert json.loads(path.read_text())["figures"]["ratio"]["runs"] == [10.0, 20.0]
+    doc = bench_runs.run(5, resume=True, **kw)
+    assert len(calls) == 5 and doc["runs"] == 5 and len(doc["load_average"]) == 5
+    assert doc["figures"]["ratio"]["runs"] == [10.0, 20.0, 30.0, 40.0, 50.0]
+    assert set(doc["figures"]) == {"ratio"} and doc["soak_s"] == 600.0
+    assert json.loads(path.read_text()) == json.loads(json.dumps(doc))
+    bench_runs.run(5, resume=True, **kw)  # complete: nothing more to run
+    assert len(calls) == 5
+    with pytest.raises(bench_runs.ResumeError, match="holds 5 runs already, more than 3"):
+        bench_runs.run(3, resume=True, **kw)
+    with pytest.raises(bench_runs.ResumeError, match="its quick is False, this run's is True"):
+        bench_runs.run(6, quick=True, resume=True, **kw)
+    monkeypatch.setattr(bench_runs, "current_commit", lambda: "def5678")
+    with pytest.raises(bench_runs.ResumeError, match="its commit is 'abc1234'"):
+        bench_runs.run(6, resume=True, **kw)
+    monkeypatch.setattr(bench_runs, "current_commit", lambda: "abc1234-dirty")
+    with pytest.raises(bench_runs.ResumeError, match="does not pin the code measured"):
+        bench_runs.run(6, resume=True, json_path=tmp_path / "new.json", once=once)
+
+
+def test_reactive_ade_table_hand_worked():
+    doc = {
+        "window_s": 30.0,
+        "scenes": [{"scene": "s", "people": 3, "ticks": 10, "ade": 0.2, "p95": 0.5, "fde": 0.25}],
+    }
+    text = benchmark.ade_markdown(doc)
+    assert "over the first 30 s of each scene" in text
+    assert text.endswith("| s | 3 | 10 | 0.200 | 0.500 | 0.250 |\n")
+    doc["window_s"] = None
+    assert "over the whole recording of each scene" in benchmark.ade_markdown(doc)
+
+
+def test_pedestrian_ade_writes_the_figures_its_table_is_rendered_from(tmp_path, capsys):
+    out = tmp_path / "ade.md"
+    argv = ["benchmark", "--scenes", "sidewalk", "--pedestrian-ade", str(out)]
+    assert cli.main([*argv, "--ade-window", "2"]) == 0
+    doc = json.loads(out.with_suffix(".json").read_text())
+    assert [r["scene"] for r in doc["scenes"]] == ["sidewalk"] and doc["window_s"] == 2.0
+    assert out.read_text() == benchmark.ade_markdown(doc)
+    assert all(math.isfinite(doc["scenes"][0][k]) for k in ("ade", "p95", "fde"))
+
+
+def test_a_row_shows_only_figures_measured_since_its_commit():
+    # 02bf61b (bench.json's measurement) predates the fair race of 8e2b171, not the layout e5685da
+    row = results.BenchRow("r", "a ratio", ">= 1", "{:.1f}x", since="8e2b171")
+    doc = bench_runs.aggregate([{"r": 10.4}], {"commit": "02bf61b"})
+    assert not results.measured_by(doc, row)
+    assert results.bench_table(doc, [row]).splitlines()[2] == (
+        "| a ratio (`r`) | not measured: bench.json predates commit 8e2b171 |  | >= 1 |"
+    )
+    later = results.BenchRow("r", "a ratio", ">= 1", "{:.1f}x", since="e5685da")
+    assert results.measured_by(doc, later)
+    assert "**10.4x**" in results.bench_table(doc, [later])
+    assert results.measured_by(doc, results.BenchRow("r", "a ratio"))  # no since: always
+    with pytest.raises(ValueError, match="cannot tell whether bench.json's commit 'nope'"):
+        results.measured_by(dict(doc, commit="nope"), row)
