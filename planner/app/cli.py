@@ -427,7 +427,7 @@ def _add_benchmark(sub) -> None:
         help="the social-navigation benchmark: scenes x pedestrian modes x planners, resumable",
         description="Run every combination of the scenes, pedestrian modes and planners over the "
         "same seeded start/goal pairs (planner.app.benchmark): one CSV row per finished run "
-        "(resumable), a summary with 95 %% intervals and paired tests against rrtx-sm, figures. "
+        "(resumable), a summary with 95 % intervals and paired tests against rrtx-sm, figures. "
         "Runs go over the cores (a local Dask cluster) or to --scheduler.",
     )
     p.add_argument(

@@ -156,4 +156,5 @@ def test_killed_benchmark_resumes_losing_no_finished_run(tmp_path):
     assert after.startswith(complete)
     keys = [bm.row_key(bm.read_results(out / "results.csv")[i]) for i in range(len(rows))]
     assert len(keys) == len(set(keys)) == 1 * 2 * 3 * 4
-    assert all(r["error"] == "" for r in rows)
+    failed = [(bm.row_key(r), r["error"]) for r in rows if r["error"] != ""]
+    assert not failed, f"runs that failed after the resume: {failed}"
