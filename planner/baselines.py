@@ -256,17 +256,11 @@ class ORCANavigator(_Reactive):
             (float(velocity[0]), float(velocity[1])),
         )
 
-    def step(self, t, robot_xy, humans_xytheta, obstacles=None, *, humans_velocity=None):
-        t, xy, dt = self._begin(t, robot_xy)
-        poses, vel = _humans(humans_xytheta, humans_velocity)
-        if self.reached:
-            return np.zeros(2)
+    def _solve(self, pref, poses, vel, xy, dt) -> np.ndarray:
+        """One RVO2 step of the robot among the people; the robot's new velocity (2,)."""
         sim = self._sim
         sim.clear_agents()
         sim.set_time_step(dt)
-        d = self.goal - xy
-        dist = float(np.linalg.norm(d))
-        pref = d / dist * min(self.v_max, dist / dt) if dist > 0 else np.zeros(2)
         robot = self._agent(xy, self.robot_radius, self.v_max, pref)
         sim.set_agent_pref_velocity(robot, (float(pref[0]), float(pref[1])))
         for p, v in zip(poses, vel):
@@ -274,7 +268,23 @@ class ORCANavigator(_Reactive):
             h = self._agent(p[:2], self.human_radius, max(speed, 1e-3), v)
             sim.set_agent_pref_velocity(h, (float(v[0]), float(v[1])))
         sim.do_step()
-        v = np.asarray(sim.get_agent_velocity(robot).to_tuple(), dtype=float)
+        return np.asarray(sim.get_agent_velocity(robot).to_tuple(), dtype=float)
+
+    def step(self, t, robot_xy, humans_xytheta, obstacles=None, *, humans_velocity=None):
+        t, xy, dt = self._begin(t, robot_xy)
+        poses, vel = _humans(humans_xytheta, humans_velocity)
+        if self.reached:
+            return np.zeros(2)
+        d = self.goal - xy
+        dist = float(np.linalg.norm(d))
+        pref = d / dist * min(self.v_max, dist / dt) if dist > 0 else np.zeros(2)
+        v = self._solve(pref, poses, vel, xy, dt)
+        if not np.all(np.isfinite(v)):
+            # RVO2 divides by |w| = |v_rel - p_rel / dt|, zero in an exact contact configuration;
+            # a preferred velocity turned by 1e-6 rad moves the problem off that point
+            c, s_ = math.cos(1e-6), math.sin(1e-6)
+            v = self._solve(np.array([c * pref[0] - s_ * pref[1], s_ * pref[0] + c * pref[1]]),
+                            poses, vel, xy, dt)  # fmt: skip
         if not np.all(np.isfinite(v)):
             raise FloatingPointError(f"orca navigator: non-finite velocity at t={t}")
         return self._limit(xy, v, dt)
