@@ -231,18 +231,34 @@ class ORCANavigator(_Reactive):
         self.max_neighbors = int(max_neighbors)
         self.time_horizon = float(time_horizon)
         self.time_horizon_obst = float(time_horizon_obst)
-        self._sim = pyrvo.RVOSimulator()
-        self._sim.set_time_step(self.tick)
+        self._pyrvo = pyrvo
+        self._obstacle_vertices = []
         for ob in self.obstacles:
             if isinstance(ob, Polygon):
-                self._sim.add_obstacle(_polygon_ccw(ob.vertices))
+                self._obstacle_vertices.append(_polygon_ccw(ob.vertices))
             else:
                 # circumscribed 16-gon: the disc lies inside it
                 k = np.arange(16) * 2 * np.pi / 16
                 r = ob.radius / math.cos(np.pi / 16)
                 pts = ob.center + r * np.stack([np.cos(k), np.sin(k)], axis=1)
-                self._sim.add_obstacle([tuple(p) for p in pts])
-        self._sim.process_obstacles()
+                self._obstacle_vertices.append([tuple(p) for p in pts])
+        self._sim = self._new_simulator()
+
+    def _new_simulator(self):
+        """An RVO2 simulator holding the static obstacles and no agent.
+
+        A tick builds its agents in a fresh simulator, as CrowdNav's ORCA policy does when the
+        number of people changes: ``pyrvo``'s ``clear_agents`` deletes the agents but leaves
+        their pointers in RVO2's agent k-d tree, which only appends agents beyond its old
+        count, so a tick with fewer people than an earlier one read freed memory (pyrvo 0.4.3:
+        non-finite or run-to-run different velocities).
+        """
+        sim = self._pyrvo.RVOSimulator()
+        sim.set_time_step(self.tick)
+        for vertices in self._obstacle_vertices:
+            sim.add_obstacle(vertices)
+        sim.process_obstacles()
+        return sim
 
     def _agent(self, xy, radius, max_speed, velocity) -> int:
         return self._sim.add_agent(
@@ -258,8 +274,7 @@ class ORCANavigator(_Reactive):
 
     def _solve(self, pref, poses, vel, xy, dt) -> np.ndarray:
         """One RVO2 step of the robot among the people; the robot's new velocity (2,)."""
-        sim = self._sim
-        sim.clear_agents()
+        sim = self._sim = self._new_simulator()
         sim.set_time_step(dt)
         robot = self._agent(xy, self.robot_radius, self.v_max, pref)
         sim.set_agent_pref_velocity(robot, (float(pref[0]), float(pref[1])))
@@ -279,12 +294,6 @@ class ORCANavigator(_Reactive):
         dist = float(np.linalg.norm(d))
         pref = d / dist * min(self.v_max, dist / dt) if dist > 0 else np.zeros(2)
         v = self._solve(pref, poses, vel, xy, dt)
-        if not np.all(np.isfinite(v)):
-            # RVO2 divides by |w| = |v_rel - p_rel / dt|, zero in an exact contact configuration;
-            # a preferred velocity turned by 1e-6 rad moves the problem off that point
-            c, s_ = math.cos(1e-6), math.sin(1e-6)
-            v = self._solve(np.array([c * pref[0] - s_ * pref[1], s_ * pref[0] + c * pref[1]]),
-                            poses, vel, xy, dt)  # fmt: skip
         if not np.all(np.isfinite(v)):
             raise FloatingPointError(f"orca navigator: non-finite velocity at t={t}")
         return self._limit(xy, v, dt)

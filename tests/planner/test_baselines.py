@@ -96,6 +96,28 @@ def test_keeps_off_static_obstacles(cls):
     assert not gap_wall.any() and gap_pole.min() >= 0.2 - 1e-6
 
 
+def test_orca_command_depends_on_this_ticks_people_only():
+    # ORCA is memoryless here: a tick's command after a crowded tick equals a fresh
+    # navigator's on the same tick. (pyrvo's clear_agents leaves freed agents in RVO2's k-d
+    # tree, so reusing one simulator across a crowd that shrinks reads freed memory.)
+    rng = np.random.default_rng(3)
+    goal, xy = (5.0, 0.0), np.array([-1.0, 0.0])
+    crowd = np.column_stack([rng.uniform(-0.5, 3.0, (8, 2)), rng.uniform(-np.pi, np.pi, 8)])
+    crowd_v = rng.uniform(-1.0, 1.0, (8, 2))
+    one, one_v = np.array([[0.6, 0.3, np.pi]]), np.array([[-1.2, 0.0]])
+    nav = ORCANavigator(BOUNDS, [], goal)
+    for k in range(6):  # the crowd thins out tick by tick, then one walker is left
+        n = 8 - k
+        nav.step(0.1 * k, xy, crowd[:n], humans_velocity=crowd_v[:n])
+    got = nav.step(0.6, xy, one, humans_velocity=one_v)
+    fresh = ORCANavigator(BOUNDS, [], goal)
+    fresh.step(0.5, xy, np.zeros((0, 3)))
+    want = fresh.step(0.6, xy, one, humans_velocity=one_v)
+    assert np.all(np.isfinite(got))
+    np.testing.assert_array_equal(got, want)
+    assert np.linalg.norm(want - [V_MAX, 0.0]) > 0.1  # the walker in the way changed it
+
+
 def test_orca_reaches_a_goal_beside_a_wall():
     # the goal lies 0.5 m from a long wall, the robot drives straight at it: reached within
     # 4 s (3.5 m at 2 m/s takes 1.75 s). With RVO2's 5 s obstacle horizon ORCA would hold its
