@@ -90,8 +90,14 @@ BAND_VARIANCE = "total"
 
 
 def labelled(name: str, variance: str | None) -> str:
-    """A table row's model name with the GMR variance it uses, e.g. ``GMR (total variance)``."""
-    return name if variance is None else f"{name} ({VARIANCES[variance]})"
+    """A table row's model name with the GMR variance it uses, e.g. ``GMR (total variance)``;
+    a name that already ends in a parenthesis takes the variance inside it:
+    ``GMR (class-weighted, total variance)``."""
+    if variance is None:
+        return name
+    if name.endswith(")"):
+        return f"{name[:-1]}, {VARIANCES[variance]})"
+    return f"{name} ({VARIANCES[variance]})"
 
 
 @jax.jit

@@ -14,6 +14,13 @@ from hrdanger.datasets import load_biwi
 from hrdanger.datasets.preprocess import prediction_windows
 
 
+def test_row_labels_name_the_variance_once_in_one_parenthesis():
+    assert ev.labelled("SM", None) == "SM"
+    assert ev.labelled("GMR", "total") == "GMR (total variance)"
+    assert ev.labelled("GMR", "calinon") == "GMR (Calinon variance)"
+    assert ev.labelled("GMR (class-weighted)", "total") == "GMR (class-weighted, total variance)"
+
+
 def test_points_in_convex_polygon_and_area_hand_worked():
     # Unit square, counter-clockwise, padded with repeated vertices as hd.future_region does.
     sq = np.array([[0, 0], [1, 0], [1, 0], [1, 1], [0, 1], [0, 1], [0, 1]], float)
