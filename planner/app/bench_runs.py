@@ -79,9 +79,13 @@ def _say(message: str) -> None:
     print(f"bench: {message}", file=sys.stderr, flush=True)
 
 
-def run_once(quick: bool = False, soak_s: float | None = None, soak_plot=None) -> dict:
+def run_once(
+    quick: bool = False, soak_s: float | None = None, soak_plot=None, soak_json=None
+) -> dict:
     """One run of every benchmark; returns the figures (JSON-ready). ``soak_s``: the soak's
-    simulated seconds (default: the size's); ``soak_plot``: draw its curve there."""
+    simulated seconds (default: the size's); ``soak_plot``: draw its curve there;
+    ``soak_json``: write its whole result there (:func:`planner.app.soak.write_json`, with the
+    machine, the load average over the soak, the commit and the date as its note)."""
     sizes = QUICK if quick else FULL
     soak_s = soak_seconds(quick, soak_s)
     figures: dict = {}
@@ -106,6 +110,7 @@ def run_once(quick: bool = False, soak_s: float | None = None, soak_plot=None) -
         figures.update(planner_bench.replay_figures(data, **sizes["replay"], **sizes["crossing"]))
         if soak_s > 0:
             _say(f"soak, {soak_s:g} s of Hotel patrol ...")
+            load_before = os.getloadavg()[0]
             result = soak.run_soak(soak_s, data_dir=str(data))
             _say(soak.format_curve(result["metrics"]))
             figures.update({f"soak_{k}": v for k, v in result["checks"].items()})
@@ -114,7 +119,20 @@ def run_once(quick: bool = False, soak_s: float | None = None, soak_plot=None) -
             figures["soak_wall_s"], figures["soak_cpu_s"] = result["wall_s"], result["cpu_s"]
             if soak_plot:
                 soak.plot_soak(result, soak_plot)
+            if soak_json:
+                soak.write_json(result, soak_json, soak_note(load_before, os.getloadavg()[0]))
     return figures
+
+
+def soak_note(load_before: float, load_after: float) -> str:
+    """The soak report's note: the machine, the 1-minute load average at the soak's start and
+    end, the commit and the date."""
+    date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d")
+    return (
+        f"Measured by `hrnav bench` on {engine_bench.machine()}, 1-minute load average "
+        f"{load_before:.1f} at the start and {load_after:.1f} at the end, at commit "
+        f"{current_commit()}, {date}."
+    )
 
 
 def _is_number(x) -> bool:
@@ -228,6 +246,7 @@ def run(
     fresh_process: bool | None = None,
     soak: float | None = None,
     soak_plot: str | None = None,
+    soak_json: str | None = None,
 ) -> dict:
     """Run the benchmarks ``runs`` times and return the aggregated document; with
     ``json_path``, (re)write it after every run.
@@ -240,6 +259,7 @@ def run(
         first calls compile as a user's do.
       soak: the soak's simulated seconds (default 600, 0 with ``quick``; 0 skips it).
       soak_plot: draw the soak curve of each run there.
+      soak_json: write each run's soak result there (the last run's stays).
     """
     if runs < 1:
         raise ValueError(f"runs must be >= 1, got {runs}")
@@ -254,7 +274,7 @@ def run(
         "soak_s": soak_seconds(quick, soak),
         "load_average": [],
     }
-    options = {"soak_s": meta["soak_s"], "soak_plot": soak_plot}
+    options = {"soak_s": meta["soak_s"], "soak_plot": soak_plot, "soak_json": soak_json}
     results: list[dict] = []
     if resume:
         results, meta["load_average"] = _resumed(json_path, meta)

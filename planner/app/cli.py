@@ -545,6 +545,7 @@ def cmd_bench(args) -> int:
             resume=args.resume,
             soak=args.soak,
             soak_plot=args.soak_plot,
+            soak_json=args.soak_json,
         )
     except bench_runs.ResumeError as e:
         raise CommandError(str(e)) from None
@@ -627,6 +628,13 @@ def build_parser() -> argparse.ArgumentParser:
         "skips it)",
     )
     p.add_argument("--soak-plot", default=None, metavar="FILE", help="draw the soak curve here")
+    p.add_argument(
+        "--soak-json",
+        default=None,
+        metavar="FILE",
+        help="write the soak's metrics, checks and note here (docs/results/soak.json renders "
+        "docs/results/soak.md)",
+    )
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser(
         "results",

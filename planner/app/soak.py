@@ -27,7 +27,15 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["SOAK_ARGS", "run_soak", "soak_checks", "plot_soak", "format_curve", "markdown"]
+__all__ = [
+    "SOAK_ARGS",
+    "format_curve",
+    "markdown",
+    "plot_soak",
+    "run_soak",
+    "soak_checks",
+    "write_json",
+]
 
 #: The per-minute series of the curve (``metrics.json``), as plotted.
 SOAK_CURVE = ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute")
@@ -102,6 +110,20 @@ def run_soak(
         - (before.children_user + before.children_system),
         "out_dir": str(out),
     }
+
+
+def write_json(result: dict, path: str | Path, note: str = "") -> Path:
+    """Write ``result`` (:func:`run_soak`'s) to ``path`` with ``note`` (the machine, its load,
+    the commit: what :func:`markdown` prints under the command). ``docs/results/soak.json`` is
+    this file; ``hrnav results`` renders ``docs/results/soak.md`` from it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {k: v for k, v in result.items() if k != "out_dir"}  # a temporary folder, gone
+    doc["note"] = note or result.get("note", "")
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    tmp.replace(path)  # a reader never sees half a file
+    return path
 
 
 def format_curve(metrics: dict) -> str:
@@ -231,7 +253,8 @@ def plot_soak(result: dict, path: str | Path, title: str = "") -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m planner.app.soak [--duration S] [--json FILE] [--plot FILE]``."""
+    """``python -m planner.app.soak [--duration S] [--json FILE] [--plot FILE] [--markdown FILE]
+    [--note TEXT]``."""
     ap = argparse.ArgumentParser(
         prog="python -m planner.app.soak", description=__doc__.split("\n")[0]
     )
@@ -241,7 +264,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None, help="write the metrics and checks here")
     ap.add_argument("--plot", default=None, help="draw the curve here (PNG)")
     ap.add_argument("--markdown", default=None, help="write the report here (Markdown)")
-    ap.add_argument("--note", default="", help="the machine and its load, for the report")
+    ap.add_argument(
+        "--note",
+        default=None,
+        help="the machine and its load, for the report and --json (default: --from-json's)",
+    )
     ap.add_argument(
         "--from-json", default=None, help="report on an earlier run's --json instead of running"
     )
@@ -256,14 +283,14 @@ def main(argv: list[str] | None = None) -> int:
         result = run_soak(args.duration, data_dir=args.data_dir, out_dir=args.out)
     print(format_curve(result["metrics"]))
     print(json.dumps(result["checks"], indent=2))
+    note = args.note if args.note is not None else result.get("note", "")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        write_json(result, args.json, note)
     if args.plot:
         plot_soak(result, args.plot)
     if args.markdown:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(markdown(result, args.note))
+        Path(args.markdown).write_text(markdown(result, note))
     return 0 if result["checks"]["ok"] else 1
 
 

@@ -165,9 +165,10 @@ def test_runs_of_inverts_aggregate():
 def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypatch):
     calls = []
 
-    def once(quick, soak_s, soak_plot):
+    def once(quick, soak_s, soak_plot, soak_json):
         calls.append(quick)
-        assert soak_s == (0.0 if quick else 600.0) and soak_plot is None  # the sizes' defaults
+        assert soak_s == (0.0 if quick else 600.0)  # the sizes' defaults
+        assert soak_plot is None and soak_json is None
         # a run names its machine as the document does (engine_bench.run's "machine")
         return {"ratio": 10.0 * len(calls), "machine": engine_bench.machine(), "quick": quick}
 

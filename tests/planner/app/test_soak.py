@@ -1,5 +1,7 @@
 """The soak run of ``hrnav bench``: its criteria by hand, and a short run end to end."""
 
+import json
+
 import pytest
 
 from planner.app import soak
@@ -53,3 +55,18 @@ def test_the_report_states_each_criterion_as_checked():
     assert "| memory growth after the first minute | +0.0 % | < 10 % | holds |" in text
     assert "| `graph_nodes_max` / nodes in the first minute | 1.000 | <= 1.5 | holds |" in text
     assert "on a quiet machine" in text and "--time-limit 120" in text
+
+
+def test_the_json_keeps_the_note_and_renders_the_same_report(tmp_path):
+    m = metrics([40.0, 44.0], [2000, 2000], [500.0, 510.0])
+    m.update(time_limit=120.0, tick_ms_median=30.0, tick_ms_p95=50.0, tick_ms_max=70.0)
+    m.update(ticks_late=0, tick_compiles=0, rss_mb_max=510.0, outcome="time_limit", collisions=0)
+    result = {"metrics": m, "checks": soak.soak_checks(m), "wall_s": 10.0, "cpu_s": 5.0}
+    result["out_dir"] = str(tmp_path / "gone")
+    path = soak.write_json(result, tmp_path / "soak.json", note="load 0.3")
+    doc = json.loads(path.read_text())
+    assert doc["note"] == "load 0.3" and "out_dir" not in doc
+    # the report from the file (its own note) equals the report of the run
+    md = tmp_path / "soak.md"
+    assert soak.main(["--from-json", str(path), "--markdown", str(md)]) == 0
+    assert md.read_text() == soak.markdown(result, "load 0.3")
