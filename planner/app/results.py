@@ -355,10 +355,10 @@ BENCH_TABLE: list[BenchRow] = [
         "hotel_replay_tick_ms_median",
         "BIWI Hotel replay (t0 = 640 s), every pedestrian in range, 3,000 nodes, SM danger: whole "
         "tick median",
-        "<= 30",
+        "<= 15",
         "{:.1f} ms",
     ),
-    BenchRow("hotel_replay_tick_ms_p95", "the same: p95", "<= 100", "{:.1f} ms"),
+    BenchRow("hotel_replay_tick_ms_p95", "the same: p95", "<= 50", "{:.1f} ms"),
     BenchRow(
         "univ_replay_tick_ms_median",
         "UCY university plaza replay (`ucy-students03`), 3,000 nodes, every pedestrian within the "
