@@ -33,7 +33,10 @@ The joint likelihood of ``(p_ln, p_lt)`` is the product of the two terms.
 
 Points with ``p_ln <= 0`` (the person turned back) carry no lateral likelihood: the SM is not
 defined behind the person (method §2 gives it zero danger there). They are counted and reported,
-and count as misses in the coverage.
+and count as misses in the coverage. A point within :data:`P_LN_TIE` (a nanometre) of the
+person's observed position counts as ``p_ln = 0``: a person standing still has ``p_ln`` of
+rounding size, whose sign the processor's floating-point code decides (a fused multiply-add or
+not), and one such point moved the fit by a few 1e-6.
 
 The optimiser is optax: Adam on unconstrained parameters (logs and logits), then L-BFGS with a
 zoom line search to polish to a stationary point, all jitted; the result reports the gradient
@@ -87,7 +90,8 @@ class CalibrationResult(NamedTuple):
       outlier_weight_ln, outlier_ratio_ln: the longitudinal outlier component.
       nll: mean negative log-likelihood per window and horizon at the optimum (both terms).
       grad_norm: gradient norm of the loss at the optimum (unconstrained parameters).
-      n_points: ``(W, Hn)`` points used; ``n_behind``: of which ``p_ln <= 0`` (no lateral term).
+      n_points: ``(W, Hn)`` points used; ``n_behind``: of which ``p_ln <= P_LN_TIE`` (no lateral
+        term).
       history: ``(steps,)`` loss after each optimiser step (Adam, then L-BFGS).
     """
 
@@ -136,9 +140,13 @@ def _unpack(theta, dt, var_min):
     return model, pi_lt, kappa_lt, s_ln, pi_ln, kappa_ln
 
 
+#: ``p_ln`` at or below which a point counts as behind (or at) the person (module docstring) [m].
+P_LN_TIE = 1e-9
+
+
 def _loss(theta, p_ln, p_lt, h, dt, var_min):
     model, pi_lt, kappa_lt, s_ln, pi_ln, kappa_ln = _unpack(theta, dt, var_min)
-    ahead = p_ln > 0
+    ahead = p_ln > P_LN_TIE
     lat = robust_log_pdf(p_lt, model.lateral_variance(jnp.where(ahead, p_ln, 1.0)), pi_lt, kappa_lt)
     lon = robust_log_pdf(p_ln - model.v_ln * h, (s_ln * h) ** 2, pi_ln, kappa_ln)
     return -jnp.mean(jnp.where(ahead, lat, 0.0) + lon)
@@ -250,7 +258,7 @@ def calibrate_sm(
         nll=float(loss(theta)),
         grad_norm=grad_norm,
         n_points=int(p_ln.size),
-        n_behind=int(np.sum(p_hf[..., 0] <= 0)),
+        n_behind=int(np.sum(p_hf[..., 0] <= P_LN_TIE)),
         history=np.asarray(hist),
     )
 

@@ -60,6 +60,28 @@ def test_calibration_recovers_generating_parameters():
     assert 0.8 < ratio < 1.25
 
 
+def test_a_person_standing_still_counts_as_behind_whatever_the_rounding():
+    # p_ln of rounding size (a person at their observed position) is p_ln = 0 whatever its
+    # sign: the fit does not depend on which side of 0 the processor's arithmetic put it
+    rng = np.random.default_rng(5)
+    horizons = 0.5 * np.arange(1, 5)
+    p = _synthetic(rng, hd.StochasticModel(v_ln=1.3, sigma2_lt=0.05, sigma2_v0=0.03), 60, horizons)
+    p[:3, 0, 0] = 0.0
+    q = p.copy()
+    q[:3, 0, 0] = [1e-15, -1e-15, 3e-13]
+    kw = dict(adam_steps=200, lbfgs_steps=10)
+    a, b = calibrate_sm(p, horizons, **kw), calibrate_sm(q, horizons, **kw)
+    assert a.n_behind == b.n_behind >= 3
+    # equal to the longitudinal term's 1e-15 change (one point on the other side moves the
+    # lateral fit by 1e-3: sigma2_lt 0.0880 against 0.0873)
+    for x, y in (
+        (a.nll, b.nll),
+        (a.model.sigma2_lt, b.model.sigma2_lt),
+        (a.model.v_ln, b.model.v_ln),
+    ):
+        np.testing.assert_allclose(float(x), float(y), rtol=1e-9)
+
+
 def test_calibrate_cv_scale_recovers_linear_spread():
     rng = np.random.default_rng(4)
     h = np.array([0.5, 1.0, 2.0, 4.0])
