@@ -108,6 +108,10 @@ CSV_COLUMNS = (
         "t0",
         "time_limit",
         "nodes",
+        "latency",
+        "latency_ticks_mean",
+        "ticks_late",
+        "trajectory_sha",
         "wall_s",
         "compile_s",
         "compiles",
@@ -115,7 +119,9 @@ CSV_COLUMNS = (
         "error",
     )
 )
-TEXT = {"scene", "pedestrians", "planner", "outcome", "error"}
+TEXT = {"scene", "pedestrians", "planner", "outcome", "error", "latency", "trajectory_sha"}
+#: The settings every row of one results file shares (a resume with others is refused).
+SETTINGS = ("time_limit", "nodes", "latency")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,6 +135,7 @@ class Job:
     nodes: int
     data_dir: str | None
     keep_trajectory: bool = False
+    latency: float | str = 0.0
 
     @property
     def key(self) -> tuple:
@@ -237,6 +244,7 @@ def _base_row(job: Job) -> dict:
         "t0": s.t0,
         "time_limit": job.time_limit,
         "nodes": job.nodes,
+        "latency": str(job.latency),
         "error": "",
     }
 
@@ -254,8 +262,20 @@ def simulate_job(job: Job, scene):
         n_init=job.nodes,
         pedestrians=job.pedestrians,
         planner=job.planner,
+        latency=job.latency,
     )
     return planners_mod.simulate(scene, cfg)
+
+
+def trajectory_sha(t: np.ndarray, xy: np.ndarray) -> str:
+    """A fingerprint of a driven trajectory: the first 16 hex digits of the SHA-256 of its
+    tick times and positions rounded to 1 mm. Two runs with the same fingerprint drove the same
+    path at the same times (the summary counts them: such a comparison says nothing about the
+    planners' differences)."""
+    import hashlib
+
+    a = np.round(np.column_stack([np.asarray(t, float), np.asarray(xy, float)]) * 1000.0)
+    return hashlib.sha256(np.ascontiguousarray(a.astype(np.int64)).tobytes()).hexdigest()[:16]
 
 
 def run_job(job: Job, simulate: Callable | None = None) -> dict:
@@ -275,6 +295,9 @@ def run_job(job: Job, simulate: Callable | None = None) -> dict:
             timeout=result.outcome == "time_limit",
             collisions=m.get("collisions"),
             outcome=result.outcome,
+            latency_ticks_mean=m.get("latency_ticks_mean"),
+            ticks_late=m.get("ticks_late"),
+            trajectory_sha=trajectory_sha(result.t, result.xy),
         )
         if job.keep_trajectory:
             row["_trajectory"] = np.stack([result.t, result.xy[:, 0], result.xy[:, 1]], axis=1)
@@ -317,6 +340,7 @@ def plan_jobs(
     time_limit: float,
     nodes: int,
     data_dir: str | None,
+    latency: float | str = 0.0,
 ) -> list[Job]:
     """Every combination, in the benchmark's order (module docstring)."""
     per_scene = {
@@ -335,7 +359,9 @@ def plan_jobs(
                             if (planner in SLOW) != slow:
                                 continue
                             keep = i == 0 and seed == first_seed
-                            jobs.append(Job(sc, mode, planner, time_limit, nodes, data_dir, keep))
+                            jobs.append(
+                                Job(sc, mode, planner, time_limit, nodes, data_dir, keep, latency)
+                            )
     return jobs
 
 
@@ -381,6 +407,24 @@ def read_results(path: Path) -> list[dict]:
                 f"out {str(path)!r} has other columns than this benchmark writes; use another --out"
             )
         return [{k: _parse(k, v) for k, v in raw.items()} for raw in reader]
+
+
+def check_settings(rows, time_limit: float, nodes: int, latency, path) -> None:
+    """A ``ValueError`` naming the file and the setting when a row of ``rows`` was run with
+    another time limit, graph size or latency than this benchmark asks for: a resumed file
+    holds runs of one size only."""
+    option = {"time_limit": "--time-limit", "nodes": "--nodes", "latency": "--latency"}
+    show = {"time_limit": lambda v: f"{float(v):g}", "nodes": lambda v: f"{int(v)}", "latency": str}
+    want = {"time_limit": time_limit, "nodes": nodes, "latency": latency}
+    for r in rows:
+        for k in SETTINGS:
+            have = r.get(k)
+            if have is None or show[k](have) != show[k](want[k]):
+                raise ValueError(
+                    f"out {str(path)!r} holds runs with {option[k]} "
+                    f"{'(none)' if have is None else show[k](have)}, this benchmark asks "
+                    f"{show[k](want[k])}; use another --out or the same option"
+                )
 
 
 def row_key(row: dict) -> tuple:
@@ -460,6 +504,7 @@ def run_benchmark(
     scheduler: str | None = None,
     workers: int | None = None,
     retry_errors: bool = False,
+    latency: float | str = 0.0,
     figures: bool = True,
     runner: Callable[[Job], dict] = run_job,
     log=print,
@@ -468,7 +513,9 @@ def run_benchmark(
 
     Everything that can be wrong with the input is checked before anything is written: the
     names (``ValueError`` naming the option), every scene's files, the scenarios, the
-    scheduler. ``runner`` runs one :class:`Job` on a worker (:func:`run_job`).
+    scheduler, and that a results file to resume holds runs of the same :data:`SETTINGS`.
+    ``runner`` runs one :class:`Job` on a worker (:func:`run_job`). ``latency``: the planning
+    latency of every run (``0``, ``"measured"`` or seconds; ``RunConfig.latency``).
     """
     scenes_ = check_names("scenes", scenes_, SCENES + ("sidewalk",))
     pedestrians = check_names("pedestrians", pedestrians, PEDESTRIAN_MODES)
@@ -481,11 +528,23 @@ def run_benchmark(
         raise ValueError(f"workers must be >= 1; got {workers}")
     scene_objs = {name: load_scene(name, data_dir) for name in scenes_}  # fails on missing files
     jobs = plan_jobs(
-        scene_objs, pedestrians, planners, n_pairs, range(n_seeds), time_limit, nodes, data_dir
+        scene_objs,
+        pedestrians,
+        planners,
+        n_pairs,
+        range(n_seeds),
+        time_limit,
+        nodes,
+        data_dir,
+        latency,
     )
     out_dir = Path(out_dir)
     csv_path = out_dir / "results.csv"
-    read_results(csv_path)  # a foreign results file is refused before anything is written
+    # a foreign results file, or one of other settings, is refused before anything is written
+    rows = read_results(csv_path)
+    if rows and not csv_path.read_bytes().endswith(b"\n"):
+        rows = rows[:-1]  # a last line cut off by a kill, dropped below
+    check_settings(rows, time_limit, nodes, latency, csv_path)
     client, close = connect(scheduler, workers)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -706,6 +765,7 @@ def summarize(rows: list[dict]) -> str:
             f"{_fmt(med('run_s'))} | {compiling} | {_fmt(med('tick_ms_median'))} |"
         )
     lines.append("")
+    lines += identical_trajectories(ok, scene_list, modes, planners)
     if errors:
         lines += ["## Errors", ""]
         counts = collections.Counter((r["planner"], r["error"]) for r in errors)
@@ -713,6 +773,48 @@ def summarize(rows: list[dict]) -> str:
             lines.append(f"- {p} ({n} runs): {e}")
         lines.append("")
     return "\n".join(lines)
+
+
+def identical_trajectories(ok: list[dict], scenes, modes, planners) -> list[str]:
+    """The summary's section on runs of two planners that drove the same trajectory (the same
+    ``trajectory_sha``) on the same pair and seed: per scene, pedestrian mode and pair of
+    planners, how many of the pairs both finished were identical (only the pairs of planners
+    with at least one)."""
+    sha = {
+        (r["scene"], r["pedestrians"], r["planner"], int(r["pair"]), int(r["seed"])): r.get(
+            "trajectory_sha"
+        )
+        for r in ok
+        if r.get("trajectory_sha")
+    }
+    lines = [
+        "## Identical trajectories",
+        "",
+        "Runs of two planners on the same pair and seed that drove the same trajectory (tick "
+        "times and positions equal to 1 mm): a comparison over such runs says nothing about the "
+        "two planners' differences.",
+        "",
+        "| scene | pedestrians | planners | identical / both finished |",
+        "| --- | --- | --- | --- |",
+    ]
+    found = 0
+    for scene in scenes:
+        for mode in modes:
+            units = {k[3:] for k in sha if k[0] == scene and k[1] == mode}
+            for i, p in enumerate(planners):
+                for q in planners[i + 1 :]:
+                    both = [
+                        u
+                        for u in units
+                        if (scene, mode, p, *u) in sha and (scene, mode, q, *u) in sha
+                    ]
+                    same = sum(sha[(scene, mode, p, *u)] == sha[(scene, mode, q, *u)] for u in both)
+                    if same:
+                        found += 1
+                        lines.append(f"| {scene} | {mode} | {p} = {q} | {same} / {len(both)} |")
+    if not found:
+        lines.append("| – | – | no two planners drove an identical trajectory | – |")
+    return lines + [""]
 
 
 def write_summary(out_dir: Path) -> Path:

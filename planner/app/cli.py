@@ -456,6 +456,13 @@ def _add_benchmark(sub) -> None:
     )
     p.add_argument("--workers", type=_count, default=None, help="local processes (default: cores)")
     p.add_argument("--retry-errors", action="store_true", help="rerun the runs that failed")
+    p.add_argument(
+        "--latency",
+        type=_latency,
+        default=0.0,
+        help="planning latency of every run: 0 (default), measured, or seconds (as hrnav "
+        "simulate's); a results file holds one setting",
+    )
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument(
@@ -506,6 +513,7 @@ def cmd_benchmark(args) -> int:
         scheduler=args.scheduler,
         workers=args.workers,
         retry_errors=args.retry_errors,
+        latency=args.latency,
         figures=not args.no_figures,
         log=(lambda *_: None) if args.quiet else benchmark.main_log,
     )

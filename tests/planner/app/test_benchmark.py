@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import sys
 import types
@@ -49,7 +50,7 @@ def compiling_simulate(job, scene):
     return fake_simulate(job, scene)
 
 
-def _run(tmp_path, client_kw, simulate=fake_simulate, **kw):
+def _run(tmp_path, client_kw, simulate=fake_simulate, time_limit_=10.0, **kw):
     runner = functools.partial(bm.run_job, simulate=functools.partial(simulate, **kw))
     return bm.run_benchmark(
         ["sidewalk"],
@@ -59,7 +60,7 @@ def _run(tmp_path, client_kw, simulate=fake_simulate, **kw):
         all_planners=PLANNERS,
         n_pairs=2,
         n_seeds=2,
-        time_limit=10.0,
+        time_limit=time_limit_,
         runner=runner,
         figures=False,
         log=lambda *_: None,
@@ -205,3 +206,55 @@ def test_error_bars_are_cut_at_the_metric_range():
     e = benchmark_figures.clipped_errors([-0.2, 3.0], [1.0, 1.0], (None, None))
     np.testing.assert_allclose(e, [[1.0, 1.0], [1.0, 1.0]])
     assert set(benchmark_figures.DOMAIN) == {m for m, _ in benchmark_figures.CHART}
+
+
+def test_trajectory_fingerprint_is_equal_for_equal_paths_only():
+    t = 0.1 * np.arange(5)
+    xy = np.column_stack([t, 2 * t])
+    assert bm.trajectory_sha(t, xy) == bm.trajectory_sha(t.copy(), xy + 4e-4)  # within 1 mm
+    assert bm.trajectory_sha(t, xy) != bm.trajectory_sha(t, xy + [0.0, 0.002])
+    assert bm.trajectory_sha(t, xy) != bm.trajectory_sha(t + 0.1, xy)  # the same path later
+
+
+def test_the_summary_counts_identical_trajectories(tmp_path, cluster):
+    def same_speed(job, scene):
+        # orca drives exactly as rrtx-sm does; rrtx-length does not
+        planner = "rrtx-sm" if job.planner == "orca" else job.planner
+        return fake_simulate(dataclasses.replace(job, planner=planner), scene)
+
+    rows = _run(tmp_path, {"scheduler": cluster.scheduler_address}, simulate=same_speed)
+    assert all(len(r["trajectory_sha"]) == 16 for r in rows)
+    text = bm.summarize(rows)
+    section = text[text.index("## Identical trajectories") :]
+    # 2 pairs x 2 seeds per scene and mode: every one identical for rrtx-sm and orca only
+    assert "| sidewalk | replay | rrtx-sm = orca | 4 / 4 |" in section
+    assert "| sidewalk | reactive | rrtx-sm = orca | 4 / 4 |" in section
+    assert "rrtx-length" not in section
+
+
+def test_a_resume_with_other_settings_is_refused_before_running(tmp_path, cluster):
+    client = {"scheduler": cluster.scheduler_address}
+    _run(tmp_path, client)
+    before = (tmp_path / "results.csv").read_text()
+    with pytest.raises(ValueError, match="holds runs with --nodes 500, this benchmark asks 2000"):
+        bm.check_settings(bm.read_results(tmp_path / "results.csv"), 10.0, 2000, 0.0, "x")
+    with pytest.raises(ValueError, match="--latency 0.0, this benchmark asks measured"):
+        bm.check_settings(bm.read_results(tmp_path / "results.csv"), 10.0, 500, "measured", "x")
+    with pytest.raises(ValueError, match="--time-limit 10, this benchmark asks 20"):
+        _run(tmp_path, client, time_limit_=20.0)
+    assert (tmp_path / "results.csv").read_text() == before
+
+
+def test_the_latency_reaches_every_run(monkeypatch):
+    seen = []
+
+    def fake(scene, cfg):
+        seen.append(cfg.latency)
+        return "result"
+
+    monkeypatch.setattr(bm.planners_mod, "simulate", fake)
+    scene = bm.load_scene("sidewalk", None)
+    jobs = bm.plan_jobs({"sidewalk": scene}, ["replay"], ["orca"], 1, range(1), 5.0, 100, None,
+                        "measured")  # fmt: skip
+    assert [j.latency for j in jobs] == ["measured"]
+    assert bm.simulate_job(jobs[0], scene) == "result" and seen == ["measured"]
