@@ -2,7 +2,7 @@
 
 Every figure the README and ``docs/`` publish traces to a file a command writes (its *source*:
 ``docs/results/bench.json``, ``evaluation.json``, ``experiment.csv``,
-``data/models/summary.json``, ``reactive_ade.json``). A committed Markdown file
+``data/models/summary.json``, ``reactive_ade.json``, ``eth-ucy.json``). A committed Markdown file
 names what is generated in it with HTML comments, which Markdown does not show:
 
 - a **block** ``<!-- begin NAME -->`` ... ``<!-- end NAME -->``: the lines between are the output
@@ -35,6 +35,7 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
+from hrdanger.datasets import benchmark as ethucy_benchmark
 from hrdanger.datasets import evaluate
 from planner.app import benchmark, experiment
 
@@ -121,6 +122,10 @@ def _load_reactive_ade(path: Path) -> dict:
     return {"reactive_ade": json.loads(path.read_text())}
 
 
+def _load_ethucy(path: Path) -> dict:
+    return {"ethucy": json.loads(path.read_text())}
+
+
 def _load_experiment(path: Path) -> dict:
     rows = experiment.read_results(path)
     return {"experiment_rows": rows, "exp": experiment.statistics(rows)}
@@ -153,6 +158,13 @@ SOURCES = {
             'hrnav benchmark --data-dir "$HRDANGER_DATA" --pedestrian-ade '
             "docs/results/reactive_ade.md",
             _load_reactive_ade,
+        ),
+        Source(
+            "ethucy",
+            "docs/results/eth-ucy.json",
+            'hrnav evaluate --benchmark eth-ucy --data-dir "$HRDANGER_DATA" (--resume adds '
+            "missing scenes)",
+            _load_ethucy,
         ),
         Source(
             "experiment",
@@ -521,6 +533,43 @@ def _readme_evaluation(context: Mapping) -> str:
     return "\n".join(lines)
 
 
+def ethucy_table(res: Mapping) -> str:
+    """The README's ETH/UCY table from ``docs/results/eth-ucy.json``: per model, ADE / FDE of
+    the most likely path, the exact NLL (mean over the 12 steps) and the KDE NLL, averaged over
+    the evaluated scenes and on Hotel, and a row of the published anchors."""
+    scenes = res["scenes"]
+    n = len(scenes)
+    cols = [("avg", res["average"], "average" if n == 5 else f"average of {n} scenes")]
+    if "hotel" in scenes:
+        cols.append(("hotel", scenes["hotel"], "hotel"))
+    unit = "ADE / FDE [m], NLL, KDE NLL [nats]"
+    lines = [
+        "| model | " + " | ".join(f"{label}: {unit}" for _, _, label in cols) + " |",
+        "|---" * (len(cols) + 1) + "|",
+    ]
+
+    def cell(r, model):
+        ade, fde = r["ade_fde"][model]
+        nll = r["nll"].get(model)
+        kde = r["kde_nll"].get(model)
+        text = f"{ade:.2f} / {fde:.2f}, "
+        text += "–" if nll is None else f"{sum(nll) / len(nll):.2f}"
+        return text + ", " + ("–" if kde is None else f"{kde:.2f}")
+
+    for model in ("SM", "GMR", "GMM", "CV", "linear"):
+        lines.append(f"| {model} | " + " | ".join(cell(r, model) for _, r, _ in cols) + " |")
+    a = res["anchors"]
+    lin, tpp = a["linear (Social GAN paper)"], a["Trajectron++ most likely"]
+    kde = a["Trajectron++ (dynamics integration) KDE NLL, nats"]
+    pub = [
+        f"linear {lin[key]}; Trajectron++ {tpp[key]}, KDE {kde[key]}"
+        + ("" if key != "avg" or n == 5 else " (five scenes)")
+        for key, _, _ in cols
+    ]
+    lines.append("| *published* | " + " | ".join(pub) + " |")
+    return "\n".join(lines)
+
+
 def _calibration_coverage(context: Mapping) -> str:
     """models.md's band table: the paper's and the calibrated SM on held-out Hotel."""
     res = context["evaluation"]
@@ -554,8 +603,12 @@ class Rendered:
 RESULTS: list[Rendered] = [
     Rendered(
         "README.md",
-        ("bench", "evaluation", "experiment"),
-        {"bench-table": _readme_bench, "evaluation-table": _readme_evaluation},
+        ("bench", "evaluation", "experiment", "ethucy"),
+        {
+            "bench-table": _readme_bench,
+            "evaluation-table": _readme_evaluation,
+            "ethucy-table": lambda c: ethucy_table(c["ethucy"]),
+        },
     ),
     Rendered("docs/engine.md", ("bench",)),  # inline values only
     Rendered(
@@ -572,6 +625,11 @@ RESULTS: list[Rendered] = [
         "docs/results/reactive_ade.md",
         ("reactive_ade",),
         whole=lambda c: benchmark.ade_markdown(c["reactive_ade"]),
+    ),
+    Rendered(
+        "docs/results/eth-ucy.md",
+        ("ethucy",),
+        whole=lambda c: ethucy_benchmark.to_markdown(c["ethucy"]),
     ),
     Rendered(
         "docs/results/experiment.md",

@@ -232,3 +232,30 @@ def test_a_row_shows_only_figures_measured_since_its_commit():
     assert results.measured_by(doc, results.BenchRow("r", "a ratio"))  # no since: always
     with pytest.raises(ValueError, match="cannot tell whether bench.json's commit 'nope'"):
         results.measured_by(dict(doc, commit="nope"), row)
+
+
+def test_ethucy_table_hand_worked():
+    def scene(ade):
+        return {
+            "ade_fde": {m: [ade, 2 * ade] for m in ("SM", "GMR", "GMM", "CV", "linear")},
+            "nll": {m: [1.0, 2.0, 3.0] for m in ("SM", "GMR", "GMM", "CV")},
+            "kde_nll": {m: -0.5 for m in ("SM", "GMR", "GMM", "CV")},
+        }
+
+    keys = ("avg", "eth", "hotel", "univ", "zara1", "zara2")
+    anchors = {
+        "linear (Social GAN paper)": dict.fromkeys(keys, "0.79 / 1.59"),
+        "Trajectron++ most likely": dict.fromkeys(keys, "–"),
+        "Trajectron++ (dynamics integration) KDE NLL, nats": dict.fromkeys(keys, "-1.39"),
+    }
+    res = {"scenes": {"hotel": scene(0.25), "eth": scene(1.0)}, "average": scene(0.625)}
+    res["anchors"] = anchors
+    lines = results.ethucy_table(res).splitlines()
+    assert lines[0].startswith("| model | average of 2 scenes: ADE / FDE [m]")
+    assert "| hotel: ADE / FDE [m], NLL, KDE NLL [nats] |" in lines[0]
+    assert lines[2] == "| SM | 0.62 / 1.25, 2.00, -0.50 | 0.25 / 0.50, 2.00, -0.50 |"
+    assert lines[6] == "| linear | 0.62 / 1.25, –, – | 0.25 / 0.50, –, – |"
+    pub = "KDE -1.39 (five scenes) | linear 0.79 / 1.59; Trajectron++ –, KDE -1.39 |"
+    assert lines[7].endswith(pub)
+    res["scenes"].update({s: scene(0.5) for s in ("univ", "zara1", "zara2")})
+    assert results.ethucy_table(res).startswith("| model | average: ADE")
