@@ -76,6 +76,7 @@ LONG_RUN_METRIC_NAMES = (
     "tick_cpu_ms_p95_per_minute",
     "graph_nodes_per_minute",
     "rss_mb_per_minute",
+    "humans_sensed_per_minute",
     "latency_ticks_mean",
     "ticks_late",
     "tick_compiles",
@@ -395,6 +396,7 @@ def long_run_metrics(
     latency_ticks: np.ndarray | None = None,
     tick_compiles: np.ndarray | None = None,
     tick_cpu_ms: np.ndarray | None = None,
+    humans_sensed: np.ndarray | None = None,
     dt: float = 0.1,
 ) -> dict[str, object]:
     """The metrics of :data:`LONG_RUN_METRIC_NAMES` (``docs/simulation.md``).
@@ -414,6 +416,8 @@ def long_run_metrics(
       tick_compiles: ``(T,)`` XLA compilations inside each tick's planning call.
       tick_cpu_ms: ``(T,)`` process CPU time of each tick's planning call (ms, every thread,
         XLA's included; NaN as ``tick_ms``): on a shared machine it counts this process only.
+      humans_sensed: ``(T,)`` people the robot sensed at each tick: ``humans_sensed_per_minute``
+        holds each minute's mean (a tick time that grows with the minutes may be the crowd's).
       dt: the tick (s): a planning call longer than it ran late.
     """
     ms = np.asarray(tick_ms, dtype=float)
@@ -428,6 +432,9 @@ def long_run_metrics(
         else per_minute(t, tick_cpu_ms, lambda v: np.percentile(v, 95)),
         "graph_nodes_per_minute": None,
         "rss_mb_per_minute": None,
+        "humans_sensed_per_minute": None
+        if humans_sensed is None
+        else per_minute(t, humans_sensed, np.mean),
         "latency_ticks_mean": 0.0,
         "ticks_late": int(np.count_nonzero(ms[planned] > 1e3 * dt)),
         "tick_compiles": 0 if tick_compiles is None else int(np.sum(tick_compiles)),

@@ -706,6 +706,7 @@ def simulate(
             latency_ticks=np.asarray(latency_ticks),
             tick_compiles=np.asarray(compiles),
             tick_cpu_ms=np.asarray(tick_cpu),
+            humans_sensed=sensed_m.sum(axis=1),
             dt=cfg.dt,
         )
     )

@@ -358,6 +358,10 @@ def test_long_run_metrics_in_metrics_json(sidewalk, tmp_path):
         assert key in data
     assert data["goals_reached"] == 1 and data["graph_nodes_max"] is None  # no graph
     assert data["rss_mb_max"] > 0 and len(data["tick_ms_p95_per_minute"]) == 1
+    # one minute: the mean over the run's ticks of the people sensed
+    np.testing.assert_allclose(
+        data["humans_sensed_per_minute"], [result.sensed.sum(axis=1).mean()], rtol=1e-12
+    )
 
 
 def test_bad_long_run_config(sidewalk):
