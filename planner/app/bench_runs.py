@@ -191,15 +191,22 @@ def scalar_figures(doc: dict) -> dict:
     return {k: v["median"] for k, v in doc["figures"].items() if "median" in v}
 
 
-def current_commit() -> str:
-    """The checkout's commit (``-dirty`` when it has uncommitted changes), else ``unknown``."""
-    root = Path(__file__).resolve().parents[2]
+#: What the benchmarks write themselves: a change there leaves the measured code as it was.
+RESULT_PATHS = ("docs/results", "docs/figures")
+
+
+def current_commit(root: str | Path | None = None) -> str:
+    """The commit of the checkout ``root`` (default: this one), with ``-dirty`` when its code
+    has uncommitted changes (the files the benchmarks write, :data:`RESULT_PATHS`, do not
+    count), else ``unknown``."""
+    root = Path(__file__).resolve().parents[2] if root is None else Path(root)
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True
         )
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", "."]
+            + [f":(exclude){p}" for p in RESULT_PATHS],
             cwd=root,
             capture_output=True,
             text=True,

@@ -3,6 +3,7 @@ rendering mechanism itself on hand-worked cases."""
 
 import json
 import math
+import subprocess
 
 import pytest
 
@@ -259,3 +260,40 @@ def test_ethucy_table_hand_worked():
     assert lines[7].endswith(pub)
     res["scenes"].update({s: scene(0.5) for s in ("univ", "zara1", "zara2")})
     assert results.ethucy_table(res).startswith("| model | average: ADE")
+
+
+def test_the_commit_is_dirty_for_code_changes_only(tmp_path):
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "docs" / "results").mkdir(parents=True)
+    (tmp_path / "docs" / "results" / "bench.json").write_text("{}\n")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "one")
+    clean = bench_runs.current_commit(tmp_path)
+    assert len(clean) >= 7 and not clean.endswith("-dirty")
+    # the benchmark rewriting its own results file leaves the measured code clean
+    (tmp_path / "docs" / "results" / "bench.json").write_text('{"runs": 1}\n')
+    assert bench_runs.current_commit(tmp_path) == clean
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert bench_runs.current_commit(tmp_path) == clean + "-dirty"
+
+
+def test_hrnav_bench_scaling_writes_the_rows_the_table_is_rendered_from(monkeypatch, capsys):
+    row = {"people": 5, "target_nodes": 3000, "nodes": 3000, "edges": 56866}
+    row.update(recosted_median=39186.0, median_ms=16.2, p95_ms=22.0)
+    row.update(cpu_median_ms=20.5, engine_median_ms=6.4)
+    seen = {}
+
+    def fake(path=None, **kw):
+        seen["path"] = path
+        return [row]
+
+    monkeypatch.setattr(cli.planner_bench, "tick_scaling", fake)
+    assert cli.main(["bench", "--scaling", "rows.jsonl"]) == 0
+    assert seen["path"] == "rows.jsonl"
+    out = capsys.readouterr().out
+    assert out == cli.planner_bench.scaling_markdown([row])
+    assert "| 5 | 3,000 | 56,866 | 39,186 | 16.2 | 22.0 | 20.5 | 6.4 |" in out
