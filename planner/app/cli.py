@@ -33,6 +33,7 @@ from pathlib import Path
 from hrdanger.datasets import benchmark as benchmark_command
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
+from planner.app import bench as planner_bench
 from planner.app import bench_runs, benchmark, experiment, results
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import planners, scenes, simulation, viewer
@@ -534,6 +535,11 @@ def _delegate(command: str, argv: Sequence[str]) -> int:
 
 
 def cmd_bench(args) -> int:
+    if args.scaling:
+        # only the plaza tick against people in view and graph size, one JSON line per row
+        rows = planner_bench.tick_scaling(path=args.scaling)
+        print(planner_bench.scaling_markdown(rows), end="")
+        return 0
     if args.runs < 1:
         raise CommandError(f"--runs must be >= 1, got {args.runs}")
     command = "hrnav bench" + (f" --runs {args.runs}" if args.runs > 1 else "")
@@ -636,6 +642,14 @@ def build_parser() -> argparse.ArgumentParser:
         "skips it)",
     )
     p.add_argument("--soak-plot", default=None, metavar="FILE", help="draw the soak curve here")
+    p.add_argument(
+        "--scaling",
+        default=None,
+        metavar="FILE",
+        help="only the plaza tick against people in view (5-60) and graph size (1,000-30,000 "
+        "nodes): one JSON line per row to FILE (resumed when it exists; docs/results/"
+        "scaling.jsonl renders docs/rrtx.md's table), the table to stdout",
+    )
     p.add_argument(
         "--soak-json",
         default=None,

@@ -2,7 +2,8 @@
 
 Every figure the README and ``docs/`` publish traces to a file a command writes (its *source*:
 ``docs/results/bench.json``, ``evaluation.json``, ``experiment.csv``,
-``data/models/summary.json``, ``reactive_ade.json``, ``eth-ucy.json``). A committed Markdown file
+``data/models/summary.json``, ``reactive_ade.json``, ``eth-ucy.json``, ``soak.json``,
+``scaling.jsonl``). A committed Markdown file
 names what is generated in it with HTML comments, which Markdown does not show:
 
 - a **block** ``<!-- begin NAME -->`` ... ``<!-- end NAME -->``: the lines between are the output
@@ -37,7 +38,8 @@ from pathlib import Path
 
 from hrdanger.datasets import benchmark as ethucy_benchmark
 from hrdanger.datasets import evaluate
-from planner.app import benchmark, experiment
+from planner.app import bench as planner_bench
+from planner.app import benchmark, experiment, soak
 
 __all__ = [
     "BENCH_TABLE",
@@ -126,6 +128,14 @@ def _load_ethucy(path: Path) -> dict:
     return {"ethucy": json.loads(path.read_text())}
 
 
+def _load_soak(path: Path) -> dict:
+    return {"soak": json.loads(path.read_text())}
+
+
+def _load_scaling(path: Path) -> dict:
+    return {"scaling": [json.loads(line) for line in path.read_text().splitlines() if line]}
+
+
 def _load_experiment(path: Path) -> dict:
     rows = experiment.read_results(path)
     return {"experiment_rows": rows, "exp": experiment.statistics(rows)}
@@ -165,6 +175,19 @@ SOURCES = {
             'hrnav evaluate --benchmark eth-ucy --data-dir "$HRDANGER_DATA" (--resume adds '
             "missing scenes)",
             _load_ethucy,
+        ),
+        Source(
+            "soak",
+            "docs/results/soak.json",
+            "hrnav bench --runs 5 --json docs/results/bench.json --soak-json "
+            "docs/results/soak.json --soak-plot docs/figures/soak.png (the last run's soak)",
+            _load_soak,
+        ),
+        Source(
+            "scaling",
+            "docs/results/scaling.jsonl",
+            "hrnav bench --scaling docs/results/scaling.jsonl",
+            _load_scaling,
         ),
         Source(
             "experiment",
@@ -330,14 +353,14 @@ BENCH_TABLE: list[BenchRow] = [
         "static race, time to a path within 0.2 % of the optimum, OMPL RRT* / RRTX, median of 10 "
         "seeds, smallest over the Hotel, one-disc and narrow-gap maps, OMPL set up as its users do",
         ">= 1",
-        "{:.1f}x",
+        "{:.2f}x",
         since=FAIR_RACE,
     ),
     BenchRow(
         "rrtx_vs_ompl_informed_time_ratio",
         "the same against OMPL's Informed RRT*",
         None,
-        "{:.1f}x",
+        "{:.3f}x",
         since=FAIR_RACE,
     ),
     BenchRow(
@@ -630,6 +653,16 @@ RESULTS: list[Rendered] = [
         "docs/results/eth-ucy.md",
         ("ethucy",),
         whole=lambda c: ethucy_benchmark.to_markdown(c["ethucy"]),
+    ),
+    Rendered(
+        "docs/results/soak.md",
+        ("soak",),
+        whole=lambda c: soak.markdown(c["soak"], c["soak"].get("note", "")),
+    ),
+    Rendered(
+        "docs/rrtx.md",
+        ("scaling",),
+        {"scaling-table": lambda c: planner_bench.scaling_markdown(c["scaling"]).rstrip("\n")},
     ),
     Rendered(
         "docs/results/experiment.md",

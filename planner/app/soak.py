@@ -127,24 +127,27 @@ def write_json(result: dict, path: str | Path, note: str = "") -> Path:
 
 
 def format_curve(metrics: dict) -> str:
-    """The per-minute curve as a table: minute, tick p95 (ms), live nodes, memory (MB)."""
-    rows = ["minute  tick_p95_ms  cpu_p95_ms  nodes_max  rss_mb"]
-    cpu = metrics.get("tick_cpu_ms_p95_per_minute") or [None] * len(
-        metrics["tick_ms_p95_per_minute"]
-    )
+    """The per-minute curve as a table: minute, tick p95 (ms; wall and process CPU), live
+    nodes, memory (MB) and, where the run recorded them, the people sensed per tick."""
+    n = len(metrics["tick_ms_p95_per_minute"])
+    cpu = metrics.get("tick_cpu_ms_p95_per_minute") or [None] * n
+    people = metrics.get("humans_sensed_per_minute")
+    rows = ["minute  tick_p95_ms  cpu_p95_ms  nodes_max  rss_mb" + ("  people" if people else "")]
     series = zip(
         metrics["tick_ms_p95_per_minute"],
         cpu,
         metrics["graph_nodes_per_minute"],
         metrics["rss_mb_per_minute"],
+        people or [None] * n,
     )
 
     def f(v, fmt):
         return "-" if v is None else format(v, fmt)
 
-    for m, (p, c, n, r) in enumerate(series, start=1):
-        cells = (f(p, ".1f"), f(c, ".1f"), f(n, "d"), f(r, ".0f"))
-        rows.append(f"{m:>6}  {cells[0]:>11}  {cells[1]:>10}  {cells[2]:>9}  {cells[3]:>6}")
+    for m, (p, c, nodes, r, h) in enumerate(series, start=1):
+        cells = (f(p, ".1f"), f(c, ".1f"), f(nodes, "d"), f(r, ".0f"), f(h, ".1f"))
+        row = f"{m:>6}  {cells[0]:>11}  {cells[1]:>10}  {cells[2]:>9}  {cells[3]:>6}"
+        rows.append(row + (f"  {cells[4]:>6}" if people else ""))
     return "\n".join(rows)
 
 
@@ -157,9 +160,10 @@ def markdown(result: dict, note: str = "") -> str:
     lines = [
         f"# Soak: {m['time_limit']:g} s of patrol on BIWI Hotel ({minutes} simulated minutes)",
         "",
-        "Written by `python -m planner.app.soak --markdown FILE` (`planner/app/soak.py`): "
-        f"`hrnav simulate {' '.join(SOAK_ARGS)} --time-limit {m['time_limit']:g}` in a fresh "
-        "process, every pedestrian within the 4 m sensor, the danger-aware SM cost.",
+        "Rendered by `hrnav results` from `docs/results/soak.json`, which `hrnav bench "
+        "--soak-json FILE` or `python -m planner.app.soak --json FILE` (`planner/app/soak.py`) "
+        f"writes: `hrnav simulate {' '.join(SOAK_ARGS)} --time-limit {m['time_limit']:g}` in a "
+        "fresh process, every pedestrian within the 4 m sensor, the danger-aware SM cost.",
         "",
     ]
     if note:

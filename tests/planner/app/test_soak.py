@@ -70,3 +70,13 @@ def test_the_json_keeps_the_note_and_renders_the_same_report(tmp_path):
     md = tmp_path / "soak.md"
     assert soak.main(["--from-json", str(path), "--markdown", str(md)]) == 0
     assert md.read_text() == soak.markdown(result, "load 0.3")
+
+
+def test_the_curve_shows_the_people_sensed_where_the_run_recorded_them():
+    m = metrics([40.0, 61.0], [2000, 2000], [500.0, 500.0])
+    assert "people" not in soak.format_curve(m)
+    m["humans_sensed_per_minute"] = [1.75, 6.66]
+    lines = soak.format_curve(m).splitlines()
+    assert lines[0].endswith("rss_mb  people")
+    assert lines[1].split() == ["1", "40.0", "-", "2000", "500", "1.8"]
+    assert lines[2].split()[-1] == "6.7"
