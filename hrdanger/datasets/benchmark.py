@@ -589,19 +589,24 @@ def evaluate_benchmark(
         kept = previous.get("scenes", {})
     res["anchors"] = published_anchors(data_dir)
     seconds = dict((previous or {}).get("seconds_per_scene", {})) if kept else {}
-    for s in scenes:
+    # the kept scenes count as done from the start: every write holds every finished scene, so
+    # a run stopped while it computes one loses that scene only
+    done = {s: kept[s] for s in scenes if s in kept}
+    for s in done:
+        _log(f"{s}: kept from the earlier result", quiet)
+    for s in [s for s in scenes if s not in done]:
         ts = time.perf_counter()
-        if s in kept:
-            res["scenes"][s] = kept[s]
-            _log(f"{s}: kept from the earlier result", quiet)
-        else:
-            res["scenes"][s] = evaluate_scene(s, data_dir, models_root, n_samples=n_samples)
-            seconds[s] = time.perf_counter() - ts
-            _log(f"{s}: {res['scenes'][s]['n_windows']} windows, {seconds[s]:.0f} s", quiet)
+        done[s] = evaluate_scene(s, data_dir, models_root, n_samples=n_samples)
+        seconds[s] = time.perf_counter() - ts
+        _log(f"{s}: {done[s]['n_windows']} windows, {seconds[s]:.0f} s", quiet)
+        res["scenes"] = {k: done[k] for k in scenes if k in done}  # in the order asked
         res["average"] = _average(res["scenes"])
         res["seconds_per_scene"] = {k: seconds[k] for k in res["scenes"] if k in seconds}
         if on_scene is not None:
             on_scene(res)
+    res["scenes"] = {k: done[k] for k in scenes if k in done}
+    res["average"] = _average(res["scenes"])
+    res["seconds_per_scene"] = {k: seconds[k] for k in res["scenes"] if k in seconds}
     res["seconds"] = time.perf_counter() - t0
     return res
 

@@ -153,16 +153,32 @@ def test_linear_baseline_on_hotel_by_the_standard_protocol(results, ethucy_dir):
     )
 
 
-def test_evaluation_resumes_from_an_earlier_result(results, ethucy_dir):
+def test_evaluation_resumes_from_an_earlier_result(results, ethucy_dir, monkeypatch):
     # a scene held by an earlier result under the same protocol is kept, not recomputed
-    seen = []
-    res = B.evaluate_benchmark(
-        ethucy_dir.parent, scenes=("hotel",), previous=results, on_scene=seen.append
-    )
-    assert res["scenes"]["hotel"] == results["scenes"]["hotel"] and len(seen) == 1
+    res = B.evaluate_benchmark(ethucy_dir.parent, scenes=("hotel",), previous=results)
+    assert res["scenes"]["hotel"] == results["scenes"]["hotel"]
     assert res["average"]["ade_fde"] == {
         k: list(v) for k, v in results["scenes"]["hotel"]["ade_fde"].items()
     }
+    # every write during a run holds every finished scene, the kept ones included: a run
+    # stopped while it computes a scene loses that scene only
+    computed = []
+
+    def fake(scene, *args, **kw):
+        computed.append(scene)
+        return results["scenes"]["hotel"]
+
+    monkeypatch.setattr(B, "evaluate_scene", fake)
+    writes = []
+    earlier = {**results, "scenes": {"hotel": results["scenes"]["hotel"]}}
+    B.evaluate_benchmark(
+        ethucy_dir.parent,
+        scenes=("eth", "hotel", "zara1"),
+        previous=earlier,
+        on_scene=lambda r: writes.append(list(r["scenes"])),
+    )
+    assert computed == ["eth", "zara1"]
+    assert writes == [["eth", "hotel"], ["eth", "hotel", "zara1"]]
 
 
 def test_mixture_samples_follow_the_conditional_density():
