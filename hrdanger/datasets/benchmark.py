@@ -722,7 +722,8 @@ def to_markdown(res: dict) -> str:
 
 def nll_figure(res: dict, path: str | Path) -> Path:
     """Per scene, each model's exact NLL at each of the 12 steps (0.4-4.8 s); written to
-    ``path`` (PNG). Needs matplotlib (``hrdanger[figures]``)."""
+    ``path`` (PNG). Each scene has its own y axis: ETH's NLL (up to about 30 nats) would flatten
+    the other scenes' differences of a nat or two. Needs matplotlib (``hrdanger[figures]``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -731,7 +732,7 @@ def nll_figure(res: dict, path: str | Path) -> Path:
     scenes = list(res["scenes"])
     t = BENCHMARK_PERIOD * np.arange(1, PRED_LEN + 1)
     fig, axes = plt.subplots(
-        1, len(scenes), figsize=(max(3.2 * len(scenes), 5.0), 3.4), sharey=True, squeeze=False
+        1, len(scenes), figsize=(max(3.2 * len(scenes), 5.0), 3.4), squeeze=False
     )
     axes = axes[0]
     for ax, s in zip(axes, scenes):
@@ -740,7 +741,7 @@ def nll_figure(res: dict, path: str | Path) -> Path:
         ax.set_title(f"{s} ({res['scenes'][s]['n_windows']} windows)")
         ax.set_xlabel("time ahead [s]")
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("NLL of the true position [nats]")
+    axes[0].set_ylabel("NLL of the true position [nats]")  # every panel's scale is its own
     axes[-1].legend(fontsize=8)
     fig.suptitle("ETH/UCY leave-one-out: exact NLL per step (lower is better)", fontsize=9)
     fig.tight_layout()
