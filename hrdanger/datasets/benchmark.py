@@ -592,6 +592,12 @@ def evaluate_benchmark(
     # the kept scenes count as done from the start: every write holds every finished scene, so
     # a run stopped while it computes one loses that scene only
     done = {s: kept[s] for s in scenes if s in kept}
+
+    def collect() -> None:  # the finished scenes, in the order asked, and their averages
+        res["scenes"] = {k: done[k] for k in scenes if k in done}
+        res["average"] = _average(res["scenes"])
+        res["seconds_per_scene"] = {k: seconds[k] for k in res["scenes"] if k in seconds}
+
     for s in done:
         _log(f"{s}: kept from the earlier result", quiet)
     for s in [s for s in scenes if s not in done]:
@@ -599,14 +605,10 @@ def evaluate_benchmark(
         done[s] = evaluate_scene(s, data_dir, models_root, n_samples=n_samples)
         seconds[s] = time.perf_counter() - ts
         _log(f"{s}: {done[s]['n_windows']} windows, {seconds[s]:.0f} s", quiet)
-        res["scenes"] = {k: done[k] for k in scenes if k in done}  # in the order asked
-        res["average"] = _average(res["scenes"])
-        res["seconds_per_scene"] = {k: seconds[k] for k in res["scenes"] if k in seconds}
+        collect()
         if on_scene is not None:
             on_scene(res)
-    res["scenes"] = {k: done[k] for k in scenes if k in done}
-    res["average"] = _average(res["scenes"])
-    res["seconds_per_scene"] = {k: seconds[k] for k in res["scenes"] if k in seconds}
+    collect()
     res["seconds"] = time.perf_counter() - t0
     return res
 
