@@ -31,6 +31,7 @@ from hrdanger.frames import from_human_frame, to_human_frame
 from hrdanger.modelio import load_models
 from hrdanger.models import (
     GMM,
+    GMM_PDI,
     GMR,
     MixtureGMR,
     StochasticModel,
@@ -53,6 +54,7 @@ __all__ = [
     "DEFAULT_HORIZON",
     "DEFAULT_N_MAX",
     "GMM",
+    "GMM_PDI",
     "GMR",
     "EdgeCostCache",
     "FitResult",

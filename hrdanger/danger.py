@@ -6,9 +6,13 @@
   (paper eq. DI_lin_sto_model); PDI is the sum over sample points (eq. PDI_lin_sto_model).
 - :class:`~hrdanger.models.GMR` / :class:`~hrdanger.models.MixtureGMR` — interval mass of
   ``f_GMR(p_lt | q_ln)`` (eq. DI_GMR), summed over sample points likewise.
-- :class:`~hrdanger.models.GMM` — box mass of the bivariate ``f_GMM`` (eq. DI_GMM with the
-  erratum of method §5) by Gauss-Legendre along ``ln``; PDI is the exact line integral of the
-  density (eq. PDI_GMM), in closed form.
+- :class:`~hrdanger.models.GMM` — by its static ``pdi`` (:data:`~hrdanger.models.GMM_PDI`):
+  ``"conditional"`` (default), the box mass of the bivariate ``f_GMM`` over the band mass of its
+  longitudinal marginal (the lateral interval probability given the longitudinal interval, on
+  the scale of SM and GMR), summed over sample points; ``"box"``, the box mass itself (eq. DI_GMM
+  with the erratum of method §5), summed likewise; ``"line"``, the paper's exact line integral of
+  the density (eq. PDI_GMM), in closed form, with the box mass as its DI. Both box integrals run
+  by Gauss-Legendre along ``ln`` against the exact lateral mass.
 """
 
 from __future__ import annotations
@@ -20,14 +24,25 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrdanger.models import GMM, Model, StochasticModel, model_kind
-from hrdanger.numerics import inv_det_2x2, safe_norm
+from hrdanger.numerics import inv_det_2x2, safe_log, safe_norm
 from hrdanger.special import centred_interval, normal_interval, std_normal_interval
 from hrdanger.validation import check_finite, check_last_dim, check_positive
 
 DEFAULT_EPS = 0.25
 DEFAULT_DS = 0.1
 DEFAULT_N_MAX = 64
+#: Gauss-Legendre nodes along ``ln`` of the GMM box integrals, in float64 and in float32. Both
+#: resolve a component whose lateral spread given ``ln`` is wider than a few millimetres to
+#: 1e-12 (8 nodes on the shipped mixture, 32 on the test cases of ``sigma >= 0.05`` m to 1e-10);
+#: float32 cannot hold more, and 8 nodes keep the planner's kernel 4x cheaper than 32. A nearly
+#: degenerate component (correlation near 1, lateral sd of a few mm given ``ln``) makes the
+#: integrand a step in ``ln``, which no node count resolves fast (``docs/engine.md``).
 GL_NODES = 32
+GL_NODES_F32 = 8
+
+
+def _gl_nodes(dtype) -> int:
+    return GL_NODES if dtype == jnp.float64 else GL_NODES_F32
 
 
 @functools.lru_cache(maxsize=8)
@@ -51,15 +66,15 @@ def _di_gmr(model, q_ln, q_lt, eps):
     return jnp.sum(beta * normal_interval(q_lt - eps, q_lt + eps, mean, var), axis=-1)
 
 
-def _di_gmm_box(gmm: GMM, q_ln, q_lt, eps, n_nodes: int = GL_NODES):
+def _di_gmm_box(gmm: GMM, q_ln, q_lt, eps, n_nodes: int | None = None):
     """Box mass ``int_{q_ln-eps}^{q_ln+eps} int_{q_lt-eps}^{q_lt+eps} f_GMM``.
 
     For each component, Gauss-Legendre along ``ln`` of the marginal density times the exact
     conditional mass of the ``lt`` interval: branch-free and without the four-term CDF
     cancellation of inclusion-exclusion.
     """
-    x, w = _gauss_legendre(n_nodes)
     dtype = jnp.result_type(q_ln, q_lt, gmm.means)
+    x, w = _gauss_legendre(n_nodes or _gl_nodes(dtype))
     x, w = jnp.asarray(x, dtype), jnp.asarray(w, dtype)
     mu_ln, mu_lt = gmm.means[:, 0], gmm.means[:, 1]
     s_ln2, s_lnlt, s_lt2 = gmm.covs[:, 0, 0], gmm.covs[:, 0, 1], gmm.covs[:, 1, 1]
@@ -74,6 +89,35 @@ def _di_gmm_box(gmm: GMM, q_ln, q_lt, eps, n_nodes: int = GL_NODES):
     return jnp.sum(gmm.weights * per_k, axis=-1)
 
 
+def _di_gmm_conditional(gmm: GMM, q_ln, q_lt, eps, n_nodes: int | None = None):
+    """``P(|p_lt - q_lt| <= eps | |p_ln - q_ln| <= eps)`` under ``f_GMM``: the box mass of
+    :func:`_di_gmm_box` over the band mass ``int_{q_ln-eps}^{q_ln+eps} f_GMM(p_ln) dp_ln``.
+
+    Both integrals share the Gauss-Legendre nodes along ``ln``, so the quotient is
+    ``sum_{i,k} pi_ik m_k(ln_i)``: the exact lateral masses ``m_k`` at the nodes weighted by
+    ``pi = softmax(log gamma_k + log w_i + log N(ln_i; mu_ln,k, s_ln,k))`` over nodes and
+    components together. A band far from every component, whose mass underflows, keeps
+    well-defined weights (the nearest component's), so the index is never 0/0.
+    """
+    dtype = jnp.result_type(q_ln, q_lt, gmm.means)
+    x, w = _gauss_legendre(n_nodes or _gl_nodes(dtype))
+    x, log_w = jnp.asarray(x, dtype), jnp.asarray(np.log(w), dtype)
+    mu_ln, mu_lt = gmm.means[:, 0], gmm.means[:, 1]
+    s_ln2, s_lnlt, s_lt2 = gmm.covs[:, 0, 0], gmm.covs[:, 0, 1], gmm.covs[:, 1, 1]
+    ln = q_ln[..., None, None] + eps * x[:, None]  # (..., n, 1)
+    d = ln - mu_ln  # (..., n, K)
+    log_joint = (
+        log_w[:, None] + safe_log(gmm.weights) - 0.5 * (d**2 / s_ln2 + jnp.log(s_ln2))
+    )  # log(w_i gamma_k N(ln_i)) up to a constant, (..., n, K)
+    flat = log_joint.reshape(log_joint.shape[:-2] + (-1,))
+    pi = jax.nn.softmax(flat, axis=-1).reshape(log_joint.shape)
+    c_mean = mu_lt + s_lnlt / s_ln2 * d
+    c_var = jnp.maximum(s_lt2 - s_lnlt**2 / s_ln2, jnp.finfo(dtype).tiny)
+    ql = q_lt[..., None, None]
+    mass = normal_interval(ql - eps, ql + eps, c_mean, c_var)
+    return jnp.sum(pi * mass, axis=(-2, -1))
+
+
 def point_danger(model, q_ln, q_lt, eps):
     """Unchecked DI at human-frame coordinates ``q_ln``, ``q_lt`` (broadcasting)."""
     kind = model_kind(model)
@@ -81,6 +125,8 @@ def point_danger(model, q_ln, q_lt, eps):
         return _di_sm(model, q_ln, q_lt, eps)
     if kind == "gmr":
         return _di_gmr(model, q_ln, q_lt, eps)
+    if model.pdi == "conditional":
+        return _di_gmm_conditional(model, q_ln, q_lt, eps)
     return _di_gmm_box(model, q_ln, q_lt, eps)
 
 
@@ -92,7 +138,9 @@ def danger_index(model: Model, q, eps=DEFAULT_EPS):
     """Danger index of robot positions ``q`` given in the human frame (method §5).
 
     The probability that the human is in the ``eps``-vicinity of ``q``: an interval mass of the
-    lateral density for SM and GMR, a box mass of the bivariate density for GMM.
+    lateral density for SM and GMR; for a GMM the box mass of the bivariate density over the band
+    mass of its longitudinal marginal (``pdi="conditional"``, the default) or the box mass itself
+    (``pdi="box"`` or ``"line"``, eq. DI_GMM).
 
     Args:
       model: ``StochasticModel``, ``GMR``, ``MixtureGMR`` or ``GMM``.
@@ -286,8 +334,11 @@ def path_danger_index(
 
     - SM, GMR: ``PDI = sum_{i=1..N} DI(x_i)`` over ``N = 1 + ceil(|b - a| / ds)`` uniformly
       spaced points from ``a`` to ``b``, ``N`` capped at ``n_max`` (paper eq. PDI_lin_sto_model).
-    - GMM: ``PDI = int_0^1 f_GMM(r(s)) |b - a| ds`` in closed form (eq. PDI_GMM); ``eps`` and
-      ``ds`` are unused.
+    - GMM with ``pdi="conditional"`` (default) or ``"box"``: the same sum over the same points
+      of its DI (:func:`danger_index`); with ``pdi="line"`` the paper's
+      ``PDI = int_0^1 f_GMM(r(s)) |b - a| ds`` in closed form (eq. PDI_GMM), ``eps`` and ``ds``
+      unused. The line integral is a density per metre, about 45x smaller than the sums on the
+      same segment; the box sum is a joint probability, about 14x smaller (``docs/method.md``).
 
     Args:
       model: ``StochasticModel``, ``GMR``, ``MixtureGMR`` or ``GMM``.
@@ -312,6 +363,6 @@ def path_danger_index(
 
 @functools.partial(jax.jit, static_argnames=("n_max",))
 def _path_danger_index_jit(model, a, b, eps, ds, n_max: int):
-    if model_kind(model) == "gmm":
+    if model_kind(model) == "gmm" and model.pdi == "line":
         return pdi_gmm_line(model, a, b)
     return pdi_points_sum(model, a[..., 0], a[..., 1], b[..., 0], b[..., 1], eps, ds, n_max)

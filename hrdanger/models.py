@@ -176,6 +176,10 @@ def covariance_recursion(model: StochasticModel, n_steps: int) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # Gaussian mixture model (method §3)
 # ---------------------------------------------------------------------------------------------
+#: The GMM's danger indices (:attr:`GMM.pdi`); the first is the default.
+GMM_PDI = ("conditional", "box", "line")
+
+
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class GMM:
@@ -189,13 +193,23 @@ class GMM:
       weights: ``(K,)`` priors ``gamma_k`` (non-negative, summing to 1; zeros allowed).
       means: ``(K, d)`` component means (``(mu_ln, mu_lt)`` in 2-D).
       covs: ``(K, d, d)`` symmetric positive-definite covariances.
+      pdi: which danger index of method §5 the mixture gives (static; one of :data:`GMM_PDI`):
+        ``"conditional"`` (default): ``DI(q)`` the probability that the person is within
+        ``eps`` of ``q_lt`` laterally given that they are within ``eps`` of ``q_ln``
+        longitudinally, box mass over band mass, and ``PDI`` its sum over the sample points,
+        the scale of the SM and GMR indices; ``"box"``: ``DI(q)`` the box mass of eq. DI_GMM,
+        summed over the same points; ``"line"``: the paper's ``PDI_GMM``, the line integral of
+        the density (``DI`` the box mass).
     """
 
     weights: jax.Array
     means: jax.Array
     covs: jax.Array
+    pdi: str = dataclasses.field(default="conditional", metadata=dict(static=True))
 
     def __post_init__(self):
+        if self.pdi not in GMM_PDI:
+            raise ValueError(f"GMM pdi must be one of {', '.join(GMM_PDI)}; got {self.pdi!r}")
         w, m, c = self.weights, self.means, self.covs
         if not all(_leaf_ok(x) for x in (w, m, c)):
             return

@@ -45,6 +45,12 @@ def _frames_xy(starts, ends, humans):
     return c * ax + s * ay, -s * ax + c * ay, c * bx + s * by, -s * bx + c * by
 
 
+def _line(model) -> bool:
+    """True for a GMM whose PDI is the paper's line integral (``pdi="line"``, eq. PDI_GMM); every
+    other model sums its DI over the sample points."""
+    return model_kind(model) == "gmm" and model.pdi == "line"
+
+
 def _trapezoid_weights(mask, n):
     """Trapezoid weights over ``t in [0, 1]`` for the first ``n`` of ``mask``'s points."""
     idx = jnp.arange(mask.shape[-1])
@@ -56,7 +62,6 @@ def _trapezoid_weights(mask, n):
 
 def _dense_kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, combine, n_max):
     """Unchecked kernel: ``starts, ends (E, 2)``, ``humans (H, 3)``, ``human_mask (H,)``."""
-    kind = model_kind(model)
     dtype = starts.dtype
     poly = region_polygon(model, horizon).astype(dtype)
     a_ln, a_lt, b_ln, b_lt = _frames_xy(starts[:, None, :], ends[:, None, :], humans[None])
@@ -64,7 +69,7 @@ def _dense_kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, com
     length = safe_norm(ends - starts)
     n_active = jnp.maximum(jnp.sum(human_mask), 1).astype(dtype)
 
-    if kind == "gmm":
+    if _line(model):
         a = jnp.stack([a_ln, a_lt], -1)
         b = jnp.stack([b_ln, b_lt], -1)
         per_h = jnp.where(gate, pdi_gmm_line(model, a, b), 0.0)  # (E, H)
@@ -191,7 +196,6 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
       stacked ``(k, C)`` frames: the same arithmetic, with a compile time that does not grow
       with ``k``.
     """
-    kind = model_kind(model)
     dtype = rows.dtype
     s_t, e_t, n = rows[0:2], rows[2:4], rows[4]
     frames = []
@@ -222,7 +226,8 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
     area = (2.0 * eps) ** 2
     zero = jnp.zeros(n.shape, dtype)
 
-    if kind == "gmm":
+    line_pdi = _line(model)
+    if line_pdi:
 
         def line(total, frame):  # closed-form line integral (eq. PDI_GMM)
             a_ln, a_lt, d_ln, d_lt, on = frame
@@ -243,7 +248,7 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
         def point(carry, frame):  # carry: (sum p, union p, prod (1 - p)) at this sample
             a_ln, a_lt, d_ln, d_lt, on = frame
             q_ln, q_lt = a_ln + t * d_ln, a_lt + t * d_lt
-            if kind == "gmm":  # eps-box probabilities along the segment (dense kernel's GMM union)
+            if line_pdi:  # eps-box probabilities along the segment (dense kernel's GMM union)
                 p = jnp.minimum(area * model.pdf(jnp.stack([q_ln, q_lt], -1)), 1.0)
             else:
                 p = point_danger(model, q_ln, q_lt, eps)
@@ -253,7 +258,7 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
             return total + p, union + p * survive, survive * (1.0 - p)
 
         total, union, _ = each_frame(point, (zero, zero, zero + 1.0))
-        if kind != "gmm":
+        if not line_pdi:
             return acc + (union if combine == "union" else total)
         # minus the trapezoid quadrature of the overlap correction sum_h p_h - union(p)
         w = jnp.where((i == 0) | (i == n - 1), 0.5, 1.0) * step * length / area
@@ -263,8 +268,8 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
     def body(j, acc):  # two slots per iteration: fewer loop trips, the same masks
         return slot(2 * j + 1.0, slot(2.0 * j, acc))
 
-    out = jax.lax.fori_loop(0, (n_hi + 1) // 2, body, total if kind == "gmm" else zero)
-    return jnp.maximum(out, 0.0) if kind == "gmm" else out
+    out = jax.lax.fori_loop(0, (n_hi + 1) // 2, body, total if line_pdi else zero)
+    return jnp.maximum(out, 0.0) if line_pdi else out
 
 
 group_kernel = jax.jit(_group_kernel, static_argnames=("k", "combine"))

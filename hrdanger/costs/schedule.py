@@ -475,9 +475,10 @@ def edge_costs(
     Combination over humans (per sample point for SM/GMR, method §5 choice):
 
     - ``"union"`` (default): the probability of being near any of them,
-      ``1 - prod_h (1 - DI_h)``, summed over the sample points. For GMM the union of the
-      eps-box probabilities ``(2 eps)^2 f_h`` is integrated along the segment (closed-form sum
-      minus a quadrature of the overlap correction).
+      ``1 - prod_h (1 - DI_h)``, summed over the sample points. For a GMM with the paper's
+      line integral (``pdi="line"``) the union of the eps-box probabilities ``(2 eps)^2 f_h`` is
+      integrated along the segment (closed-form sum minus a quadrature of the overlap
+      correction).
     - ``"sum"``: ``sum_h PDI_h``.   - ``"mean"``: ``sum_h PDI_h / H_active``.
 
     Args:

@@ -69,7 +69,7 @@ SCENES = ("biwi-hotel", "biwi-eth", "ucy-zara01", "ucy-zara02", "ucy-students03"
 #: The planner the paired tests compare with: the danger-aware RRTX (SM).
 REFERENCE = "rrtx-sm"
 #: Planners run after all the others (the GMM danger engine is by far the slowest).
-SLOW = ("rrtx-gmm",)
+SLOW = ("rrtx-gmm", "rrtx-gmm-line")
 PAIRS = 20
 SEEDS = 1
 TIME_LIMIT = 20.0

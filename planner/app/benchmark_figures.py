@@ -118,7 +118,16 @@ def metric_chart(rows: list[dict], scene: str, path: Path) -> Path | None:
 
 
 def _planner_order(name: str) -> tuple:
-    order = ("rrtx-sm", "rrtx-gmr", "rrtx-gmm", "rrtx-length", "rrtx-cv", "social-force", "orca")
+    order = (
+        "rrtx-sm",
+        "rrtx-gmr",
+        "rrtx-gmm",
+        "rrtx-gmm-line",
+        "rrtx-length",
+        "rrtx-cv",
+        "social-force",
+        "orca",
+    )
     return (order.index(name) if name in order else len(order), name)
 
 

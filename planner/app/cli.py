@@ -247,7 +247,11 @@ def _add_simulate(sub) -> None:
         help="rrtx (default; with --cost and --model), rrtx-cv, social-force or orca",
     )
     p.add_argument("--cost", default="danger", help="danger (default) or length (rrtx)")
-    p.add_argument("--model", default="sm", help="sm (default), gmr or gmm (rrtx)")
+    p.add_argument(
+        "--model",
+        default="sm",
+        help="sm (default), gmr, gmm, gmm-line (the paper's line integral) or gmm-box (rrtx)",
+    )
     p.add_argument(
         "--pedestrians",
         default="replay",
@@ -378,7 +382,7 @@ def _add_experiment(sub) -> None:
     p.add_argument(
         "--costs",
         default=",".join(experiment.COST_LABELS),
-        help=f"comma-separated subset of {','.join(experiment.COST_LABELS)}",
+        help=f"comma-separated subset of {','.join(experiment.COST_CHOICES)}",
     )
     p.add_argument("--time-limit", type=_positive, default=experiment.TIME_LIMIT)
     p.add_argument("--nodes", type=_count, default=experiment.N_INIT)
@@ -391,10 +395,10 @@ def _add_experiment(sub) -> None:
 
 def cmd_experiment(args) -> int:
     costs = [c for c in args.costs.split(",") if c]
-    bad = [c for c in costs if c not in experiment.COST_LABELS]
+    bad = [c for c in costs if c not in experiment.COST_CHOICES]
     if bad or not costs:
         raise CommandError(
-            f"--costs must be a subset of {','.join(experiment.COST_LABELS)}; got {args.costs!r}"
+            f"--costs must be a subset of {','.join(experiment.COST_CHOICES)}; got {args.costs!r}"
         )
     if args.pairs < 1:
         raise CommandError(f"--pairs must be >= 1; got {args.pairs}")

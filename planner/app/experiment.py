@@ -42,7 +42,10 @@ from planner.sim import scenes, simulation
 from planner.sim.metrics import METRIC_NAMES
 
 COST_LABELS = ("length", "danger-sm", "danger-gmr", "danger-gmm")
-SLOW_COSTS = ("danger-gmm",)
+#: Every cost ``--costs`` accepts: the defaults and the GMM with the paper's line integral
+#: (``danger-gmm`` is its conditional box index, on the SM/GMR scale).
+COST_CHOICES = COST_LABELS + ("danger-gmm-line",)
+SLOW_COSTS = ("danger-gmm", "danger-gmm-line")
 N_PAIRS = 50
 TIME_LIMIT = 10.0
 N_INIT = 500
@@ -305,6 +308,8 @@ COMPARISONS = (
     ("danger-gmr", "danger-sm"),
     ("danger-gmm", "danger-sm"),
     ("danger-gmm", "danger-gmr"),
+    ("danger-gmm-line", "length"),
+    ("danger-gmm", "danger-gmm-line"),
 )
 
 

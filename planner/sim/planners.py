@@ -6,7 +6,9 @@ one more row. Every navigator gets the scene's static obstacles, the run's goal,
 (``RunConfig.v_max``, 2 m/s) and the robot radius (``RunConfig.robot_radius``, 0.2 m).
 
 - ``rrtx-length``: RRTX in space-time, length-only cost (method §7, §8);
-- ``rrtx-sm`` / ``rrtx-gmr`` / ``rrtx-gmm``: RRTX with the danger cost of the SM / GMR / GMM;
+- ``rrtx-sm`` / ``rrtx-gmr`` / ``rrtx-gmm``: RRTX with the danger cost of the SM / GMR / GMM
+  (the GMM's conditional box index, on the SM/GMR scale); ``rrtx-gmm-line``: the GMM with the
+  paper's line integral of its density (``hrdanger.GMM.pdi``);
 - ``rrtx-cv``: RRTX, length cost, people extruded in space-time along a constant-velocity
   prediction for 3 s (:mod:`planner.rrtx.predicted`);
 - ``social-force``: the robot as a social-force agent
@@ -95,6 +97,10 @@ PLANNERS: dict[str, PlannerSpec] = {
     "rrtx-sm": PlannerSpec("RRTX, danger cost with the SM", _rrtx("danger", "sm")),
     "rrtx-gmr": PlannerSpec("RRTX, danger cost with the GMR", _rrtx("danger", "gmr")),
     "rrtx-gmm": PlannerSpec("RRTX, danger cost with the GMM", _rrtx("danger", "gmm")),
+    "rrtx-gmm-line": PlannerSpec(
+        "RRTX, danger cost with the GMM's line integral (the paper's PDI_GMM)",
+        _rrtx("danger", "gmm-line"),
+    ),
     "rrtx-cv": PlannerSpec(
         "RRTX, length cost, people extruded along a 3 s constant-velocity prediction", _rrtx_cv
     ),

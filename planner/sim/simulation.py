@@ -57,7 +57,10 @@ from planner.sim.pedestrians import (
 from planner.sim.scenes import Scene, polygon_signed_distance
 
 COSTS = ("danger", "length")
-MODELS = ("sm", "gmr", "gmm")
+#: The motion models of the danger cost: ``gmm`` sums the GMM's conditional box probabilities on
+#: the SM/GMR scale; ``gmm-line`` is the paper's line integral of its density, ``gmm-box`` the
+#: box masses themselves (:attr:`hrdanger.GMM.pdi`).
+MODELS = ("sm", "gmr", "gmm", "gmm-line", "gmm-box")
 OUTCOMES = ("goal", "collision", "time_limit")
 LATENCY_MODES = ("measured",)
 
@@ -68,7 +71,7 @@ class RunConfig:
 
     Attributes:
       cost: ``"danger"`` (length times 1 + PDI, method §7) or ``"length"`` (the baseline).
-      model: the motion model of the danger cost, ``"sm"``, ``"gmr"`` or ``"gmm"``.
+      model: the motion model of the danger cost, one of :data:`MODELS`.
       seed: RRTX sampling seed.
       n_init: nodes grown before the robot starts.
       samples_per_tick: samples drawn each tick while the robot moves.
@@ -300,10 +303,12 @@ class RunResult:
 
 
 def load_danger_model(model: str):
-    """The motion model of the danger cost: ``sm`` (the paper's parameters), ``gmr``, ``gmm``.
+    """The motion model of the danger cost: ``sm`` (the paper's parameters), ``gmr``, ``gmm``
+    (its conditional box index), ``gmm-line`` and ``gmm-box`` (the same mixture with the paper's
+    line integral or the plain box masses, :attr:`hrdanger.GMM.pdi`).
 
-    ``gmr`` and ``gmm`` are the fitted models of ``data/models`` (``hrnav fit``); a missing fit is
-    a ``ValueError`` that says how to make it.
+    ``gmr`` and the GMMs are the fitted models of ``data/models`` (``hrnav fit``); a missing fit
+    is a ``ValueError`` that says how to make it.
     """
     if model not in MODELS:
         raise ValueError(f"model must be one of {', '.join(MODELS)}; got {model!r}")
@@ -313,9 +318,10 @@ def load_danger_model(model: str):
         models = {}  # no fitted models yet: the SM falls back to the paper's parameters
     if model == "sm":
         return models.get("sm_paper", hd.StochasticModel())
-    if model not in models:
+    base, _, pdi = model.partition("-")
+    if base not in models:
         raise ValueError(f"model {model!r} needs the fitted models of data/models: run `hrnav fit`")
-    return models[model]
+    return dataclasses.replace(models[base], pdi=pdi) if pdi else models[base]
 
 
 def make_navigator(

@@ -8,6 +8,8 @@ module-scoped fixture computes in float64 too); a module-level constant is built
 fixture, so the tests build their float64 arrays inside the tests or in fixtures.
 """
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -41,3 +43,11 @@ def gmm3():
             ]
         ),
     )
+
+
+@pytest.fixture
+def gmm3_paths(gmm3):
+    """``gmm3`` once for each code path of the edge costs: the default ``pdi="conditional"``
+    (its DI summed over the sample points, as SM and GMR; ``"box"`` differs from it only in the
+    point kernel, checked in ``test_danger.py``) and the paper's line integral ``"line"``."""
+    return gmm3, dataclasses.replace(gmm3, pdi="line")

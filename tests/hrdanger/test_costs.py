@@ -1,6 +1,8 @@
 """Bulk world-frame edge costs: reference equivalence, gating, combinations, invariances,
 dtypes, bounded compilation and sharding."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -63,9 +65,9 @@ def test_float32_edge_costs(scene):
     assert np.all(np.abs(np.asarray(pdi) - rpdi) <= 2e-6 * n + 1e-5 * rpdi)
 
 
-def test_per_human_pdi_and_union_of_one(scene, gmm3):
+def test_per_human_pdi_and_union_of_one(scene, gmm3, gmm3_paths):
     starts, ends, humans = (x[:512] for x in scene)
-    for model in (SM, hd.GMR(gmm3), gmm3):
+    for model in (SM, hd.GMR(gmm3), *gmm3_paths):
         poly = hd.region_polygon(model, 4.0)
         a = hd.to_human_frame(jnp.asarray(starts), jnp.asarray(humans[0]))
         b = hd.to_human_frame(jnp.asarray(ends), jnp.asarray(humans[0]))
@@ -76,21 +78,21 @@ def test_per_human_pdi_and_union_of_one(scene, gmm3):
             np.testing.assert_allclose(pdi, expect, rtol=1e-12, atol=1e-15)
 
 
-def test_missing_every_region_costs_exactly_length(gmm3):
+def test_missing_every_region_costs_exactly_length(gmm3, gmm3_paths):
     # Humans walk away along +x at x <= 0; segments lie behind them.
     humans = np.array([[0.0, 0.0, 0.0], [-1.0, 2.0, 0.0]])
     starts = np.array([[-3.0, -1.0], [-2.0, 5.0], [-5.0, 0.0]])
     ends = np.array([[-3.0, 1.0], [-1.5, -4.0], [-4.0, 0.5]])
-    for model in (SM, hd.GMR(gmm3), gmm3):
+    for model in (SM, hd.GMR(gmm3), *gmm3_paths):
         for combine in hd.COMBINE:
             cost, pdi = hd.edge_costs(model, starts, ends, humans, combine=combine)
             assert np.all(np.asarray(pdi) == 0.0)
             np.testing.assert_array_equal(cost, np.linalg.norm(ends - starts, axis=1))
 
 
-def test_combinations_order(scene, gmm3):
+def test_combinations_order(scene, gmm3, gmm3_paths):
     starts, ends, humans = scene
-    for model in (SM, hd.GMR(gmm3), gmm3):
+    for model in (SM, hd.GMR(gmm3), *gmm3_paths):
         _, u = hd.edge_costs(model, starts, ends, humans, combine="union")
         _, s = hd.edge_costs(model, starts, ends, humans, combine="sum")
         _, m = hd.edge_costs(model, starts, ends, humans, combine="mean")
@@ -132,21 +134,24 @@ def test_rigid_motion_of_world_and_humans_changes_nothing(angle, tx, ty, seed):
     assert np.all(close | (np.minimum(pdi, pdi2) == 0))
 
 
-def test_gmm_union_is_close_to_sum_when_humans_are_apart(gmm3):
+def test_gmm_union_is_close_to_sum_when_humans_are_apart(gmm3_paths):
+    gmm_line = gmm3_paths[-1]  # the line integral's own union (the others are SM-like sums)
     starts = np.array([[0.5, -3.0], [10.5, -3.0]])
     ends = np.array([[0.5, 3.0], [10.5, 3.0]])
     humans = np.array([[-1.0, 0.0, 0.0], [9.0, 0.0, 0.0]])
-    _, u = hd.edge_costs(gmm3, starts, ends, humans, combine="union")
-    _, s = hd.edge_costs(gmm3, starts, ends, humans, combine="sum")
+    _, u = hd.edge_costs(gmm_line, starts, ends, humans, combine="union")
+    _, s = hd.edge_costs(gmm_line, starts, ends, humans, combine="sum")
     np.testing.assert_allclose(u, s, rtol=1e-12)
 
 
-def test_gmm_union_discounts_overlap(gmm3):
+@pytest.mark.parametrize("pdi", ["conditional", "line"])
+def test_gmm_union_discounts_overlap(gmm3, pdi):
+    gmm = dataclasses.replace(gmm3, pdi=pdi)
     starts = np.array([[1.5, -2.0]])
     ends = np.array([[1.5, 2.0]])
     one = np.array([[0.0, 0.0, 0.0]])
-    _, single = hd.edge_costs(gmm3, starts, ends, one)
-    _, both = hd.edge_costs(gmm3, starts, ends, np.repeat(one, 2, axis=0), combine="union")
+    _, single = hd.edge_costs(gmm, starts, ends, one)
+    _, both = hd.edge_costs(gmm, starts, ends, np.repeat(one, 2, axis=0), combine="union")
     # two people at the same place: P(near either) = 1 - (1 - p)^2 < 2 p
     assert float(single[0]) < float(both[0]) < 2 * float(single[0])
 
@@ -164,9 +169,9 @@ def test_bucketed_shapes_bound_compilations(rng):
     assert n() == 0
 
 
-def test_jit_vmap_grad_through_edge_costs(scene, gmm3):
+def test_jit_vmap_grad_through_edge_costs(scene, gmm3, gmm3_paths):
     starts, ends, humans = (jnp.asarray(x[:256]) for x in scene)
-    for model in (SM, hd.GMR(gmm3), gmm3):
+    for model in (SM, hd.GMR(gmm3), *gmm3_paths):
         f = jax.jit(lambda m, s, e, h: hd.edge_costs(m, s, e, h)[0])
         np.testing.assert_allclose(
             f(model, starts, ends, humans), hd.edge_costs(model, starts, ends, humans)[0]
@@ -222,10 +227,19 @@ def test_edge_costs_bad_input(kwargs, match):
         hd.edge_costs(SM, **args)
 
 
+def _models(gmm3, gmm3_paths, combine):
+    """Every kernel path for ``combine``: the conditional GMM sums its DI in the loop the SM and
+    GMR take, so it runs with the default union only (its own point kernel is what differs, and
+    the other rules add no branch to it), the line-integral GMM with every rule (its union is
+    its own code)."""
+    gmms = gmm3_paths if combine == "union" else gmm3_paths[1:]
+    return (SM, hd.GMR(gmm3), *gmms)
+
+
 @pytest.mark.parametrize("combine", hd.COMBINE)
-def test_gated_two_pass_equals_dense_kernel(scene, gmm3, combine):
+def test_gated_two_pass_equals_dense_kernel(scene, gmm3, combine, gmm3_paths):
     starts, ends, humans = scene
-    for model in (SM, hd.GMR(gmm3), gmm3):
+    for model in _models(gmm3, gmm3_paths, combine):
         c1, p1 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=True)
         c2, p2 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=False)
         np.testing.assert_allclose(p1, p2, rtol=1e-12, atol=1e-15)
@@ -257,12 +271,12 @@ def _region_counts(model, starts, ends, humans):
 
 
 @pytest.mark.parametrize("combine", hd.COMBINE)
-def test_edges_meeting_many_regions_equal_dense_kernel(crowd, gmm3, combine):
+def test_edges_meeting_many_regions_equal_dense_kernel(crowd, gmm3, combine, gmm3_paths):
     # Edges meeting 1, 2, 3-4 regions run unrolled kernels, more a looped one, and small calls
     # one kernel for both passes: every path is exercised here and must give the dense
     # kernel's numbers.
     starts, ends, humans = crowd
-    for model in (SM, hd.GMR(gmm3), gmm3):
+    for model in _models(gmm3, gmm3_paths, combine):
         count = _region_counts(model, starts, ends, humans)
         for lo, hi in ((1, 1), (2, 2), (3, 4), (5, 9)):
             assert np.sum((count >= lo) & (count <= hi)) >= 20, (model, lo, hi)
@@ -334,10 +348,10 @@ def test_warm_up_compiles_in_the_callers_x64_mode(rng, x64):
     assert compiles() == 0
 
 
-def test_cache_gives_the_same_numbers_and_remembers_what_is_warm(scene, gmm3):
+def test_cache_gives_the_same_numbers_and_remembers_what_is_warm(scene, gmm3, gmm3_paths):
     starts, ends, humans = scene
     cache = hd.EdgeCostCache()
-    for model in (SM, hd.GMR(gmm3), gmm3):
+    for model in (SM, hd.GMR(gmm3), *gmm3_paths):
         for n in (100, 3000):  # the one-pass and the two-pass path
             c0, p0 = hd.edge_costs(model, starts[:n], ends[:n], humans, host=True)
             for _ in range(2):  # the second call takes the polygon and device arguments kept

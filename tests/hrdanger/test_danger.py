@@ -1,5 +1,7 @@
 """DI and PDI against SciPy (method §13 accuracy targets) and their mathematical properties."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -12,6 +14,11 @@ import hrdanger as hd
 from hrdanger import reference as ref
 
 SM = hd.StochasticModel()
+
+
+def gmm_variants(gmm):
+    """The mixture with each of its danger indices (``hd.GMM_PDI``), the default first."""
+    return tuple(dataclasses.replace(gmm, pdi=p) for p in hd.GMM_PDI)
 
 
 def test_di_sm_float64_vs_scipy(rng):
@@ -76,14 +83,94 @@ def test_di_gmm_box_vs_dblquad(eps, sigma):
     w = np.array([0.7, 0.3])
     m = np.array([[1.0, 0.1], [1.2, -0.05]])
     c = np.stack([cov, np.diag([2 * sigma**2, sigma**2])])
+    for pdi in ("box", "line"):  # eq. DI_GMM, the DI of both
+        gmm = hd.GMM(jnp.asarray(w), jnp.asarray(m), jnp.asarray(c), pdi=pdi)
+        for q in ([1.0, 0.1], [1.1, 0.0], [1.0 + 2 * sigma, 0.1 - sigma]):
+            expect = _dblquad_box(w, m, c, q, eps)
+            got = float(hd.danger_index(gmm, jnp.asarray(q), eps=eps))
+            assert got == pytest.approx(expect, rel=1e-10)
+
+
+def _band_mass(w, m, c, q_ln, eps):
+    """``int_{q_ln-eps}^{q_ln+eps} f_GMM(p_ln) dp_ln`` from the exact marginal CDFs (the upper
+    tail by survival functions, so a far band keeps its precision)."""
+    sd = np.sqrt(c[:, 0, 0])
+    mass = np.where(
+        q_ln >= m[:, 0],
+        stats.norm.sf(q_ln - eps, m[:, 0], sd) - stats.norm.sf(q_ln + eps, m[:, 0], sd),
+        stats.norm.cdf(q_ln + eps, m[:, 0], sd) - stats.norm.cdf(q_ln - eps, m[:, 0], sd),
+    )
+    return float(np.sum(w * mass))
+
+
+@pytest.mark.parametrize("eps", [0.05, 0.25, 0.3])
+@pytest.mark.parametrize("sigma", [0.05, 0.2])
+def test_di_gmm_conditional_vs_dblquad(eps, sigma):
+    """The default GMM index: box mass (dblquad) over band mass (exact CDFs), 1e-10 relative."""
+    rho = 0.6
+    cov = sigma**2 * np.array([[1.0, rho], [rho, 1.0]])
+    w = np.array([0.7, 0.3])
+    m = np.array([[1.0, 0.1], [1.2, -0.05]])
+    c = np.stack([cov, np.diag([2 * sigma**2, sigma**2])])
     gmm = hd.GMM(jnp.asarray(w), jnp.asarray(m), jnp.asarray(c))
-    for q in ([1.0, 0.1], [1.1, 0.0], [1.0 + 2 * sigma, 0.1 - sigma]):
-        expect = _dblquad_box(w, m, c, q, eps)
+    assert gmm.pdi == "conditional"
+    for q in ([1.0, 0.1], [1.1, 0.0], [1.0 + 2 * sigma, 0.1 - sigma], [1.0 + 3 * sigma, 0.12]):
+        expect = _dblquad_box(w, m, c, q, eps) / _band_mass(w, m, c, q[0], eps)
         got = float(hd.danger_index(gmm, jnp.asarray(q), eps=eps))
         assert got == pytest.approx(expect, rel=1e-10)
 
 
+def test_di_gmm_conditional_far_from_every_component(gmm3):
+    """Far ahead, where the band mass is 1e-39, the quotient keeps its precision (dblquad
+    oracle at the conditional lateral mean, 1e-8 relative); where it underflows even in float64,
+    the index stays finite, in [0, 1], with a finite gradient (no 0/0)."""
+    w, m, c = (np.asarray(x) for x in (gmm3.weights, gmm3.means, gmm3.covs))
+    q_ln = 12.0
+    band = _band_mass(w, m, c, q_ln, 0.25)
+    assert 1e-60 < band < 1e-30
+    k = 1  # the widest marginal (variance 0.5) dominates far ahead
+    q_lt = m[k, 1] + c[k, 0, 1] / c[k, 0, 0] * (q_ln - 0.25 - m[k, 0])
+    expect = _dblquad_box(w, m, c, [q_ln, q_lt], 0.25) / band
+    got = float(hd.danger_index(gmm3, jnp.array([q_ln, q_lt])))
+    assert got == pytest.approx(expect, rel=1e-8)
+    assert got > 0.1
+    q = jnp.array([60.0, 0.0])
+    assert _band_mass(w, m, c, 60.0, 0.25) == 0.0
+    got = float(hd.danger_index(gmm3, q))
+    assert np.isfinite(got) and 0.0 <= got <= 1.0
+    assert np.all(np.isfinite(jax.grad(lambda x: hd.danger_index(gmm3, x))(q)))
+
+
+def test_di_gmm_conditional_is_at_least_the_box_mass(gmm3, rng):
+    """The band mass is at most 1, so the conditional index is never below the box mass; and
+    its PDI is the box PDI's scale times the inverse band mass, at least as large."""
+    q = np.stack([rng.uniform(-1, 5, 300), rng.uniform(-2, 2, 300)], -1)
+    cond, box, _ = (np.asarray(hd.danger_index(g, q)) for g in gmm_variants(gmm3))
+    assert np.all(cond >= box * (1 - 1e-12))
+    a, b = q[:150], q[150:]
+    pc, pb, _ = (np.asarray(hd.path_danger_index(g, a, b)) for g in gmm_variants(gmm3))
+    assert np.all(pc >= pb * (1 - 1e-12))
+
+
+@pytest.mark.parametrize("pdi", ["conditional", "box"])
+def test_pdi_gmm_sums_match_quadrature_at_every_point(gmm3, rng, pdi):
+    """The GMM sums of the SM/GMR form (eq. PDI_lin_sto_model's points, the GMM's DI at each)
+    against the dblquad box and exact band masses, 1e-10 relative (float64)."""
+    gmm = dataclasses.replace(gmm3, pdi=pdi)
+    w, m, c = (np.asarray(x) for x in (gmm.weights, gmm.means, gmm.covs))
+    for a, b in (([0.5, -0.2], [1.1, 0.3]), ([2.0, 0.5], [2.6, 0.1])):
+        a, b = np.asarray(a), np.asarray(b)
+        n = int(1 + np.ceil(np.linalg.norm(b - a) / 0.1))
+        pts = a + np.linspace(0, 1, n)[:, None] * (b - a)
+        di = [_dblquad_box(w, m, c, p, 0.25) for p in pts]
+        if pdi == "conditional":
+            di = [d / _band_mass(w, m, c, p[0], 0.25) for d, p in zip(di, pts)]
+        got = float(hd.path_danger_index(gmm, jnp.asarray(a), jnp.asarray(b)))
+        assert got == pytest.approx(sum(di), rel=1e-10)
+
+
 def test_pdi_gmm_closed_form_vs_quad(gmm3, rng):
+    gmm_line = dataclasses.replace(gmm3, pdi="line")
     w, m, c = (np.asarray(x) for x in (gmm3.weights, gmm3.means, gmm3.covs))
     dens = [stats.multivariate_normal(mk, ck) for mk, ck in zip(m, c)]
     checked = 0
@@ -100,7 +187,7 @@ def test_pdi_gmm_closed_form_vs_quad(gmm3, rng):
             limit=200,
         )
         expect = val * np.linalg.norm(d)
-        got = float(hd.path_danger_index(gmm3, jnp.asarray(a), jnp.asarray(b)))
+        got = float(hd.path_danger_index(gmm_line, jnp.asarray(a), jnp.asarray(b)))
         if expect > 1e-12:
             assert got == pytest.approx(expect, rel=1e-10)
             checked += 1
@@ -148,7 +235,7 @@ def test_pdi_sm_numpy_baseline_and_the_sample_loop_bound(rng):
 def test_pdi_leading_batch_dims(gmm3, rng):
     a = rng.uniform(0, 3, (4, 5, 2))
     b = rng.uniform(0, 3, (4, 5, 2))
-    for model in (SM, hd.GMR(gmm3), gmm3):
+    for model in (SM, hd.GMR(gmm3), *gmm_variants(gmm3)):
         out = hd.path_danger_index(model, a, b)
         assert out.shape == (4, 5)
         flat = jax.vmap(lambda x, y, mm=model: hd.path_danger_index(mm, x, y))(
@@ -160,15 +247,16 @@ def test_pdi_leading_batch_dims(gmm3, rng):
 def test_gradients_finite_at_zero_length_and_zero_weight(gmm3):
     gz = hd.GMM(jnp.array([0.0, 1.0, 0.0]), gmm3.means, gmm3.covs)
     a = jnp.array([1.0, 0.2])
-    for model in (SM, hd.GMR(gmm3), hd.GMR(gz), gmm3, gz):
+    for model in (SM, hd.GMR(gmm3), hd.GMR(gz), *gmm_variants(gmm3), *gmm_variants(gz)):
         g = jax.grad(lambda b, mm=model: hd.path_danger_index(mm, a, b))(a)
         assert np.all(np.isfinite(g)), type(model)
         gw = jax.grad(lambda q, mm=model: hd.danger_index(mm, q))(a)
         assert np.all(np.isfinite(gw))
-    gp = jax.grad(lambda w: hd.path_danger_index(hd.GMM(w, gz.means, gz.covs), a, a + 1.0))(
-        gz.weights
-    )
-    assert np.all(np.isfinite(gp))
+    for pdi in hd.GMM_PDI:
+        gp = jax.grad(
+            lambda w, p=pdi: hd.path_danger_index(hd.GMM(w, gz.means, gz.covs, p), a, a + 1.0)
+        )(gz.weights)
+        assert np.all(np.isfinite(gp)), pdi
     gr = jax.grad(lambda w: hd.danger_index(hd.GMR(hd.GMM(w, gz.means, gz.covs)), a))(gz.weights)
     assert np.all(np.isfinite(gr))
 
@@ -176,7 +264,7 @@ def test_gradients_finite_at_zero_length_and_zero_weight(gmm3):
 def test_gradient_matches_finite_differences(gmm3):
     a = jnp.array([0.4, -0.3])
     b0 = jnp.array([2.5, 0.4])
-    for model in (SM, hd.GMR(gmm3), gmm3):
+    for model in (SM, hd.GMR(gmm3), *gmm_variants(gmm3)):
         f = lambda b, mm=model: hd.path_danger_index(mm, a, b, ds=0.1)  # noqa: E731
         g = jax.grad(f)(b0)
         h = 1e-6
@@ -205,7 +293,7 @@ def gmm2():
 def test_di_is_a_probability(gmm2, q_ln, q_lt, eps, s2):
     model = hd.StochasticModel(sigma2_lt=s2)
     q = jnp.array([q_ln, q_lt])
-    for m in (model, hd.GMR(gmm2), gmm2):
+    for m in (model, hd.GMR(gmm2), *gmm_variants(gmm2)):
         di = float(hd.danger_index(m, q, eps=eps))
         assert 0.0 <= di <= 1.0
 
@@ -214,7 +302,7 @@ def test_di_is_a_probability(gmm2, q_ln, q_lt, eps, s2):
 @given(st.lists(st.floats(-6, 6), min_size=4, max_size=4))
 def test_pdi_is_non_negative(gmm2, xs):
     a, b = jnp.array(xs[:2]), jnp.array(xs[2:])
-    for m in (SM, hd.GMR(gmm2), gmm2):
+    for m in (SM, hd.GMR(gmm2), *gmm_variants(gmm2)):
         assert float(hd.path_danger_index(m, a, b)) >= 0.0
 
 

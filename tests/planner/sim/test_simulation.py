@@ -375,3 +375,30 @@ def test_bad_long_run_config(sidewalk):
         sim.RunConfig(goals=((1.0, 1.0), (30.0, 0.0))).resolve(sidewalk)
     with pytest.raises(ValueError, match=r"^time_limit 500 s is longer than the .* t0 = 20 s"):
         sim.RunConfig(time_limit=500.0).resolve(sidewalk)
+
+
+def test_danger_models_by_name_and_the_gmm_on_the_sm_gmr_scale():
+    """``gmm``, ``gmm-line`` and ``gmm-box`` are one fitted mixture with three danger indices;
+    on edges near people the default (conditional) GMM PDI has the GMR's scale, the paper's
+    line integral and the plain box masses are one and two orders of magnitude below it."""
+    import hrdanger as hd
+
+    gmm, line, box, gmr = (sim.load_danger_model(m) for m in ("gmm", "gmm-line", "gmm-box", "gmr"))
+    assert (gmm.pdi, line.pdi, box.pdi) == ("conditional", "line", "box")
+    for other in (line, box):
+        np.testing.assert_array_equal(other.means, gmm.means)
+        np.testing.assert_array_equal(other.covs, gmm.covs)
+    with pytest.raises(ValueError, match="model must be one of"):
+        sim.load_danger_model("gmm-area")
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-6, 6, (3000, 2))
+    ang = rng.uniform(-np.pi, np.pi, 3000)
+    e = s + rng.uniform(0.2, 1.0, (3000, 1)) * np.stack([np.cos(ang), np.sin(ang)], -1)
+    people = np.c_[rng.uniform(-6, 6, (8, 2)), rng.uniform(-np.pi, np.pi, 8)]
+    models = {"gmr": gmr, "gmm": gmm, "line": line, "box": box}
+    pdi = {k: np.asarray(hd.edge_costs(m, s, e, people)[1]) for k, m in models.items()}
+    near = pdi["gmr"] > 1e-2
+    assert near.sum() > 500
+    ratio = {k: np.median(pdi["gmr"][near] / np.maximum(p[near], 1e-30)) for k, p in pdi.items()}
+    assert 0.8 < ratio["gmm"] < 1.25
+    assert ratio["box"] > 8 and ratio["line"] > 30
