@@ -60,23 +60,6 @@ def test_hrnav_bench_quick_has_every_figure_finite(tmp_path, capsys, data_root, 
         ok = [math.isfinite(v) or (math.isinf(v) and results.may_be_infinite(key)) for v in values]
         assert all(ok), (key, fig)
     for key in (  # the planner benchmarks' figures beside the table's
-        "rrtx_vs_ompl_informed_time_ratio",
-        "nodes_per_s_2d",
-        "nodes_per_s_spacetime_danger",
-        "plaza_tick_median_ms_4",
-    ):
-        assert key in figures, key
-    assert figures["tick_nodes"]["median"] >= 300 and figures["tick_median_ms"]["median"] > 0
-    assert figures["optimum_m"]["median"] > np.hypot(2.5, 14.0)  # longer than the straight line
-    assert "| figure (`hrnav bench` key) |" in capsys.readouterr().out
-
-
-@pytest.mark.slow
-def test_bench_smoke(tmp_path):
-    out = tmp_path / "bench.json"
-    assert main(["--quick", "--json", str(out)]) == 0
-    res = json.loads(out.read_text())
-    for key in (
         "rrtx_vs_ompl_time_ratio",
         "rrtx_vs_ompl_informed_time_ratio",
         "tick_median_ms",
@@ -86,9 +69,10 @@ def test_bench_smoke(tmp_path):
         "nodes_per_s_spacetime_danger",
         "plaza_tick_median_ms_4",
     ):
-        assert key in res
-    assert res["tick_nodes"] >= 300 and res["tick_median_ms"] > 0
-    assert res["optimum_m"] > np.hypot(2.5, 14.0)  # longer than the straight line
+        assert key in figures, key
+    assert figures["tick_nodes"]["median"] >= 300 and figures["tick_median_ms"]["median"] > 0
+    assert figures["optimum_m"]["median"] > np.hypot(2.5, 14.0)  # longer than the straight line
+    assert "| figure (`hrnav bench` key) |" in capsys.readouterr().out
 
 
 def test_bench_bad_argument(capsys):
