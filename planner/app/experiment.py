@@ -365,6 +365,17 @@ def _by_cost(rows: list[dict], costs: Sequence[str]) -> tuple[list[int], dict]:
     return pairs, table
 
 
+def same_paths(table: dict, a: str, b: str) -> tuple[int, int]:
+    """Pairs where costs ``a`` and ``b`` drove the same path: equal path length and closest
+    approach to 1 mm (a comparison of such pairs says nothing about the costs); and the pairs
+    where both runs define them."""
+    pa, pb = table[a]["path_length"], table[b]["path_length"]
+    ca, cb = table[a]["min_clearance_center"], table[b]["min_clearance_center"]
+    both = np.isfinite(pa) & np.isfinite(pb) & np.isfinite(ca) & np.isfinite(cb)
+    same = both & (np.abs(pa - pb) < 1e-3) & (np.abs(ca - cb) < 1e-3)
+    return int(same.sum()), int(both.sum())
+
+
 def _fmt(x: float, half: float = math.nan) -> str:
     if not math.isfinite(x):
         return "–"
@@ -387,7 +398,8 @@ def statistics(rows: list[dict], costs: Sequence[str] = COST_LABELS) -> dict:
     Returns:
       ``pairs`` (the number of pairs), ``runs``, ``errors``; ``mean``, ``half`` (95 % interval
       half-width) and ``n`` as ``[cost][metric]``; ``runs_with`` ``[cost][metric]``: the runs
-      where the metric is > 0; ``paired`` ``["A - B"][metric]``: :func:`paired`'s dict.
+      where the metric is > 0; ``paired`` ``["A - B"][metric]``: :func:`paired`'s dict;
+      ``same_paths`` ``["A - B"]``: :func:`same_paths`'s count of identical paths.
     """
     pairs, table = _by_cost(rows, costs)
     out: dict = {
@@ -399,6 +411,7 @@ def statistics(rows: list[dict], costs: Sequence[str] = COST_LABELS) -> dict:
         "n": {},
         "runs_with": {},
         "paired": {},
+        "same_paths": {},
     }
     for cost in costs:
         stats_ = {name: mean_ci(table[cost][name]) for name in SUMMARY_METRICS}
@@ -413,6 +426,7 @@ def statistics(rows: list[dict], costs: Sequence[str] = COST_LABELS) -> dict:
             out["paired"][f"{a} - {b}"] = {
                 name: paired(table[a][name], table[b][name]) for name in SUMMARY_METRICS
             }
+            out["same_paths"][f"{a} - {b}"] = same_paths(table, a, b)[0]
     return out
 
 
@@ -473,8 +487,11 @@ def summary_tables(rows: list[dict], costs: Sequence[str] = COST_LABELS) -> str:
     for a, b in COMPARISONS:
         if a not in costs or b not in costs:
             continue
+        same, both = same_paths(table, a, b)
         lines += [
             f"### {a} - {b}",
+            "",
+            f"The same path (length and closest approach equal to 1 mm) in {same} of {both} pairs.",
             "",
             "| metric | mean difference | n | p (t) | p (Wilcoxon) |",
             "| --- | --- | --- | --- | --- |",

@@ -88,6 +88,29 @@ def test_summary_table_means():
     assert "1.167" in diff  # mean of (1, 1, 1.5)
 
 
+def test_same_paths_counts_pairs_with_equal_length_and_closest_approach():
+    # pair 0 the same; pair 1 the same length, another closest approach; pair 2 within 1 mm;
+    # pair 3 undefined for one cost (an error row): not counted among the pairs of both
+    length = {"path_length": [5.0, 6.0, 7.0, 8.0], "min_clearance_center": [0.4, 0.5, 0.6, 0.7]}
+    sm = {"path_length": [5.0, 6.0, 7.0004, 8.0], "min_clearance_center": [0.4, 0.9, 0.6, 0.7]}
+    rows = []
+    for cost, m in (("length", length), ("danger-sm", sm)):
+        for pair in range(4):
+            rows.append(
+                {
+                    "pair": pair,
+                    "cost": cost,
+                    "outcome": "error" if (cost, pair) == ("danger-sm", 3) else "goal",
+                    "error": "",
+                    "path_length": m["path_length"][pair],
+                    "min_clearance_center": m["min_clearance_center"][pair],
+                }
+            )
+    assert ex.statistics(rows, ["length", "danger-sm"])["same_paths"]["danger-sm - length"] == 2
+    text = ex.summarize(rows, ["length", "danger-sm"])
+    assert "The same path (length and closest approach equal to 1 mm) in 2 of 3 pairs." in text
+
+
 @pytest.mark.biwi
 def test_tiny_experiment_is_resumable(tmp_path, biwi_dir):
     out = tmp_path / "exp"
