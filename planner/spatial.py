@@ -159,23 +159,8 @@ class PointIndex:
         self._refresh()
         x = np.asarray(x, dtype=float)
         best, bd = -1, np.inf
-        m = self._tree_ids.size
         if self._tree is not None:
-            k = 1
-            while True:
-                # stale entries may come first: ask for more until a current one does
-                d, i = self._tree.query(x, k=k)
-                d, i = np.atleast_1d(d), np.atleast_1d(i)
-                ok = i < m
-                ids = self._tree_ids[i[ok]]
-                fresh = self._fresh[ids]
-                if np.any(fresh):
-                    j = int(np.argmax(fresh))
-                    best, bd = int(ids[j]), float(d[ok][j])
-                    break
-                if k >= m:
-                    break
-                k = min(4 * k, m)
+            best, bd = self._tree_nearest(x)
         tail = self._tail_ids()
         if tail.size:
             d2 = np.sum((self._pts[tail] - x) ** 2, axis=1)
@@ -183,3 +168,95 @@ class PointIndex:
             if np.sqrt(d2[i]) < bd:
                 best, bd = int(tail[i]), float(np.sqrt(d2[i]))
         return best, float(bd)
+
+    # -- batched queries (one call for a whole batch of query points) ----------------------
+    def nearest_many(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ids ``(j,)`` and distances ``(j,)`` of the points nearest to each row of
+        ``X (j, k)`` (``-1`` and ``inf`` when the index is empty), one tree query for all rows.
+        Ties may resolve differently from :meth:`nearest` (either nearest point is right)."""
+        self._refresh()
+        X = np.asarray(X, dtype=float).reshape(-1, self.dim)
+        j = X.shape[0]
+        best = np.full(j, -1, dtype=np.int64)
+        bd = np.full(j, np.inf)
+        m = self._tree_ids.size
+        if self._tree is not None and j:
+            # stale entries may come first: ask for a few, take the first current one, and
+            # fall back to the one-point query for the rare rows whose few are all stale
+            k = min(m, 1 if self._n_stale == 0 else 8)
+            d, i = self._tree.query(X, k=k)
+            d, i = d.reshape(j, k), i.reshape(j, k)
+            ok = i < m
+            ids = np.where(ok, self._tree_ids[np.where(ok, i, 0)], -1)
+            fresh = ok & self._fresh[np.maximum(ids, 0)]
+            has = fresh.any(axis=1)
+            first = np.argmax(fresh, axis=1)
+            rows = np.flatnonzero(has)
+            best[rows] = ids[rows, first[rows]]
+            bd[rows] = d[rows, first[rows]]
+            for r in np.flatnonzero(~has).tolist():
+                best[r], bd[r] = self._tree_nearest(X[r])
+        tail = self._tail_ids()
+        if tail.size and j:
+            # a throw-away tree over the tail (at most a fifth of the points) for all rows
+            dt, i = cKDTree(self._pts[tail]).query(X, k=1)
+            closer = dt < bd
+            best[closer] = tail[i[closer]]
+            bd[closer] = dt[closer]
+        return best, bd
+
+    def _tree_nearest(self, x: np.ndarray) -> tuple[int, float]:
+        """The current tree point nearest to ``x`` (the tree part of :meth:`nearest`)."""
+        m = self._tree_ids.size
+        k = 1
+        while True:
+            d, i = self._tree.query(x, k=k)
+            d, i = np.atleast_1d(d), np.atleast_1d(i)
+            ok = i < m
+            ids = self._tree_ids[i[ok]]
+            fresh = self._fresh[ids]
+            if np.any(fresh):
+                j = int(np.argmax(fresh))
+                return int(ids[j]), float(d[ok][j])
+            if k >= m:
+                return -1, np.inf
+            k = min(4 * k, m)
+
+    def pairs_within(self, X: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+        """Every (query row, point) pair within ``r``: ``rows (p,)`` indexing ``X (j, k)`` and
+        ``ids (p,)``, sorted by row and then id, one tree query for all rows
+        (``query_ball`` of each row, concatenated)."""
+        self._refresh()
+        X = np.asarray(X, dtype=float).reshape(-1, self.dim)
+        j = X.shape[0]
+        rows_p, ids_p = [], []
+        if self._tree is not None and j:
+            lists = self._tree.query_ball_point(X, r)
+            counts = np.fromiter((len(q) for q in lists), dtype=np.int64, count=j)
+            if counts.sum():
+                hit = self._tree_ids[
+                    np.fromiter(
+                        (i for q in lists for i in q), dtype=np.int64, count=int(counts.sum())
+                    )
+                ]
+                rows = np.repeat(np.arange(j), counts)
+                if self._n_stale:
+                    keep = self._fresh[hit]
+                    hit, rows = hit[keep], rows[keep]
+                rows_p.append(rows)
+                ids_p.append(hit)
+        tail = self._tail_ids()
+        if tail.size and j:
+            lists = cKDTree(self._pts[tail]).query_ball_point(X, r)
+            counts = np.fromiter((len(q) for q in lists), dtype=np.int64, count=j)
+            if counts.sum():
+                flat = np.fromiter(
+                    (i for q in lists for i in q), dtype=np.int64, count=int(counts.sum())
+                )
+                rows_p.append(np.repeat(np.arange(j), counts))
+                ids_p.append(tail[flat])
+        if not rows_p:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        rows, ids = np.concatenate(rows_p), np.concatenate(ids_p)
+        order = np.lexsort((ids, rows))
+        return rows[order], ids[order]

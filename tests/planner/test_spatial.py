@@ -70,3 +70,49 @@ def test_ids_removed_and_reused_match_brute_force():
         j, dj = idx.nearest(q)
         assert dj == d.min() and j == have[np.argmin(d)]
         np.testing.assert_array_equal(np.flatnonzero(idx.present), have)
+
+
+def _brute_pairs(pts, present, Q, r):
+    have = np.flatnonzero(present)
+    d = np.linalg.norm(Q[:, None, :] - pts[have][None], axis=2)
+    rows, cols = np.nonzero(d <= r)
+    return rows, have[cols], d
+
+
+def test_batched_queries_match_brute_force_with_stale_entries_and_a_tail():
+    """``nearest_many`` and ``pairs_within`` (one call for many query points) against brute
+    force while ids leave, come back with new coordinates and a tail waits unindexed."""
+    rng = np.random.default_rng(4)
+    idx = PointIndex(3, min_tail=16, tail_frac=0.25)
+    pts = np.full((900, 3), np.nan)
+    present = np.zeros(900, dtype=bool)
+    for _ in range(40):
+        free = np.flatnonzero(~present)
+        new = rng.choice(free, size=int(rng.integers(5, 30)), replace=False)
+        pts[new] = rng.uniform(0, 10, (new.size, 3))
+        idx.insert(new, pts[new])
+        present[new] = True
+        gone = rng.choice(np.flatnonzero(present), size=int(rng.integers(0, 6)), replace=False)
+        idx.remove(gone)
+        present[gone] = False
+        Q = rng.uniform(0, 10, (int(rng.integers(1, 60)), 3))
+        rows, ids, d = _brute_pairs(pts, present, Q, 1.7)
+        got_rows, got_ids = idx.pairs_within(Q, 1.7)
+        np.testing.assert_array_equal(got_rows, rows)  # row-major: rows, then ids ascending
+        np.testing.assert_array_equal(got_ids, ids)
+        j, dj = idx.nearest_many(Q)
+        np.testing.assert_array_equal(dj, d.min(axis=1))
+        have = np.flatnonzero(present)
+        np.testing.assert_array_equal(
+            np.linalg.norm(pts[j] - Q, axis=1), d.min(axis=1)
+        )  # a nearest point (ties: any of them)
+        assert np.all(present[j]) and set(j.tolist()) <= set(have.tolist())
+
+
+def test_batched_queries_on_an_empty_index():
+    idx = PointIndex(2)
+    rows, ids = idx.pairs_within(np.zeros((3, 2)), 1.0)
+    assert rows.size == 0 and ids.size == 0
+    j, dj = idx.nearest_many(np.zeros((3, 2)))
+    np.testing.assert_array_equal(j, [-1, -1, -1])
+    assert np.all(np.isinf(dj))
