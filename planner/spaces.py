@@ -97,6 +97,12 @@ class Euclidean2D:
         """A uniform random state (``robot`` and ``root`` only matter in space-time)."""
         return rng.uniform(self.bounds[:, 0], self.bounds[:, 1])
 
+    def sample_many(
+        self, rng: np.random.Generator, k: int, robot: np.ndarray, root: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``k`` uniform random states ``(k, D)`` and which are usable ``(k,)`` (all, here)."""
+        return rng.uniform(self.bounds[:, 0], self.bounds[:, 1], (k, 2)), np.ones(k, bool)
+
     def steer(self, v: np.ndarray, u: np.ndarray, delta: float) -> np.ndarray:
         """Saturate ``v`` to within ``delta`` of ``u`` along the straight line (Alg 1)."""
         d = float(self.distance(v, u))
@@ -200,6 +206,15 @@ class SpaceTime(Euclidean2D):
         if hi <= lo:
             return None
         return np.array([q[0], q[1], lo + u * (hi - lo)])
+
+    def sample_many(self, rng, k, robot, root):
+        """:meth:`sample` for ``k`` states at once: ``(k, 3)`` and ``(k,)`` bool, False where
+        the time interval is empty (those rows are meaningless)."""
+        q = rng.uniform(self.bounds[:, 0], self.bounds[:, 1], (k, 2))
+        u = rng.uniform(0.0, 1.0, k)
+        lo = robot[2] + np.linalg.norm(q - robot[:2], axis=1) / self.v_max
+        hi = root[2] - np.linalg.norm(q - root[:2], axis=1) / self.v_max
+        return np.c_[q, lo + u * (hi - lo)], hi > lo
 
     def __repr__(self) -> str:
         return (

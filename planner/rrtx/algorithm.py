@@ -41,6 +41,9 @@ import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
 
 from planner.constants import RETIRE_MARGIN, ROBOT_RADIUS
 from planner.costs import CostModel, LengthCost, gated_pdi
@@ -68,6 +71,10 @@ DELTA_PLANE = 2.0
 DELTA_SPACETIME = 4.0
 #: Spacing in time of the root copies at the goal (s), as Otte's code.
 WAIT_STEP = 2.0
+#: Fewer samples than this go one at a time (a batch's fixed costs would not pay).
+MIN_BATCH = 16
+#: Default most samples per batch of ``grow``.
+GROW_BATCH = 512
 
 
 def _static_hits(a: np.ndarray, b: np.ndarray, obstacles, robot_radius: float) -> np.ndarray:
@@ -116,10 +123,13 @@ class RRTX:
         baseline): each pedestrian walks on at the velocity given to :meth:`set_humans` and
         blocks an edge only where the robot would meet it at the same time, during that horizon
         (:mod:`planner.rrtx.predicted`).
+      grow_batch: the most samples :meth:`grow` inserts together (``1``: one at a time, as
+        the paper's Alg 1; docs/rrtx.md, "Batch growth").
 
     Public state besides the settings above: ``robot_state`` (the robot's state ``(D,)``),
     ``v_bot`` (its target node, -1 until the start is in the graph), ``n`` (the number of
-    live nodes), ``goal`` (the goal position) and the counters ``n_rebuilds`` (tree rebuilds),
+    live nodes), ``goal`` (the goal position) and the counters ``n_rebuilds`` (tree rebuilds
+    for cost changes), ``n_growth_rebuilds`` (tree rebuilds after a batch of new nodes),
     ``n_retired`` (nodes retired into the past), ``last_recosted`` (edges whose PDI the last
     ``set_humans`` computed) and ``n_samples``. The graph itself is read through
     :meth:`snapshot`.
@@ -143,6 +153,7 @@ class RRTX:
         t_start: float = 0.0,
         retire_margin: float = RETIRE_MARGIN,
         predict_humans: float | None = None,
+        grow_batch: int = GROW_BATCH,
     ):
         self.space = space
         self._dim = space.dim
@@ -155,7 +166,8 @@ class RRTX:
         if not (rebuild_fraction >= 0):  # inf allowed (never rebuild); NaN refused
             raise ValueError(f"rebuild_fraction must be >= 0, got {rebuild_fraction!r}")
         self.rebuild_fraction = float(rebuild_fraction)
-        self.n_rebuilds = 0  # tree rebuilds so far (for benchmarks and tests)
+        self.n_rebuilds = 0  # tree rebuilds so far for cost changes (benchmarks and tests)
+        self.n_growth_rebuilds = 0  # tree rebuilds that repaired a batch of new nodes
         self.robot_radius = float(robot_radius)
         default_delta = DELTA_SPACETIME if self._st else DELTA_PLANE
         self.delta = float(delta if delta is not None else default_delta)
@@ -176,6 +188,9 @@ class RRTX:
             if not (np.isfinite(predict_humans) and predict_humans > 0):
                 raise ValueError(f"predict_humans must be > 0 seconds; got {predict_humans!r}")
         self.predict_humans = None if predict_humans is None else float(predict_humans)
+        if not (isinstance(grow_batch, int | np.integer) and grow_batch >= 1):
+            raise ValueError(f"grow_batch must be an integer >= 1, got {grow_batch!r}")
+        self.grow_batch = int(grow_batch)
         self._human_velocity = np.zeros((0, 2))
         self._human_t = 0.0  # the state time of the last observation (predicted mode)
 
@@ -592,7 +607,7 @@ class RRTX:
                 if G.lmc[v] != G.g[v] or G.in_queue[v]:
                     self.verify_queue(v)
 
-    def _rebuild_tree(self) -> None:
+    def _rebuild_tree(self, growth: bool = False) -> None:
         """The shortest-path tree of the current costs (:mod:`planner.rrtx.rebuild`):
         ``g = lmc =`` the shortest-path cost, parents the Dijkstra predecessors, Q and V_c
         empty. This is where RRTX's propagation ends after a full drain with epsilon = 0
@@ -601,7 +616,10 @@ class RRTX:
         G = self._graph
         non_tree = self._tree.rebuild(G, self._root)
         self._clear_queue()
-        self.n_rebuilds += 1
+        if growth:
+            self.n_growth_rebuilds += 1
+        else:
+            self.n_rebuilds += 1
         r = self.radius()
         if np.any(G.max_running[: G.n] > r):  # else no running edge can be culled
             cull_all(G, non_tree, r)
@@ -1007,6 +1025,22 @@ class RRTX:
         x = self.space.sample(self._rng, self.robot_state, end)
         return x, False
 
+    def _sample_many(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """``k`` samples at once (``(k, D)``) and which are usable (``(k,)`` bool: in
+        space-time a state must be reachable from the robot and reach the goal in time)."""
+        if self._st:
+            end = np.array([self.goal[0], self.goal[1], self._window_end()])
+        else:
+            end = self._graph.states[self._root]
+        return self.space.sample_many(self._rng, k, self.robot_state, end)
+
+    def _in_window_many(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`_in_window` of the states ``X (k, D)`` -> ``(k,)`` bool."""
+        ok = np.asarray(self.space.in_bounds(X), dtype=bool)
+        if self._st:
+            ok &= (X[:, 2] > self.robot_state[2]) & (X[:, 2] <= self._window_end())
+        return ok
+
     def _in_window(self, x: np.ndarray) -> bool:
         """A state the robot can still use: in space-time, between its time and the last
         goal copy's (a steered sample may leave that window)."""
@@ -1014,47 +1048,308 @@ class RRTX:
             return False
         return not self._st or (self.robot_state[2] < x[2] <= self._window_end())
 
-    def grow(self, n: int) -> int:
-        """Alg 1's sampling loop for ``n`` samples; returns the number of nodes added."""
+    def grow(self, n: int, batch: int | None = None) -> int:
+        """Alg 1's sampling loop for ``n`` samples; returns the number of nodes added.
+
+        ``batch`` (default ``grow_batch``) is the most samples inserted together
+        (:meth:`_grow_batch`: one spatial query, one collision test and one engine call for all
+        their edges, one repair of the tree); a batch never outgrows the graph it joins (at
+        most ``max(MIN_BATCH, n)`` samples for ``n`` live nodes), and fewer than ``MIN_BATCH``
+        samples, or ``batch = 1``, go one at a time as in the paper (:meth:`_grow_one`)."""
         if n < 0:
             raise ValueError(f"grow: n must be >= 0, got {n!r}")
+        batch = self.grow_batch if batch is None else int(batch)
+        if batch < 1:
+            raise ValueError(f"grow: batch must be >= 1, got {batch!r}")
         G = self._graph
-        rr = self.robot_radius
         added = 0
-        for _ in range(int(n)):
-            self.n_samples += 1
-            r = self.radius()
-            x, is_start = self._sample()
-            if x is None:
-                continue
-            j, dj = G.node_index.nearest(self.space.embed(x))
-            if j < 0 or dj <= 1e-9:
-                continue
-            if not is_start and dj > self.delta:
-                x = self.space.steer(x, G.states[j], self.delta)
-                if not self._in_window(x):
-                    continue
-            predicted = self.predict_humans is not None
-            obs = _near(self._obstacles, x, 0.0, rr)
-            if obs and points_in_collision(x[None, :2], obs, rr)[0]:
-                continue
-            if not predicted and humans_contain(x[None, :2], self._humans, rr)[0]:
-                continue
-            if predicted and self._predicted_hits(x[None], x[None])[0]:
-                continue  # a sample inside a pedestrian at its time
-            # (an unsteered start sample far from every node waits for the graph to come
-            # near: an edge longer than delta would carry the robot far on one segment)
-            v = self.extend(x, r, nearest=-1 if is_start and dj > self.delta else j)
-            if v < 0:
-                continue
-            added += 1
-            self.rewire_neighbors(v)
-            G.g[v] = G.lmc[v]
-            if is_start:
-                self.v_bot = v
-            self.reduce_inconsistency()
+        left = int(n)
+        while left > 0:
+            k = min(left, batch, max(MIN_BATCH, G.n_live))
+            if k < MIN_BATCH:
+                k = left if batch >= MIN_BATCH else min(left, batch)
+                for _ in range(k):
+                    added += self._grow_one()
+            else:
+                added += self._grow_batch(k)
+            left -= k
         G.recycle()  # the ids of edges culled meanwhile become reusable
         return added
+
+    def _grow_one(self) -> int:
+        """One pass of Alg 1's sampling loop: sample, steer, extend, rewire, reduce; returns
+        1 when a node was added."""
+        G = self._graph
+        self.n_samples += 1
+        r = self.radius()
+        x, is_start = self._sample()
+        if x is None:
+            return 0
+        j, dj = G.node_index.nearest(self.space.embed(x))
+        if j < 0 or dj <= 1e-9:
+            return 0
+        if not is_start and dj > self.delta:
+            x = self.space.steer(x, G.states[j], self.delta)
+            if not self._in_window(x):
+                return 0
+        if not self._point_free(x[None])[0]:
+            return 0
+        # (an unsteered start sample far from every node waits for the graph to come
+        # near: an edge longer than delta would carry the robot far on one segment)
+        v = self.extend(x, r, nearest=-1 if is_start and dj > self.delta else j)
+        if v < 0:
+            return 0
+        self.rewire_neighbors(v)
+        G.g[v] = G.lmc[v]
+        if is_start:
+            self.v_bot = v
+        self.reduce_inconsistency()
+        return 1
+
+    def _point_free(self, X: np.ndarray) -> np.ndarray:
+        """``(k,)`` bool: states ``X (k, D)`` outside the inflated obstacles and the
+        pedestrians (in ``predict_humans`` mode: outside them at the state's time)."""
+        rr = self.robot_radius
+        free = ~points_in_collision(X[:, :2], self._obstacles, rr)
+        if self.predict_humans is None:
+            free &= ~humans_contain(X[:, :2], self._humans, rr)
+        else:
+            free &= ~self._predicted_hits(X, X)
+        return free
+
+    def _grow_batch(self, k: int) -> int:
+        """``k`` samples of Alg 1 at once: drawn together, steered towards their nearest node
+        of the graph as it was before the batch, kept when inside the window and free
+        (:meth:`_draw_batch`), then inserted by :meth:`_insert_batch`. While the start is not
+        in the graph each sample is the start with probability ``start_bias``; when any is,
+        the start joins the batch (unsteered), and is tried once more alone after it when it
+        found no parent (:meth:`_grow_one_start`). Returns the number of nodes added."""
+        self.n_samples += k
+        start = self.v_bot < 0 and bool(np.any(self._rng.random(k) < self.start_bias))
+        X, near = self._draw_batch(k)
+        G = self._graph
+        if start:
+            # the start joins the batch unsteered (one copy: further start draws of the batch
+            # would be the same state), with no fallback when it is far from every node (an
+            # edge longer than delta would carry the robot far on one segment)
+            x = self._start_state
+            j, dj = G.node_index.nearest(self.space.embed(x))
+            if j >= 0 and dj > 1e-9 and self._point_free(x[None])[0]:
+                X = np.concatenate([x[None], X])
+                near = np.concatenate([[j if dj <= self.delta else -1], near])
+            else:
+                start = False
+        ids = self._insert_batch(X, near) if X.shape[0] else np.zeros(0, dtype=np.int64)
+        if start:
+            hit = np.flatnonzero(np.all(G.states[ids] == self._start_state, axis=1))
+            if hit.size:
+                self.v_bot = int(ids[hit[0]])
+            else:  # a second try, with the batch's nodes now in the graph
+                ids = np.concatenate([ids, [0] * self._grow_one_start()])
+        return int(ids.size)
+
+    def _draw_batch(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """``k`` samples drawn, steered towards their nearest node (one query for all) and
+        filtered: the usable states ``(k', D)`` and the nodes they were steered towards
+        ``(k',)`` (their fallback parents)."""
+        G = self._graph
+        sp = self.space
+        X, ok = self._sample_many(k)
+        X = X[ok]
+        none = (np.zeros((0, self._dim)), np.zeros(0, dtype=np.int64))
+        if X.shape[0] == 0:
+            return none
+        near, dn = G.node_index.nearest_many(sp.embed(X))
+        keep = (near >= 0) & (dn > 1e-9)
+        X, near, dn = X[keep], near[keep], dn[keep]
+        far = dn > self.delta
+        if np.any(far):  # saturate to delta towards the nearest node (Alg 1)
+            eu = sp.embed(G.states[near[far]])
+            ex = sp.embed(X[far])
+            X[far] = sp.unembed(eu + (ex - eu) * (self.delta / dn[far])[:, None])
+        keep = self._in_window_many(X)
+        keep[keep] = self._point_free(X[keep])
+        X, near = X[keep], near[keep]
+        # two samples steered onto one state (or drawn twice): the later is dropped
+        _, first = np.unique(X, axis=0, return_index=True)
+        if first.size < X.shape[0]:
+            first.sort()
+            X, near = X[first], near[first]
+        return X, near
+
+    def _grow_one_start(self) -> int:
+        """Try the start sample alone (as :meth:`_grow_one` does when it draws the start)."""
+        G = self._graph
+        x = self._start_state.copy()
+        j, dj = G.node_index.nearest(self.space.embed(x))
+        if j < 0 or dj <= 1e-9 or not self._point_free(x[None])[0]:
+            return 0
+        v = self.extend(x, self.radius(), nearest=-1 if dj > self.delta else j)
+        if v < 0:
+            return 0
+        self.rewire_neighbors(v)
+        G.g[v] = G.lmc[v]
+        self.v_bot = v
+        self.reduce_inconsistency()
+        return 1
+
+    def batch_radius(self, k: int) -> float:
+        """The ball radius of a batch of ``k`` samples: ``r`` at the graph's size once all of
+        them are in, the radius the batch's last node would get one sample at a time (the
+        smallest of the batch; see docs/rrtx.md, "Batch growth")."""
+        n = self._graph.n_live + k
+        return min(self.delta, self.gamma * (math.log(n) / n) ** (1.0 / self._dim))
+
+    def _insert_batch(
+        self, X: np.ndarray, nearest: np.ndarray, r: float | None = None
+    ) -> np.ndarray:
+        """Insert the states ``X (k, D)`` together (Alg 2 for all of them, then one repair of
+        the tree); ``nearest (k,)`` is each state's fallback node when its near set is empty
+        (the node it was steered towards; -1: none). Returns the ids of the added nodes
+        ``(k',)`` in their insertion order.
+
+        What it builds is what inserting the same states one by one in that order, each with
+        the ball radius ``r`` (default :meth:`batch_radius`), would build: the r-disc edges of
+        every new node to the graph and to the other new nodes (each feasible direction of a
+        pair, blocked ones at cost ``inf``; the later node's edge original, ``N0+``, the
+        earlier one's running, ``Nr+``), the fallback edges to ``nearest`` for nodes with an
+        empty near set, and after a drain the same shortest-path tree. The order is by cost to
+        goal through the graph's current ``lmc`` (a small Dijkstra over the new nodes from a
+        virtual source joined to them by their best edge into the graph), so every node's
+        parent comes before it; nodes without a finite path are not added (one by one they
+        would find no parent). The repair: a Dijkstra rebuild (:meth:`_rebuild_tree`) when
+        the batch holds more than ``rebuild_fraction`` of the graph's nodes, else RRTX's own
+        propagation (``rewire_neighbors`` of each new node in order, then
+        ``reduce_inconsistency``)."""
+        G = self._graph
+        sp = self.space
+        X = np.asarray(X, dtype=float).reshape(-1, self._dim)
+        nearest = np.asarray(nearest, dtype=np.int64).reshape(-1)
+        k = X.shape[0]
+        if nearest.shape != (k,):
+            raise ValueError(f"_insert_batch: nearest must have shape ({k},); got {nearest.shape}")
+        if k == 0:
+            return np.zeros(0, dtype=np.int64)
+        if r is None:
+            r = self.batch_radius(k)
+        E = sp.embed(X)
+        # near sets: batch -> graph (one query) and batch -> batch (one tree of the batch)
+        rows, old = G.node_index.pairs_within(E, r)
+        bb = cKDTree(E).query_pairs(r, output_type="ndarray")
+        bi, bj = (bb[:, 0], bb[:, 1]) if bb.size else (np.zeros(0, np.int64),) * 2
+        lonely = np.ones(k, dtype=bool)
+        lonely[rows] = False
+        lonely[bi] = False
+        lonely[bj] = False
+        fb = np.flatnonzero(lonely & (nearest >= 0))  # Otte's fallback: the nearest node
+        rows = np.concatenate([rows, fb])
+        old = np.concatenate([old, nearest[fb]])
+        # candidate pairs as (new node i, other state); graph pairs first, then batch pairs
+        P = np.concatenate([rows, bi])
+        U = np.concatenate([G.states[old], X[bj]])
+        Xi = X[P]
+        fwd = sp.valid_move(Xi, U)  # i -> other
+        bwd = sp.valid_move(U, Xi)  # other -> i
+        d = sp.distance(U, Xi)
+        # one segment per pair in the canonical order, tested and costed in one batch
+        a, b = G.orient(U, Xi)
+        rr = self.robot_radius
+        sblock = _static_hits(a, b, self._obstacles, rr)
+        if self.predict_humans is None:
+            hblock = humans_hit(a, b, self._humans, rr)
+        else:
+            earlier = U[:, 2] <= Xi[:, 2]
+            src = np.where(earlier[:, None], U, Xi)
+            dst = np.where(earlier[:, None], Xi, U)
+            hblock = self._predicted_hits(src, dst)
+        pdi = gated_pdi(self.cost, a, b)
+        cost = np.where((sblock > 0) | hblock, INF, d * (1.0 + pdi))
+        ng = rows.size
+        # the order: Dijkstra over the new nodes from a virtual source (index k) whose arc
+        # into i weighs i's best edge into the graph, cost(i -> u) + lmc(u)
+        via = np.where(fwd[:ng], cost[:ng] + G.lmc[old], INF)
+        best = np.full(k, INF)
+        np.minimum.at(best, rows, via)
+        cb = cost[ng:]
+        arcs_t = [np.full(k, k), bi[bwd[ng:]], bj[fwd[ng:]]]  # arc head-side -> tail-side
+        arcs_h = [np.arange(k), bj[bwd[ng:]], bi[fwd[ng:]]]
+        arcs_w = [best, cb[bwd[ng:]], cb[fwd[ng:]]]
+        at, ah, aw = (np.concatenate(z) for z in (arcs_t, arcs_h, arcs_w))
+        fin = np.isfinite(aw)
+        csr = csr_matrix((aw[fin], (at[fin], ah[fin])), shape=(k + 1, k + 1))
+        dist, pred = dijkstra(csr, directed=True, indices=k, return_predecessors=True)
+        dist = dist[:k]
+        ok = np.isfinite(dist)
+        if not np.any(ok):
+            return np.zeros(0, dtype=np.int64)
+        order = np.flatnonzero(ok)[np.argsort(dist[ok], kind="stable")]
+        rank = np.full(k, -1, dtype=np.int64)
+        rank[order] = np.arange(order.size)
+        ids = G.add_nodes(X[order], E[order])
+        vid = np.full(k, -1, dtype=np.int64)
+        vid[order] = ids
+        # the edges of the added nodes: graph pairs, then batch pairs between added nodes
+        keep_g = ok[rows]
+        keep_b = ok[bi] & ok[bj]
+        sel = np.concatenate([np.flatnonzero(keep_g), ng + np.flatnonzero(keep_b)])
+        pi = vid[P[sel]]  # the new node's id
+        po = np.concatenate([old[keep_g], vid[bj[keep_b]]])  # the other node's id
+        # is the new node the later one of the pair? (graph nodes are all earlier)
+        later = np.concatenate(
+            [np.ones(int(keep_g.sum()), bool), rank[bi[keep_b]] > rank[bj[keep_b]]]
+        )
+        f, w = fwd[sel], bwd[sel]
+        tails = np.concatenate([pi[f], po[w]])
+        heads = np.concatenate([po[f], pi[w]])
+        orig = np.concatenate([later[f], ~later[w]])
+        es_sel = np.concatenate([sel[f], sel[w]])
+        es = G.add_edges(
+            tails,
+            heads,
+            d[es_sel],
+            orig,
+            static_hits=sblock[es_sel],
+            human_hit=hblock[es_sel],
+            pdi=pdi[es_sel],
+        )
+        # parents: the Dijkstra predecessor, or the best graph node for the source's arcs
+        lmc_new = dist[order]
+        pred_new = pred[order]
+        par = np.where(pred_new >= 0, pred_new, -1)
+        from_graph = par == k
+        par_id = np.where(from_graph, -1, vid[np.minimum(par, k - 1)])
+        if np.any(from_graph):
+            # the graph node attaining best[i] (first in id order among ties)
+            gsel = np.flatnonzero(np.isfinite(via))
+            gi, gu, gc = rows[gsel], old[gsel], via[gsel]
+            o = np.lexsort((gu, gc, gi))
+            gi, gu, gc = gi[o], gu[o], gc[o]
+            firsts = np.r_[True, gi[1:] != gi[:-1]]
+            pick = np.full(k, -1, dtype=np.int64)
+            pick[gi[firsts]] = gu[firsts]
+            par_id[from_graph] = pick[order[from_graph]]
+        # the parent edge of each new node: its edge new -> parent among those just added
+        key_e = tails * (G.n + 1) + heads
+        srt = np.argsort(key_e)
+        want = ids * (G.n + 1) + par_id
+        pos = srt[np.searchsorted(key_e[srt], want)]
+        assert np.array_equal(key_e[pos], want), "a new node's parent edge was not added"
+        pe = es[pos]
+        G.lmc[ids] = lmc_new
+        make_parent = G.make_parent
+        for v, u, e in zip(ids.tolist(), par_id.tolist(), pe.tolist()):
+            make_parent(v, u, e)
+        # one repair of the tree
+        if ids.size > self.rebuild_fraction * G.n_live:
+            self._rebuild_tree(growth=True)
+        else:
+            g = G.g
+            for v in ids.tolist():
+                g[v] = INF
+                self.rewire_neighbors(v)
+                g[v] = G.lmc[v]
+            self.reduce_inconsistency()
+        return ids
 
     def reduce(self, drain: bool = False) -> None:
         """Run ``reduce_inconsistency``: lazily by default (until the robot's node is

@@ -205,6 +205,33 @@ class Graph:
             self.node_index.insert(np.array([v]), np.asarray(key, dtype=float)[None])
         return v
 
+    def add_nodes(self, X: np.ndarray, keys: np.ndarray) -> np.ndarray:
+        """Add the states ``X (k, dim)``, indexed at ``keys (k, dim)``, in one go: their ids
+        ``(k,)`` (free ones first, as :meth:`add_node` would hand them out one by one), with
+        ``g = lmc = inf``, no parent and empty neighbour sets."""
+        X = np.asarray(X, dtype=float).reshape(-1, self.dim)
+        k = X.shape[0]
+        free = self._free_nodes
+        reuse = min(k, len(free))
+        ids = [free.pop() for _ in range(reuse)]
+        fresh = k - reuse
+        while self.n + fresh > self.states.shape[0]:
+            self._grow_nodes()
+        ids.extend(range(self.n, self.n + fresh))
+        for _ in range(fresh):
+            self.children.append(set())
+            self.out_edges.append([])
+            self._out_arr.append(None)
+            self._in_arr.append(None)
+            self.in_edges.append([])
+        self.n += fresh
+        vs = np.asarray(ids, dtype=np.int64)
+        self.states[vs] = X
+        self.node_alive[vs] = True
+        self.n_live += k
+        self.node_index.insert(vs, np.asarray(keys, dtype=float).reshape(k, -1))
+        return vs
+
     def remove_nodes(self, vs: np.ndarray, detach_children: bool = False) -> np.ndarray:
         """Take the nodes ``vs`` out of the graph and free their ids, with every edge that
         touches them; returns those edges ``(k,)``. The tails outside ``vs`` of their in-edges

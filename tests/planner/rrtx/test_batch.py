@@ -1,0 +1,191 @@
+"""Batch growth (``RRTX._insert_batch``) against one-by-one insertion and from-scratch rules.
+
+A batch of states is inserted into one planner; a twin planner with the same graph inserts the
+same states one by one (``extend``, ``rewire_neighbors``, ``reduce_inconsistency``, Alg 1) in
+the batch's order with the same ball radius. After a drain both must hold the same edges and
+the same shortest-path tree, each equal to an independent heap Dijkstra over its graph
+(``dijkstra_oracle``), and the batch's edges must be exactly the r-disc edges (recomputed by
+brute force) of its nodes.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import hrdanger as hd
+from planner import RRTX, DangerCost, Disc, Euclidean2D, SpaceTime
+from planner.rrtx.invariants import check_invariants, check_optimal, dijkstra_oracle
+
+BOUNDS = ((0.0, 10.0), (0.0, 10.0))
+HUMANS = np.array([[4.0, 3.0, 0.5], [6.5, 7.0, -2.0], [2.5, 7.5, 1.5]])
+
+
+def _space(kind):
+    return Euclidean2D(BOUNDS) if kind == "plane" else SpaceTime(BOUNDS, horizon=30.0)
+
+
+def _cost(kind):
+    return None if kind == "length" else DangerCost(hd.load_models()["sm_calibrated"])
+
+
+def _planner(space, cost, delta, rebuild, n):
+    """A planner grown one sample at a time to ``n`` samples, pedestrians present."""
+    p = RRTX(
+        _space(space),
+        (1.0, 1.0),
+        (9.0, 9.0),
+        [Disc((5.0, 5.0), 1.0)],
+        cost=_cost(cost),
+        epsilon=0.0,
+        seed=7,
+        delta=delta,
+        rebuild_fraction=rebuild,
+    )
+    p.set_humans(HUMANS, time=0.0)
+    p.grow(n, batch=1)
+    p.reduce(drain=True)
+    return p
+
+
+def _edges(p):
+    """``{(tail, head): original}`` of the live edges."""
+    G = p._graph
+    live = G.live_edges()
+    return dict(zip(zip(G.tail[live].tolist(), G.head[live].tolist()), G.original[live].tolist()))
+
+
+def _r_disc_pairs(p, ids, r, fallback):
+    """The directed edges the r-disc rule gives the new nodes ``ids`` by brute force: every
+    feasible move between a new node and any other live node within ``r`` (the root at the end
+    of time excluded: only waits reach it), the fallback node for a node with none; pairs
+    within 1e-9 of ``r`` are ambiguous and returned apart."""
+    G = p._graph
+    sp = p.space
+    alive = np.flatnonzero(G.node_alive[: G.n])
+    if sp.is_spacetime:
+        alive = alive[alive != p._root]
+    want, edge = set(), set()
+    for v, j in zip(ids.tolist(), fallback.tolist()):
+        d = np.linalg.norm(sp.embed(G.states[alive]) - sp.embed(G.states[v]), axis=1)
+        sure = alive[(d <= r - 1e-9) & (alive != v)]
+        amb = alive[np.abs(d - r) < 1e-9].tolist()
+        edge |= {(v, u) for u in amb} | {(u, v) for u in amb}
+        if sure.size == 0 and not np.any(np.abs(d - r) < 1e-9):
+            sure = np.array([j])
+        for u in sure.tolist():
+            if sp.valid_move(G.states[v], G.states[u]):
+                want.add((v, u))
+            if sp.valid_move(G.states[u], G.states[v]):
+                want.add((u, v))
+    return want, edge
+
+
+def _same_edges_but_culls(A, B):
+    """The two planners hold the same live edges with the same original/running flags, but
+    for running edges longer than the ball radius: Alg 3 culls those when it next culls their
+    tail, which the two orders of work reach at different times (a rebuild culls all at once).
+    Such edges arise from the fallback to the nearest node, which a sample steered to exactly
+    ``delta`` from it lies at, give or take rounding."""
+    ea, eb = _edges(A), _edges(B)
+    G = A._graph
+    r = A.radius()
+    assert r == B.radius()
+    for e in set(ea) ^ set(eb):
+        orig = ea.get(e, eb.get(e))
+        length = float(A.space.distance(G.states[e[0]], G.states[e[1]]))
+        assert not orig and length > r, f"edge {e} (length {length}, r {r}) in one graph only"
+    assert all(ea[e] == eb[e] for e in set(ea) & set(eb)), "original/running flags differ"
+
+
+def _tied(p, v):
+    """Whether ``v``'s best and second-best parents are within 1e-9 of each other."""
+    G = p._graph
+    es = G.n_plus(v)
+    c = np.sort(G.cost[es] + G.lmc[G.head[es]])
+    return c.size > 1 and c[1] - c[0] <= 1e-9 * (1.0 + c[0])
+
+
+@pytest.mark.parametrize("space", ["plane", "spacetime"])
+@pytest.mark.parametrize("cost", ["length", "sm"])
+@pytest.mark.parametrize("rebuild", [0.0, math.inf], ids=["rebuild", "propagate"])
+def test_batch_equals_one_by_one_insertion_of_the_same_states(space, cost, rebuild):
+    """Same states, same radius: the batch and one-by-one insertion give the same edges (with
+    the same original/running flags), and after a drain the same cost-to-goal for every node
+    (the Dijkstra optimum over that graph, to 1e-9) and the same parents where not tied."""
+    delta, n, k = (0.8, 150, 80) if space == "plane" else (2.5, 300, 150)
+    A = _planner(space, cost, delta, rebuild, n)
+    B = _planner(space, cost, delta, rebuild, n)
+    np.testing.assert_array_equal(A._graph.states[: A._graph.n], B._graph.states[: B._graph.n])
+    X, near = A._draw_batch(k)
+    r = A.batch_radius(X.shape[0])
+    # the regime where no cull can drop an edge: every radius of the run is delta
+    assert r == delta and A.radius() == delta
+    ids = A._insert_batch(X, near, r)
+    assert ids.size >= 20
+    # one by one, in the batch's order, each with the same radius and fallback node
+    row = {tuple(x): i for i, x in enumerate(X.tolist())}
+    for v in ids.tolist():
+        i = row[tuple(A._graph.states[v].tolist())]
+        u = B.extend(X[i], r, nearest=int(near[i]))
+        assert u == v, "one by one, the state found no parent or another id"
+        B.rewire_neighbors(u)
+        B._graph.g[u] = B._graph.lmc[u]
+        B.reduce_inconsistency()
+    _same_edges_but_culls(A, B)
+    want, edge = _r_disc_pairs(
+        A, ids, r, near[[row[tuple(A._graph.states[v].tolist())] for v in ids]]
+    )
+    new = set(ids.tolist())
+    got = {e for e in _edges(A) if e[0] in new or e[1] in new}
+    assert want <= got and got - want <= edge, "the batch's edges are not the r-disc edges"
+    for P in (A, B):
+        check_optimal(P)  # drain, every invariant, every lmc against the oracle
+    a, b = A.snapshot(), B.snapshot()
+    D = dijkstra_oracle(a)
+    f = np.isfinite(D)
+    np.testing.assert_array_equal(np.isfinite(b["lmc"]), f)
+    assert np.all(np.abs(a["lmc"][f] - b["lmc"][f]) <= 1e-9 * (1.0 + D[f]))
+    differ = np.flatnonzero(a["parent"] != b["parent"])
+    assert all(_tied(A, int(v)) for v in differ), "parents differ where costs are not tied"
+
+
+@pytest.mark.parametrize("space", ["plane", "spacetime"])
+def test_batch_edges_follow_the_r_disc_rule_below_delta(space):
+    """With the default ``delta`` and a graph large enough that ``r < delta``, steered samples
+    may have empty near sets: the batch's edges are still exactly the r-disc edges plus the
+    fallback edge to the node a lonely sample was steered towards, and after a drain every
+    ``lmc`` is the Dijkstra optimum of the graph the batch built."""
+    p = RRTX(_space(space), (1.0, 1.0), (9.0, 9.0), [Disc((5.0, 5.0), 1.0)], epsilon=0.0, seed=3)
+    p.grow(600)
+    p.reduce(drain=True)
+    X, near = p._draw_batch(200)
+    r = p.batch_radius(X.shape[0])
+    assert r < p.delta
+    ids = p._insert_batch(X, near, r)
+    assert ids.size > 50
+    row = {tuple(x): i for i, x in enumerate(X.tolist())}
+    fb = near[[row[tuple(p._graph.states[v].tolist())] for v in ids]]
+    want, edge = _r_disc_pairs(p, ids, r, fb)
+    new = set(ids.tolist())
+    got = {e for e in _edges(p) if e[0] in new or e[1] in new}
+    assert got - want <= edge, "the batch added edges the r-disc rule does not give"
+    # the repair culls (Alg 3) running edges longer than the radius of the grown graph: a
+    # running edge leads from the earlier node of its pair (graph nodes before the batch's,
+    # the batch's in their insertion order) to the later
+    rank = {v: i for i, v in enumerate(ids.tolist())}
+    for t, h in want - got:
+        length = float(p.space.distance(p._graph.states[t], p._graph.states[h]))
+        assert rank.get(t, -1) < rank.get(h, -1) and length > p.radius(), (
+            f"r-disc edge {(t, h)} (length {length}) missing, and no cull explains it"
+        )
+    check_invariants(p)
+    check_optimal(p)
+
+
+def test_grow_batch_argument_is_checked():
+    p = RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0))
+    with pytest.raises(ValueError, match="batch must be >= 1, got 0"):
+        p.grow(10, batch=0)
+    with pytest.raises(ValueError, match="grow_batch must be an integer >= 1, got 0"):
+        RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0), grow_batch=0)
