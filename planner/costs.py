@@ -58,8 +58,15 @@ def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray) -> np.ndarr
     if not gates or starts.shape[0] == 0:
         return out
     near = np.zeros(starts.shape[0], dtype=bool)
+    lo, hi = np.minimum(starts, ends), np.maximum(starts, ends)
     for c, r in gates:
-        near |= point_segment_distance(c, starts, ends) <= r
+        # the exact distance only where the segment's bounding box meets the circle's (a
+        # necessary condition: a batch of new edges lies mostly far from any one person)
+        box = (lo[:, 0] <= c[0] + r) & (hi[:, 0] >= c[0] - r)
+        box &= (lo[:, 1] <= c[1] + r) & (hi[:, 1] >= c[1] - r)
+        i = np.flatnonzero(box & ~near)
+        if i.size:
+            near[i] = point_segment_distance(c, starts[i], ends[i]) <= r
     if np.any(near):
         out[near] = cost.pdi(starts[near], ends[near])
     return out

@@ -91,6 +91,4 @@ def cull_all(graph: Graph, candidates: np.ndarray, r: float) -> None:
     if drop.size == 0:
         return
     graph.kill_edges(drop)
-    for v in np.unique(graph.tail[drop]).tolist():
-        es = graph.n_plus(v)
-        graph.set_n_plus(v, es[graph.alive[es]])
+    graph.prune_out_edges(np.unique(graph.tail[drop]))

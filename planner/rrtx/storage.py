@@ -41,6 +41,26 @@ def index_union(parts: Iterable[np.ndarray], size: int) -> np.ndarray:
     return np.flatnonzero(mask)
 
 
+def _extend_lists(lists: list, cache: list, nodes: np.ndarray, es: np.ndarray) -> None:
+    """Append each edge id ``es[i]`` to ``lists[nodes[i]]`` (in order) and drop the cached
+    arrays of those nodes; one ``extend`` per distinct node."""
+    nodes = np.asarray(nodes, dtype=np.int64)
+    if nodes.size == 1:
+        v = int(nodes[0])
+        lists[v].append(int(es[0]))
+        cache[v] = None
+        return
+    order = np.argsort(nodes, kind="stable")
+    ns = nodes[order]
+    cut = np.flatnonzero(ns[1:] != ns[:-1]) + 1
+    starts = np.r_[0, cut].tolist()
+    ends = np.r_[cut, ns.size].tolist()
+    el = es[order].tolist()
+    for v, a, b in zip(ns[np.r_[0, cut]].tolist(), starts, ends):
+        lists[v].extend(el[a:b])
+        cache[v] = None
+
+
 class Graph:
     """The nodes, edges and neighbour sets of an RRTX graph in ``dim``-dimensional states.
 
@@ -342,11 +362,13 @@ class Graph:
         human_hit: np.ndarray,
         pdi: np.ndarray,
         waiting: bool = False,
+        segments: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
         """Register the directed edges ``tails[i] -> heads[i]`` (``(k,)`` each) with their
         lengths, original flags, blocking counts and flags and PDIs (``(k,)`` each; the
-        segments are :meth:`canonical_segments`); returns their ids ``(k,)``, free ids first.
-        Each joins ``N+`` of its tail and ``N-`` of its head; its cost is :meth:`cost_values`."""
+        segments are :meth:`canonical_segments`, or ``segments``, ``(k, 2)`` each, when the
+        caller has them already); returns their ids ``(k,)``, free ids first. Each joins
+        ``N+`` of its tail and ``N-`` of its head; its cost is :meth:`cost_values`."""
         tails, heads = np.asarray(tails), np.asarray(heads)
         k = len(tails)
         free = self._free_edges
@@ -366,12 +388,11 @@ class Graph:
         self.original[es] = original
         self.alive[es] = True
         self.topology += 1
-        a, b = self.canonical_segments(tails, heads)
+        a, b = self.canonical_segments(tails, heads) if segments is None else segments
         self.segment[es, :2] = a
         self.segment[es, 2:] = b
         self.box[:2, es] = np.minimum(a, b).T
         self.box[2:, es] = np.maximum(a, b).T
-        a, b = self.segments(es)
         self.spatial_length[es] = np.linalg.norm(b - a, axis=1)
         self.static_hits[es] = static_hits
         self.human_hit[es] = human_hit
@@ -384,12 +405,10 @@ class Graph:
             self.pdi_edges = np.concatenate([self.pdi_edges, es[nz]])
         self.edge_index.insert(es, 0.5 * (a + b))
         self.max_spatial_length = max(self.max_spatial_length, float(self.spatial_length[es].max()))
-        out_e, in_e, out_arr, in_arr = self.out_edges, self.in_edges, self._out_arr, self._in_arr
-        for e, t, h in zip(es.tolist(), tails.tolist(), heads.tolist()):
-            out_e[t].append(e)
-            out_arr[t] = None
-            in_e[h].append(e)
-            in_arr[h] = None
+        # each node's lists grow by one extend per node (a batch adds tens of thousands of
+        # edges among a few thousand nodes), in the order of ``es`` within each node
+        _extend_lists(self.out_edges, self._out_arr, tails, es)
+        _extend_lists(self.in_edges, self._in_arr, heads, es)
         run = ~np.asarray(original, dtype=bool)
         if np.any(run):
             np.maximum.at(self.max_running, tails[run], np.asarray(lengths)[run])
@@ -476,6 +495,25 @@ class Graph:
         self.out_edges[v] = es.tolist()
         self._out_arr[v] = es
         self.update_max_running(v, es)
+
+    def prune_out_edges(self, vs: np.ndarray) -> None:
+        """Rewrite ``N+(v)`` without its dead edges for each of the nodes ``vs`` (after a bulk
+        cull), with their longest running edges recomputed in one pass over the edges."""
+        vs = np.asarray(vs, dtype=np.int64)
+        if vs.size == 0:
+            return
+        alive, out_e, out_arr = self.alive, self.out_edges, self._out_arr
+        for v in vs.tolist():
+            es = self.n_plus(v)
+            es = es[alive[es]]
+            out_e[v] = es.tolist()
+            out_arr[v] = es
+        m = self.m
+        mine = np.zeros(self.states.shape[0], dtype=bool)
+        mine[vs] = True
+        run = np.flatnonzero(mine[self.tail[:m]] & alive[:m] & ~self.original[:m])
+        self.max_running[vs] = 0.0
+        np.maximum.at(self.max_running, self.tail[run], self.length[run])
 
     def update_max_running(self, v: int, es: np.ndarray) -> None:
         """``max_running[v]`` from ``N+(v) = es``."""
