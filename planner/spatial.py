@@ -224,37 +224,27 @@ class PointIndex:
 
     def pairs_within(self, X: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
         """Every (query row, point) pair within ``r``: ``rows (p,)`` indexing ``X (j, k)`` and
-        ``ids (p,)``, sorted by row and then id, one tree query for all rows
-        (``query_ball`` of each row, concatenated)."""
+        ``ids (p,)``, sorted by row and then id: the pairs of ``query_ball`` for every row,
+        found by one dual-tree query (a tree over ``X`` against the index's)."""
         self._refresh()
         X = np.asarray(X, dtype=float).reshape(-1, self.dim)
         j = X.shape[0]
         rows_p, ids_p = [], []
+        qt = cKDTree(X) if j else None
         if self._tree is not None and j:
-            lists = self._tree.query_ball_point(X, r)
-            counts = np.fromiter((len(q) for q in lists), dtype=np.int64, count=j)
-            if counts.sum():
-                hit = self._tree_ids[
-                    np.fromiter(
-                        (i for q in lists for i in q), dtype=np.int64, count=int(counts.sum())
-                    )
-                ]
-                rows = np.repeat(np.arange(j), counts)
-                if self._n_stale:
-                    keep = self._fresh[hit]
-                    hit, rows = hit[keep], rows[keep]
-                rows_p.append(rows)
-                ids_p.append(hit)
+            sd = qt.sparse_distance_matrix(self._tree, r, output_type="ndarray")
+            rows = sd["i"].astype(np.int64)
+            hit = self._tree_ids[sd["j"]]
+            if self._n_stale:
+                keep = self._fresh[hit]
+                hit, rows = hit[keep], rows[keep]
+            rows_p.append(rows)
+            ids_p.append(hit)
         tail = self._tail_ids()
         if tail.size and j:
-            lists = cKDTree(self._pts[tail]).query_ball_point(X, r)
-            counts = np.fromiter((len(q) for q in lists), dtype=np.int64, count=j)
-            if counts.sum():
-                flat = np.fromiter(
-                    (i for q in lists for i in q), dtype=np.int64, count=int(counts.sum())
-                )
-                rows_p.append(np.repeat(np.arange(j), counts))
-                ids_p.append(tail[flat])
+            sd = qt.sparse_distance_matrix(cKDTree(self._pts[tail]), r, output_type="ndarray")
+            rows_p.append(sd["i"].astype(np.int64))
+            ids_p.append(tail[sd["j"]])
         if not rows_p:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         rows, ids = np.concatenate(rows_p), np.concatenate(ids_p)

@@ -76,6 +76,10 @@ WAIT_STEP = 2.0
 MIN_BATCH = 16
 #: Default most samples per batch of ``grow``.
 GROW_BATCH = 512
+#: A batch of k new nodes rebuilds the tree while the graph has at most this many live edges
+#: per new node: the rebuild is a C Dijkstra over every edge, propagation Python work per new
+#: node (docs/rrtx.md, "Batch growth", for the measurements behind the value).
+GROWTH_REBUILD = 250.0
 
 
 def _static_hits(a: np.ndarray, b: np.ndarray, obstacles, robot_radius: float) -> np.ndarray:
@@ -152,6 +156,9 @@ class RRTX:
         (:mod:`planner.rrtx.predicted`).
       grow_batch: the most samples :meth:`grow` inserts together (``1``: one at a time, as
         the paper's Alg 1; docs/rrtx.md, "Batch growth").
+      growth_rebuild: a batch of ``k`` new nodes is settled by one Dijkstra rebuild when the
+        graph has at most ``growth_rebuild * k`` live edges, else by RRTX's propagation
+        (``0``: always propagate, ``inf``: always rebuild).
 
     Public state besides the settings above: ``robot_state`` (the robot's state ``(D,)``),
     ``v_bot`` (its target node, -1 until the start is in the graph), ``n`` (the number of
@@ -181,6 +188,7 @@ class RRTX:
         retire_margin: float = RETIRE_MARGIN,
         predict_humans: float | None = None,
         grow_batch: int = GROW_BATCH,
+        growth_rebuild: float = GROWTH_REBUILD,
     ):
         self.space = space
         self._dim = space.dim
@@ -218,6 +226,9 @@ class RRTX:
         if not (isinstance(grow_batch, int | np.integer) and grow_batch >= 1):
             raise ValueError(f"grow_batch must be an integer >= 1, got {grow_batch!r}")
         self.grow_batch = int(grow_batch)
+        if not (growth_rebuild >= 0):  # inf allowed (always rebuild); NaN refused
+            raise ValueError(f"growth_rebuild must be >= 0, got {growth_rebuild!r}")
+        self.growth_rebuild = float(growth_rebuild)
         self._human_velocity = np.zeros((0, 2))
         self._human_t = 0.0  # the state time of the last observation (predicted mode)
 
@@ -1245,7 +1256,7 @@ class RRTX:
         virtual source joined to them by their best edge into the graph), so every node's
         parent comes before it; nodes without a finite path are not added (one by one they
         would find no parent). The repair: a Dijkstra rebuild (:meth:`_rebuild_tree`) when
-        the batch holds more than ``rebuild_fraction`` of the graph's nodes, else RRTX's own
+        the graph has at most ``growth_rebuild`` live edges per new node, else RRTX's own
         propagation (``rewire_neighbors`` of each new node in order, then
         ``reduce_inconsistency``)."""
         G = self._graph
@@ -1368,7 +1379,7 @@ class RRTX:
         for v, u, e in zip(ids.tolist(), par_id.tolist(), pe.tolist()):
             make_parent(v, u, e)
         # one repair of the tree
-        if ids.size > self.rebuild_fraction * G.n_live:
+        if G.n_live_edges() <= self.growth_rebuild * ids.size:
             self._rebuild_tree(growth=True)
         else:
             g = G.g

@@ -426,6 +426,10 @@ class Graph:
         seg = self.segment[es]
         return seg[:, :2], seg[:, 2:]
 
+    def n_live_edges(self) -> int:
+        """The number of live edges."""
+        return int(np.count_nonzero(self.alive[: self.m]))
+
     def live_edges(self) -> np.ndarray:
         """Ids of the live edges, ascending."""
         return np.flatnonzero(self.alive[: self.m])

@@ -30,7 +30,8 @@ def _cost(kind):
 
 
 def _planner(space, cost, delta, rebuild, n):
-    """A planner grown one sample at a time to ``n`` samples, pedestrians present."""
+    """A planner grown one sample at a time to ``n`` samples, pedestrians present; a batch
+    repairs its tree by a rebuild (``rebuild = inf``) or by propagation (0)."""
     p = RRTX(
         _space(space),
         (1.0, 1.0),
@@ -40,7 +41,7 @@ def _planner(space, cost, delta, rebuild, n):
         epsilon=0.0,
         seed=7,
         delta=delta,
-        rebuild_fraction=rebuild,
+        growth_rebuild=rebuild,
     )
     p.set_humans(HUMANS, time=0.0)
     p.grow(n, batch=1)
@@ -108,7 +109,7 @@ def _tied(p, v):
 
 @pytest.mark.parametrize("space", ["plane", "spacetime"])
 @pytest.mark.parametrize("cost", ["length", "sm"])
-@pytest.mark.parametrize("rebuild", [0.0, math.inf], ids=["rebuild", "propagate"])
+@pytest.mark.parametrize("rebuild", [math.inf, 0.0], ids=["rebuild", "propagate"])
 def test_batch_equals_one_by_one_insertion_of_the_same_states(space, cost, rebuild):
     """Same states, same radius: the batch and one-by-one insertion give the same edges (with
     the same original/running flags), and after a drain the same cost-to-goal for every node
@@ -189,3 +190,15 @@ def test_grow_batch_argument_is_checked():
         p.grow(10, batch=0)
     with pytest.raises(ValueError, match="grow_batch must be an integer >= 1, got 0"):
         RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0), grow_batch=0)
+
+
+def test_the_repair_mode_follows_growth_rebuild():
+    """``growth_rebuild = inf`` settles every batch by a rebuild, 0 never (propagation)."""
+    for value, rebuilds in ((math.inf, True), (0.0, False)):
+        p = RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0), epsilon=0.0, growth_rebuild=value)
+        p.grow(300)
+        assert (p.n_growth_rebuilds > 0) == rebuilds and p.n_rebuilds == 0
+        check_invariants(p)
+        check_optimal(p)
+    with pytest.raises(ValueError, match="growth_rebuild must be >= 0, got -1"):
+        RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0), growth_rebuild=-1)
