@@ -26,6 +26,12 @@ Choices (see docs/rrtx.md):
 - A batch of cost changes touching more than ``rebuild_fraction`` of the live edges (walkers
   whose future regions cover the graph) instead rebuilds the tree by one SciPy Dijkstra from
   the root (``_rebuild_tree``): the state a full drain with epsilon = 0 reaches, at C speed.
+- ``grow`` inserts its samples in batches (``_draw_batch``, ``_insert_batch``): one nearest
+  query, one near-set query, one collision test and one engine call for all of a batch's
+  edges, parents and the insertion order from a small Dijkstra over the batch, one repair of
+  the tree (a rebuild, or propagation once the graph has many edges per new node); every node
+  of a batch gets the radius at the batch's final size. The graph is the one inserting the
+  same states one by one in that order with that radius builds (tested).
 - Space-time is a receding horizon (method §8): states carry the time on the planner's clock;
   the root is the goal at the end of time (a state no move reaches but a zero-cost wait at the
   goal), with copies of the goal every ``wait_step`` seconds waiting into it; :meth:`recede`
@@ -1382,13 +1388,49 @@ class RRTX:
         if G.n_live_edges() <= self.growth_rebuild * ids.size:
             self._rebuild_tree(growth=True)
         else:
-            g = G.g
-            for v in ids.tolist():
-                g[v] = INF
-                self.rewire_neighbors(v)
-                g[v] = G.lmc[v]
+            self._rewire_batch(ids, es)
             self.reduce_inconsistency()
         return ids
+
+    def _rewire_batch(self, ids: np.ndarray, es: np.ndarray) -> None:
+        """Alg 4 for all the new nodes ``ids`` of a batch at once (``es``: the batch's edges):
+        their running out-edges longer than the ball radius are culled (Alg 3, the parent
+        edges spared), and every graph node ``u`` with an in-edge ``u -> v`` into a new node
+        (``v`` not its child's parent, i.e. ``u != p(v)``) takes the best offer
+        ``cost(u, v) + lmc(v)`` below its ``lmc`` (ties: the earliest new node), and is
+        queued when inconsistent; then ``g = lmc`` for the new nodes. This is what
+        ``rewire_neighbors`` of each new node in turn does: a new node's ``lmc`` is already
+        the minimum over the graph's ``lmc`` and the other new nodes (``_insert_batch``'s
+        Dijkstra), so no offer improves a new node, and what a graph node gains through
+        another graph node is the queue's work (``reduce_inconsistency``)."""
+        G = self._graph
+        new = np.zeros(G.n, dtype=bool)
+        new[ids] = True
+        r = self.radius()
+        t, h = G.tail[es], G.head[es]
+        drop = es[new[t] & ~G.original[es] & (G.length[es] > r) & (G.parent_edge[t] != es)]
+        if drop.size:
+            cull_all(G, drop, r)
+        inn = G.alive[es] & new[h] & ~new[t] & (G.parent[h] != t)
+        e_in, u, v = es[inn], t[inn], h[inn]
+        cand = G.cost[e_in] + G.lmc[v]
+        better = G.lmc[u] > cand
+        if np.any(better):
+            rank = np.zeros(G.n, dtype=np.int64)
+            rank[ids] = np.arange(ids.size)
+            e_in, u, v, cand = e_in[better], u[better], v[better], cand[better]
+            o = np.lexsort((rank[v], cand, u))
+            e_in, u, v, cand = e_in[o], u[o], v[o], cand[o]
+            first = np.r_[True, u[1:] != u[:-1]]
+            e_in, u, v, cand = e_in[first], u[first], v[first], cand[first]
+            G.lmc[u] = cand
+            eps = self.epsilon
+            g, inq, make_parent = G.g, G.in_queue, G.make_parent
+            for uu, vv, ee, cc in zip(u.tolist(), v.tolist(), e_in.tolist(), cand.tolist()):
+                make_parent(uu, vv, ee)
+                if g[uu] > cc + eps or inq[uu]:
+                    self.verify_queue(uu)
+        G.g[ids] = G.lmc[ids]
 
     def reduce(self, drain: bool = False) -> None:
         """Run ``reduce_inconsistency``: lazily by default (until the robot's node is
