@@ -1117,7 +1117,10 @@ class RRTX:
             else:
                 added += self._grow_batch(k)
             left -= k
-        G.recycle()  # the ids of edges culled meanwhile become reusable
+        # the ids of edges culled meanwhile become reusable; in batches, since recycling
+        # rewrites the N- list of every head of a dead edge (Python work per node)
+        if G.n_dead() > max(4096, G.m // 8):
+            G.recycle()
         return added
 
     def _grow_one(self) -> int:

@@ -307,6 +307,10 @@ class Graph:
         self._free_nodes.extend(vs.tolist())
         return es
 
+    def n_dead(self) -> int:
+        """How many dead edge ids wait for :meth:`recycle` (an id may count twice)."""
+        return sum(a.size for a in self._dead_edges)
+
     def recycle(self) -> int:
         """Make the ids of dead edges (culled, or removed with their tails) reusable: each is
         dropped from the ``in_edges`` list of its head first (those lists drop dead ids only
