@@ -24,6 +24,7 @@ __all__ = [
     "segments_in_collision",
     "human_pair_hits",
     "humans_hit",
+    "humans_hit_boxed",
     "humans_contain",
     "point_segment_distance",
     "human_rect_vertices",
@@ -289,6 +290,32 @@ def humans_hit(a: np.ndarray, b: np.ndarray, humans: Sequence[HumanRect], margin
     which = np.repeat(np.arange(h), e)
     hit = human_pair_hits(np.tile(a, (h, 1)), np.tile(b, (h, 1)), which, humans, margin)
     return hit.reshape(h, e).any(axis=0)
+
+
+def humans_hit_boxed(a: np.ndarray, b: np.ndarray, humans, robot_radius: float) -> np.ndarray:
+    """``humans_hit(a, b, humans, robot_radius)`` (``(E,)`` bool, the same flags: the same
+    exact pair test, :func:`~planner.obstacles.human_pair_hits`) for a batch of segments
+    spread over the scene: only the (segment, pedestrian) pairs whose bounding boxes overlap
+    (the segment's, and the inflated bounding circle's) are tested."""
+    e = a.shape[0]
+    out = np.zeros(e, dtype=bool)
+    if e == 0 or not humans:
+        return out
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    seg, who = [], []
+    for j, h in enumerate(humans):
+        c, rad = h.bounding_circle()
+        rad = rad + robot_radius
+        box = (lo[:, 0] <= c[0] + rad) & (hi[:, 0] >= c[0] - rad)
+        box &= (lo[:, 1] <= c[1] + rad) & (hi[:, 1] >= c[1] - rad)
+        i = np.flatnonzero(box)
+        seg.append(i)
+        who.append(np.full(i.size, j))
+    i, w = np.concatenate(seg), np.concatenate(who)
+    if i.size:
+        hit = human_pair_hits(a[i], b[i], w, humans, robot_radius)
+        out[i[hit]] = True
+    return out
 
 
 def humans_contain(points: np.ndarray, humans: Sequence[HumanRect], margin: float):

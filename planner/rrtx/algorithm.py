@@ -58,9 +58,9 @@ from planner.obstacles import (
     HumanRect,
     Polygon,
     check_poses,
-    human_pair_hits,
     humans_contain,
     humans_hit,
+    humans_hit_boxed,
     points_in_collision,
     segments_in_collision,
 )
@@ -93,32 +93,6 @@ def _static_hits(a: np.ndarray, b: np.ndarray, obstacles, robot_radius: float) -
     out = np.zeros(a.shape[0], dtype=np.int32)
     for ob in obstacles:
         out += ob.hits(a, b, robot_radius)
-    return out
-
-
-def _humans_hit_boxed(a: np.ndarray, b: np.ndarray, humans, robot_radius: float) -> np.ndarray:
-    """``humans_hit(a, b, humans, robot_radius)`` (``(E,)`` bool, the same flags: the same
-    exact pair test, :func:`~planner.obstacles.human_pair_hits`) for a batch of segments
-    spread over the scene: only the (segment, pedestrian) pairs whose bounding boxes overlap
-    (the segment's, and the inflated bounding circle's) are tested."""
-    e = a.shape[0]
-    out = np.zeros(e, dtype=bool)
-    if e == 0 or not humans:
-        return out
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    seg, who = [], []
-    for j, h in enumerate(humans):
-        c, rad = h.bounding_circle()
-        rad = rad + robot_radius
-        box = (lo[:, 0] <= c[0] + rad) & (hi[:, 0] >= c[0] - rad)
-        box &= (lo[:, 1] <= c[1] + rad) & (hi[:, 1] >= c[1] - rad)
-        i = np.flatnonzero(box)
-        seg.append(i)
-        who.append(np.full(i.size, j))
-    i, w = np.concatenate(seg), np.concatenate(who)
-    if i.size:
-        hit = human_pair_hits(a[i], b[i], w, humans, robot_radius)
-        out[i[hit]] = True
     return out
 
 
@@ -1303,7 +1277,7 @@ class RRTX:
         rr = self.robot_radius
         sblock = _static_hits(a, b, self._obstacles, rr)
         if self.predict_humans is None:
-            hblock = _humans_hit_boxed(a, b, self._humans, rr)
+            hblock = humans_hit_boxed(a, b, self._humans, rr)
         else:
             earlier = U[:, 2] <= Xi[:, 2]
             src = np.where(earlier[:, None], U, Xi)

@@ -14,7 +14,9 @@ import numpy as np
 import pytest
 
 import hrdanger as hd
-from planner import RRTX, DangerCost, Disc, Euclidean2D, SpaceTime
+from planner import RRTX, DangerCost, Disc, Euclidean2D, HumanRect, RadialDangerCost, SpaceTime
+from planner.costs import gated_pdi
+from planner.obstacles import humans_hit_boxed, point_segment_distance, segments_in_collision
 from planner.rrtx.invariants import check_invariants, check_optimal, dijkstra_oracle
 
 BOUNDS = ((0.0, 10.0), (0.0, 10.0))
@@ -202,3 +204,48 @@ def test_the_repair_mode_follows_growth_rebuild():
         check_optimal(p)
     with pytest.raises(ValueError, match="growth_rebuild must be >= 0, got -1"):
         RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0), growth_rebuild=-1)
+
+
+def test_boxed_pedestrian_test_equals_the_obstacle_test():
+    """The batch's pedestrian test (pairs whose bounding boxes overlap, then the exact pair
+    test) flags exactly the segments ``segments_in_collision`` finds against the rectangles."""
+    rng = np.random.default_rng(5)
+    a = rng.uniform(0, 10, (4000, 2))
+    b = a + rng.uniform(-2.5, 2.5, (4000, 2))
+    b[:50] = a[:50]  # zero-length segments (waits) too
+    humans = [HumanRect(q) for q in np.c_[rng.uniform(1, 9, (7, 2)), rng.uniform(-3, 3, 7)]]
+    want = segments_in_collision(a, b, humans, 0.2)
+    assert 100 < want.sum() < 3900
+    np.testing.assert_array_equal(humans_hit_boxed(a, b, humans, 0.2), want)
+    assert not humans_hit_boxed(a, b, [], 0.2).any()
+
+
+def test_gated_pdi_equals_the_exhaustive_gate():
+    """``gated_pdi`` (the exact segment-circle distance only where bounding boxes meet) gives
+    the PDIs of exactly the segments within a gate circle, and 0 elsewhere."""
+    cost = RadialDangerCost()
+    cost.set_humans(np.array([[3.0, 3.0, 0.0], [7.0, 6.0, 1.0]]))
+    rng = np.random.default_rng(6)
+    a = rng.uniform(0, 10, (3000, 2))
+    b = a + rng.uniform(-2.0, 2.0, (3000, 2))
+    near = np.zeros(3000, dtype=bool)
+    for c, r in cost.gates():
+        near |= point_segment_distance(c, a, b) <= r
+    assert 0 < near.sum() < 3000
+    want = np.zeros(3000)
+    want[near] = cost.pdi(a[near], b[near])
+    np.testing.assert_array_equal(gated_pdi(cost, a, b), want)
+
+
+def test_space_time_batch_samples_lie_in_the_reachable_cone():
+    """``SpaceTime.sample_many``: the usable samples are reachable from the robot at
+    ``v_max`` and reach the goal at ``v_max`` by the window's end; the others are not."""
+    sp = SpaceTime(BOUNDS, horizon=8.0)
+    robot, end = np.array([1.0, 1.0, 2.0]), np.array([9.0, 9.0, 9.0])
+    X, ok = sp.sample_many(np.random.default_rng(0), 5000, robot, end)
+    lo = robot[2] + np.linalg.norm(X[:, :2] - robot[:2], axis=1) / sp.v_max
+    hi = end[2] - np.linalg.norm(X[:, :2] - end[:2], axis=1) / sp.v_max
+    np.testing.assert_array_equal(ok, hi > lo)
+    assert 0.2 < ok.mean() < 0.95
+    assert np.all((X[ok, 2] >= lo[ok]) & (X[ok, 2] <= hi[ok]))
+    assert np.all(sp.in_bounds(X))
