@@ -141,6 +141,18 @@ def _load_experiment(path: Path) -> dict:
     return {"experiment_rows": rows, "exp": experiment.statistics(rows)}
 
 
+#: The costs of the GMM rerun (``docs/results/experiment-gmm.csv``).
+GMM_RERUN_COSTS = ("length", "danger-sm", "danger-gmm", "danger-gmm-line")
+
+
+def _load_experiment_gmm(path: Path) -> dict:
+    rows = experiment.read_results(path)
+    return {
+        "experiment_gmm_rows": rows,
+        "gmm": experiment.statistics(rows, GMM_RERUN_COSTS),
+    }
+
+
 SOURCES = {
     s.name: s
     for s in (
@@ -195,6 +207,13 @@ SOURCES = {
             'hrnav experiment --data-dir "$HRDANGER_DATA" --pairs 50 --out out/experiment-full '
             "(its results.csv, copied)",
             _load_experiment,
+        ),
+        Source(
+            "experiment_gmm",
+            "docs/results/experiment-gmm.csv",
+            'hrnav experiment --data-dir "$HRDANGER_DATA" --pairs 50 --costs '
+            f"{','.join(GMM_RERUN_COSTS)} --out out/experiment-gmm (its results.csv, copied)",
+            _load_experiment_gmm,
         ),
     )
 }
@@ -626,7 +645,7 @@ class Rendered:
 RESULTS: list[Rendered] = [
     Rendered(
         "README.md",
-        ("bench", "evaluation", "experiment", "ethucy"),
+        ("bench", "evaluation", "experiment", "experiment_gmm", "ethucy"),
         {
             "bench-table": _readme_bench,
             "evaluation-table": _readme_evaluation,
@@ -666,8 +685,13 @@ RESULTS: list[Rendered] = [
     ),
     Rendered(
         "docs/results/experiment.md",
-        ("experiment",),
-        {"experiment-tables": lambda c: experiment.summary_tables(c["experiment_rows"])},
+        ("experiment", "experiment_gmm"),
+        {
+            "experiment-tables": lambda c: experiment.summary_tables(c["experiment_rows"]),
+            "experiment-gmm-tables": lambda c: experiment.summary_tables(
+                c["experiment_gmm_rows"], GMM_RERUN_COSTS
+            ),
+        },
     ),
 ]
 
