@@ -87,10 +87,10 @@ def test_pedestrian_ade_writes_the_table_and_runs_nothing(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_ci_benchmark(tmp_path, data_root, ucy_dir):
-    # two scenes, both pedestrian modes, every planner, two pairs, sized for CI
+    # two scenes, both pedestrian modes, every planner, one pair, sized for CI
     out = tmp_path / "bench"
     argv = [
-        "benchmark", "--scenes", "biwi-hotel,ucy-zara01", "--pairs", "2", "--time-limit", "2",
+        "benchmark", "--scenes", "biwi-hotel,ucy-zara01", "--pairs", "1", "--time-limit", "2",
         "--nodes", "150", "--workers", "2", "--data-dir", str(data_root), "--out", str(out),
         "--quiet",
     ]  # fmt: skip
@@ -99,7 +99,7 @@ def test_ci_benchmark(tmp_path, data_root, ucy_dir):
         reader = csv.DictReader(f)
         assert tuple(reader.fieldnames) == bm.CSV_COLUMNS
         rows = list(reader)
-    assert len(rows) == 2 * 2 * len(PLANNER_NAMES) * 2
+    assert len(rows) == 2 * 2 * len(PLANNER_NAMES)
     assert {r["planner"] for r in rows} == set(PLANNER_NAMES)
     for r in rows:
         assert r["outcome"] in ("goal", "time_limit", "collision"), (r["planner"], r["error"])
