@@ -18,6 +18,7 @@ from hrdanger.costs import (
     union_probability,
     warm_up,
 )
+from hrdanger.costs.timed import TimedEdgeCost
 from hrdanger.danger import (
     DEFAULT_DS,
     DEFAULT_EPS,
@@ -45,6 +46,7 @@ from hrdanger.regions import (
     region_polygon,
     segment_hits_polygon,
 )
+from hrdanger.timed import timed_danger_index, timed_path_danger_index
 
 __all__ = [
     "COMBINE",
@@ -59,6 +61,7 @@ __all__ = [
     "GMMInit",
     "MixtureGMR",
     "StochasticModel",
+    "TimedEdgeCost",
     "TimedStochasticModel",
     "bucket_size",
     "combine_gmms",
@@ -75,6 +78,8 @@ __all__ = [
     "pdi_gmm_line",
     "region_polygon",
     "segment_hits_polygon",
+    "timed_danger_index",
+    "timed_path_danger_index",
     "to_human_frame",
     "union_probability",
     "warm_up",
