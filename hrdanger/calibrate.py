@@ -59,6 +59,7 @@ from hrdanger.numerics import LOG_2PI
 __all__ = [
     "CalibrationResult",
     "band_coverage",
+    "timed_box_coverage",
     "calibrate_sm",
     "calibrate_cv_scale",
     "robust_log_pdf",
@@ -317,3 +318,30 @@ def _band(model, p, n_sigma: float, variance: str):
     if model_kind(model) == "sm":  # the SM is not defined behind the person
         inside = inside & (p[..., 0] > 0)
     return inside, n_sigma * jnp.sqrt(var)
+
+
+def timed_box_coverage(model, p_hf, horizons, n_sigma: float = 3.0):
+    """Coverage and size of the timed SM's ``n_sigma`` box at each horizon (method §5b).
+
+    A true position ``(p_ln, p_lt)`` at horizon ``h`` is covered when ``|p_ln - v_ln h| <=
+    n_sigma sigma_ln(h)`` and ``|p_lt| <= n_sigma sigma_lt(h)``, with the variances of
+    :meth:`~hrdanger.models.TimedStochasticModel.longitudinal_mean_var` and
+    :meth:`~hrdanger.models.TimedStochasticModel.lateral_variance_at`: the 2-D counterpart of
+    :func:`band_coverage`, at the horizon's time instead of the true ``p_ln``.
+
+    Args:
+      model: a :class:`~hrdanger.models.TimedStochasticModel`.
+      p_hf: ``(W, Hn, 2)`` true human-frame positions; ``horizons``: ``(Hn,)`` seconds.
+
+    Returns:
+      ``coverage (Hn,)`` fractions, ``half_ln (Hn,)`` and ``half_lt (Hn,)`` half-sizes [m].
+    """
+    p = np.asarray(p_hf, dtype=float)
+    h = np.asarray(horizons, dtype=float)
+    if p.ndim != 3 or p.shape[-1] != 2 or p.shape[1] != h.shape[0]:
+        raise ValueError(f"p_hf must have shape (W, {h.shape[0]}, 2), got {p.shape}")
+    mean, var_ln = (np.asarray(x, dtype=float) for x in model.longitudinal_mean_var(h))
+    half_ln = n_sigma * np.sqrt(var_ln)
+    half_lt = n_sigma * np.sqrt(np.asarray(model.lateral_variance_at(h), dtype=float))
+    inside = (np.abs(p[..., 0] - mean) <= half_ln) & (np.abs(p[..., 1]) <= half_lt)
+    return inside.mean(axis=0), half_ln, half_lt

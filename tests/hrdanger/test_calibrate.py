@@ -9,7 +9,13 @@ from scipy import stats
 
 import hrdanger as hd
 from hrdanger import modelio
-from hrdanger.calibrate import band_coverage, calibrate_cv_scale, calibrate_sm, robust_log_pdf
+from hrdanger.calibrate import (
+    band_coverage,
+    calibrate_cv_scale,
+    calibrate_sm,
+    robust_log_pdf,
+    timed_box_coverage,
+)
 from hrdanger.datasets import load_biwi
 from hrdanger.datasets.fit import EVAL_HORIZONS, calibration_windows
 
@@ -148,3 +154,17 @@ def test_committed_calibration_meets_the_hotel_criteria(biwi_dir):
     # The data ask for an initial lateral-velocity variance (heading error): sigma2_v0 > 0.
     assert float(m["sm_calibrated"].sigma2_v0) > 0.01
     assert 1.2 < float(m["sm_calibrated"].v_ln) < 1.6
+
+
+def test_timed_box_coverage_hand_worked():
+    """sigma_v = 0.2 m/s, v_ln = 1 m/s, sigma2_v0 = 0.01 (lateral sd 0.1 h): at h = 2 s the box is
+    |p_ln - 2| <= 1.2 m, |p_lt| <= 0.6 m. Four windows: inside, out along, out across, on the
+    corner (inside: the limits count)."""
+    model = hd.TimedStochasticModel(
+        hd.StochasticModel(v_ln=1.0, sigma2_lt=1e-12, sigma2_v0=0.01), sigma_v=0.2
+    )
+    p = np.array([[[2.5, 0.1]], [[3.3, 0.0]], [[2.0, -0.7]], [[0.8 + 1e-9, 0.6 - 1e-9]]])
+    cov, half_ln, half_lt = timed_box_coverage(model, p, [2.0])
+    assert half_ln[0] == pytest.approx(1.2, rel=1e-12)
+    assert half_lt[0] == pytest.approx(0.6, rel=1e-5)  # the sigma2_lt term adds ~1e-12
+    assert cov.tolist() == [0.5]
