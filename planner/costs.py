@@ -29,9 +29,19 @@ import numpy as np
 
 import hrdanger as hd
 from hrdanger import COMBINE, DEFAULT_DS, DEFAULT_EPS, DEFAULT_HORIZON, DEFAULT_N_MAX
+from hrdanger import timed as hd_timed
+from hrdanger.costs.timed import TimedEdgeCost
+from hrdanger.timed import DEFAULT_V_REF, SAMPLINGS
 from planner.obstacles import check_poses, point_segment_distance
 
-__all__ = ["CostModel", "LengthCost", "DangerCost", "RadialDangerCost", "gated_pdi"]
+__all__ = [
+    "CostModel",
+    "LengthCost",
+    "DangerCost",
+    "RadialDangerCost",
+    "gated_pdi",
+    "with_times",
+]
 
 
 class CostModel(Protocol):
@@ -50,9 +60,20 @@ class CostModel(Protocol):
         """``(centre (2,), radius)`` circles outside which every segment's PDI is exactly 0."""
 
 
-def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+def with_times(cost, starts: np.ndarray, ends: np.ndarray, times=None):
+    """The segments a cost's ``pdi`` takes: ``(E, 2)`` spatial ones, or, for a cost that
+    depends on time (``cost.uses_time`` true) and ``times = (t_a, t_b)`` given (space-time),
+    ``(E, 3)`` rows ``(x, y, t)``. Other costs never see the times."""
+    if times is None or not getattr(cost, "uses_time", False):
+        return starts, ends
+    ta, tb = times
+    return np.c_[starts, ta], np.c_[ends, tb]
+
+
+def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray, times=None) -> np.ndarray:
     """``(E,)`` PDI of segments, with one ``cost.pdi`` call for those that come near a gate
-    circle (the others are exactly 0 by the gates' definition)."""
+    circle (the others are exactly 0 by the gates' definition); ``times = (t_a, t_b)``, the
+    ends' times in space-time, go to a cost that uses them (:func:`with_times`)."""
     out = np.zeros(starts.shape[0])
     gates = cost.gates()
     if not gates or starts.shape[0] == 0:
@@ -61,7 +82,9 @@ def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray) -> np.ndarr
     for c, r in gates:
         near |= point_segment_distance(c, starts, ends) <= r
     if np.any(near):
-        out[near] = cost.pdi(starts[near], ends[near])
+        if times is not None:
+            times = (times[0][near], times[1][near])
+        out[near] = cost.pdi(*with_times(cost, starts[near], ends[near], times))
     return out
 
 
@@ -96,9 +119,22 @@ class DangerCost:
         kernels compile for few shapes; the PDI does not depend on it while
         ``1 + ceil(L / ds) <= n_max``, i.e. for segments up to 6.3 m at ds = 0.1 m).
       dtype: float dtype of the engine call (``None``: JAX's default; float32 is faster).
+      timed: the timed danger of method §5b: ``model`` is a ``hd.TimedStochasticModel`` and a
+        space-time edge's PDI sums the probability that the person is near each space-time
+        sample *at its time* (``hrdanger.timed``), gated by the timed region.
+      sampling: how the untimed models sample a space-time edge: ``"spacetime"`` (default,
+        method §5b: along its space-time length, so a waiting edge counts its duration) or
+        ``"spatial"`` (the paper: along its spatial projection only). The timed cost always
+        samples in space-time.
+      v_ref: the space-time sampling's reference speed [m/s] (samples every ``ds`` in space
+        and ``ds / v_ref`` in time; default the robot's 2 m/s speed limit).
 
     ``hd.edge_costs`` runs fixed-shape kernels, and the first call for each human bucket runs
     ``hd.warm_up``, so a long run compiles everything up front and then nothing.
+
+    Segments come as ``(E, 2)`` (the plane, or ``sampling="spatial"``) or, from a space-time
+    planner when :attr:`uses_time` is true, as ``(E, 3)`` rows ``(x, y, t)`` with the times on
+    the clock of :meth:`set_humans`'s ``time``.
     """
 
     def __init__(
@@ -110,7 +146,21 @@ class DangerCost:
         horizon: float = DEFAULT_HORIZON,
         n_max: int = DEFAULT_N_MAX,
         dtype=None,
+        timed: bool = False,
+        sampling: str = SAMPLINGS[0],
+        v_ref: float = DEFAULT_V_REF,
     ):
+        if sampling not in SAMPLINGS:
+            raise ValueError(f"sampling must be one of {', '.join(SAMPLINGS)}, got {sampling!r}")
+        if not (np.isfinite(v_ref) and v_ref > 0):
+            raise ValueError(f"v_ref must be > 0, got {v_ref!r}")
+        if timed and not isinstance(model, hd.TimedStochasticModel):
+            raise ValueError(
+                "timed=True needs a TimedStochasticModel (hd.load_models()['sm_timed']), got "
+                f"{type(model).__name__}"
+            )
+        if not timed and isinstance(model, hd.TimedStochasticModel):
+            raise ValueError("a TimedStochasticModel needs timed=True (or pass its .sm untimed)")
         if not (np.isfinite(eps) and eps >= 0):
             raise ValueError(f"eps must be finite and >= 0, got {eps!r}")
         if not (np.isfinite(ds) and ds > 0):
@@ -124,11 +174,27 @@ class DangerCost:
         self.model = model
         self.eps, self.ds, self.combine, self.horizon, self.n_max = eps, ds, combine, horizon, n_max
         self.dtype = jnp.zeros(()).dtype if dtype is None else jnp.dtype(dtype)
+        self.timed, self.sampling, self.v_ref = bool(timed), sampling, float(v_ref)
+        #: whether a space-time planner passes ``(x, y, t)`` segments (:func:`with_times`)
+        self.uses_time = self.timed or sampling == "spacetime"
+        self._t_obs = 0.0
+        self.timed_cost = None
+        if self.timed:
+            self.timed_cost = TimedEdgeCost(
+                model,
+                eps=eps,
+                ds=ds,
+                v_ref=v_ref,
+                horizon=horizon,
+                n_max=n_max,
+                combine=combine,
+                dtype=dtype,
+            )
 
         def _regions(poses):
             return hd.future_region(model, poses, horizon=horizon)
 
-        self._regions = jax.jit(_regions)
+        self._regions = None if self.timed else jax.jit(_regions)
         self._poses = np.zeros((0, 3))
         self._gates: list[tuple[np.ndarray, float]] = []
         self._local_gate = None  # (centre, radius) of the region's circle in the human frame
@@ -136,8 +202,14 @@ class DangerCost:
         # here so that every call of this cost reuses them
         self._cache = hd.EdgeCostCache()
 
-    def set_humans(self, poses: np.ndarray) -> None:
+    def set_humans(self, poses: np.ndarray, time: float | None = None) -> None:
+        """The people ``poses (H, 3)`` of the next calls, observed at ``time`` (the clock of the
+        segments' times; only the timed cost uses it)."""
         poses = check_poses(poses)
+        if time is not None:
+            if not np.isfinite(time):
+                raise ValueError(f"set_humans: time must be finite, got {time!r}")
+            self._t_obs = float(time)
         self._poses = poses
         self._gates = []
         if poses.shape[0]:
@@ -150,6 +222,14 @@ class DangerCost:
         """The bounding circle of the future region in the human frame. The region is one
         polygon in the human frame, moved to each pose (method §5): its circle is computed once
         and moved along with the poses."""
+        if self._local_gate is None and self.timed:
+            # the timed region: the box that holds every n_sigma box of the position over the
+            # prediction (hrdanger.timed.timed_region_extent); its circle pre-selects, the
+            # engine's per-pair timed gate decides
+            lo, hi, half = hd_timed.timed_region_extent(self.model, self.horizon, self.eps)
+            c = np.array([0.5 * (lo + hi), 0.0])
+            r = float(np.hypot(0.5 * (hi - lo), half)) * (1 + 1e-5) + 1e-4
+            self._local_gate = (c, r)
         if self._local_gate is None:
             poly = np.asarray(self._regions(jnp.zeros((1, 3), self.dtype)))[0]
             poly = poly.astype(float)
@@ -168,6 +248,9 @@ class DangerCost:
         if max_humans < 1:
             return
         self._human_frame_gate()
+        if self.timed:
+            self.timed_cost.warm_up(int(max_humans))
+            return
         n = 1
         sizes = []
         while n < max_humans:
@@ -194,12 +277,39 @@ class DangerCost:
     def pdi_start(self, starts: np.ndarray, ends: np.ndarray) -> Callable[[], np.ndarray]:
         """:meth:`pdi` without waiting: returns a function that waits for the engine and
         returns the ``(E,)`` PDI, so the planner can test collisions while the kernels run."""
-        starts = np.asarray(starts, dtype=float).reshape(-1, 2)
-        ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+        starts = np.asarray(starts, dtype=float)
+        ends = np.asarray(ends, dtype=float)
+        dim = starts.shape[-1] if starts.ndim == 2 else 2
+        if dim not in (2, 3) or ends.shape != starts.shape:
+            raise ValueError(
+                f"segments must be (E, 2) or (E, 3) with (x, y, t), got {starts.shape} and "
+                f"{ends.shape}"
+            )
         e = starts.shape[0]
         h = self._poses.shape[0]
+        if self.timed and dim != 3:
+            raise ValueError(
+                "the timed danger cost needs space-time segments (E, 3) rows (x, y, t); got "
+                f"{starts.shape}"
+            )
         if e == 0 or h == 0:
             return lambda: np.zeros(e)
+        if self.timed:
+            return self.timed_cost.start(starts, ends, self._poses, self._t_obs)
+        scale = None
+        if dim == 3:
+            dur = ends[:, 2] - starts[:, 2]
+            if self.sampling == "spacetime":
+                scale = hd_timed.spacetime_scale(
+                    hd.models.model_kind(self.model),
+                    np.linalg.norm(ends[:, :2] - starts[:, :2], axis=1),
+                    dur,
+                    self.ds,
+                    self.n_max,
+                    self.v_ref,
+                )
+                scale = np.asarray(scale, dtype=float)
+            starts, ends = starts[:, :2], ends[:, :2]
         npdt = np.dtype(self.dtype.name)
         # compile every engine kernel this configuration can need now, not in the middle of a
         # replanning tick the first time an edge meets, say, five regions (returns at once
@@ -225,7 +335,33 @@ class DangerCost:
             n_max=self.n_max,
             cache=self._cache,
         )
-        return lambda: np.asarray(finish()[1], dtype=float)
+        if scale is None:
+            return lambda: np.asarray(finish()[1], dtype=float)
+        point = None
+        if hd.models.model_kind(self.model) == "gmm":
+            # the GMM's PDI is a line integral, 0 on a waiting edge: its space-time PDI there
+            # is the danger density at the point times the space-time length
+            wait = np.flatnonzero(np.all(starts == ends, axis=1))
+            if wait.size:
+                span = self.v_ref * np.abs(dur[wait])
+                dens = hd_timed.gmm_density_at(
+                    self.model,
+                    starts[wait].astype(npdt),
+                    self._poses.astype(npdt),
+                    eps=self.eps,
+                    combine=self.combine,
+                    horizon=self.horizon,
+                )
+                point = (wait, span, dens)
+
+        def done() -> np.ndarray:
+            out = scale * np.asarray(finish()[1], dtype=float)
+            if point is not None:
+                wait, span, dens = point
+                out[wait] = span * np.asarray(dens, dtype=float)
+            return out
+
+        return done
 
 
 class RadialDangerCost:

@@ -109,6 +109,7 @@ CSV_COLUMNS = (
         "time_limit",
         "nodes",
         "latency",
+        "sampling",
         "latency_ticks_mean",
         "ticks_late",
         "trajectory_sha",
@@ -119,9 +120,20 @@ CSV_COLUMNS = (
         "error",
     )
 )
-TEXT = {"scene", "pedestrians", "planner", "outcome", "error", "latency", "trajectory_sha"}
+TEXT = {
+    "scene",
+    "pedestrians",
+    "planner",
+    "outcome",
+    "error",
+    "latency",
+    "sampling",
+    "trajectory_sha",
+}
 #: The settings every row of one results file shares (a resume with others is refused).
-SETTINGS = ("time_limit", "nodes", "latency")
+SETTINGS = ("time_limit", "nodes", "latency", "sampling")
+#: The sampling of a row written before the column existed: the paper's (the only one then).
+LEGACY_SAMPLING = "spatial"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,6 +148,8 @@ class Job:
     data_dir: str | None
     keep_trajectory: bool = False
     latency: float | str = 0.0
+    #: how the untimed danger models sample a space-time edge (``RunConfig.sampling``)
+    sampling: str = "spacetime"
 
     @property
     def key(self) -> tuple:
@@ -245,6 +259,7 @@ def _base_row(job: Job) -> dict:
         "time_limit": job.time_limit,
         "nodes": job.nodes,
         "latency": str(job.latency),
+        "sampling": job.sampling,
         "error": "",
     }
 
@@ -263,6 +278,7 @@ def simulate_job(job: Job, scene):
         pedestrians=job.pedestrians,
         planner=job.planner,
         latency=job.latency,
+        sampling=job.sampling,
     )
     return planners_mod.simulate(scene, cfg)
 
@@ -341,6 +357,7 @@ def plan_jobs(
     nodes: int,
     data_dir: str | None,
     latency: float | str = 0.0,
+    sampling: str = "spacetime",
 ) -> list[Job]:
     """Every combination, in the benchmark's order (module docstring)."""
     per_scene = {
@@ -360,7 +377,17 @@ def plan_jobs(
                                 continue
                             keep = i == 0 and seed == first_seed
                             jobs.append(
-                                Job(sc, mode, planner, time_limit, nodes, data_dir, keep, latency)
+                                Job(
+                                    sc,
+                                    mode,
+                                    planner,
+                                    time_limit,
+                                    nodes,
+                                    data_dir,
+                                    keep,
+                                    latency,
+                                    sampling,
+                                )
                             )
     return jobs
 
@@ -409,16 +436,30 @@ def read_results(path: Path) -> list[dict]:
         return [{k: _parse(k, v) for k, v in raw.items()} for raw in reader]
 
 
-def check_settings(rows, time_limit: float, nodes: int, latency, path) -> None:
+def check_settings(
+    rows, time_limit: float, nodes: int, latency, path, sampling: str = "spacetime"
+) -> None:
     """A ``ValueError`` naming the file and the setting when a row of ``rows`` was run with
-    another time limit, graph size or latency than this benchmark asks for: a resumed file
-    holds runs of one size only."""
-    option = {"time_limit": "--time-limit", "nodes": "--nodes", "latency": "--latency"}
-    show = {"time_limit": lambda v: f"{float(v):g}", "nodes": lambda v: f"{int(v)}", "latency": str}
-    want = {"time_limit": time_limit, "nodes": nodes, "latency": latency}
+    another time limit, graph size, latency or danger sampling than this benchmark asks for: a
+    resumed file holds runs of one size only (a row without a sampling was the paper's)."""
+    option = {
+        "time_limit": "--time-limit",
+        "nodes": "--nodes",
+        "latency": "--latency",
+        "sampling": "--sampling",
+    }
+    show = {
+        "time_limit": lambda v: f"{float(v):g}",
+        "nodes": lambda v: f"{int(v)}",
+        "latency": str,
+        "sampling": str,
+    }
+    want = {"time_limit": time_limit, "nodes": nodes, "latency": latency, "sampling": sampling}
     for r in rows:
         for k in SETTINGS:
             have = r.get(k)
+            if k == "sampling" and not have:
+                have = LEGACY_SAMPLING
             if have is None or show[k](have) != show[k](want[k]):
                 raise ValueError(
                     f"out {str(path)!r} holds runs with {option[k]} "
@@ -505,6 +546,7 @@ def run_benchmark(
     workers: int | None = None,
     retry_errors: bool = False,
     latency: float | str = 0.0,
+    sampling: str = "spacetime",
     figures: bool = True,
     runner: Callable[[Job], dict] = run_job,
     log=print,
@@ -515,11 +557,16 @@ def run_benchmark(
     names (``ValueError`` naming the option), every scene's files, the scenarios, the
     scheduler, and that a results file to resume holds runs of the same :data:`SETTINGS`.
     ``runner`` runs one :class:`Job` on a worker (:func:`run_job`). ``latency``: the planning
-    latency of every run (``0``, ``"measured"`` or seconds; ``RunConfig.latency``).
+    latency of every run (``0``, ``"measured"`` or seconds; ``RunConfig.latency``);
+    ``sampling``: the danger sampling of every run (``RunConfig.sampling``).
     """
     scenes_ = check_names("scenes", scenes_, SCENES + ("sidewalk",))
     pedestrians = check_names("pedestrians", pedestrians, PEDESTRIAN_MODES)
     planners = check_names("planners", planners, all_planners)
+    if sampling not in simulation.SAMPLINGS:
+        raise ValueError(
+            f"sampling must be one of {', '.join(simulation.SAMPLINGS)}; got {sampling!r}"
+        )
     if n_pairs < 1:
         raise ValueError(f"n_pairs must be >= 1; got {n_pairs}")
     if n_seeds < 1:
@@ -537,6 +584,7 @@ def run_benchmark(
         nodes,
         data_dir,
         latency,
+        sampling,
     )
     out_dir = Path(out_dir)
     csv_path = out_dir / "results.csv"
@@ -544,7 +592,7 @@ def run_benchmark(
     rows = read_results(csv_path)
     if rows and not csv_path.read_bytes().endswith(b"\n"):
         rows = rows[:-1]  # a last line cut off by a kill, dropped below
-    check_settings(rows, time_limit, nodes, latency, csv_path)
+    check_settings(rows, time_limit, nodes, latency, csv_path, sampling)
     client, close = connect(scheduler, workers)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)

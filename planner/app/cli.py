@@ -73,6 +73,7 @@ OPTIONS = {
         "discover_obstacles": "--discover-obstacles",
         "planner": "--planner",
         "pedestrians": "--pedestrians",
+        "sampling": "--sampling",
     },
     "benchmark": {
         "scenes": "--scenes",
@@ -85,6 +86,7 @@ OPTIONS = {
         "scheduler": "--scheduler",
         "workers": "--workers",
         "out": "--out",
+        "sampling": "--sampling",
     },
     "experiment": {
         "data_dir": "--data-dir",
@@ -247,7 +249,17 @@ def _add_simulate(sub) -> None:
         help="rrtx (default; with --cost and --model), rrtx-cv, social-force or orca",
     )
     p.add_argument("--cost", default="danger", help="danger (default) or length (rrtx)")
-    p.add_argument("--model", default="sm", help="sm (default), gmr or gmm (rrtx)")
+    p.add_argument(
+        "--model",
+        default="sm",
+        help="sm (default), gmr, gmm or sm-timed (the timed danger, method §5b) (rrtx)",
+    )
+    p.add_argument(
+        "--sampling",
+        default="spacetime",
+        help="how the danger of a space-time edge is sampled: spacetime (default: along its "
+        "space-time length, method §5b) or spatial (the paper's: its spatial projection)",
+    )
     p.add_argument(
         "--pedestrians",
         default="replay",
@@ -312,6 +324,7 @@ def cmd_simulate(args) -> int:
         time_limit=args.time_limit,
         cost=args.cost,
         model=args.model,
+        sampling=args.sampling,
         seed=args.seed,
         pedestrians=args.pedestrians,
         planner=args.planner,
@@ -464,6 +477,12 @@ def _add_benchmark(sub) -> None:
         help="planning latency of every run: 0 (default), measured, or seconds (as hrnav "
         "simulate's); a results file holds one setting",
     )
+    p.add_argument(
+        "--sampling",
+        default="spacetime",
+        help="danger sampling of every run: spacetime (default) or spatial (the paper's), as "
+        "hrnav simulate's; a results file holds one setting",
+    )
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument(
@@ -515,6 +534,7 @@ def cmd_benchmark(args) -> int:
         workers=args.workers,
         retry_errors=args.retry_errors,
         latency=args.latency,
+        sampling=args.sampling,
         figures=not args.no_figures,
         log=(lambda *_: None) if args.quiet else benchmark.main_log,
     )

@@ -372,7 +372,7 @@ class RRTX:
             src = np.where(earlier[:, None], U, x[None])
             dst = np.where(earlier[:, None], x[None], U)
             hblock = self._predicted_hits(src, dst)
-        pdi = gated_pdi(self.cost, a, b)
+        pdi = gated_pdi(self.cost, a, b, G.orient_times(U, x))
         blocked = (sblock > 0) | hblock
         cost = np.where(blocked, INF, d * (1.0 + pdi))
         cand = np.where(fwd, cost + G.lmc[near], INF)
@@ -649,7 +649,13 @@ class RRTX:
         self._human_velocity = velocities
         if self._st:
             self._human_t = float(self.robot_state[2])
-        self.cost.set_humans(poses)
+        if getattr(self.cost, "uses_time", False):
+            # a time-dependent cost measures time from the observation: the given time, else
+            # the robot's (the pedestrians are sensed now)
+            t_obs = time if time is not None else (self._human_t if self._st else 0.0)
+            self.cost.set_humans(poses, time=float(t_obs))
+        else:
+            self.cost.set_humans(poses)
         G = self._graph
         hits = None
         if self.predict_humans is not None:
@@ -751,7 +757,8 @@ class RRTX:
                 near, U, a = near[free], U[free], a[free]
             if near.size:
                 d = self.space.distance(x, U)
-                score = d * (1.0 + gated_pdi(self.cost, a, U[:, :2])) + G.lmc[near]
+                times = G.orient_times(np.broadcast_to(x, U.shape), U)
+                score = d * (1.0 + gated_pdi(self.cost, a, U[:, :2], times)) + G.lmc[near]
                 self.v_bot = int(near[int(np.argmin(score))])
                 return
             if rr >= span:
@@ -893,7 +900,7 @@ class RRTX:
                 hblock = humans_hit(a, b, self._humans, rr)
             else:  # u (earlier) -> the copy
                 hblock = self._predicted_hits(U, np.broadcast_to(x, U.shape))
-            pdi = gated_pdi(self.cost, a, b)
+            pdi = gated_pdi(self.cost, a, b, G.orient_times(U, x))
             G.add_edges(
                 near,
                 np.full(near.size, c),

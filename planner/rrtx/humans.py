@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from planner.costs import CostModel
+from planner.costs import CostModel, with_times
 from planner.obstacles import HumanRect, human_pair_hits
 from planner.rrtx.predicted import moving_pair_hits, swept_circle
 from planner.rrtx.storage import Graph, index_union
@@ -97,7 +97,9 @@ def apply_humans(
     pd_new = np.flatnonzero(graph.edges_in_boxes(cost.gates()).any(axis=0))
     pd_new = pd_new[~graph.waiting[pd_new]]
     if pd_new.size:
-        pending = cost.pdi_start(*graph.segments(pd_new))
+        pending = cost.pdi_start(
+            *with_times(cost, *graph.segments(pd_new), graph.segment_times(pd_new))
+        )
     # Blocking: only edges near a pedestrian (now) or blocked by one (before) can change.
     hb_old = graph.human_edges[graph.alive[graph.human_edges]]
     hb_new = human_hit_edges(graph, humans, robot_radius) if hit_edges is None else hit_edges()

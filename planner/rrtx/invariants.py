@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from planner.costs import with_times
 from planner.obstacles import segments_in_collision
 from planner.rrtx.algorithm import RRTX
 
@@ -175,7 +176,8 @@ def check_invariants(planner: RRTX, *, drained: bool = False, rtol: float = 1e-9
     pdi = np.zeros(live.size)
     nw = ~w
     if np.any(nw):
-        pdi[nw] = P.cost.pdi(a[nw], b[nw])
+        times = G.orient_times(X[t[nw]], X[h[nw]])
+        pdi[nw] = P.cost.pdi(*with_times(P.cost, a[nw], b[nw], times))
     want = np.where(blocked, INF, d * (1.0 + pdi))
     got = G.cost[live]
     same_inf = np.isinf(want) == np.isinf(got)

@@ -305,6 +305,21 @@ class Graph:
         f = first[:, None]
         return np.where(f, p[:, :2], q[:, :2]), np.where(f, q[:, :2], p[:, :2])
 
+    def orient_times(self, p: np.ndarray, q: np.ndarray):
+        """The times ``(t_a, t_b)`` (``(k,)`` each) of the ends of :meth:`orient`'s segments in
+        the same order (earlier first), or ``None`` in the plane: what a time-dependent cost
+        (``uses_time``) gets beside the spatial segments."""
+        if self.dim != 3:
+            return None
+        p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
+        return np.minimum(p[:, 2], q[:, 2]), np.maximum(p[:, 2], q[:, 2])
+
+    def segment_times(self, es: np.ndarray):
+        """:meth:`orient_times` of edges ``es`` (``None`` in the plane)."""
+        if self.dim != 3:
+            return None
+        return self.orient_times(self.states[self.tail[es]], self.states[self.head[es]])
+
     def add_edges(
         self,
         tails: np.ndarray,

@@ -7,6 +7,8 @@ one more row. Every navigator gets the scene's static obstacles, the run's goal,
 
 - ``rrtx-length``: RRTX in space-time, length-only cost (method §7, §8);
 - ``rrtx-sm`` / ``rrtx-gmr`` / ``rrtx-gmm``: RRTX with the danger cost of the SM / GMR / GMM;
+- ``rrtx-sm-timed``: RRTX with the timed danger cost (method §5b) of the calibrated SM in time
+  (``hd.load_models()["sm_timed"]``);
 - ``rrtx-cv``: RRTX, length cost, people extruded in space-time along a constant-velocity
   prediction for 3 s (:mod:`planner.rrtx.predicted`);
 - ``social-force``: the robot as a social-force agent
@@ -95,6 +97,9 @@ PLANNERS: dict[str, PlannerSpec] = {
     "rrtx-sm": PlannerSpec("RRTX, danger cost with the SM", _rrtx("danger", "sm")),
     "rrtx-gmr": PlannerSpec("RRTX, danger cost with the GMR", _rrtx("danger", "gmr")),
     "rrtx-gmm": PlannerSpec("RRTX, danger cost with the GMM", _rrtx("danger", "gmm")),
+    "rrtx-sm-timed": PlannerSpec(
+        "RRTX, timed danger cost with the calibrated SM in time", _rrtx("danger", "sm-timed")
+    ),
     "rrtx-cv": PlannerSpec(
         "RRTX, length cost, people extruded along a 3 s constant-velocity prediction", _rrtx_cv
     ),

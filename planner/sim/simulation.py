@@ -43,6 +43,7 @@ import jax
 import numpy as np
 
 import hrdanger as hd
+from hrdanger import timed as hd_timed
 from planner.constants import GOAL_TOLERANCE, HORIZON, ROBOT_RADIUS, SENSOR_RADIUS, TICK, V_MAX
 from planner.costs import DangerCost
 from planner.navigator import Navigator, NavigatorProtocol, follow_plan
@@ -57,7 +58,10 @@ from planner.sim.pedestrians import (
 from planner.sim.scenes import Scene, polygon_signed_distance
 
 COSTS = ("danger", "length")
-MODELS = ("sm", "gmr", "gmm")
+MODELS = ("sm", "gmr", "gmm", "sm-timed")
+#: How a space-time edge's danger is sampled (``hrdanger.timed.SAMPLINGS``): along its
+#: space-time length (default) or its spatial projection only (the paper).
+SAMPLINGS = hd_timed.SAMPLINGS
 OUTCOMES = ("goal", "collision", "time_limit")
 LATENCY_MODES = ("measured",)
 
@@ -68,7 +72,10 @@ class RunConfig:
 
     Attributes:
       cost: ``"danger"`` (length times 1 + PDI, method §7) or ``"length"`` (the baseline).
-      model: the motion model of the danger cost, ``"sm"``, ``"gmr"`` or ``"gmm"``.
+      model: the motion model of the danger cost, ``"sm"``, ``"gmr"``, ``"gmm"`` or
+        ``"sm-timed"`` (the calibrated SM in time, the timed danger of method §5b).
+      sampling: how the untimed models sample a space-time edge, ``"spacetime"`` (default,
+        method §5b) or ``"spatial"`` (the paper's); the timed model samples in space-time.
       seed: RRTX sampling seed.
       n_init: nodes grown before the robot starts.
       samples_per_tick: samples drawn each tick while the robot moves.
@@ -109,6 +116,7 @@ class RunConfig:
     discover_obstacles: bool = False
     pedestrians: str = "replay"
     planner: str = "rrtx"
+    sampling: str = SAMPLINGS[0]
 
     def resolve(self, scene: Scene) -> RunConfig:
         """This config with the scene's defaults filled in, checked; ``ValueError`` names the
@@ -117,6 +125,10 @@ class RunConfig:
             raise ValueError(f"cost must be one of {', '.join(COSTS)}; got {self.cost!r}")
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {', '.join(MODELS)}; got {self.model!r}")
+        if self.sampling not in SAMPLINGS:
+            raise ValueError(
+                f"sampling must be one of {', '.join(SAMPLINGS)}; got {self.sampling!r}"
+            )
         if self.pedestrians not in PEDESTRIAN_MODES:
             raise ValueError(
                 f"pedestrians must be one of {', '.join(PEDESTRIAN_MODES)}; "
@@ -270,6 +282,7 @@ class RunResult:
             pedestrians=self.config.pedestrians,
             cost=self.config.cost,
             model=self.config.model,
+            sampling=self.config.sampling,
             seed=self.config.seed,
             start=list(self.config.start),
             goal=list(self.config.goal),
@@ -300,7 +313,9 @@ class RunResult:
 
 
 def load_danger_model(model: str):
-    """The motion model of the danger cost: ``sm`` (the paper's parameters), ``gmr``, ``gmm``.
+    """The motion model of the danger cost: ``sm`` (the paper's parameters), ``gmr``, ``gmm``,
+    ``sm-timed`` (the calibrated SM with its calibrated speed spread, a
+    ``hd.TimedStochasticModel``).
 
     ``gmr`` and ``gmm`` are the fitted models of ``data/models`` (``hrnav fit``); a missing fit is
     a ``ValueError`` that says how to make it.
@@ -313,6 +328,12 @@ def load_danger_model(model: str):
         models = {}  # no fitted models yet: the SM falls back to the paper's parameters
     if model == "sm":
         return models.get("sm_paper", hd.StochasticModel())
+    if model == "sm-timed":
+        if "sm_timed" not in models:
+            raise ValueError(
+                "model 'sm-timed' needs the fitted models of data/models: run `hrnav fit`"
+            )
+        return models["sm_timed"]
     if model not in models:
         raise ValueError(f"model {model!r} needs the fitted models of data/models: run `hrnav fit`")
     return models[model]
@@ -330,7 +351,10 @@ def make_navigator(
     ``max_humans`` sensed people; ``predict_humans`` as :class:`~planner.rrtx.RRTX`'s (the
     ``rrtx-cv`` baseline)."""
     x0, x1, y0, y1 = scene.bounds
-    cost = None if config.cost == "length" else DangerCost(model)
+    cost = None
+    if config.cost != "length":
+        timed = isinstance(model, hd.TimedStochasticModel)
+        cost = DangerCost(model, timed=timed, sampling=config.sampling)
     return Navigator(
         ((x0, x1), (y0, y1)),
         [] if config.discover_obstacles else scene.obstacles(),

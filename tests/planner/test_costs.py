@@ -1,10 +1,13 @@
 """Cost objects: the danger cost is the engine's PDI, gated soundly."""
 
+import jax
 import numpy as np
 import pytest
 
 import hrdanger as hd
+from hrdanger.costs.timed import timed_edge_pdi_dense
 from planner import DangerCost, LengthCost, RadialDangerCost
+from planner.costs import gated_pdi
 from planner.obstacles import point_segment_distance
 
 HUMANS = np.array([[0.0, 0.0, 0.3], [2.0, 1.0, 2.0], [1.0, -3.0, -1.0]])
@@ -84,3 +87,67 @@ def test_danger_gates_hold_every_future_region():
         for (c, r), poly in zip(cost.gates(), regions):
             far = np.linalg.norm(poly - c, axis=1).max()
             assert far < r <= far * (1 + 1e-4) + 1e-3  # holds the region, and not loosely
+
+
+# --- method §5b: danger in time, and the space-time sampling of the untimed models ----------
+def _spacetime_edges(n=2000, seed=1):
+    """Feasible space-time edges (at most 2 m/s), a tenth of them waiting, over 6 s."""
+    rng = np.random.default_rng(seed)
+    a = np.c_[rng.uniform(-4, 6, (n, 2)), rng.uniform(0.0, 6.0, n)]
+    dt = rng.uniform(0.0, 2.0, n)
+    d = rng.normal(0, 0.8, (n, 2))
+    d *= np.minimum(1.0, 2.0 * dt / np.maximum(np.linalg.norm(d, axis=1), 1e-12))[:, None]
+    b = np.c_[a[:, :2] + d, a[:, 2] + dt]
+    b[: n // 10, :2] = a[: n // 10, :2]
+    return a, b
+
+
+def test_timed_danger_cost_gating_drops_no_pair_that_matters():
+    """The planner's circles pre-select, the engine's timed gate decides; together they equal
+    every pair evaluated (the dense reference, float64) within 1e-6 on random edges."""
+    model = hd.load_models()["sm_timed"]
+    a, b = _spacetime_edges()
+    with jax.enable_x64(True):
+        cost = DangerCost(model, timed=True, dtype="float64")
+        cost.timed_cost.warm = False  # compile only what the test runs
+        cost.set_humans(HUMANS, time=0.5)
+        got = gated_pdi(cost, a[:, :2], b[:, :2], (a[:, 2], b[:, 2]))
+        dense = np.asarray(timed_edge_pdi_dense(model, a, b, HUMANS, 0.5))
+    assert np.mean(dense > 1e-3) > 0.05
+    assert np.mean(got == 0) > 0.2  # and the gates skip work
+    np.testing.assert_allclose(got, dense, atol=1e-6, rtol=0)
+
+
+def test_spacetime_sampling_of_an_untimed_model():
+    """A waiting edge counts N_st = 1 + ceil(v_ref dt / ds) samples of its point; an edge at
+    the reference speed keeps the paper's PDI; ``sampling="spatial"`` ignores the times."""
+    model = hd.StochasticModel()
+    st = DangerCost(model)
+    paper = DangerCost(model, sampling="spatial")
+    assert st.uses_time and not paper.uses_time
+    for c in (st, paper):
+        c.set_humans(HUMANS[:1], time=0.0)
+    q = np.array([[1.0, 0.4]])
+    di = float(hd.danger_index(model, hd.to_human_frame(q[0], HUMANS[0])))
+    wait = st.pdi(np.c_[q, [0.5]], np.c_[q, [1.5]])  # 1 s: 21 samples at 2 m/s, ds = 0.1 m
+    assert float(wait[0]) == pytest.approx(21 * di, rel=1e-6)
+    assert float(paper.pdi(q, q)[0]) == pytest.approx(di, rel=1e-6)
+    a, b = np.array([[0.5, 0.2]]), np.array([[1.7, 0.6]])
+    fast = np.hypot(*(b - a)[0]) / 2.0  # the duration of a move at exactly v_ref
+    moving = st.pdi(np.c_[a, [0.0]], np.c_[b, [fast]])
+    assert float(moving[0]) == pytest.approx(float(paper.pdi(a, b)[0]), rel=1e-6)
+
+
+def test_timed_danger_cost_bad_arguments():
+    with pytest.raises(ValueError, match="TimedStochasticModel"):
+        DangerCost(hd.StochasticModel(), timed=True)
+    with pytest.raises(ValueError, match="timed=True"):
+        DangerCost(hd.load_models()["sm_timed"])
+    with pytest.raises(ValueError, match="sampling"):
+        DangerCost(hd.StochasticModel(), sampling="time")
+    cost = DangerCost(hd.load_models()["sm_timed"], timed=True)
+    cost.set_humans(HUMANS)
+    with pytest.raises(ValueError, match=r"\(E, 3\)"):
+        cost.pdi(np.zeros((2, 2)), np.ones((2, 2)))
+    with pytest.raises(ValueError, match="time"):
+        cost.set_humans(HUMANS, time=float("nan"))

@@ -245,6 +245,30 @@ def test_a_resume_with_other_settings_is_refused_before_running(tmp_path, cluste
     assert (tmp_path / "results.csv").read_text() == before
 
 
+def test_the_sampling_reaches_every_run_and_a_resume_keeps_it(monkeypatch):
+    seen = []
+
+    def fake(scene, cfg):
+        seen.append(cfg.sampling)
+        return "result"
+
+    monkeypatch.setattr(bm.planners_mod, "simulate", fake)
+    scene = bm.load_scene("sidewalk", None)
+    jobs = bm.plan_jobs({"sidewalk": scene}, ["replay"], ["rrtx-sm"], 1, range(1), 5.0, 100, None,
+                        0.0, "spatial")  # fmt: skip
+    assert [j.sampling for j in jobs] == ["spatial"]
+    assert bm.simulate_job(jobs[0], scene) == "result" and seen == ["spatial"]
+    row = {"time_limit": "5.0", "nodes": "100", "latency": "0.0", "sampling": "spatial"}
+    bm.check_settings([row], 5.0, 100, 0.0, "x", "spatial")
+    with pytest.raises(ValueError, match="--sampling spatial, this benchmark asks spacetime"):
+        bm.check_settings([row], 5.0, 100, 0.0, "x", "spacetime")
+    # a row from before the column: the paper's spatial sampling, the only one then
+    legacy = {k: v for k, v in row.items() if k != "sampling"}
+    bm.check_settings([legacy], 5.0, 100, 0.0, "x", "spatial")
+    with pytest.raises(ValueError, match="--sampling spatial"):
+        bm.check_settings([legacy], 5.0, 100, 0.0, "x", "spacetime")
+
+
 def test_the_latency_reaches_every_run(monkeypatch):
     seen = []
 

@@ -53,19 +53,33 @@ SPACES = {"plane": Euclidean2D(BOUNDS), "spacetime": SpaceTime(BOUNDS, horizon=3
 
 
 def _costs():
-    return {"length": None, "radial": RadialDangerCost(), "sm": DangerCost(hd.StochasticModel())}
+    return {
+        "length": None,
+        "radial": RadialDangerCost(),
+        "sm": DangerCost(hd.StochasticModel()),  # in space-time: sampled along its length
+        "sm-spatial": DangerCost(hd.StochasticModel(), sampling="spatial"),
+        "sm-timed": DangerCost(
+            hd.TimedStochasticModel(hd.StochasticModel(), sigma_v=0.2), timed=True
+        ),
+    }
 
 
 # Cost changes propagated node by node (never rebuild) or by one Dijkstra (always rebuild).
 MODES = {"propagate": np.inf, "rebuild": 0.0}
 
 
-@pytest.mark.parametrize("space", SPACES)
-@pytest.mark.parametrize("cost", ["length", "radial", "sm"])
+@pytest.mark.parametrize(
+    "space, cost",
+    [(s, c) for s in SPACES for c in ("length", "radial", "sm")]
+    # the space-time samplings of method §5b: the paper's spatial one and the timed cost
+    + [("spacetime", "sm-spatial"), ("spacetime", "sm-timed")],
+)
 @pytest.mark.parametrize("mode", MODES)
 def test_invariants_and_oracle_through_a_scenario(space, cost, mode):
     """Obstacles appear and vanish, pedestrians move (blocking and re-costing edges), the
-    robot moves and the graph grows; invariants after each step, optimality after drains."""
+    robot moves and the graph grows; invariants after each step (the stored costs against
+    costs recomputed from scratch, with the edges' times for a cost that uses them),
+    optimality after drains."""
     p = make(SPACES[space], _costs()[cost], seed=3, n=350, rebuild=MODES[mode])
     check_invariants(p)
     assert_optimal(p)

@@ -11,7 +11,7 @@ import pytest
 from planner import HumanRect
 from planner.navigator import follow_plan
 from planner.obstacles import segments_in_collision
-from planner.sim import scenes
+from planner.sim import planners, scenes
 from planner.sim import simulation as sim
 from planner.sim.metrics import METRIC_NAMES
 
@@ -105,6 +105,8 @@ def test_bad_config(sidewalk):
         sim.RunConfig(start=tuple(sidewalk.circles[1, :2])).resolve(sidewalk)
     with pytest.raises(ValueError, match="^time_limit"):
         sim.RunConfig(time_limit=math.inf).resolve(sidewalk)
+    with pytest.raises(ValueError, match="^sampling must be one of spacetime, spatial"):
+        sim.RunConfig(sampling="temporal").resolve(sidewalk)
 
 
 def check_run(scene, result):
@@ -144,6 +146,24 @@ def test_rrtx_crossing_the_sidewalk_reaches_the_goal(sidewalk):
     check_run(sidewalk, result)
     assert result.outcome == "goal"
     assert result.metrics["path_length_ratio"] >= 0.95  # the robot stops within 0.2 m
+
+
+@pytest.mark.slow
+@pytest.mark.biwi
+def test_rrtx_timed_danger_on_biwi_hotel(biwi_dir):
+    """The timed danger cost (method §5b) end to end: ``hrnav simulate --model sm-timed``'s
+    run, and the planner name of the benchmark, with the same run properties as the others."""
+    scene = scenes.biwi_hotel(biwi_dir)
+    cfg = sim.RunConfig(t0=30.0, time_limit=2.5, n_init=400, cost="danger", model="sm-timed")
+    assert planners.benchmark_name("rrtx", "danger", "sm-timed") == "rrtx-sm-timed"
+    assert "rrtx-sm-timed" in planners.PLANNER_NAMES
+    result = planners.simulate(scene, cfg)
+    check_run(scene, result)
+    assert result.outcome in ("goal", "time_limit")
+    assert np.any(result.sensed)
+    m = result.metrics_json()
+    assert m["model"] == "sm-timed" and m["planner"] == "rrtx-sm-timed"
+    assert m["tick_compiles"] == 0  # every timed kernel compiled before the start
 
 
 @pytest.mark.slow
