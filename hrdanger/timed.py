@@ -130,11 +130,19 @@ def _timed_danger_index_jit(model, q, tau, eps):
 # ---------------------------------------------------------------------------------------------
 # Space-time sampling
 # ---------------------------------------------------------------------------------------------
+def _xp(*xs):
+    """NumPy for host arrays and numbers, ``jax.numpy`` as soon as one input is a JAX array or
+    tracer: a planner computes the sampling of every batch on the host, where an eager JAX call
+    would compile for each new batch size."""
+    return jnp if any(isinstance(x, jax.Array | jax.core.Tracer) for x in xs) else np
+
+
 def spacetime_sample_count(length, duration, ds, v_ref=DEFAULT_V_REF):
     """``N = 1 + ceil(max(L, v_ref |dt|) / ds)``: samples no farther apart than ``ds`` in space
     and ``ds / v_ref`` in time (uncapped; ``(...)`` arrays)."""
-    span = jnp.maximum(length, v_ref * jnp.abs(duration))
-    return 1.0 + jnp.ceil(span / ds)
+    xp = _xp(length, duration, ds, v_ref)
+    span = xp.maximum(length, v_ref * xp.abs(duration))
+    return 1.0 + xp.ceil(span / ds)
 
 
 def spacetime_scale(kind: str, length, duration, ds, n_max: int, v_ref=DEFAULT_V_REF):
@@ -147,14 +155,15 @@ def spacetime_scale(kind: str, length, duration, ds, n_max: int, v_ref=DEFAULT_V
     gets ``N_st DI(q)``, and an edge at ``v_ref`` or faster gets the paper's PDI exactly. The
     GMM's PDI is a line integral of the density, so its factor is the length ratio
     ``L_st / L`` (1 where ``L = 0``: the caller adds the point term, the density at the point
-    times ``L_st``).
+    times ``L_st``). NumPy in, NumPy out (JAX in, JAX out).
     """
-    span = jnp.maximum(length, v_ref * jnp.abs(duration))
+    xp = _xp(length, duration, ds, v_ref)
+    span = xp.maximum(length, v_ref * xp.abs(duration))
     if kind == "gmm":
         pos = length > 0
-        return jnp.where(pos, span / jnp.where(pos, length, 1.0), 1.0)
-    n_sp = jnp.clip(1.0 + jnp.ceil(length / ds), 1.0, float(n_max))
-    return (1.0 + jnp.ceil(span / ds)) / n_sp
+        return xp.where(pos, span / xp.where(pos, length, 1.0), 1.0)
+    n_sp = xp.clip(1.0 + xp.ceil(length / ds), 1.0, float(n_max))
+    return (1.0 + xp.ceil(span / ds)) / n_sp
 
 
 def timed_pdi_sum(

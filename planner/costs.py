@@ -267,6 +267,20 @@ class DangerCost:
                 n_max=self.n_max,
                 cache=self._cache,
             )
+        if self.uses_time and hd.models.model_kind(self.model) == "gmm":
+            # the point term of waiting edges (pdi_start), for the waiting-edge buckets a
+            # tick meets (up to 1,024 at once; more compile once per bucket)
+            npdt = np.dtype(self.dtype.name)
+            for hb in sorted({hd.bucket_size(h, 16) for h in sizes}):
+                for n in (64, 128, 256, 512, 1024):
+                    hd_timed.gmm_density_at(
+                        self.model,
+                        np.zeros((n, 2), npdt),
+                        np.full((hb, 3), 1e6, npdt),
+                        eps=self.eps,
+                        combine="sum" if self.combine == "mean" else self.combine,
+                        horizon=self.horizon,
+                    ).block_until_ready()
 
     def gates(self) -> list[tuple[np.ndarray, float]]:
         return list(self._gates)
@@ -344,21 +358,28 @@ class DangerCost:
             wait = np.flatnonzero(np.all(starts == ends, axis=1))
             if wait.size:
                 span = self.v_ref * np.abs(dur[wait])
+                # padded to power-of-two buckets (points and people; padded people far away,
+                # outside every region), so a changing number of waiting edges compiles a
+                # bounded number of times
+                pts = np.zeros((hd.bucket_size(wait.size), 2), npdt)
+                pts[: wait.size] = starts[wait]
+                hum = np.full((hd.bucket_size(h, 16), 3), 1e6, npdt)
+                hum[:h] = self._poses
                 dens = hd_timed.gmm_density_at(
                     self.model,
-                    starts[wait].astype(npdt),
-                    self._poses.astype(npdt),
+                    pts,
+                    hum,
                     eps=self.eps,
-                    combine=self.combine,
+                    combine="sum" if self.combine == "mean" else self.combine,
                     horizon=self.horizon,
                 )
-                point = (wait, span, dens)
+                point = (wait, span / (h if self.combine == "mean" else 1.0), dens)
 
         def done() -> np.ndarray:
             out = scale * np.asarray(finish()[1], dtype=float)
             if point is not None:
                 wait, span, dens = point
-                out[wait] = span * np.asarray(dens, dtype=float)
+                out[wait] = span * np.asarray(dens, dtype=float)[: wait.size]
             return out
 
         return done

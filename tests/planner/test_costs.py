@@ -1,10 +1,12 @@
 """Cost objects: the danger cost is the engine's PDI, gated soundly."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import hrdanger as hd
+from hrdanger import timed as hd_timed
 from hrdanger.costs.timed import timed_edge_pdi_dense
 from planner import DangerCost, LengthCost, RadialDangerCost
 from planner.costs import gated_pdi
@@ -136,6 +138,27 @@ def test_spacetime_sampling_of_an_untimed_model():
     fast = np.hypot(*(b - a)[0]) / 2.0  # the duration of a move at exactly v_ref
     moving = st.pdi(np.c_[a, [0.0]], np.c_[b, [fast]])
     assert float(moving[0]) == pytest.approx(float(paper.pdi(a, b)[0]), rel=1e-6)
+
+
+@pytest.mark.slow  # the GMM engine's kernels compile on the first call (about a minute)
+def test_spacetime_sampling_of_the_gmm_waiting_edges():
+    """The GMM's PDI is a line integral: a moving edge scales by L_st / L, a waiting one gets
+    the danger density at its point times L_st = v_ref dt (the limit of short edges)."""
+    gmm = hd.load_models()["gmm"]
+    cost = DangerCost(gmm)
+    cost.set_humans(HUMANS, time=0.0)
+    q = np.array([[1.0, 0.3]])
+    dens = float(hd_timed.gmm_density_at(gmm, q, HUMANS)[0])
+    assert dens > 0.01
+    wait = cost.pdi(np.c_[q, [0.0]], np.c_[q, [0.5]])
+    assert float(wait[0]) == pytest.approx(2.0 * 0.5 * dens, rel=1e-5)
+    a, b = np.array([[0.6, 0.1]]), np.array([[1.2, 0.4]])
+    length = float(np.hypot(*(b - a)[0]))
+    slow = cost.pdi(np.c_[a, [0.0]], np.c_[b, [length]])  # 1 m/s: L_st = 2 L
+    # the paper's spatial PDI from the engine's dense kernel (one compilation under jit)
+    spatial = jax.jit(lambda s, e: hd.edge_costs(gmm, s, e, jnp.asarray(HUMANS))[1])
+    ref = float(spatial(jnp.asarray(a, jnp.float32), jnp.asarray(b, jnp.float32))[0])
+    assert float(slow[0]) == pytest.approx(2.0 * ref, rel=1e-5)
 
 
 def test_timed_danger_cost_bad_arguments():
