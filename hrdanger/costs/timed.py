@@ -141,8 +141,8 @@ _eval_kernel = jax.jit(_eval, static_argnames=("n_max", "combine"))
 def _direct_kernel(model, rows, humans, n_humans, eps, ds, v_ref, horizon, n_sigma, n_max, combine):
     """Both passes in one kernel for small calls (at most :data:`DIRECT_EDGES` edges: a new
     node's few dozen): the gate's hits are the slots' masks over the whole human bucket, looped
-    over the people present. One dispatch instead of two and a host round trip between them
-    (1.6 ms a call, measured on a Hotel run)."""
+    over the people present. One dispatch instead of two and no host round trip between them,
+    as the untimed engine's direct kernel."""
     hits = _gate(model, rows, humans, n_humans, eps, horizon, n_sigma)
     hp, c = hits.shape
     slots = jnp.broadcast_to(jnp.arange(hp, dtype=jnp.int32)[:, None], (hp, c))
