@@ -11,6 +11,9 @@ edge cost ``d(v, u) (1 + PDI(pi(v, u)))`` itself (method §7), with ``d`` the le
   once and return the values;
 - ``gates() -> list[(centre (2,), radius)]``: circles outside which every PDI is exactly 0
   (the future position regions' bounding circles), so the planner re-costs only edges near them.
+- optionally ``uses_time = True``: in space-time the planner then passes ``(E, 3)`` segments
+  ``(x, y, t)`` (:func:`with_times`) and ``set_humans(poses, time=t_obs)``, the observation's
+  time on the same clock: the timed danger and the space-time sampling of method §5b.
 
 ``DangerCost`` is the danger-aware cost of the paper, computed by ``hrdanger.edge_costs``
 (region gating and the several-humans combination happen there). ``RadialDangerCost`` is a
