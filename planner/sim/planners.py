@@ -9,6 +9,8 @@ one more row. Every navigator gets the scene's static obstacles, the run's goal,
 - ``rrtx-sm`` / ``rrtx-gmr`` / ``rrtx-gmm``: RRTX with the danger cost of the SM / GMR / GMM
   (the GMM's conditional box index, on the SM/GMR scale); ``rrtx-gmm-line``: the GMM with the
   paper's line integral of its density (``hrdanger.GMM.pdi``);
+- ``rrtx-sm-timed``: RRTX with the timed danger cost (method §5b) of the calibrated SM in time
+  (``hd.load_models()["sm_timed"]``);
 - ``rrtx-cv``: RRTX, length cost, people extruded in space-time along a constant-velocity
   prediction for 3 s (:mod:`planner.rrtx.predicted`);
 - ``social-force``: the robot as a social-force agent
@@ -100,6 +102,9 @@ PLANNERS: dict[str, PlannerSpec] = {
     "rrtx-gmm-line": PlannerSpec(
         "RRTX, danger cost with the GMM's line integral (the paper's PDI_GMM)",
         _rrtx("danger", "gmm-line"),
+    ),
+    "rrtx-sm-timed": PlannerSpec(
+        "RRTX, timed danger cost with the calibrated SM in time", _rrtx("danger", "sm-timed")
     ),
     "rrtx-cv": PlannerSpec(
         "RRTX, length cost, people extruded along a 3 s constant-velocity prediction", _rrtx_cv
