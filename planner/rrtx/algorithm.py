@@ -1290,7 +1290,7 @@ class RRTX:
             src = np.where(earlier[:, None], U, Xi)
             dst = np.where(earlier[:, None], Xi, U)
             hblock = self._predicted_hits(src, dst)
-        pdi = gated_pdi(self.cost, a, b)
+        pdi = gated_pdi(self.cost, a, b, G.orient_times(U, Xi))  # times for a timed cost
         cost = np.where((sblock > 0) | hblock, INF, d * (1.0 + pdi))
         ng = rows.size
         # the order: Dijkstra over the new nodes from a virtual source (index k) whose arc

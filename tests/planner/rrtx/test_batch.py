@@ -28,6 +28,8 @@ def _space(kind):
 
 
 def _cost(kind):
+    if kind == "sm-timed":  # the timed danger: the costs see the edges' times
+        return DangerCost(hd.load_models()["sm_timed"], timed=True)
     return None if kind == "length" else DangerCost(hd.load_models()["sm_calibrated"])
 
 
@@ -109,8 +111,16 @@ def _tied(p, v):
     return c.size > 1 and c[1] - c[0] <= 1e-9 * (1.0 + c[0])
 
 
-@pytest.mark.parametrize("space", ["plane", "spacetime"])
-@pytest.mark.parametrize("cost", ["length", "sm"])
+@pytest.mark.parametrize(
+    "space, cost",
+    [
+        ("plane", "length"),
+        ("plane", "sm"),
+        ("spacetime", "length"),
+        ("spacetime", "sm"),
+        ("spacetime", "sm-timed"),
+    ],
+)
 @pytest.mark.parametrize("rebuild", [math.inf, 0.0], ids=["rebuild", "propagate"])
 def test_batch_equals_one_by_one_insertion_of_the_same_states(space, cost, rebuild):
     """Same states, same radius: the batch and one-by-one insertion give the same edges (with
