@@ -103,6 +103,72 @@ class Euclidean2D:
         """``k`` uniform random states ``(k, D)`` and which are usable ``(k,)`` (all, here)."""
         return rng.uniform(self.bounds[:, 0], self.bounds[:, 1], (k, 2)), np.ones(k, bool)
 
+    def informed_many(
+        self,
+        rng: np.random.Generator,
+        k: int,
+        focus_a: np.ndarray,
+        focus_b: np.ndarray,
+        c_best: float,
+    ) -> np.ndarray:
+        """``k`` states ``(k, 2)`` uniform in the informed set of Gammell et al. (2014): the
+        ellipse ``{x : |x - a| + |x - b| <= c_best}`` (foci ``a``, ``b`` ``(2,)``, transverse
+        diameter ``c_best``, conjugate diameter ``sqrt(c_best^2 - c_min^2)``, ``c_min =
+        |b - a|``) intersected with the bounds.
+
+        When the ellipse is smaller than the bounds it is sampled directly (a uniform point
+        of the unit disc, scaled and rotated) and points outside the bounds are redrawn; when
+        it is larger, the bounds are sampled and points outside the ellipse are redrawn (the
+        cheaper rejection, as OMPL's informed sampler). Either way the result is uniform on
+        the intersection, which is never empty: the bounds are convex and hold both foci, so
+        they hold the segment between them, which the ellipse holds too. A ``c_best`` below
+        ``c_min`` by rounding is taken as ``c_min`` (the ellipse is then that segment)."""
+        a = np.asarray(focus_a, dtype=float).reshape(-1)
+        b = np.asarray(focus_b, dtype=float).reshape(-1)
+        if a.shape != (2,) or b.shape != (2,):
+            raise ValueError(f"foci must be (x, y); got {focus_a!r}, {focus_b!r}")
+        if not (np.all(self.in_bounds(a)) and np.all(self.in_bounds(b))):
+            raise ValueError(f"foci must lie inside the bounds; got {a.tolist()}, {b.tolist()}")
+        c_min = float(np.linalg.norm(b - a))
+        if not (np.isfinite(c_best) and c_best >= c_min * (1.0 - 1e-9)):
+            raise ValueError(
+                f"c_best must be finite and >= the foci's distance {c_min!r}; got {c_best!r}"
+            )
+        k = int(k)
+        if k < 0:
+            raise ValueError(f"k must be >= 0, got {k!r}")
+        c_best = max(float(c_best), c_min)
+        r1 = 0.5 * c_best  # semi-axes
+        r2 = 0.5 * math.sqrt(max(c_best * c_best - c_min * c_min, 0.0))
+        center = 0.5 * (a + b)
+        e1 = (b - a) / c_min if c_min > 0 else np.array([1.0, 0.0])
+        # columns: the transverse and the conjugate axis, scaled by the semi-axes
+        L = np.c_[e1 * r1, np.array([-e1[1], e1[0]]) * r2]
+        from_disc = math.pi * r1 * r2 <= self.measure()
+        out = np.empty((k, 2))
+        got = 0
+        for _ in range(10_000):
+            if got == k:
+                return out
+            m = 2 * (k - got) + 8  # a few spare draws per round (most are kept)
+            if from_disc:
+                rho = np.sqrt(rng.uniform(0.0, 1.0, m))
+                phi = rng.uniform(0.0, 2.0 * math.pi, m)
+                X = center + np.c_[rho * np.cos(phi), rho * np.sin(phi)] @ L.T
+                X = X[self.in_bounds(X)]
+            else:
+                X = rng.uniform(self.bounds[:, 0], self.bounds[:, 1], (m, 2))
+                inside = self.distance(X, a) + self.distance(X, b) <= c_best
+                X = X[inside]
+            take = min(X.shape[0], k - got)
+            out[got : got + take] = X[:take]
+            got += take
+        if got == k:
+            return out
+        raise RuntimeError(  # an ellipse of measure ~0 inside the bounds: c_best ~ c_min
+            f"informed_many: could not draw {k} samples (c_best {c_best!r}, c_min {c_min!r})"
+        )
+
     def steer(self, v: np.ndarray, u: np.ndarray, delta: float) -> np.ndarray:
         """Saturate ``v`` to within ``delta`` of ``u`` along the straight line (Alg 1)."""
         d = float(self.distance(v, u))
@@ -215,6 +281,11 @@ class SpaceTime(Euclidean2D):
         lo = robot[2] + np.linalg.norm(q - robot[:2], axis=1) / self.v_max
         hi = root[2] - np.linalg.norm(q - root[:2], axis=1) / self.v_max
         return np.c_[q, lo + u * (hi - lo)], hi > lo
+
+    def informed_many(self, rng, k, focus_a, focus_b, c_best):
+        """Not offered in space-time: the samples' times are already bounded by the cones of
+        the states the robot can reach and that still reach the goal (:meth:`sample`)."""
+        raise ValueError("informed sampling is planar only; SpaceTime bounds samples by cones")
 
     def __repr__(self) -> str:
         return (

@@ -139,6 +139,15 @@ class RRTX:
       growth_rebuild: a batch of ``k`` new nodes is settled by one Dijkstra rebuild when the
         graph has at most ``growth_rebuild * k`` live edges, else by RRTX's propagation
         (``0``: always propagate, ``inf``: always rebuild).
+      informed: informed sampling (Gammell et al. 2014; 2-D only, off by default): once the
+        robot's node has a path of cost ``c_best`` (:meth:`path_cost`), samples are drawn
+        uniformly from the ellipse with foci at that node and the goal and transverse diameter
+        ``c_best``, within the bounds (:meth:`Euclidean2D.informed_many`). Valid for costs
+        with ``cost >= length`` (every PDI >= 0: the length and the danger costs);
+        docs/rrtx.md, "Informed sampling".
+      informed_uniform: the share of samples still drawn uniformly over the bounds while
+        informed sampling is on (``[0, 1]``): RRTX replans, and when obstacles or costs change
+        the better path may leave the ellipse of the old one.
 
     Public state besides the settings above: ``robot_state`` (the robot's state ``(D,)``),
     ``v_bot`` (its target node, -1 until the start is in the graph), ``n`` (the number of
@@ -169,6 +178,8 @@ class RRTX:
         predict_humans: float | None = None,
         grow_batch: int = GROW_BATCH,
         growth_rebuild: float = GROWTH_REBUILD,
+        informed: bool = False,
+        informed_uniform: float = 0.1,
     ):
         self.space = space
         self._dim = space.dim
@@ -209,6 +220,17 @@ class RRTX:
         if not (growth_rebuild >= 0):  # inf allowed (always rebuild); NaN refused
             raise ValueError(f"growth_rebuild must be >= 0, got {growth_rebuild!r}")
         self.growth_rebuild = float(growth_rebuild)
+        if not isinstance(informed, bool | np.bool_):
+            raise ValueError(f"informed must be True or False, got {informed!r}")
+        if informed and self._st:
+            raise ValueError(
+                "informed=True needs a planar (Euclidean2D) space: in space-time the samples "
+                "are already bounded by the robot's and the goal's reachable cones"
+            )
+        if not (np.isfinite(informed_uniform) and 0.0 <= informed_uniform <= 1.0):
+            raise ValueError(f"informed_uniform must be in [0, 1], got {informed_uniform!r}")
+        self.informed = bool(informed)
+        self.informed_uniform = float(informed_uniform)
         self._human_velocity = np.zeros((0, 2))
         self._human_t = 0.0  # the state time of the last observation (predicted mode)
 
@@ -1032,9 +1054,24 @@ class RRTX:
     # ======================================================================================
     # Public loop and inspection
     # ======================================================================================
+    def _informed_set(self) -> tuple[np.ndarray, float] | None:
+        """The focus ``(2,)`` and ``c_best`` of informed sampling (the robot's node and its
+        cost-to-goal ``lmc``; the other focus is the goal), or ``None`` while sampling is
+        uniform: informed sampling off, or no path yet (``c_best`` infinite)."""
+        if not self.informed or self.v_bot < 0:
+            return None
+        c_best = float(self._graph.lmc[self.v_bot])
+        if not np.isfinite(c_best):
+            return None
+        return self._graph.states[self.v_bot].copy(), c_best
+
     def _sample(self) -> tuple[np.ndarray | None, bool]:
         if self.v_bot < 0 and self._rng.random() < self.start_bias:
             return self._start_state.copy(), True
+        inf_set = self._informed_set()
+        if inf_set is not None and self._rng.random() >= self.informed_uniform:
+            focus, c_best = inf_set
+            return self.space.informed_many(self._rng, 1, focus, self.goal, c_best)[0], False
         if self._st:
             # the latest arrival at the goal bounds the samples' times (Otte's rule)
             end = np.array([self.goal[0], self.goal[1], self._window_end()])
@@ -1050,7 +1087,16 @@ class RRTX:
             end = np.array([self.goal[0], self.goal[1], self._window_end()])
         else:
             end = self._graph.states[self._root]
-        return self.space.sample_many(self._rng, k, self.robot_state, end)
+        inf_set = self._informed_set()
+        if inf_set is None:  # (no draw spent here: the same stream as without the option)
+            return self.space.sample_many(self._rng, k, self.robot_state, end)
+        focus, c_best = inf_set
+        informed = self._rng.random(k) >= self.informed_uniform
+        X = np.empty((k, self._dim))
+        n_inf = int(informed.sum())
+        X[~informed] = self.space.sample_many(self._rng, k - n_inf, self.robot_state, end)[0]
+        X[informed] = self.space.informed_many(self._rng, n_inf, focus, self.goal, c_best)
+        return X, np.ones(k, dtype=bool)
 
     def _in_window_many(self, X: np.ndarray) -> np.ndarray:
         """:meth:`_in_window` of the states ``X (k, D)`` -> ``(k,)`` bool."""
