@@ -4,8 +4,9 @@ Every speed figure is a ratio against a baseline timed in the same run, or a per
 
 - The static race (:func:`race`) on three maps (:func:`race_problems`: the Hotel scene, one
   disc, a narrow gap): each planner's wall time to a path within 0.2 % of the optimum, median
-  over seeds. The optimum is the shortest path of a fine visibility graph over the inflated
-  obstacles' boundaries (circumscribed polygons, so every graph edge is collision-free and the
+  over seeds. RRTX runs with informed sampling (the map is static and the cost the length).
+  The optimum is the shortest path of a fine visibility graph over the inflated obstacles'
+  boundaries (circumscribed polygons, so every graph edge is collision-free and the
   reference is an upper bound within 1e-5). The baselines are OMPL's RRT* and Informed RRT*
   through its Python bindings, set up as its users do: a plain Python validity function of
   ``(x, y)``, motions checked every 0.2 % of the extent. ``rrtx_vs_ompl_time_ratio`` (the
@@ -156,9 +157,12 @@ def rrtx_time_to(
     seed: int,
     time_limit: float,
     problem: RaceProblem | None = None,
+    informed: bool = True,
 ) -> tuple[float, int]:
     """Wall time (and node count) for RRTX (epsilon 0) to reach a path of cost ``<= target``
-    on ``problem`` (default: the Hotel race), checked every 25 samples."""
+    on ``problem`` (default: the Hotel race), checked every 25 samples. ``informed``: RRTX's
+    informed sampling (on, as a user of RRTX sets it on a static map with the length cost;
+    off: the uniform sampling of the paper)."""
     bounds, obstacles, start, goal = problem or race_problems()["hotel"]
     t0 = time.perf_counter()
     p = RRTX(
@@ -169,6 +173,7 @@ def rrtx_time_to(
         epsilon=0.0,
         seed=seed,
         robot_radius=ROBOT_RADIUS,
+        informed=informed,
     )
     while time.perf_counter() - t0 < time_limit:
         p.grow(25)
