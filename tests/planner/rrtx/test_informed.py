@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from planner import RRTX, Euclidean2D, Polygon, SpaceTime
+from planner import RRTX, Disc, Euclidean2D, Polygon, RadialDangerCost, SpaceTime
 from planner.app.bench import race_problems, visibility_optimum
+from planner.rrtx.invariants import check_optimal
 
 BOUNDS = ((0.0, 10.0), (0.0, 10.0))
 
@@ -202,3 +203,33 @@ def test_bad_informed_arguments():
     v = X - 1.0
     assert np.allclose(v[:, 0] * 4.0 - v[:, 1] * 3.0, 0.0, atol=1e-9)  # on the line
     assert np.all((v @ np.array([0.6, 0.8]) >= -1e-9) & (v @ np.array([0.6, 0.8]) <= 5 + 1e-9))
+
+
+def test_informed_replanning_keeps_the_tree_optimal_and_follows_the_robot():
+    """Informed sampling changes only where samples go: while obstacles appear, people walk
+    (a danger cost, PDI >= 0) and the robot moves, the tree stays the shortest-path tree of
+    its graph (heap Dijkstra oracle), and with no uniform share every draw lies in the
+    ellipse of the robot's current node, the goal and its current cost-to-goal."""
+    p = RRTX(
+        Euclidean2D(BOUNDS),
+        (1.0, 2.0),
+        (9.0, 8.0),
+        cost=RadialDangerCost(),
+        epsilon=0.0,
+        seed=2,
+        informed=True,
+        informed_uniform=0.0,
+    )
+    p.grow(400)
+    humans = np.array([[4.0, 4.0, 0.3], [6.0, 6.5, -2.5]])
+    for it in range(3):
+        p.update_obstacles(add=[Disc((3.0 + 1.5 * it, 4.0 + it), 0.4)])
+        humans[:, :2] += 0.3 * np.c_[np.cos(humans[:, 2]), np.sin(humans[:, 2])]
+        p.set_humans(humans, time=0.1 * it)
+        p.move_robot(0.5)
+        p.grow(100)
+        check_optimal(p)
+        assert np.isfinite(p.path_cost())
+        a, c = p.snapshot()["states"][p.v_bot], p.path_cost()
+        X, _ = p._sample_many(2000)
+        assert np.all(_inside(X, a, p.goal, c)) and np.all(p.space.in_bounds(X))
