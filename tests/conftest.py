@@ -14,6 +14,11 @@ the reason in the summary (``-ra``).
 import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+# The command line's persistent compilation cache stays off in the test process: the first test
+# that runs a command would turn it on for every later test, which then serialised each of its
+# compilations into the user's cache (slower, and a cache write once crashed XLA inside the
+# suite). A test of the cache names its own folder (tests/planner/app/test_benchmark.py).
+os.environ.setdefault("HRNAV_JAX_CACHE", "off")
 
 
 import pathlib  # noqa: E402
