@@ -50,7 +50,10 @@ def test_help(capsys, argv):
         (["simulate", "--start", "-0.9,-5.1"], "--start (-0.9, -5.1) is inside a static obstacle"),
         (["simulate", "--goal", "30,0"], "--goal (30, 0) is outside the map"),
         (["simulate", "--cost", "fast"], "--cost must be one of danger, length"),
-        (["simulate", "--model", "lstm"], "--model must be one of sm, gmr, gmm, sm-timed"),
+        (
+            ["simulate", "--model", "lstm"],
+            "--model must be one of sm, gmr, gmm, gmm-line, gmm-box, sm-timed",
+        ),
         (["simulate", "--sampling", "time"], "--sampling must be one of spacetime, spatial"),
         (["simulate", "--rerun", "web"], "--rerun must be one of off, save, spawn, serve"),
         (["simulate", "--scene", "mall"], "--scene must be one of sidewalk, biwi-hotel"),
