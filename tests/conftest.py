@@ -37,6 +37,19 @@ def _strict_failure(report) -> None:
     report.longrepr = f"skipped under HRDANGER_STRICT=1, where nothing may skip: {reason}"
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _release_compiled_code():
+    """Drop JAX's compiled executables after each test module. Each executable keeps a few
+    memory mappings, and the whole suite compiles tens of thousands of them: in one process
+    they pass Linux's default limit of 65,530 mappings (``vm.max_map_count``), and XLA then
+    crashes on a failed ``mmap`` (a segmentation fault while compiling). One module's
+    kernels stay warm for its own tests."""
+    yield
+    import jax
+
+    jax.clear_caches()
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
     outcome = yield
