@@ -251,6 +251,18 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
             di = union_probability(di, combine_axis)
         return total + di
 
+    shape = (
+        n.shape if combine_axis is None else n.shape[:combine_axis] + n.shape[combine_axis + 1 :]
+    )
+    return blocked_sample_sum(slot, n_hi, block, n_max, jnp.zeros(shape, a_ln.dtype))
+
+
+def blocked_sample_sum(slot, n_hi, block: int, n_max: int, total):
+    """``slot(i, total)`` over the sample slots ``i = 0 .. n_max - 1`` in blocks of ``block``
+    (static), each block under a ``lax.cond`` that skips it once ``i0 >= n_hi`` (the batch's
+    largest sample count, traced): the sample loop of :func:`pdi_points_sum` and of the timed
+    index, which costs the samples the batch has, not the static cap."""
+
     def blocks(j, total):
         i0 = j * block
 
@@ -261,10 +273,6 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
 
         return jax.lax.cond(i0 < n_hi, run, lambda total: total, total)
 
-    shape = (
-        n.shape if combine_axis is None else n.shape[:combine_axis] + n.shape[combine_axis + 1 :]
-    )
-    total = jnp.zeros(shape, a_ln.dtype)
     return jax.lax.fori_loop(0, -(-n_max // block), blocks, total)
 
 

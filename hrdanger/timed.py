@@ -40,7 +40,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hrdanger.danger import DEFAULT_DS, DEFAULT_EPS, DEFAULT_N_MAX, union_probability
+from hrdanger.danger import (
+    DEFAULT_DS,
+    DEFAULT_EPS,
+    DEFAULT_N_MAX,
+    blocked_sample_sum,
+    union_probability,
+)
 from hrdanger.models import StochasticModel, TimedStochasticModel, model_kind
 from hrdanger.regions import DEFAULT_HORIZON, region_polygon, segment_hits_polygon_xy
 from hrdanger.special import centred_interval, normal_interval
@@ -221,16 +227,6 @@ def timed_pdi_sum(
             di = union_probability(di, combine_axis)
         return total + di
 
-    def blocks(j, total):
-        i0 = j * block
-
-        def run(total):
-            for u in range(block):
-                total = slot(i0 + u, total)
-            return total
-
-        return jax.lax.cond(i0 < n_hi, run, lambda total: total, total)
-
     scale = n_true / n
     if combine_axis is not None:
         shape = n.shape[:combine_axis] + n.shape[combine_axis + 1 :]
@@ -238,8 +234,7 @@ def timed_pdi_sum(
         scale = jnp.max(scale, axis=combine_axis)
     else:
         shape = n.shape
-    total = jax.lax.fori_loop(0, -(-n_max // block), blocks, jnp.zeros(shape, a_ln.dtype))
-    return scale * total
+    return scale * blocked_sample_sum(slot, n_hi, block, n_max, jnp.zeros(shape, a_ln.dtype))
 
 
 def timed_path_danger_index(
