@@ -308,7 +308,4 @@ def run(
 
 
 def _write(path: Path, doc: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n")
-    tmp.replace(path)  # a reader never sees half a file
+    soak.write_json_atomic(path, doc)

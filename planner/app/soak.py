@@ -116,13 +116,20 @@ def write_json(result: dict, path: str | Path, note: str = "") -> Path:
     """Write ``result`` (:func:`run_soak`'s) to ``path`` with ``note`` (the machine, its load,
     the commit: what :func:`markdown` prints under the command). ``docs/results/soak.json`` is
     this file; ``hrnav results`` renders ``docs/results/soak.md`` from it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     doc = {k: v for k, v in result.items() if k != "out_dir"}  # a temporary folder, gone
     doc["note"] = note or result.get("note", "")
+    return write_json_atomic(path, doc)
+
+
+def write_json_atomic(path: str | Path, doc: dict) -> Path:
+    """Write ``doc`` as indented JSON to ``path`` (its folder made if missing) through a
+    temporary file and a rename, so a reader, or a run killed mid-write, never leaves half a
+    file; NaN and infinity are written as JSON's extensions ``NaN`` / ``Infinity``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    tmp.replace(path)  # a reader never sees half a file
+    tmp.write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n")
+    tmp.replace(path)
     return path
 
 
