@@ -20,10 +20,12 @@ run: $(STAMP)
 
 demo: run
 
+# The test files run in parallel, one worker per core (at most 4: the suite's longest file
+# bounds it anyway), each file on one worker so its module fixtures are built once.
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --maxprocesses 4 --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/hrnav bench --json out/bench.json

@@ -21,8 +21,12 @@ os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
 os.environ.setdefault("HRNAV_JAX_CACHE", "off")
 
 
+import atexit  # noqa: E402
 import pathlib  # noqa: E402
+import shutil  # noqa: E402
+import tempfile  # noqa: E402
 
+import jax  # noqa: E402
 import pytest  # noqa: E402
 
 from hrdanger.datasets.folders import data_folders  # noqa: E402
@@ -37,6 +41,24 @@ def _strict_failure(report) -> None:
     report.longrepr = f"skipped under HRDANGER_STRICT=1, where nothing may skip: {reason}"
 
 
+def _private_compilation_cache() -> None:
+    """A persistent compilation cache private to this test process: a fresh temporary folder,
+    removed at exit, so nothing of the user's cache is read or written. ``jax.clear_caches()``
+    after each module (below) drops the compiled code from memory; the next module that needs
+    the same engine kernels reads them back from this folder instead of compiling them again.
+    ``HRDANGER_TEST_JAX_CACHE=off`` turns it off."""
+    if os.environ.get("HRDANGER_TEST_JAX_CACHE", "").lower() == "off":
+        return
+    where = tempfile.mkdtemp(prefix="hrdanger-test-jax-cache-")
+    atexit.register(shutil.rmtree, where, ignore_errors=True)
+    jax.config.update("jax_compilation_cache_dir", where)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+_private_compilation_cache()
+
+
 @pytest.fixture(scope="module", autouse=True)
 def _release_compiled_code():
     """Drop JAX's compiled executables after each test module. Each executable keeps a few
@@ -45,8 +67,6 @@ def _release_compiled_code():
     crashes on a failed ``mmap`` (a segmentation fault while compiling). One module's
     kernels stay warm for its own tests."""
     yield
-    import jax
-
     jax.clear_caches()
 
 
