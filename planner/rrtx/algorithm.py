@@ -1411,9 +1411,7 @@ class RRTX:
         assert np.array_equal(key_e[pos], want), "a new node's parent edge was not added"
         pe = es[pos]
         G.lmc[ids] = lmc_new
-        make_parent = G.make_parent
-        for v, u, e in zip(ids.tolist(), par_id.tolist(), pe.tolist()):
-            make_parent(v, u, e)
+        G.adopt(ids, par_id, pe)
         # one repair of the tree
         if G.n_live_edges() <= self.growth_rebuild * ids.size:
             self._rebuild_tree(growth=True)

@@ -11,12 +11,14 @@ freed edge id is reused only once no neighbour list holds it any more (:meth:`re
 
 Per node ``v``: its state, ``g``, ``lmc``, parent and parent edge, queue membership, orphan flag
 (in ``V_c``), children, and the neighbour sets as lists of edge ids: ``N+(v)`` = the live edges
-with tail ``v``, ``N-(u)`` = the live edges with head ``u``. Per directed edge ``e = (v -> u)``
-(child side ``v`` = tail, parent side ``u`` = head): its length ``d(v, u)``, its PDI, whether a
-static obstacle or a pedestrian blocks it, its current cost (``inf`` while blocked, the length
-kept for when the obstacle goes away), and whether it is an *original* edge of ``v``
-(``N0+(v)``, never culled) or a *running* one (``Nr+(v)``). Every edge also stores its spatial
-segment in a canonical order and that segment's bounding box.
+with tail ``v``, ``N-(u)`` = the live edges with head ``u``, each kept in a block of one pool
+(:class:`EdgeLists`), so a batch's tens of thousands of edges join them by array operations.
+Per directed edge ``e = (v -> u)`` (child side ``v`` = tail, parent side ``u`` = head): its
+length ``d(v, u)``, its PDI, whether a static obstacle or a pedestrian blocks it, its current
+cost (``inf`` while blocked, the length kept for when the obstacle goes away), and whether it
+is an *original* edge of ``v`` (``N0+(v)``, never culled) or a *running* one (``Nr+(v)``).
+Every edge also stores its spatial segment in a canonical order and that segment's bounding
+box.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np
 
 from planner.spatial import PointIndex
 
-__all__ = ["Graph", "index_union"]
+__all__ = ["EdgeLists", "Graph", "index_union"]
 
 INF = math.inf
 
@@ -41,24 +43,176 @@ def index_union(parts: Iterable[np.ndarray], size: int) -> np.ndarray:
     return np.flatnonzero(mask)
 
 
-def _extend_lists(lists: list, cache: list, nodes: np.ndarray, es: np.ndarray) -> None:
-    """Append each edge id ``es[i]`` to ``lists[nodes[i]]`` (in order) and drop the cached
-    arrays of those nodes; one ``extend`` per distinct node."""
-    nodes = np.asarray(nodes, dtype=np.int64)
-    if nodes.size == 1:
-        v = int(nodes[0])
-        lists[v].append(int(es[0]))
-        cache[v] = None
-        return
-    order = np.argsort(nodes, kind="stable")
-    ns = nodes[order]
-    cut = np.flatnonzero(ns[1:] != ns[:-1]) + 1
-    starts = np.r_[0, cut].tolist()
-    ends = np.r_[cut, ns.size].tolist()
-    el = es[order].tolist()
-    for v, a, b in zip(ns[np.r_[0, cut]].tolist(), starts, ends):
-        lists[v].extend(el[a:b])
-        cache[v] = None
+def _ragged(starts: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """The concatenated ranges ``starts[i] .. starts[i] + sizes[i] - 1`` (``(sizes.sum(),)``),
+    without a Python loop: ``arange`` of the total, shifted per range by its start minus the
+    number of slots before it."""
+    sizes = np.asarray(sizes, dtype=np.int64)
+    total = int(sizes.sum())
+    before = np.cumsum(sizes) - sizes
+    return np.arange(total, dtype=np.int64) + np.repeat(starts - before, sizes)
+
+
+class EdgeLists:
+    """Per-node lists of edge ids in one pool of blocks (a CSR layout with append capacity).
+
+    Node ``v``'s list is ``pool[start[v] : start[v] + size[v]]``; its block has room for
+    ``cap[v]`` ids. Appending a batch of ``(node, edge)`` pairs is array work: each node's new
+    ids go after its current ones, and a node whose block is too small moves to a fresh block
+    of twice its new size at the end of the pool (amortised ``O(1)`` copies per id, as for a
+    growable array). The blocks a move abandons are garbage; when the pool is full and garbage is
+    at least a third of it, the pool is compacted (blocks laid out by node id again) before it
+    is doubled. A list
+    keeps the order in which its ids were appended (removals keep the order of the rest), so
+    ties broken by list order are broken as with Python lists.
+
+    Attributes:
+      pool: ``(pool_cap,)`` int64, the blocks (slots outside ``start[v] + [0, size[v])`` hold
+        nothing).
+      start, size, cap: ``(node_cap,)`` int64, each node's block.
+      top: slots ``[0, top)`` of the pool are taken by blocks (live or abandoned).
+      garbage: the slots of abandoned blocks below ``top``.
+    """
+
+    MIN_BLOCK = 8  # the smallest block a node gets on its first append
+
+    def __init__(self, node_capacity: int = 1024, pool_capacity: int = 4096):
+        self.pool = np.empty(pool_capacity, dtype=np.int64)
+        self.start = np.zeros(node_capacity, dtype=np.int64)
+        self.size = np.zeros(node_capacity, dtype=np.int64)
+        self.cap = np.zeros(node_capacity, dtype=np.int64)
+        self.top = 0
+        self.garbage = 0
+
+    def reserve_nodes(self, node_capacity: int) -> None:
+        """Room for node ids below ``node_capacity`` (new ones with empty lists, no block)."""
+        old = self.start.shape[0]
+        if node_capacity <= old:
+            return
+        for name in ("start", "size", "cap"):
+            a = np.zeros(node_capacity, dtype=np.int64)
+            a[:old] = getattr(self, name)
+            setattr(self, name, a)
+
+    # -- reading ---------------------------------------------------------------------------
+    def get(self, v: int) -> np.ndarray:
+        """The list of ``v`` ``(size[v],)``: a read-only view into the pool, valid until the
+        lists next change (callers that keep it across a change copy it)."""
+        s = self.start[v]
+        out = self.pool[s : s + self.size[v]]
+        out.flags.writeable = False
+        return out
+
+    def __getitem__(self, v: int) -> list[int]:
+        """The list of ``v`` as a Python list (the accessor of the former list-of-lists
+        storage, kept for code that reads ``graph.out_edges[v]``)."""
+        s = int(self.start[v])
+        return self.pool[s : s + int(self.size[v])].tolist()
+
+    def __len__(self) -> int:
+        return self.start.shape[0]
+
+    def gather(self, vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The lists of nodes ``vs (k,)`` concatenated ``(sum of sizes,)``, and their sizes
+        ``(k,)``."""
+        vs = np.asarray(vs, dtype=np.int64)
+        sizes = self.size[vs]
+        return self.pool[_ragged(self.start[vs], sizes)], sizes
+
+    # -- writing ---------------------------------------------------------------------------
+    def _take(self, n: int) -> int:
+        """``n`` fresh slots at the top of the pool (compacting or doubling it first when it
+        is full); returns the first."""
+        if self.top + n > self.pool.shape[0]:
+            # Blocks that double leave garbage of up to about their live size: compacting at
+            # a third frees room without doubling the pool, and the copy of the live two
+            # thirds is paid for by the moves that abandoned the third.
+            if 3 * self.garbage >= self.top:
+                self._compact()
+            if self.top + n > self.pool.shape[0]:
+                cap = self.pool.shape[0]
+                while cap < self.top + n:
+                    cap *= 2
+                pool = np.empty(cap, dtype=np.int64)
+                pool[: self.top] = self.pool[: self.top]
+                self.pool = pool
+        s = self.top
+        self.top += n
+        return s
+
+    def _compact(self) -> None:
+        """Lay the blocks out again by node id, dropping the abandoned ones."""
+        vs = np.flatnonzero(self.cap)
+        caps = self.cap[vs]
+        new_start = np.cumsum(caps) - caps
+        ids, sizes = self.gather(vs)
+        self.pool[_ragged(new_start, sizes)] = ids  # (gathered first: blocks only move down)
+        self.start[vs] = new_start
+        self.top = int(caps.sum())
+        self.garbage = 0
+
+    def _move(self, vs: np.ndarray, need: np.ndarray) -> None:
+        """Give the nodes ``vs (k,)`` (distinct) blocks of ``max(MIN_BLOCK, 2 need)`` slots at
+        the top of the pool, with their current lists copied over."""
+        caps = np.maximum(self.MIN_BLOCK, 2 * need)
+        ids, sizes = self.gather(vs)  # before _take: it may compact the pool
+        self.garbage += int(self.cap[vs].sum())
+        self.cap[vs] = 0  # (a compaction inside _take skips the blocks being moved)
+        s0 = self._take(int(caps.sum()))
+        new_start = s0 + np.cumsum(caps) - caps
+        self.pool[_ragged(new_start, sizes)] = ids
+        self.start[vs] = new_start
+        self.cap[vs] = caps
+
+    def append(self, nodes: np.ndarray, es: np.ndarray) -> None:
+        """Append each edge id ``es[i]`` to the list of ``nodes[i]`` (``(k,)`` each), in the
+        order of ``es`` within each node."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        es = np.asarray(es, dtype=np.int64)
+        if nodes.size == 0:
+            return
+        # 16-bit keys take NumPy's radix sort (stable: each node's ids keep their order)
+        key = nodes.astype(np.uint16) if self.start.shape[0] <= 1 << 16 else nodes
+        order = np.argsort(key, kind="stable")
+        ns = nodes[order]
+        first = np.r_[True, ns[1:] != ns[:-1]]
+        heads = np.flatnonzero(first)  # where each node's run starts in ns
+        us = ns[heads]
+        counts = np.diff(np.r_[heads, ns.size])
+        need = self.size[us] + counts
+        full = need > self.cap[us]
+        if np.any(full):
+            self._move(us[full], need[full])
+        # slot of ns[j]: after the node's current ids, at its rank within its run
+        rank = np.arange(ns.size) - np.repeat(heads, counts)
+        self.pool[self.start[ns] + self.size[ns] + rank] = es[order]
+        self.size[us] = need
+
+    def set(self, v: int, es: np.ndarray) -> None:
+        """Replace the list of ``v`` by ``es``."""
+        k = len(es)
+        if k > self.cap[v]:
+            self.size[v] = 0
+            self._move(np.array([v]), np.array([k]))
+        s = self.start[v]
+        self.pool[s : s + k] = es
+        self.size[v] = k
+
+    def clear(self, vs: np.ndarray) -> None:
+        """Empty the lists of nodes ``vs`` (their blocks stay theirs, for reused ids)."""
+        self.size[vs] = 0
+
+    def keep(self, vs: np.ndarray, alive: np.ndarray) -> None:
+        """Drop from the lists of the nodes ``vs (k,)`` (distinct) every id ``e`` with
+        ``alive[e]`` false, keeping the order of the rest: one gather, one mask, one scatter
+        into the blocks' fronts."""
+        vs = np.asarray(vs, dtype=np.int64)
+        ids, sizes = self.gather(vs)
+        live = alive[ids]
+        owner = np.repeat(np.arange(vs.size), sizes)
+        kept = np.bincount(owner[live], minlength=vs.size)
+        self.pool[_ragged(self.start[vs], kept)] = ids[live]  # (read before written)
+        self.size[vs] = kept
 
 
 class Graph:
@@ -75,10 +229,11 @@ class Graph:
       max_running: ``(cap,)`` the longest live running out-edge (0 if none): a cull at a ball
         radius at least this long has nothing to drop.
       children: per node, the set of its children.
-      out_edges: per node ``v``, the edge ids of ``N+(v)`` (exact: out-edges die only by culls
-        of ``v`` itself, which rewrite the list).
-      in_edges: per node ``u``, the edge ids of ``N-(u)``, possibly with dead ids that culls at
-        the tails left behind (dropped by :meth:`n_minus`).
+      out_edges: :class:`EdgeLists`, per node ``v`` the edge ids of ``N+(v)`` (exact: out-edges
+        die only by culls of ``v`` itself, which rewrite the list); ``out_edges[v]`` is a
+        Python list, :meth:`n_plus` the array.
+      in_edges: :class:`EdgeLists`, per node ``u`` the edge ids of ``N-(u)``, possibly with
+        dead ids that culls at the tails left behind (dropped by :meth:`n_minus`).
       node_index: the nodes' embedded states (ball and nearest-neighbour queries); a node
         added without a key (space-time's root at the end of time) is not indexed.
       n_live: the number of live nodes.
@@ -121,10 +276,8 @@ class Graph:
         self.orphan = np.zeros(cap, dtype=bool)
         self.max_running = np.zeros(cap)
         self.children: list[set[int]] = []
-        self.out_edges: list[list[int]] = []
-        self.in_edges: list[list[int]] = []
-        self._out_arr: list[np.ndarray | None] = []  # cached np.array(out_edges[v])
-        self._in_arr: list[np.ndarray | None] = []  # cached np.array(in_edges[v])
+        self.out_edges = EdgeLists(cap, edge_capacity)
+        self.in_edges = EdgeLists(cap, edge_capacity)
         self.node_index = PointIndex(dim)
         self._free_nodes: list[int] = []  # ids of retired nodes, reused first
 
@@ -172,6 +325,8 @@ class Graph:
         x = np.full((cap, self.dim), np.nan)
         x[:n] = self.states[:n]
         self.states = x
+        self.out_edges.reserve_nodes(cap)
+        self.in_edges.reserve_nodes(cap)
 
     def _grow_edges(self, need: int) -> None:
         cap = self.tail.shape[0]
@@ -214,10 +369,6 @@ class Graph:
             v = self.n
             self.n += 1
             self.children.append(set())
-            self.out_edges.append([])
-            self._out_arr.append(None)
-            self._in_arr.append(None)
-            self.in_edges.append([])
         self.states[v] = x
         self.node_alive[v] = True
         self.n_live += 1
@@ -238,12 +389,7 @@ class Graph:
         while self.n + fresh > self.states.shape[0]:
             self._grow_nodes()
         ids.extend(range(self.n, self.n + fresh))
-        for _ in range(fresh):
-            self.children.append(set())
-            self.out_edges.append([])
-            self._out_arr.append(None)
-            self._in_arr.append(None)
-            self.in_edges.append([])
+        self.children.extend(set() for _ in range(fresh))
         self.n += fresh
         vs = np.asarray(ids, dtype=np.int64)
         self.states[vs] = X
@@ -272,13 +418,11 @@ class Graph:
         # tails that stay lose their edges into vs from N+
         stay = np.unique(self.tail[es][~leaving[self.tail[es]]])
         self.alive[es] = False
-        for u in stay.tolist():
-            kept = self.n_plus(u)
-            self.set_n_plus(u, kept[self.alive[kept]])
+        self.prune_out_edges(stay)
         self.edge_index.remove(es)
         self._dead_edges.append(es)
         self.topology += 1
-        children, out_e, in_e = self.children, self.out_edges, self.in_edges
+        children = self.children
         for v, p in zip(vs.tolist(), self.parent[vs].tolist()):
             if p >= 0 and not leaving[p]:
                 children[p].discard(v)
@@ -290,10 +434,8 @@ class Graph:
                     self.parent[c] = -1
                     self.parent_edge[c] = -1
             children[v] = set()
-            out_e[v] = []
-            in_e[v] = []
-            self._out_arr[v] = None
-            self._in_arr[v] = None
+        self.out_edges.clear(vs)
+        self.in_edges.clear(vs)
         self.node_index.remove(vs)
         self.states[vs] = np.nan
         self.g[vs] = INF
@@ -322,8 +464,7 @@ class Graph:
         self._dead_edges = []
         dead = dead[~self.alive[dead]]  # (an id is dead once)
         heads = np.unique(self.head[dead])
-        for h in heads[self.node_alive[heads]].tolist():
-            self.n_minus(h)  # rewrites the list without its dead ids
+        self.in_edges.keep(heads[self.node_alive[heads]], self.alive)
         gone = np.zeros(self.m, dtype=bool)
         gone[dead] = True
         self.pdi_edges = self.pdi_edges[~gone[self.pdi_edges]]
@@ -399,38 +540,55 @@ class Graph:
         if reuse:
             es = np.concatenate([np.asarray(free[len(free) - reuse :], dtype=np.int64), es])
             del free[len(free) - reuse :]
+        m0 = self.m
         self.m += fresh
-        self.tail[es] = tails
-        self.head[es] = heads
-        self.length[es] = lengths
-        self.waiting[es] = waiting
-        self.original[es] = original
-        self.alive[es] = True
         self.topology += 1
         a, b = self.canonical_segments(tails, heads) if segments is None else segments
-        self.segment[es, :2] = a
-        self.segment[es, 2:] = b
-        self.box[:2, es] = np.minimum(a, b).T
-        self.box[2:, es] = np.maximum(a, b).T
-        self.spatial_length[es] = np.linalg.norm(b - a, axis=1)
-        self.static_hits[es] = static_hits
-        self.human_hit[es] = human_hit
-        self.pdi[es] = pdi
-        self.cost[es] = self.cost_values(es)
+        lengths = np.asarray(lengths, dtype=float)
+        original = np.asarray(original, dtype=bool)
+        human_hit = np.asarray(human_hit, dtype=bool)
+        pdi = np.asarray(pdi, dtype=float)
+        static_hits = np.asarray(static_hits)
+        # the cost_values formula, from the inputs (no gather back from the arrays)
+        blocked = (static_hits > 0) | human_hit
+        cost = np.where(blocked, INF, lengths * (1.0 + pdi))
+        spatial = np.linalg.norm(b - a, axis=1)
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        # Reused ids are scattered; the fresh ones, the last ``fresh`` of ``es``, are the
+        # range m0 .. m0 + fresh: written as slices (a batch's ~56k edges, ~20 fields each)
+        parts = [(slice(reuse, k), slice(m0, m0 + fresh))]
+        if reuse:
+            parts.append((slice(0, reuse), es[:reuse]))
+        for src, dst in parts:
+            self.tail[dst] = tails[src]
+            self.head[dst] = heads[src]
+            self.length[dst] = lengths[src]
+            self.waiting[dst] = waiting
+            self.original[dst] = original[src]
+            self.alive[dst] = True
+            self.segment[dst, :2] = a[src]
+            self.segment[dst, 2:] = b[src]
+            self.box[:2, dst] = lo[src].T
+            self.box[2:, dst] = hi[src].T
+            self.spatial_length[dst] = spatial[src]
+            self.static_hits[dst] = static_hits[src]
+            self.human_hit[dst] = human_hit[src]
+            self.pdi[dst] = pdi[src]
+            self.cost[dst] = cost[src]
         if np.any(human_hit):
             self.human_edges = np.concatenate([self.human_edges, es[human_hit]])
         nz = pdi != 0.0
         if np.any(nz):
             self.pdi_edges = np.concatenate([self.pdi_edges, es[nz]])
         self.edge_index.insert(es, 0.5 * (a + b))
-        self.max_spatial_length = max(self.max_spatial_length, float(self.spatial_length[es].max()))
-        # each node's lists grow by one extend per node (a batch adds tens of thousands of
-        # edges among a few thousand nodes), in the order of ``es`` within each node
-        _extend_lists(self.out_edges, self._out_arr, tails, es)
-        _extend_lists(self.in_edges, self._in_arr, heads, es)
-        run = ~np.asarray(original, dtype=bool)
+        self.max_spatial_length = max(self.max_spatial_length, float(spatial.max()))
+        # array work whatever the batch (a batch adds tens of thousands of edges among a few
+        # thousand nodes), in the order of ``es`` within each node
+        self.out_edges.append(tails, es)
+        self.in_edges.append(heads, es)
+        run = ~original
         if np.any(run):
-            np.maximum.at(self.max_running, tails[run], np.asarray(lengths)[run])
+            np.maximum.at(self.max_running, tails[run], lengths[run])
         return es
 
     # -- edges ---------------------------------------------------------------------------------
@@ -479,24 +637,18 @@ class Graph:
 
     # -- neighbour sets ------------------------------------------------------------------------
     def n_plus(self, v: int) -> np.ndarray:
-        """Live edge ids of ``N+(v)``."""
-        es = self._out_arr[v]
-        if es is None:
-            es = np.asarray(self.out_edges[v], dtype=np.int64)
-            self._out_arr[v] = es
+        """Live edge ids of ``N+(v)`` (a read-only view, valid until the lists change)."""
         # Out-edges die only through culls of v itself, which rewrite the list.
-        return es
+        return self.out_edges.get(v)
 
     def n_minus(self, v: int) -> np.ndarray:
-        """Live edge ids of ``N-(v)`` (dead ids, left by culls at the tail, are dropped here)."""
-        es = self._in_arr[v]
-        if es is None:
-            es = np.asarray(self.in_edges[v], dtype=np.int64)
+        """Live edge ids of ``N-(v)`` (dead ids, left by culls at the tail, are dropped here;
+        read-only, valid until the lists change)."""
+        es = self.in_edges.get(v)
         live = self.alive[es]
         if not live.all():
             es = es[live]
-            self.in_edges[v] = es.tolist()
-        self._in_arr[v] = es
+            self.in_edges.set(v, es)
         return es
 
     def cull(self, v: int, keep: np.ndarray, drop: np.ndarray) -> None:
@@ -515,8 +667,7 @@ class Graph:
 
     def set_n_plus(self, v: int, es: np.ndarray) -> None:
         """Replace ``N+(v)`` by the live edge ids ``es``, and its longest running edge."""
-        self.out_edges[v] = es.tolist()
-        self._out_arr[v] = es
+        self.out_edges.set(v, es)
         self.update_max_running(v, es)
 
     def prune_out_edges(self, vs: np.ndarray) -> None:
@@ -525,12 +676,8 @@ class Graph:
         vs = np.asarray(vs, dtype=np.int64)
         if vs.size == 0:
             return
-        alive, out_e, out_arr = self.alive, self.out_edges, self._out_arr
-        for v in vs.tolist():
-            es = self.n_plus(v)
-            es = es[alive[es]]
-            out_e[v] = es.tolist()
-            out_arr[v] = es
+        alive = self.alive
+        self.out_edges.keep(vs, alive)
         m = self.m
         mine = np.zeros(self.states.shape[0], dtype=bool)
         mine[vs] = True
@@ -552,6 +699,17 @@ class Graph:
         self.parent[v] = u
         self.parent_edge[v] = e
         self.children[u].add(v)
+
+    def adopt(self, vs: np.ndarray, us: np.ndarray, es: np.ndarray) -> None:
+        """:meth:`make_parent` for nodes without a parent (a batch's new nodes): ``us[i]``
+        becomes the parent of ``vs[i]`` through ``es[i] = (vs[i] -> us[i])`` (``(k,)`` each,
+        ``vs`` distinct); the arrays in one go, only the children sets one by one."""
+        assert np.all(self.parent[vs] < 0), "adopt: a node already has a parent"
+        self.parent[vs] = us
+        self.parent_edge[vs] = es
+        children = self.children
+        for v, u in zip(vs.tolist(), us.tolist()):
+            children[u].add(v)
 
     def detach(self, v: int) -> None:
         """Take ``v`` off its parent (it keeps its children)."""

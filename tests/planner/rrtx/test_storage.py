@@ -1,0 +1,56 @@
+"""The block-pool neighbour lists (`EdgeLists`) against Python lists doing the same edits."""
+
+import numpy as np
+
+from planner.rrtx.storage import EdgeLists
+
+
+def test_edge_lists_equal_python_lists_under_random_edits():
+    # Small blocks and pool, many batches: blocks move often, the pool compacts and grows.
+    rng = np.random.default_rng(3)
+    n_nodes, n_ids = 40, 5000
+    L = EdgeLists(node_capacity=8, pool_capacity=16)
+    L.reserve_nodes(n_nodes)
+    ref: list[list[int]] = [[] for _ in range(n_nodes)]
+    alive = np.ones(n_ids, dtype=bool)
+    moves = compactions = 0
+    for step in range(300):
+        op = rng.integers(5)
+        garbage = L.garbage
+        if op <= 1:  # a batch of appends, with repeated nodes in random order
+            k = int(rng.integers(1, 60))
+            nodes = rng.integers(0, n_nodes, k)
+            es = rng.integers(0, n_ids, k)
+            L.append(nodes, es)
+            for v, e in zip(nodes.tolist(), es.tolist()):
+                ref[v].append(e)
+        elif op == 2:  # replace one list (longer or shorter than its block)
+            v = int(rng.integers(n_nodes))
+            es = rng.integers(0, n_ids, int(rng.integers(0, 3 * len(ref[v]) + 5)))
+            L.set(v, es)
+            ref[v] = es.tolist()
+        elif op == 3:  # drop dead ids from some lists
+            alive = rng.random(n_ids) < 0.8
+            vs = rng.choice(n_nodes, int(rng.integers(1, n_nodes)), replace=False)
+            L.keep(vs, alive)
+            for v in vs.tolist():
+                ref[v] = [e for e in ref[v] if alive[e]]
+        else:  # empty some lists
+            vs = rng.choice(n_nodes, 3, replace=False)
+            L.clear(vs)
+            for v in vs.tolist():
+                ref[v] = []
+        moves += L.garbage > garbage
+        compactions += L.garbage < garbage  # only a compaction frees garbage
+        for v in range(n_nodes):
+            assert L[v] == ref[v], (step, v)
+            assert np.array_equal(L.get(v), np.asarray(ref[v], dtype=np.int64))
+        # blocks are disjoint and below top
+        used = np.flatnonzero(L.cap)
+        span = np.c_[L.start[used], L.start[used] + L.cap[used]]
+        span = span[np.argsort(span[:, 0])]
+        assert np.all(span[1:, 0] >= span[:-1, 1]) and (span.size == 0 or span[-1, 1] <= L.top)
+        assert np.all(L.size <= L.cap)
+    assert moves > 10 and compactions > 0  # the test exercised both
+    ids, sizes = L.gather(np.arange(n_nodes))
+    assert ids.tolist() == sum(ref, []) and sizes.tolist() == [len(r) for r in ref]
