@@ -89,10 +89,26 @@ GROWTH_REBUILD = 250.0
 
 
 def _static_hits(a: np.ndarray, b: np.ndarray, obstacles, robot_radius: float) -> np.ndarray:
-    """``(E,)`` int32: the number of ``obstacles`` each segment ``[a, b]`` touches."""
+    """``(E,)`` int32: the number of ``obstacles`` each segment ``[a, b]`` touches.
+
+    Only the segments whose bounding box meets the square around an obstacle's bounding circle
+    ``(c, rho)`` of half-side ``rho + robot_radius`` are tested exactly: a segment that touches
+    the inflated obstacle has a point within that distance of ``c``, so its box meets the
+    square (the square gets 1e-6 m more, against rounding). A batch's segments are mostly far
+    from every obstacle, and the exact tests are elementwise, so the subset gets the bits the
+    whole batch would."""
     out = np.zeros(a.shape[0], dtype=np.int32)
+    if not obstacles or a.shape[0] == 0:
+        return out
+    x_lo, y_lo = np.minimum(a, b).T
+    x_hi, y_hi = np.maximum(a, b).T
     for ob in obstacles:
-        out += ob.hits(a, b, robot_radius)
+        c, rho = ob.bounding_circle()
+        h = rho + robot_radius + 1e-6
+        maybe = (x_lo <= c[0] + h) & (x_hi >= c[0] - h) & (y_lo <= c[1] + h) & (y_hi >= c[1] - h)
+        idx = np.flatnonzero(maybe)
+        if idx.size:
+            out[idx] += ob.hits(a[idx], b[idx], robot_radius)
     return out
 
 

@@ -14,9 +14,19 @@ import numpy as np
 import pytest
 
 import hrdanger as hd
-from planner import RRTX, DangerCost, Disc, Euclidean2D, HumanRect, RadialDangerCost, SpaceTime
+from planner import (
+    RRTX,
+    DangerCost,
+    Disc,
+    Euclidean2D,
+    HumanRect,
+    Polygon,
+    RadialDangerCost,
+    SpaceTime,
+)
 from planner.costs import gated_pdi
 from planner.obstacles import humans_hit_boxed, point_segment_distance, segments_in_collision
+from planner.rrtx.algorithm import _static_hits
 from planner.rrtx.invariants import check_invariants, check_optimal, dijkstra_oracle
 
 BOUNDS = ((0.0, 10.0), (0.0, 10.0))
@@ -228,6 +238,26 @@ def test_boxed_pedestrian_test_equals_the_obstacle_test():
     assert 100 < want.sum() < 3900
     np.testing.assert_array_equal(humans_hit_boxed(a, b, humans, 0.2), want)
     assert not humans_hit_boxed(a, b, [], 0.2).any()
+
+
+def test_boxed_static_hits_equal_the_exhaustive_count():
+    """The insertion's static test (the exact test only for segments whose bounding box meets
+    an obstacle's inflated bounding square) counts exactly the obstacles each segment hits
+    when every obstacle tests every segment, also for segments that graze the inflated
+    obstacles (ends placed at distance ``radius + robot_radius`` from a disc's centre)."""
+    rng = np.random.default_rng(7)
+    obstacles = [Disc((3.0, 3.0), 0.5), Disc((6.0, 7.0), 0.1)]
+    obstacles += [Polygon([(1.0, 6.0), (2.0, 6.0), (2.0, 8.0), (1.0, 8.0)])]
+    obstacles += [Polygon([(7.0, 1.0), (9.0, 1.5), (8.0, 3.0)])]
+    a = rng.uniform(-1, 10, (4000, 2))
+    b = a + rng.uniform(-2.0, 2.0, (4000, 2))
+    b[:50] = a[:50]  # zero-length segments (waits) too
+    phi = rng.uniform(0, 2 * np.pi, 200)  # grazing: an end on the inflated circle
+    a[50:250] = (3.0, 3.0) + 0.7 * np.c_[np.cos(phi), np.sin(phi)]
+    want = sum(ob.hits(a, b, 0.2).astype(np.int32) for ob in obstacles)
+    assert 100 < np.count_nonzero(want) < 3900 and want.max() >= 1
+    np.testing.assert_array_equal(_static_hits(a, b, obstacles, 0.2), want)
+    assert not _static_hits(a, b, [], 0.2).any()
 
 
 def test_gated_pdi_equals_the_exhaustive_gate():
