@@ -248,5 +248,7 @@ class PointIndex:
         if not rows_p:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         rows, ids = np.concatenate(rows_p), np.concatenate(ids_p)
-        order = np.lexsort((ids, rows))
+        # one sort of the unique keys row * n + id (ids < n) orders as a lexsort by (row,
+        # id) does, at about half its cost
+        order = np.argsort(rows * max(self.n, 1) + ids)
         return rows[order], ids[order]
