@@ -1410,14 +1410,11 @@ class RRTX:
         from_graph = par == k
         par_id = np.where(from_graph, -1, vid[np.minimum(par, k - 1)])
         if np.any(from_graph):
-            # the graph node attaining best[i] (first in id order among ties)
-            gsel = np.flatnonzero(np.isfinite(via))
-            gi, gu, gc = rows[gsel], old[gsel], via[gsel]
-            o = np.lexsort((gu, gc, gi))
-            gi, gu, gc = gi[o], gu[o], gc[o]
-            firsts = np.r_[True, gi[1:] != gi[:-1]]
-            pick = np.full(k, -1, dtype=np.int64)
-            pick[gi[firsts]] = gu[firsts]
+            # the graph node attaining best[i] (first in id order among ties): of the pairs
+            # whose offer is the minimum, the least node per new node (no sort of all pairs)
+            att = np.flatnonzero((via == best[rows]) & np.isfinite(via))
+            pick = np.full(k, np.iinfo(np.int64).max, dtype=np.int64)
+            np.minimum.at(pick, rows[att], old[att])
             par_id[from_graph] = pick[order[from_graph]]
         # the parent edge of each new node: its edge new -> parent among those just added
         key_e = tails * (G.n + 1) + heads
