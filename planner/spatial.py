@@ -64,7 +64,7 @@ class PointIndex:
         if n <= cap:
             return
         while cap < n:
-            cap *= 2
+            cap *= 4  # fewer copies into fresh pages (an edge index holds millions of points)
         pts = np.empty((cap, self.dim))
         pts[: self.n] = self._pts[: self.n]
         self._pts = pts

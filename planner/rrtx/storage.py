@@ -132,7 +132,7 @@ class EdgeLists:
             if self.top + n > self.pool.shape[0]:
                 cap = self.pool.shape[0]
                 while cap < self.top + n:
-                    cap *= 2
+                    cap *= 4  # (as the edge arrays: fewer copies into fresh pages)
                 pool = np.empty(cap, dtype=np.int64)
                 pool[: self.top] = self.pool[: self.top]
                 self.pool = pool
@@ -330,8 +330,11 @@ class Graph:
 
     def _grow_edges(self, need: int) -> None:
         cap = self.tail.shape[0]
+        # x4, not x2: a growth copies every edge field (~120 bytes an edge) into memory the
+        # OS has to hand out page by page, and with x2 a plane graph of 2.3M edges had
+        # copied 4.2M edges' worth; capacity that is never written stays unbacked by pages
         while cap < need:
-            cap *= 2
+            cap *= 4
         m = self.m
         for name in (
             "tail",
