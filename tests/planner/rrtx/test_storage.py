@@ -6,7 +6,7 @@ from planner.rrtx.storage import EdgeLists
 
 
 def test_edge_lists_equal_python_lists_under_random_edits():
-    # Small blocks and pool, many batches: blocks move often, the pool compacts and grows.
+    # Small blocks and pool, many batches: blocks move often, the pool grows and compacts.
     rng = np.random.default_rng(3)
     n_nodes, n_ids = 40, 5000
     L = EdgeLists(node_capacity=8, pool_capacity=16)
@@ -15,7 +15,7 @@ def test_edge_lists_equal_python_lists_under_random_edits():
     alive = np.ones(n_ids, dtype=bool)
     moves = compactions = 0
     for step in range(300):
-        op = rng.integers(5)
+        op = rng.integers(6)
         garbage = L.garbage
         if op <= 1:  # a batch of appends, with repeated nodes in random order
             k = int(rng.integers(1, 60))
@@ -35,11 +35,13 @@ def test_edge_lists_equal_python_lists_under_random_edits():
             L.keep(vs, alive)
             for v in vs.tolist():
                 ref[v] = [e for e in ref[v] if alive[e]]
-        else:  # empty some lists
+        elif op == 4:  # empty some lists
             vs = rng.choice(n_nodes, 3, replace=False)
             L.clear(vs)
             for v in vs.tolist():
                 ref[v] = []
+        else:  # lay the pool out again (as a full pool with much garbage does)
+            L._compact()
         moves += L.garbage > garbage
         compactions += L.garbage < garbage  # only a compaction frees garbage
         for v in range(n_nodes):
@@ -54,3 +56,17 @@ def test_edge_lists_equal_python_lists_under_random_edits():
     assert moves > 10 and compactions > 0  # the test exercised both
     ids, sizes = L.gather(np.arange(n_nodes))
     assert ids.tolist() == sum(ref, []) and sizes.tolist() == [len(r) for r in ref]
+
+
+def test_edge_lists_compact_a_full_pool_with_garbage():
+    """Lists grown one id at a time move block after block; when the pool is full and a third
+    of it is abandoned, it is compacted instead of grown, and the lists survive."""
+    L = EdgeLists(node_capacity=4, pool_capacity=64)
+    compactions, garbage = 0, 0
+    for i in range(200):
+        L.append(np.array([0, 1]), np.array([i, 1000 + i]))
+        compactions += L.garbage < garbage
+        garbage = L.garbage
+    assert compactions > 0
+    assert L[0] == list(range(200)) and L[1] == list(range(1000, 1200))
+    assert L.top <= L.pool.shape[0] < 4 * L.top  # the pool did not outgrow its content much
