@@ -64,7 +64,7 @@ class PointIndex:
         if n <= cap:
             return
         while cap < n:
-            cap *= 2
+            cap *= 4  # fewer copies into fresh pages (an edge index holds millions of points)
         pts = np.empty((cap, self.dim))
         pts[: self.n] = self._pts[: self.n]
         self._pts = pts
@@ -248,5 +248,7 @@ class PointIndex:
         if not rows_p:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         rows, ids = np.concatenate(rows_p), np.concatenate(ids_p)
-        order = np.lexsort((ids, rows))
+        # one sort of the unique keys row * n + id (ids < n) orders as a lexsort by (row,
+        # id) does, at about half its cost
+        order = np.argsort(rows * max(self.n, 1) + ids)
         return rows[order], ids[order]

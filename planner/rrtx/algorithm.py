@@ -89,10 +89,26 @@ GROWTH_REBUILD = 250.0
 
 
 def _static_hits(a: np.ndarray, b: np.ndarray, obstacles, robot_radius: float) -> np.ndarray:
-    """``(E,)`` int32: the number of ``obstacles`` each segment ``[a, b]`` touches."""
+    """``(E,)`` int32: the number of ``obstacles`` each segment ``[a, b]`` touches.
+
+    Only the segments whose bounding box meets the square around an obstacle's bounding circle
+    ``(c, rho)`` of half-side ``rho + robot_radius`` are tested exactly: a segment that touches
+    the inflated obstacle has a point within that distance of ``c``, so its box meets the
+    square (the square gets 1e-6 m more, against rounding). A batch's segments are mostly far
+    from every obstacle, and the exact tests are elementwise, so the subset gets the bits the
+    whole batch would."""
     out = np.zeros(a.shape[0], dtype=np.int32)
+    if not obstacles or a.shape[0] == 0:
+        return out
+    x_lo, y_lo = np.minimum(a, b).T
+    x_hi, y_hi = np.maximum(a, b).T
     for ob in obstacles:
-        out += ob.hits(a, b, robot_radius)
+        c, rho = ob.bounding_circle()
+        h = rho + robot_radius + 1e-6
+        maybe = (x_lo <= c[0] + h) & (x_hi >= c[0] - h) & (y_lo <= c[1] + h) & (y_hi >= c[1] - h)
+        idx = np.flatnonzero(maybe)
+        if idx.size:
+            out[idx] += ob.hits(a[idx], b[idx], robot_radius)
     return out
 
 
@@ -1394,14 +1410,11 @@ class RRTX:
         from_graph = par == k
         par_id = np.where(from_graph, -1, vid[np.minimum(par, k - 1)])
         if np.any(from_graph):
-            # the graph node attaining best[i] (first in id order among ties)
-            gsel = np.flatnonzero(np.isfinite(via))
-            gi, gu, gc = rows[gsel], old[gsel], via[gsel]
-            o = np.lexsort((gu, gc, gi))
-            gi, gu, gc = gi[o], gu[o], gc[o]
-            firsts = np.r_[True, gi[1:] != gi[:-1]]
-            pick = np.full(k, -1, dtype=np.int64)
-            pick[gi[firsts]] = gu[firsts]
+            # the graph node attaining best[i] (first in id order among ties): of the pairs
+            # whose offer is the minimum, the least node per new node (no sort of all pairs)
+            att = np.flatnonzero((via == best[rows]) & np.isfinite(via))
+            pick = np.full(k, np.iinfo(np.int64).max, dtype=np.int64)
+            np.minimum.at(pick, rows[att], old[att])
             par_id[from_graph] = pick[order[from_graph]]
         # the parent edge of each new node: its edge new -> parent among those just added
         key_e = tails * (G.n + 1) + heads
@@ -1411,9 +1424,7 @@ class RRTX:
         assert np.array_equal(key_e[pos], want), "a new node's parent edge was not added"
         pe = es[pos]
         G.lmc[ids] = lmc_new
-        make_parent = G.make_parent
-        for v, u, e in zip(ids.tolist(), par_id.tolist(), pe.tolist()):
-            make_parent(v, u, e)
+        G.adopt(ids, par_id, pe)
         # one repair of the tree
         if G.n_live_edges() <= self.growth_rebuild * ids.size:
             self._rebuild_tree(growth=True)
