@@ -83,14 +83,20 @@ def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray, times=None)
         return out
     near = np.zeros(starts.shape[0], dtype=bool)
     lo, hi = np.minimum(starts, ends), np.maximum(starts, ends)
-    for c, r in gates:
-        # the exact distance only where the segment's bounding box meets the circle's (a
-        # necessary condition: a batch of new edges lies mostly far from any one person)
-        box = (lo[:, 0] <= c[0] + r) & (hi[:, 0] >= c[0] - r)
-        box &= (lo[:, 1] <= c[1] + r) & (hi[:, 1] >= c[1] - r)
-        i = np.flatnonzero(box & ~near)
-        if i.size:
-            near[i] = point_segment_distance(c, starts[i], ends[i]) <= r
+    cen = np.array([c for c, _ in gates], dtype=float).reshape(-1, 2)
+    rad = np.array([r for _, r in gates], dtype=float)
+    # the exact distance only where the segment's bounding box meets the circle's (a
+    # necessary condition: a batch of new edges lies mostly far from any one person), for
+    # every (segment, gate) pair at once: no loop over the people
+    box = np.all(
+        (lo[:, None, :] <= (cen + rad[:, None])[None])
+        & (hi[:, None, :] >= (cen - rad[:, None])[None]),
+        axis=2,
+    )
+    i, j = np.nonzero(box)
+    if i.size:
+        hit = point_segment_distance(cen[j], starts[i], ends[i]) <= rad[j]
+        near[i[hit]] = True
     if np.any(near):
         if times is not None:
             times = (times[0][near], times[1][near])

@@ -20,6 +20,7 @@ __all__ = [
     "Disc",
     "Polygon",
     "HumanRect",
+    "HumanRects",
     "points_in_collision",
     "segments_in_collision",
     "human_pair_hits",
@@ -35,12 +36,19 @@ __all__ = [
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance from points ``p (..., 2)`` to segments ``[a, b]`` (broadcast, ``(..., 2)``)."""
     d = b - a
-    dd = np.einsum("...i,...i->...", d, d)
+    # Dot products of the last axis written out: the bits of einsum("...i,...i->...")
+    # (p0 + p1, each product rounded), about three times faster on broadcast operands
+    dd = _dot2(d, d)
     # A zero-length segment is a point: guard the division instead of producing NaN.
-    t = np.einsum("...i,...i->...", p - a, d) / np.where(dd > 0.0, dd, 1.0)
+    t = _dot2(p - a, d) / np.where(dd > 0.0, dd, 1.0)
     t = np.clip(np.where(dd > 0.0, t, 0.0), 0.0, 1.0)
-    c = a + t[..., None] * d
-    return np.sqrt(np.einsum("...i,...i->...", p - c, p - c))
+    q = p - (a + t[..., None] * d)
+    return np.sqrt(_dot2(q, q))
+
+
+def _dot2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``u . v`` over the last axis of length 2 (broadcast): ``u0 v0 + u1 v1``."""
+    return u[..., 0] * v[..., 0] + u[..., 1] * v[..., 1]
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -186,6 +194,55 @@ class HumanRect(Polygon):
         super().__init__(human_rect_vertices(pose[None], width, depth)[0])
 
 
+class HumanRects(Sequence):
+    """The pedestrian rectangles of poses ``(H, 3)``, built in one batch: a sequence of
+    :class:`HumanRect` (item ``i`` is the one ``HumanRect(poses[i])`` gives, bit for bit, made
+    when first asked for) that holds the arrays the batched tests read (:func:`_rect_arrays`):
+    bounding-circle centres ``(H, 2)`` and radii ``(H,)``, edge starts and ends ``(H, 4, 2)``.
+
+    A replanning tick builds one per call of ``set_humans``: with 40 people in view,
+    ``HumanRect`` one by one (``Polygon``'s checks and circle per person) cost about 5 ms of
+    CPU a tick, and every batched test stacked the rectangles' arrays again."""
+
+    def __init__(self, poses: np.ndarray, width: float = HUMAN_WIDTH, depth: float = HUMAN_DEPTH):
+        poses = check_poses(poses)
+        if not (width > 0.0 and depth > 0.0):
+            raise ValueError(f"HumanRects: width and depth must be > 0, got {width}, {depth}")
+        self.poses = poses
+        va = human_rect_vertices(poses, width, depth)  # counter-clockwise, as Polygon keeps
+        vb = np.roll(va, -1, axis=1)
+        # Polygon's bounding circle, with the same operations per rectangle
+        cen = 0.5 * (va.min(axis=1) + va.max(axis=1))
+        rad = np.max(np.linalg.norm(va - cen[:, None, :], axis=2), axis=1)
+        self.arrays = (cen, rad, va, vb)
+        self._items: dict[int, HumanRect] = {}
+
+    def __len__(self) -> int:
+        return self.poses.shape[0]
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(f"HumanRects index {i} out of range for {n} rectangles")
+        i = int(i) % n
+        if i not in self._items:
+            cen, rad, va, vb = self.arrays
+            h = HumanRect.__new__(HumanRect)  # the arrays are Polygon's own, already built
+            h.pose = self.poses[i]
+            h.vertices = h._a = va[i]
+            h._b = vb[i]
+            h._circle = (cen[i], float(rad[i]))
+            self._items[i] = h
+        return self._items[i]
+
+    def circles(self, margin: float = 0.0) -> list[tuple[np.ndarray, float]]:
+        """The bounding circles ``(centre (2,), radius + margin)``, for box scans."""
+        cen, rad, _, _ = self.arrays
+        return list(zip(cen, (rad + margin).tolist()))
+
+
 def check_poses(poses) -> np.ndarray:
     """Pedestrian poses (the argument of the ``set_humans`` methods) as a finite ``(H, 3)``
     float array of ``(x, y, theta)`` rows; an empty input is ``(0, 3)``."""
@@ -273,6 +330,8 @@ def human_pair_hits(
 def _rect_arrays(humans: Sequence[Polygon]):
     """Bounding-circle centres ``(H, 2)`` and radii ``(H,)``, edge starts and ends ``(H, V, 2)``
     of polygons with the same number of vertices (pedestrian rectangles)."""
+    if isinstance(humans, HumanRects):
+        return humans.arrays  # built with the rectangles, once per set_humans
     cen = np.array([h._circle[0] for h in humans])
     rad = np.array([h._circle[1] for h in humans])
     return cen, rad, np.stack([h._a for h in humans]), np.stack([h._b for h in humans])
@@ -302,16 +361,13 @@ def humans_hit_boxed(a: np.ndarray, b: np.ndarray, humans, robot_radius: float) 
     if e == 0 or not humans:
         return out
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    seg, who = [], []
-    for j, h in enumerate(humans):
-        c, rad = h.bounding_circle()
-        rad = rad + robot_radius
-        box = (lo[:, 0] <= c[0] + rad) & (hi[:, 0] >= c[0] - rad)
-        box &= (lo[:, 1] <= c[1] + rad) & (hi[:, 1] >= c[1] - rad)
-        i = np.flatnonzero(box)
-        seg.append(i)
-        who.append(np.full(i.size, j))
-    i, w = np.concatenate(seg), np.concatenate(who)
+    cen, rad, _, _ = _rect_arrays(humans)
+    r = rad + robot_radius
+    # (pedestrian, segment) box overlaps for all pairs at once, pedestrian-major as the
+    # pairs are tested (no loop over the people)
+    c_lo, c_hi = (cen - r[:, None])[:, None, :], (cen + r[:, None])[:, None, :]
+    box = np.all((lo[None] <= c_hi) & (hi[None] >= c_lo), axis=2)
+    w, i = np.nonzero(box)
     if i.size:
         hit = human_pair_hits(a[i], b[i], w, humans, robot_radius)
         out[i[hit]] = True

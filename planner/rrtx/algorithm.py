@@ -56,6 +56,7 @@ from planner.costs import CostModel, LengthCost, gated_pdi
 from planner.obstacles import (
     Disc,
     HumanRect,
+    HumanRects,
     Polygon,
     check_poses,
     humans_contain,
@@ -703,7 +704,7 @@ class RRTX:
             raise ValueError(
                 f"set_humans: velocities must be finite ({poses.shape[0]}, 2); got {velocities!r}"
             )
-        self._humans = [HumanRect(p) for p in poses]
+        self._humans = HumanRects(poses)  # one batch, its arrays shared by every test
         self._human_velocity = velocities
         if self._st:
             self._human_t = float(self.robot_state[2])

@@ -7,9 +7,11 @@ from matplotlib.path import Path
 
 from planner import Disc, HumanRect, Polygon
 from planner.obstacles import (
+    HumanRects,
     human_pair_hits,
     humans_contain,
     humans_hit,
+    humans_hit_boxed,
     points_in_collision,
     segments_in_collision,
 )
@@ -107,6 +109,35 @@ def test_crowd_checks_equal_the_obstacle_tests():
     assert 100 < want.sum() < want.size - 100
     assert not humans_hit(a, b, [], R).any() and humans_hit(a[:0], b[:0], humans, R).shape == (0,)
     assert not humans_contain(pts, [], R).any()
+
+
+def test_rectangles_built_in_one_batch_equal_one_by_one():
+    """``HumanRects(poses)`` (the rectangles of a tick, built in one batch) holds, bit for bit,
+    the vertices, edges and bounding circles of ``HumanRect(pose)`` one by one, and every
+    batched test gives the flags ``segments_in_collision`` / ``points_in_collision`` give for
+    the one-by-one rectangles, in a crowd of 60 (headings over the whole circle)."""
+    rng = np.random.default_rng(11)
+    poses = np.c_[rng.uniform(-9, 9, (60, 2)), rng.uniform(-np.pi, np.pi, 60)]
+    batch = HumanRects(poses)
+    one = [HumanRect(p) for p in poses]
+    assert len(batch) == 60 and batch[-1] is batch[59]
+    for got, want in zip(batch, one):
+        np.testing.assert_array_equal(got.vertices, want.vertices)
+        np.testing.assert_array_equal(got._b, want._b)
+        np.testing.assert_array_equal(got._circle[0], want._circle[0])
+        assert got._circle[1] == want._circle[1]
+    a = rng.uniform(-9, 9, (4000, 2))
+    b = a + rng.normal(0, 1.0, a.shape)
+    seg = segments_in_collision(a, b, one, R)
+    np.testing.assert_array_equal(humans_hit(a, b, batch, R), seg)
+    np.testing.assert_array_equal(humans_hit_boxed(a, b, batch, R), seg)
+    np.testing.assert_array_equal(humans_hit_boxed(a, b, one, R), seg)
+    pts = np.concatenate([a, poses[:, :2] + rng.normal(0, 0.3, (60, 2))])
+    np.testing.assert_array_equal(humans_contain(pts, batch, R), points_in_collision(pts, one, R))
+    assert 100 < seg.sum() < seg.size - 100
+    assert len(HumanRects(np.zeros((0, 3)))) == 0
+    with pytest.raises(IndexError):
+        batch[60]
 
 
 def test_disc_hits_by_hand():
