@@ -29,6 +29,7 @@ from planner.constants import GOAL_TOLERANCE, HORIZON, ROBOT_RADIUS, TICK, V_MAX
 from planner.costs import CostModel
 from planner.obstacles import Disc, Polygon, points_in_collision
 from planner.rrtx import RRTX
+from planner.rrtx.algorithm import MIN_BATCH
 from planner.spaces import Euclidean2D, SpaceTime
 
 __all__ = [
@@ -175,6 +176,8 @@ class Navigator:
         tick also adds up to this many nodes (drawing at most four samples for each) to refill
         the graph: the window moves on by one second a second, so a graph of ``n`` nodes over
         ``horizon`` seconds loses about ``2 n / horizon`` nodes a second to the past.
+      batch_ticks: insert a tick's samples and its refill as one batch (one engine call;
+        the default) rather than one at a time as in the paper (:meth:`_grow_tick`).
       max_humans: the most people the robot can sense at once: the engine's kernels for every
         human bucket up to it are compiled before the robot starts (none inside a tick).
       tick: the control period (s): a step's command holds for ``tick`` seconds.
@@ -199,6 +202,7 @@ class Navigator:
         t0: float = 0.0,
         samples_per_tick: int = 5,
         max_refill: int = 15,
+        batch_ticks: bool = True,
         max_humans: int = 16,
         tick: float = TICK,
         horizon: float = HORIZON,
@@ -226,6 +230,7 @@ class Navigator:
         self.seed = seed
         self.samples_per_tick = int(samples_per_tick)
         self.max_refill = int(max_refill)
+        self.batch_ticks = bool(batch_ticks)
         self.max_humans = int(max_humans)
         self.tick = float(tick)
         self.v_max = float(v_max)
@@ -305,8 +310,7 @@ class Navigator:
             self._sense_obstacles(sensed)
         p.set_humans(humans, time=t - self._epoch, velocities=velocity)
         if self._steps > 0:
-            p.grow(self.samples_per_tick)
-            self._refill()
+            self._grow_tick()
         p.reduce()
         self._steps += 1
         self._plan = self._plan_on_clock(p.path())
@@ -342,15 +346,34 @@ class Navigator:
         return self.planner.snapshot()
 
     # -- internals --------------------------------------------------------------------------------
-    def _refill(self) -> None:
-        """Up to ``max_refill`` nodes towards ``nodes`` live ones, at most four samples each
-        (a rejected sample costs a ball query: the edges and costs come only with a parent)."""
+    def _grow_tick(self) -> None:
+        """A tick's growth: ``samples_per_tick`` samples and a refill of up to ``max_refill``
+        nodes towards ``nodes`` live ones, at most four samples per wanted node (a rejected
+        sample costs a nearest query and a collision test: edges and costs come only with a
+        parent).
+
+        With ``batch_ticks`` (the default) the tick's samples and one sample per wanted node
+        are drawn and inserted as one batch (``RRTX.grow(..., min_batch=2)``: one engine call
+        for all their edges instead of one per sample), and only the shortfall of the refill
+        is drawn again, batch by batch; without it every sample goes one at a time as in the
+        paper (docs/rrtx.md, choice 17)."""
         p = self.planner
-        want = min(self.max_refill, self.nodes - p.n)
-        added, budget = 0, 4 * want
-        while added < want and budget > 0:
-            batch = min(want - added, budget)
-            added += p.grow(batch)
+        want = max(0, min(self.max_refill, self.nodes - p.n))
+        if not self.batch_ticks:
+            p.grow(self.samples_per_tick, min_batch=MIN_BATCH)
+            want = max(0, min(self.max_refill, self.nodes - p.n))
+            added, budget = 0, 4 * want
+            while added < want and budget > 0:
+                batch = min(want - added, budget)
+                added += p.grow(batch, min_batch=MIN_BATCH)
+                budget -= batch
+            return
+        target = p.n + want  # the refill: back to `nodes` live nodes, at most max_refill more
+        p.grow(self.samples_per_tick + want, min_batch=2)
+        budget = 3 * want  # the first batch drew one sample per wanted node
+        while p.n < target and budget > 0:
+            batch = min(target - p.n, budget)
+            p.grow(batch, min_batch=2)
             budget -= batch
 
     def _check_goal(self, goal, name: str = "goal") -> np.ndarray:

@@ -1120,26 +1120,30 @@ class RRTX:
             return False
         return not self._st or (self.robot_state[2] < x[2] <= self._window_end())
 
-    def grow(self, n: int, batch: int | None = None) -> int:
+    def grow(self, n: int, batch: int | None = None, min_batch: int = MIN_BATCH) -> int:
         """Alg 1's sampling loop for ``n`` samples; returns the number of nodes added.
 
         ``batch`` (default ``grow_batch``) is the most samples inserted together
         (:meth:`_grow_batch`: one spatial query, one collision test and one engine call for all
         their edges, one repair of the tree); a batch never outgrows the graph it joins (at
-        most ``max(MIN_BATCH, n)`` samples for ``n`` live nodes), and fewer than ``MIN_BATCH``
-        samples, or ``batch = 1``, go one at a time as in the paper (:meth:`_grow_one`)."""
+        most ``max(MIN_BATCH, n)`` samples for ``n`` live nodes), and fewer than ``min_batch``
+        (default ``MIN_BATCH``) samples, or ``batch = 1``, go one at a time as in the paper
+        (:meth:`_grow_one`). A replanning tick's few samples pass ``min_batch=2``: one engine
+        call for all of them instead of one per sample (docs/rrtx.md, choice 17)."""
         if n < 0:
             raise ValueError(f"grow: n must be >= 0, got {n!r}")
         batch = self.grow_batch if batch is None else int(batch)
         if batch < 1:
             raise ValueError(f"grow: batch must be >= 1, got {batch!r}")
+        if min_batch < 1:
+            raise ValueError(f"grow: min_batch must be >= 1, got {min_batch!r}")
         G = self._graph
         added = 0
         left = int(n)
         while left > 0:
             k = min(left, batch, max(MIN_BATCH, G.n_live))
-            if k < MIN_BATCH:
-                k = left if batch >= MIN_BATCH else min(left, batch)
+            if k < min_batch:
+                k = left if batch >= min_batch else min(left, batch)
                 for _ in range(k):
                     added += self._grow_one()
             else:

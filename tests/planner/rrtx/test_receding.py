@@ -50,12 +50,13 @@ def make(horizon=6.0, seed=0, n=300, cost="radial", rebuild=0.1, epsilon=0.0, **
 
 
 def tick(p: RRTX, dt: float = 0.1, samples: int = 5) -> int:
-    """One replanning tick on the robot's clock: move, recede, see the people, grow, reduce."""
+    """One replanning tick on the robot's clock: move, recede, see the people, grow (the
+    tick's samples in one batch, as the navigator grows them), reduce."""
     p.move_robot(dt)
     retired = p.recede()
     t = float(p.robot_state[2])
     p.set_humans(walkers(t), time=t)
-    p.grow(samples)
+    p.grow(samples, min_batch=2)
     p.reduce()
     return retired
 
