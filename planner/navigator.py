@@ -355,8 +355,9 @@ class Navigator:
         With ``batch_ticks`` (the default) the tick's samples and one sample per wanted node
         are drawn and inserted as one batch (``RRTX.grow(..., min_batch=2)``: one engine call
         for all their edges instead of one per sample), and only the shortfall of the refill
-        is drawn again, batch by batch; without it every sample goes one at a time as in the
-        paper (docs/rrtx.md, choice 17)."""
+        is drawn again, in at most two more batches sized by the share of samples that became
+        nodes; without it every sample goes one at a time as in the paper (docs/rrtx.md,
+        choice 17)."""
         p = self.planner
         want = max(0, min(self.max_refill, self.nodes - p.n))
         if not self.batch_ticks:
@@ -369,12 +370,19 @@ class Navigator:
                 budget -= batch
             return
         target = p.n + want  # the refill: back to `nodes` live nodes, at most max_refill more
-        p.grow(self.samples_per_tick + want, min_batch=2)
+        drawn = self.samples_per_tick + want
+        added = p.grow(drawn, min_batch=2)
         budget = 3 * want  # the first batch drew one sample per wanted node
-        while p.n < target and budget > 0:
-            batch = min(target - p.n, budget)
-            p.grow(batch, min_batch=2)
-            budget -= batch
+        for _ in range(2):
+            # the shortfall in at most two more batches (each has the engine's fixed cost),
+            # sized by the share of the tick's samples that became nodes so far
+            short = target - p.n
+            if short <= 0 or budget <= 0:
+                break
+            k = min(budget, math.ceil(short * drawn / max(added, 1)))
+            added += p.grow(k, min_batch=2)
+            drawn += k
+            budget -= k
 
     def _check_goal(self, goal, name: str = "goal") -> np.ndarray:
         q = check_xy(name, goal)

@@ -237,10 +237,11 @@ class HumanRects(Sequence):
             self._items[i] = h
         return self._items[i]
 
-    def circles(self, margin: float = 0.0) -> list[tuple[np.ndarray, float]]:
-        """The bounding circles ``(centre (2,), radius + margin)``, for box scans."""
-        cen, rad, _, _ = self.arrays
-        return list(zip(cen, (rad + margin).tolist()))
+    def __add__(self, other) -> list:
+        return list(self) + list(other)  # as the list of rectangles it stands for
+
+    def __radd__(self, other) -> list:
+        return list(other) + list(self)
 
 
 def check_poses(poses) -> np.ndarray:

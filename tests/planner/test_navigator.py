@@ -204,3 +204,41 @@ def test_set_goal_mid_run_and_a_bad_goal_refused():
         xy = xy + 0.1 * v
         assert not points_in_collision(xy[None], OBSTACLES, nav.robot_radius)[0]
     assert nav.reached and np.linalg.norm(xy - new) <= nav.goal_tolerance
+
+
+def _counting(f, counts: dict, key: str):
+    """``f`` counting its calls in ``counts[key]``."""
+
+    def counted(*a):
+        counts[key] += 1
+        return f(*a)
+
+    return counted
+
+
+def test_a_tick_grows_in_one_batch_and_refills_the_graph():
+    """choice 17: with ``batch_ticks`` a tick's samples and its refill are inserted as one
+    batch (at most two more when the refill falls short), one at a time without it; in both
+    modes the refill holds the graph near ``nodes`` live nodes while retirement into the past
+    takes about 10 a tick (2 n / horizon per second, an 8 s window)."""
+    for batch in (True, False):
+        nav = make(nodes=400, batch_ticks=batch, horizon=8.0)
+        p = nav.planner
+        counts = {"batch": 0, "one": 0}
+        p._grow_batch = _counting(p._grow_batch, counts, "batch")
+        p._grow_one = _counting(p._grow_one, counts, "one")
+        xy, live, rounds = START.copy(), [], []
+        for k in range(60):
+            before = dict(counts)
+            xy = xy + 0.1 * nav.step(0.1 * k, xy, walkers(0.1 * k))
+            live.append(nav.graph_nodes)
+            rounds.append((counts["batch"] - before["batch"], counts["one"] - before["one"]))
+        assert p.n_retired > 200  # the refill had work
+        assert min(live) >= 400 - nav.max_refill
+        rounds = np.array(rounds[1:])  # the first step does not grow
+        if batch:  # one batch a tick, at most three when the refill falls short
+            assert rounds[:, 0].min() >= 1 and rounds[:, 0].max() <= 3
+            insertions = rounds.sum()  # (a last batch of one sample goes alone)
+        else:
+            assert rounds[:, 0].max() == 0 and rounds[:, 1].min() >= nav.samples_per_tick
+            assert rounds.sum() > 3 * insertions  # each its own cost evaluation

@@ -135,6 +135,7 @@ def test_rectangles_built_in_one_batch_equal_one_by_one():
     pts = np.concatenate([a, poses[:, :2] + rng.normal(0, 0.3, (60, 2))])
     np.testing.assert_array_equal(humans_contain(pts, batch, R), points_in_collision(pts, one, R))
     assert 100 < seg.sum() < seg.size - 100
+    assert [ob.vertices is h.vertices for ob, h in zip([] + batch, batch)] == [True] * 60
     assert len(HumanRects(np.zeros((0, 3)))) == 0
     with pytest.raises(IndexError):
         batch[60]
