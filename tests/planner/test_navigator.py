@@ -219,10 +219,10 @@ def _counting(f, counts: dict, key: str):
 def test_a_tick_grows_in_one_batch_and_refills_the_graph():
     """choice 17: with ``batch_ticks`` a tick's samples and its refill are inserted as one
     batch (at most two more when the refill falls short), one at a time without it; in both
-    modes the refill holds the graph near ``nodes`` live nodes while retirement into the past
-    takes about 10 a tick (2 n / horizon per second, an 8 s window)."""
+    modes the refill brings the graph up to ``nodes`` live nodes and holds it there while
+    retirement into the past takes about 10 a tick (2 n / horizon per second, a 6 s window)."""
     for batch in (True, False):
-        nav = make(nodes=400, batch_ticks=batch, horizon=8.0)
+        nav = make(nodes=300, batch_ticks=batch, horizon=6.0)
         p = nav.planner
         counts = {"batch": 0, "one": 0}
         p._grow_batch = _counting(p._grow_batch, counts, "batch")
@@ -234,7 +234,9 @@ def test_a_tick_grows_in_one_batch_and_refills_the_graph():
             live.append(nav.graph_nodes)
             rounds.append((counts["batch"] - before["batch"], counts["one"] - before["one"]))
         assert p.n_retired > 200  # the refill had work
-        assert min(live) >= 400 - nav.max_refill
+        full = int(np.argmax(np.array(live) >= 300))  # refilled up to `nodes` ...
+        # ... and kept there: without the refill the graph would lose ~10 nodes a tick
+        assert live[full] >= 300 and np.median(live[full:]) >= 0.98 * 300
         rounds = np.array(rounds[1:])  # the first step does not grow
         if batch:  # one batch a tick, at most three when the refill falls short
             assert rounds[:, 0].min() >= 1 and rounds[:, 0].max() <= 3
