@@ -25,7 +25,12 @@ import numpy as np
 
 from hrdanger.models import GMM, Model, StochasticModel, model_kind
 from hrdanger.numerics import inv_det_2x2, safe_log, safe_norm
-from hrdanger.special import centred_interval, normal_interval, std_normal_interval
+from hrdanger.special import (
+    centred_interval,
+    centred_interval_x2,
+    normal_interval,
+    std_normal_interval,
+)
 from hrdanger.validation import check_finite, check_last_dim, check_positive
 
 DEFAULT_EPS = 0.25
@@ -242,6 +247,13 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
     d_ln, d_lt, _, n, step = segment_samples(a_ln, a_lt, b_ln, b_lt, ds, n_max)
     block = loop_unroll(model, n_max)
     n_hi = jnp.max(n, initial=0.0)  # the largest sample count of the batch
+    shape = (
+        n.shape if combine_axis is None else n.shape[:combine_axis] + n.shape[combine_axis + 1 :]
+    )
+    if model_kind(model) == "sm":
+        return _sm_points_sum(
+            model, a_ln, a_lt, d_ln, d_lt, n, step, eps, n_hi, block, n_max, combine_axis, shape
+        )
 
     def slot(i, total):
         t = i * step
@@ -251,10 +263,47 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
             di = union_probability(di, combine_axis)
         return total + di
 
-    shape = (
-        n.shape if combine_axis is None else n.shape[:combine_axis] + n.shape[combine_axis + 1 :]
-    )
     return blocked_sample_sum(slot, n_hi, block, n_max, jnp.zeros(shape, a_ln.dtype))
+
+
+def sm_variance_coefficients(model: StochasticModel):
+    """``(c1, c2, c3)`` with ``2 sigma_p^2(k) = k (c1 + k (c2 + k c3))``: the closed form of
+    :meth:`~hrdanger.models.StochasticModel.position_variance_steps` expanded in the step index
+    ``k``, doubled (the ``erfc`` arguments are over ``sqrt(2 var)``). With ``c = dt^4
+    sigma2_lt / 6``: ``sigma_p^2 = c (2k^3 - 3k^2 + k) + sigma2_v0 dt^2 k^2``."""
+    c = model.dt**4 * model.sigma2_lt / 6.0
+    return 2.0 * c, 2.0 * (model.sigma2_v0 * model.dt**2 - 3.0 * c), 4.0 * c
+
+
+def _sm_points_sum(model, a_ln, a_lt, d_ln, d_lt, n, step, eps, n_hi, block, n_max, axis, shape):
+    """The SM case of :func:`pdi_points_sum`, with everything that does not depend on the sample
+    index ``i`` computed once per segment.
+
+    Along a segment the step index is affine in ``i``, ``k_i = k_0 + i dk`` (``k = q_ln / (v_ln
+    dt)``, the arrival time in model steps), and so is ``q_lt``; the doubled lateral variance
+    is the cubic ``w_i = max(k_i (c1 + k_i (c2 + k_i c3)), 2 var_min)``
+    (:func:`sm_variance_coefficients`). Each sample then costs one ``rsqrt``, the two ``erfc``
+    of :func:`~hrdanger.special.centred_interval_x2` and one select for its two masks (behind
+    the human, ``k_i < 0``, and past the segment's last point, ``i >= N``). Without a union the
+    loop sums ``2 DI`` and halves once.
+    """
+    inv = 1.0 / (model.v_ln * model.dt)
+    k0, dk = a_ln * inv, (step * d_ln) * inv
+    dy = step * d_lt
+    c1, c2, c3 = sm_variance_coefficients(model)
+    w_min = 2.0 * model.var_min
+
+    def slot(i, total):
+        k = k0 + i * dk
+        w = jnp.maximum(k * (c1 + k * (c2 + k * c3)), w_min)
+        di2 = centred_interval_x2(jnp.abs(a_lt + i * dy), eps, jax.lax.rsqrt(w))
+        di2 = jnp.where((k >= 0.0) & (i < n), di2, 0.0)
+        if axis is not None:
+            return total + union_probability(0.5 * di2, axis)
+        return total + di2
+
+    total = blocked_sample_sum(slot, n_hi, block, n_max, jnp.zeros(shape, a_ln.dtype))
+    return total if axis is not None else 0.5 * total
 
 
 def blocked_sample_sum(slot, n_hi, block: int, n_max: int, total):

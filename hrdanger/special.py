@@ -31,13 +31,9 @@ def normal_interval(lo, hi, mean, var):
     return std_normal_interval((lo - mean) * inv_sd, (hi - mean) * inv_sd)
 
 
-def _erfc_fast32(x):
-    """``erfc`` in float32 from Numerical Recipes' ``erfcc`` (Chebyshev fit, W. H. Press et al.):
-    fractional error below 1.2e-7 everywhere, so it keeps float32's relative precision in the
-    tail, at one ``exp`` and one division: about twice as fast as XLA's float32 ``erfc``."""
-    z = jnp.abs(x)
-    t = 1.0 / (1.0 + 0.5 * z)
-    poly = -1.26551223 + t * (
+def _erfcc_poly(t):
+    """The exponent polynomial of Numerical Recipes' ``erfcc`` (:func:`_erfc_fast32`) in ``t``."""
+    return -1.26551223 + t * (
         1.00002368
         + t
         * (
@@ -57,6 +53,15 @@ def _erfc_fast32(x):
             )
         )
     )
+
+
+def _erfc_fast32(x):
+    """``erfc`` in float32 from Numerical Recipes' ``erfcc`` (Chebyshev fit, W. H. Press et al.):
+    fractional error below 1.2e-7 everywhere, so it keeps float32's relative precision in the
+    tail, at one ``exp`` and one division: about twice as fast as XLA's float32 ``erfc``."""
+    z = jnp.abs(x)
+    t = 1.0 / (1.0 + 0.5 * z)
+    poly = _erfcc_poly(t)
     r = t * jnp.exp(-z * z + poly)
     return jnp.where(x >= 0, r, 2.0 - r)
 
@@ -68,12 +73,34 @@ def erfc_any(x):
     return erfc(x)
 
 
+def centred_interval_x2(aq, eps, s):
+    """``2 P(|X - q| <= eps)`` for ``X ~ N(0, var)``, from ``aq = |q|`` and ``s = 1 / sqrt(2 var)``.
+
+    ``erfc((aq - eps) s) - erfc((aq + eps) s)``: the second argument is never negative, so only
+    the first needs the reflection ``erfc(-z) = 2 - erfc(z)``. In float32 both ``erfcc`` share
+    one division: with ``u = 1 + z / 2`` for each argument, ``t_a = u_b / (u_a u_b)`` and
+    ``t_b = u_a / (u_a u_b)`` (an overflowing product gives ``t = 0``, the limit). The SM
+    sample loop sums this and halves once (:func:`hrdanger.danger.pdi_points_sum`).
+    """
+    lo = aq - eps
+    if lo.dtype != jnp.float32:
+        return erfc(lo * s) - erfc((aq + eps) * s)
+    z_a = jnp.abs(lo) * s
+    z_b = (aq + eps) * s
+    u_a = 1.0 + 0.5 * z_a
+    u_b = 1.0 + 0.5 * z_b
+    r = 1.0 / (u_a * u_b)
+    t_a, t_b = u_b * r, u_a * r
+    e_a = t_a * jnp.exp(_erfcc_poly(t_a) - z_a * z_a)
+    e_b = t_b * jnp.exp(_erfcc_poly(t_b) - z_b * z_b)
+    return jnp.where(lo >= 0, e_a, 2.0 - e_a) - e_b
+
+
 def centred_interval(q, eps, var):
     """``P(|X - q| <= eps)`` for ``X ~ N(0, var)``: the SM danger index of method §5.
 
     Symmetric in ``q``, so the limits ``(|q| - eps, |q| + eps)`` already have a non-negative
-    centre: two ``erfc`` and no branch, the hot path of the SM path danger index.
+    centre: two ``erfc`` and no branch, the hot path of the SM path danger index
+    (:func:`centred_interval_x2`).
     """
-    s = jax.lax.rsqrt(2.0 * var)
-    aq = jnp.abs(q)
-    return 0.5 * (erfc_any((aq - eps) * s) - erfc_any((aq + eps) * s))
+    return 0.5 * centred_interval_x2(jnp.abs(q), eps, jax.lax.rsqrt(2.0 * var))

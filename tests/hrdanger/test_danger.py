@@ -12,6 +12,7 @@ from scipy import integrate, stats
 
 import hrdanger as hd
 from hrdanger import reference as ref
+from hrdanger.special import centred_interval
 
 SM = hd.StochasticModel()
 
@@ -36,6 +37,34 @@ def test_di_sm_float32_vs_scipy(rng):
     got = hd.danger_index(SM, jnp.asarray(q, jnp.float32))
     assert got.dtype == jnp.float32
     np.testing.assert_allclose(got, ref.di_sm(q[:, 0], q[:, 1]), atol=1e-6, rtol=0)
+
+
+def test_centred_interval_float32_keeps_relative_precision(rng):
+    """The float32 SM interval mass (two ``erfcc`` sharing one division) against SciPy's
+    survival functions in float64 at the same float32 inputs, to the end of float32's normal
+    range (about 13 sigma). Each ``erfc`` carries the fit's 1.2e-7 and the float32 rounding of
+    its argument ``z``, which a Gaussian tail turns into a relative error of about ``2 z^2``
+    ulp: the bound allows 8 ulp of each."""
+    q = rng.uniform(-3, 3, 20_000).astype(np.float32)
+    var = (10.0 ** rng.uniform(-4, 0.5, 20_000)).astype(np.float32)
+    got = np.asarray(centred_interval(jnp.asarray(q), np.float32(0.25), jnp.asarray(var)))
+    assert got.dtype == np.float32
+    sd = np.sqrt(var.astype(np.float64))
+    z_a = (np.abs(q.astype(np.float64)) - 0.25) / sd
+    z_b = (np.abs(q.astype(np.float64)) + 0.25) / sd
+    # inside the band 1 - sf(|z_a|) - sf(z_b), outside sf(z_a) - sf(z_b): no cancellation
+    expect = np.where(
+        z_a < 0,
+        1.0 - stats.norm.sf(-z_a) - stats.norm.sf(z_b),
+        stats.norm.sf(z_a) - stats.norm.sf(z_b),
+    )
+    ulp = 8 * 2.0**-24
+    tails = stats.norm.sf(np.abs(z_a)) * (1 + 2 * z_a**2) + stats.norm.sf(z_b) * (1 + 2 * z_b**2)
+    # and the rounding of the result itself (inside the band, near 1)
+    bound = ulp * tails + 4 * 2.0**-24 * expect
+    normal = expect > 1e-37  # float32's normal range
+    assert np.sum(normal & (z_a > 8)) > 100  # the test reaches into the tail
+    assert np.all(np.abs(got - expect)[normal] <= bound[normal])
 
 
 def test_di_keeps_precision_in_the_tails():
