@@ -247,13 +247,6 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
     d_ln, d_lt, _, n, step = segment_samples(a_ln, a_lt, b_ln, b_lt, ds, n_max)
     block = loop_unroll(model, n_max)
     n_hi = jnp.max(n, initial=0.0)  # the largest sample count of the batch
-    shape = (
-        n.shape if combine_axis is None else n.shape[:combine_axis] + n.shape[combine_axis + 1 :]
-    )
-    if model_kind(model) == "sm":
-        return _sm_points_sum(
-            model, a_ln, a_lt, d_ln, d_lt, n, step, eps, n_hi, block, n_max, combine_axis, shape
-        )
 
     def slot(i, total):
         t = i * step
@@ -263,6 +256,9 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
             di = union_probability(di, combine_axis)
         return total + di
 
+    shape = (
+        n.shape if combine_axis is None else n.shape[:combine_axis] + n.shape[combine_axis + 1 :]
+    )
     return blocked_sample_sum(slot, n_hi, block, n_max, jnp.zeros(shape, a_ln.dtype))
 
 
@@ -275,18 +271,31 @@ def sm_variance_coefficients(model: StochasticModel):
     return 2.0 * c, 2.0 * (model.sigma2_v0 * model.dt**2 - 3.0 * c), 4.0 * c
 
 
-def _sm_points_sum(model, a_ln, a_lt, d_ln, d_lt, n, step, eps, n_hi, block, n_max, axis, shape):
-    """The SM case of :func:`pdi_points_sum`, with everything that does not depend on the sample
-    index ``i`` computed once per segment.
+def sm_points_sum(model: StochasticModel, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int):
+    """:func:`pdi_points_sum` for the SM, with everything that does not depend on the sample
+    index ``i`` computed once per segment: what ``path_danger_index`` runs for the SM.
+
+    The edge-cost kernels keep the per-point form of :func:`pdi_points_sum`: the dense kernel
+    and the gated group kernels then round alike in float32 (a sample 1 mm from a person's path
+    turns one ulp of ``q_lt`` into about 1e-5 of DI), so the two paths give the same numbers.
 
     Along a segment the step index is affine in ``i``, ``k_i = k_0 + i dk`` (``k = q_ln / (v_ln
     dt)``, the arrival time in model steps), and so is ``q_lt``; the doubled lateral variance
     is the cubic ``w_i = max(k_i (c1 + k_i (c2 + k_i c3)), 2 var_min)``
     (:func:`sm_variance_coefficients`). Each sample then costs one ``rsqrt``, the two ``erfc``
     of :func:`~hrdanger.special.centred_interval_x2` and one select for its two masks (behind
-    the human, ``k_i < 0``, and past the segment's last point, ``i >= N``). Without a union the
-    loop sums ``2 DI`` and halves once.
+    the human, ``k_i < 0``, and past the segment's last point, ``i >= N``). The loop sums
+    ``2 DI`` and halves once.
+
+    Args:
+      a_ln, a_lt, b_ln, b_lt: ``(...)`` human-frame end points.
+
+    Returns:
+      ``(...)`` path danger.
     """
+    d_ln, d_lt, _, n, step = segment_samples(a_ln, a_lt, b_ln, b_lt, ds, n_max)
+    block = loop_unroll(model, n_max)
+    n_hi = jnp.max(n, initial=0.0)  # the largest sample count of the batch
     inv = 1.0 / (model.v_ln * model.dt)
     k0, dk = a_ln * inv, (step * d_ln) * inv
     dy = step * d_lt
@@ -297,13 +306,9 @@ def _sm_points_sum(model, a_ln, a_lt, d_ln, d_lt, n, step, eps, n_hi, block, n_m
         k = k0 + i * dk
         w = jnp.maximum(k * (c1 + k * (c2 + k * c3)), w_min)
         di2 = centred_interval_x2(jnp.abs(a_lt + i * dy), eps, jax.lax.rsqrt(w))
-        di2 = jnp.where((k >= 0.0) & (i < n), di2, 0.0)
-        if axis is not None:
-            return total + union_probability(0.5 * di2, axis)
-        return total + di2
+        return total + jnp.where((k >= 0.0) & (i < n), di2, 0.0)
 
-    total = blocked_sample_sum(slot, n_hi, block, n_max, jnp.zeros(shape, a_ln.dtype))
-    return total if axis is not None else 0.5 * total
+    return 0.5 * blocked_sample_sum(slot, n_hi, block, n_max, jnp.zeros(n.shape, a_ln.dtype))
 
 
 def blocked_sample_sum(slot, n_hi, block: int, n_max: int, total):
@@ -422,4 +427,5 @@ def path_danger_index(
 def _path_danger_index_jit(model, a, b, eps, ds, n_max: int):
     if model_kind(model) == "gmm" and model.pdi == "line":
         return pdi_gmm_line(model, a, b)
-    return pdi_points_sum(model, a[..., 0], a[..., 1], b[..., 0], b[..., 1], eps, ds, n_max)
+    sum_points = sm_points_sum if model_kind(model) == "sm" else pdi_points_sum
+    return sum_points(model, a[..., 0], a[..., 1], b[..., 0], b[..., 1], eps, ds, n_max)
