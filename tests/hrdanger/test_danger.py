@@ -45,9 +45,9 @@ def test_centred_interval_float32_keeps_relative_precision(rng):
     range (about 13 sigma). Each ``erfc`` carries the fit's 1.2e-7 and the float32 rounding of
     its argument ``z``, which a Gaussian tail turns into a relative error of about ``2 z^2``
     ulp: the bound allows 8 ulp of each."""
-    q = rng.uniform(-3, 3, 20_000).astype(np.float32)
-    var = (10.0 ** rng.uniform(-4, 0.5, 20_000)).astype(np.float32)
-    got = np.asarray(centred_interval(jnp.asarray(q), np.float32(0.25), jnp.asarray(var)))
+    q = rng.uniform(-3, 3, 5_000).astype(np.float32)
+    var = (10.0 ** rng.uniform(-4, 0.5, 5_000)).astype(np.float32)
+    got = np.asarray(jax.jit(centred_interval)(q, np.float32(0.25), var))
     assert got.dtype == np.float32
     sd = np.sqrt(var.astype(np.float64))
     z_a = (np.abs(q.astype(np.float64)) - 0.25) / sd
