@@ -459,6 +459,13 @@ def model_kind(model) -> str:
     )
 
 
+def is_line_gmm(model) -> bool:
+    """True for a :class:`GMM` whose PDI is the paper's line integral (``pdi="line"``, eq.
+    PDI_GMM): a density per metre, with its own kernel. Every other model (the timed SM
+    included) sums its DI over the sample points. The one place that tells the two apart."""
+    return isinstance(model, GMM) and model.pdi == "line"
+
+
 def as_gmr(model):
     """A mixture model as a lateral density conditional on ``p_ln``: a ``"gmr"`` model as it is,
     a :class:`GMM` as the :class:`GMR` of itself (its exact conditional ``f_GMM(p_lt | p_ln)``)."""

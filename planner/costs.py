@@ -194,7 +194,7 @@ class DangerCost:
         #: whether a space-time planner passes ``(x, y, t)`` segments (:func:`with_times`)
         self.uses_time = self.timed or sampling == "spacetime"
         # the GMM with the paper's line integral: a density per metre, not a sum over points
-        self._line = isinstance(model, hd.GMM) and model.pdi == "line"
+        self._line = hd.models.is_line_gmm(model)
         self._t_obs = 0.0
         self.timed_cost = None
         if self.timed:

@@ -25,7 +25,7 @@ from hrdanger.danger import (
     sample_points,
     union_probability,
 )
-from hrdanger.models import model_kind
+from hrdanger.models import is_line_gmm
 from hrdanger.numerics import safe_norm
 from hrdanger.regions import region_polygon, segment_hits_polygon_xy
 
@@ -43,12 +43,6 @@ def _frames_xy(starts, ends, humans):
     ax, ay = starts[..., 0] - humans[..., 0], starts[..., 1] - humans[..., 1]
     bx, by = ends[..., 0] - humans[..., 0], ends[..., 1] - humans[..., 1]
     return c * ax + s * ay, -s * ax + c * ay, c * bx + s * by, -s * bx + c * by
-
-
-def _line(model) -> bool:
-    """True for a GMM whose PDI is the paper's line integral (``pdi="line"``, eq. PDI_GMM); every
-    other model sums its DI over the sample points."""
-    return model_kind(model) == "gmm" and model.pdi == "line"
 
 
 def _trapezoid_weights(mask, n):
@@ -69,7 +63,7 @@ def _dense_kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, com
     length = safe_norm(ends - starts)
     n_active = jnp.maximum(jnp.sum(human_mask), 1).astype(dtype)
 
-    if _line(model):
+    if is_line_gmm(model):
         a = jnp.stack([a_ln, a_lt], -1)
         b = jnp.stack([b_ln, b_lt], -1)
         per_h = jnp.where(gate, pdi_gmm_line(model, a, b), 0.0)  # (E, H)
@@ -226,7 +220,7 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
     area = (2.0 * eps) ** 2
     zero = jnp.zeros(n.shape, dtype)
 
-    line_pdi = _line(model)
+    line_pdi = is_line_gmm(model)
     if line_pdi:
 
         def line(total, frame):  # closed-form line integral (eq. PDI_GMM)

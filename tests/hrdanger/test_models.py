@@ -1,5 +1,7 @@
 """SM variance, GMM density and GMR conditioning against independent references."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -122,3 +124,12 @@ def test_gmm_bad_inputs():
     with pytest.raises(ValueError, match=r"covs\[0\] must be positive definite"):
         hd.GMM(jnp.ones(1), jnp.zeros((1, 3)), bad3)
     assert hd.GMM(jnp.ones(1), jnp.zeros((1, 3)), jnp.eye(3)[None]).dim == 3
+
+
+def test_only_the_line_integral_gmm_is_a_line_gmm(gmm3):
+    # the one predicate the engine and the planner share to pick the line-integral kernel
+    for pdi in hd.models.GMM_PDI:
+        assert hd.models.is_line_gmm(dataclasses.replace(gmm3, pdi=pdi)) is (pdi == "line")
+    assert not hd.models.is_line_gmm(hd.StochasticModel())
+    assert not hd.models.is_line_gmm(hd.GMR(gmm3))
+    assert not hd.models.is_line_gmm(hd.load_models()["sm_timed"])
