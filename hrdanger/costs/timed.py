@@ -230,6 +230,41 @@ class TimedEdgeCost:
     def _kernel_combine(self) -> str:
         return "union" if self.combine == "union" else "sum"
 
+    # The three kernels with this cost's model and parameters bound: warm_up compiles exactly
+    # what start runs because both call these.
+    def _direct(self, rows, table, n_humans):
+        return _direct_kernel(
+            self.model,
+            rows,
+            table,
+            n_humans,
+            self.eps,
+            self.ds,
+            self.v_ref,
+            self.horizon,
+            self.n_sigma,
+            n_max=self.n_max,
+            combine=self._kernel_combine(),
+        )
+
+    def _gate(self, rows, table, n_humans):
+        return _gate_kernel(self.model, rows, table, n_humans, self.eps, self.horizon, self.n_sigma)
+
+    def _eval(self, rows, slots, on, table):
+        return _eval_kernel(
+            self.model,
+            rows,
+            slots,
+            on,
+            table,
+            self.eps,
+            self.ds,
+            self.v_ref,
+            self.horizon,
+            n_max=self.n_max,
+            combine=self._kernel_combine(),
+        )
+
     def warm_up(self, n_humans: int) -> None:
         """Compile every kernel a call with up to ``n_humans`` people can run (each chunk size,
         each slot count of that human bucket); a warm bucket returns at once."""
@@ -239,38 +274,14 @@ class TimedEdgeCost:
         npdt = np.dtype(self.dtype.name)
         humans = _human_table(jax.device_put(np.zeros((hp, 3), npdt)))
         rows = jax.device_put(np.zeros((6, DIRECT_EDGES), npdt))
-        _direct_kernel(
-            self.model,
-            rows,
-            humans,
-            1,
-            self.eps,
-            self.ds,
-            self.v_ref,
-            self.horizon,
-            self.n_sigma,
-            n_max=self.n_max,
-            combine=self._kernel_combine(),
-        ).block_until_ready()
+        self._direct(rows, humans, 1).block_until_ready()
         for size in TIMED_CHUNKS:
             rows = jax.device_put(np.zeros((6, size), npdt))
-            _gate_kernel(self.model, rows, humans, 1, self.eps, self.horizon, self.n_sigma)
+            self._gate(rows, humans, 1)
             for k in UNROLLED_SLOTS + (hp,):
                 slots = jax.device_put(np.zeros((k, size), np.int32))
                 on = jax.device_put(np.zeros((k, size), bool))
-                _eval_kernel(
-                    self.model,
-                    rows,
-                    slots,
-                    on,
-                    humans,
-                    self.eps,
-                    self.ds,
-                    self.v_ref,
-                    self.horizon,
-                    n_max=self.n_max,
-                    combine=self._kernel_combine(),
-                ).block_until_ready()
+                self._eval(rows, slots, on, humans).block_until_ready()
         self._warm.add(hp)
 
     def start(
@@ -319,30 +330,12 @@ class TimedEdgeCost:
         table = _human_table(jax.device_put(_pad(humans.T, hp).T.astype(npdt)))
         scale = 1.0 / h if self.combine == "mean" else 1.0
         if e <= DIRECT_EDGES:
-            pdi = _direct_kernel(
-                self.model,
-                jax.device_put(_pad(rows, DIRECT_EDGES)),
-                table,
-                h,
-                self.eps,
-                self.ds,
-                self.v_ref,
-                self.horizon,
-                self.n_sigma,
-                n_max=self.n_max,
-                combine=self._kernel_combine(),
-            )
+            pdi = self._direct(jax.device_put(_pad(rows, DIRECT_EDGES)), table, h)
             return lambda: np.asarray(pdi, dtype=float)[:e] * scale
         gates = []
         for lo, hi, size in _chunk_plan(e):
             chunk = jax.device_put(_pad(rows[:, lo:hi], size))
-            gates.append(
-                (
-                    lo,
-                    hi,
-                    _gate_kernel(self.model, chunk, table, h, self.eps, self.horizon, self.n_sigma),
-                )
-            )
+            gates.append((lo, hi, self._gate(chunk, table, h)))
         hits = np.concatenate([np.asarray(g)[:, : hi - lo] for lo, hi, g in gates], axis=1)
         counts = hits.sum(axis=0)
         gated = np.flatnonzero(counts)
@@ -363,18 +356,11 @@ class TimedEdgeCost:
                 (
                     lo,
                     hi,
-                    _eval_kernel(
-                        self.model,
+                    self._eval(
                         jax.device_put(_pad(g_rows[:, lo:hi], size)),
                         jax.device_put(_pad(slots[:, lo:hi], size)),
                         jax.device_put(_pad(on[:, lo:hi], size)),
                         table,
-                        self.eps,
-                        self.ds,
-                        self.v_ref,
-                        self.horizon,
-                        n_max=self.n_max,
-                        combine=self._kernel_combine(),
                     ),
                 )
             )
