@@ -197,7 +197,7 @@ class HumanRect(Polygon):
 class HumanRects(Sequence):
     """The pedestrian rectangles of poses ``(H, 3)``, built in one batch: a sequence of
     :class:`HumanRect` (item ``i`` is the one ``HumanRect(poses[i])`` gives, bit for bit, made
-    when first asked for) that holds the arrays the batched tests read (:func:`_rect_arrays`):
+    when first asked for) that holds the arrays the batched tests read (:func:`rect_arrays`):
     bounding-circle centres ``(H, 2)`` and radii ``(H,)``, edge starts and ends ``(H, 4, 2)``.
 
     A replanning tick builds one per call of ``set_humans``: with 40 people in view,
@@ -315,7 +315,7 @@ def human_pair_hits(
     which = np.asarray(which, dtype=np.int64)
     if which.size == 0:
         return np.zeros(0, dtype=bool)
-    cen, rad, va, vb = _rect_arrays(humans)
+    cen, rad, va, vb = rect_arrays(humans)
     # in-radius about the centre (a rectangle holds the disc of that radius about its centre)
     inr = point_segment_distance(cen[:, None, :], va, vb).min(axis=1)
     d0 = point_segment_distance(cen[which], a, b)
@@ -328,7 +328,7 @@ def human_pair_hits(
     return out
 
 
-def _rect_arrays(humans: Sequence[Polygon]):
+def rect_arrays(humans: Sequence[Polygon]):
     """Bounding-circle centres ``(H, 2)`` and radii ``(H,)``, edge starts and ends ``(H, V, 2)``
     of polygons with the same number of vertices (pedestrian rectangles)."""
     if isinstance(humans, HumanRects):
@@ -362,7 +362,7 @@ def humans_hit_boxed(a: np.ndarray, b: np.ndarray, humans, robot_radius: float) 
     if e == 0 or not humans:
         return out
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    cen, rad, _, _ = _rect_arrays(humans)
+    cen, rad, _, _ = rect_arrays(humans)
     r = rad + robot_radius
     # (pedestrian, segment) box overlaps for all pairs at once, pedestrian-major as the
     # pairs are tested (no loop over the people)
@@ -383,7 +383,7 @@ def humans_contain(points: np.ndarray, humans: Sequence[HumanRect], margin: floa
     out = np.zeros(p.shape[0], dtype=bool)
     if p.shape[0] == 0 or len(humans) == 0:
         return out
-    cen, rad, va, vb = _rect_arrays(humans)
+    cen, rad, va, vb = rect_arrays(humans)
     d2 = np.sum((p[:, None, :] - cen[None]) ** 2, axis=2)
     i, j = np.nonzero(d2 <= ((rad + margin) * (1 + 1e-9) + 1e-12) ** 2)  # a superset
     if i.size:

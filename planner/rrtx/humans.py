@@ -16,7 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from planner.costs import CostModel, with_times
-from planner.obstacles import HumanRect, _rect_arrays, human_pair_hits
+from planner.obstacles import HumanRect, human_pair_hits, rect_arrays
 from planner.rrtx.predicted import moving_pair_hits, swept_circle
 from planner.rrtx.storage import Graph, index_union
 
@@ -30,7 +30,7 @@ def human_hit_edges(graph: Graph, humans: list[HumanRect], robot_radius: float) 
     ``segments_in_collision`` gives, bit for bit)."""
     if not humans or graph.m == 0:
         return np.zeros(0, dtype=np.int64)
-    cen, rad, _, _ = _rect_arrays(humans)
+    cen, rad, _, _ = rect_arrays(humans)
     inb = graph.edges_in_boxes(list(zip(cen, (rad + robot_radius).tolist())))
     rows = [np.flatnonzero(row) for row in inb]  # per row: cheaper than 2-D nonzero
     es = np.concatenate(rows)
