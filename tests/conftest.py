@@ -14,11 +14,6 @@ the reason in the summary (``-ra``).
 import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
-# The command line's persistent compilation cache stays off in the test process: the first test
-# that runs a command would turn it on for every later test, which then serialised each of its
-# compilations into the user's cache (slower, and a cache write once crashed XLA inside the
-# suite). A test of the cache names its own folder (tests/planner/app/test_benchmark.py).
-os.environ.setdefault("HRNAV_JAX_CACHE", "off")
 
 
 import atexit  # noqa: E402
@@ -26,10 +21,38 @@ import pathlib  # noqa: E402
 import shutil  # noqa: E402
 import tempfile  # noqa: E402
 
+
+def _suite_compilation_cache() -> None:
+    """One persistent compilation cache for the whole test run, in a fresh temporary folder
+    removed at the end, so nothing of the user's cache (``~/.cache/hrnav/jax``) is read or
+    written. The first process of the run (pytest, or its xdist controller) makes the folder
+    and names it in ``HRDANGER_TEST_JAX_CACHE_DIR``; everything it starts inherits that (the
+    xdist workers, the ``hrnav`` subprocesses, a benchmark's Dask workers, through
+    ``HRNAV_JAX_CACHE``), so each kernel compiles once in the run, not once per process, and
+    once per module (``jax.clear_caches()`` after each module, below, drops only the compiled
+    code in memory). The cache is the command line's (``setup_jax_cache``: locked, as the
+    processes share it). ``HRDANGER_TEST_JAX_CACHE=off`` runs without it; a test of the cache
+    names its own folder (``tests/planner/app/test_benchmark.py``)."""
+    if os.environ.get("HRDANGER_TEST_JAX_CACHE", "").lower() == "off":
+        os.environ["HRNAV_JAX_CACHE"] = "off"
+        return
+    where = os.environ.get("HRDANGER_TEST_JAX_CACHE_DIR")
+    if not where:
+        where = tempfile.mkdtemp(prefix="hrdanger-test-jax-cache-")
+        os.environ["HRDANGER_TEST_JAX_CACHE_DIR"] = where
+        atexit.register(shutil.rmtree, where, ignore_errors=True)
+    os.environ["HRNAV_JAX_CACHE"] = where
+
+
+_suite_compilation_cache()
+
 import jax  # noqa: E402
 import pytest  # noqa: E402
 
 from hrdanger.datasets.folders import data_folders  # noqa: E402
+from planner.app.jax_cache import setup_jax_cache  # noqa: E402
+
+setup_jax_cache()
 
 STRICT = os.environ.get("HRDANGER_STRICT", "") == "1"
 
@@ -39,24 +62,6 @@ def _strict_failure(report) -> None:
     reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
     report.outcome = "failed"
     report.longrepr = f"skipped under HRDANGER_STRICT=1, where nothing may skip: {reason}"
-
-
-def _private_compilation_cache() -> None:
-    """A persistent compilation cache private to this test process: a fresh temporary folder,
-    removed at exit, so nothing of the user's cache is read or written. ``jax.clear_caches()``
-    after each module (below) drops the compiled code from memory; the next module that needs
-    the same engine kernels reads them back from this folder instead of compiling them again.
-    ``HRDANGER_TEST_JAX_CACHE=off`` turns it off."""
-    if os.environ.get("HRDANGER_TEST_JAX_CACHE", "").lower() == "off":
-        return
-    where = tempfile.mkdtemp(prefix="hrdanger-test-jax-cache-")
-    atexit.register(shutil.rmtree, where, ignore_errors=True)
-    jax.config.update("jax_compilation_cache_dir", where)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-
-
-_private_compilation_cache()
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -7,16 +7,24 @@ from pathlib import Path
 
 import jax
 
-__all__ = ["setup_jax_cache"]
+__all__ = ["CACHE_MAX_BYTES", "setup_jax_cache"]
+
+#: The cache's size limit: past it the least recently used entries are deleted. Any limit
+#: also turns on JAX's file lock around every read and write of the cache, which processes
+#: sharing one cache (a benchmark's workers, the test suite's) need: without it a process can
+#: read an entry that another is still writing.
+CACHE_MAX_BYTES = 4 << 30
 
 
 def setup_jax_cache() -> None:
     """Persistent XLA compilation cache for the command line (``HRNAV_JAX_CACHE``, default
     ``~/.cache/hrnav/jax``; ``off`` disables it): the danger kernels compile once per machine
-    instead of once per run."""
+    instead of once per run. At most :data:`CACHE_MAX_BYTES`, locked (several processes share
+    it)."""
     where = os.environ.get("HRNAV_JAX_CACHE", str(Path.home() / ".cache" / "hrnav" / "jax"))
     if where.lower() == "off":
         return
     jax.config.update("jax_compilation_cache_dir", where)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    jax.config.update("jax_compilation_cache_max_size", CACHE_MAX_BYTES)
