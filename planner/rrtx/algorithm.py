@@ -758,6 +758,48 @@ class RRTX:
             segments_in_collision(x[None, :2], y[None, :2], self._obstacles, self.robot_radius)[0]
         )
 
+    def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``(k,)`` bool: the spatial segments ``[a[i], b[i]]`` (``(k, 2)`` each) miss every
+        static obstacle and every pedestrian's current rectangle (inflated by the robot
+        radius), at any time: the spatial tests of an edge, without its timing."""
+        a = np.asarray(a, dtype=float).reshape(-1, 2)
+        b = np.asarray(b, dtype=float).reshape(-1, 2)
+        rr = self.robot_radius
+        hit = _static_hits(a, b, self._obstacles, rr) > 0
+        return ~(hit | humans_hit(a, b, self._humans, rr))
+
+    def move_costs(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """``(k,)`` costs of the straight moves ``A[i] -> B[i]`` (states ``(k, D)`` each) under
+        the planner's current obstacles, pedestrians and cost: ``d(a, b) (1 + PDI)`` as an
+        edge of the graph would cost (the same collision tests and engine call as
+        :meth:`extend`), ``inf`` where the move is infeasible (in space-time: backwards in time
+        or faster than ``v_max``) or blocked. A move that does not change the state costs 0.
+        One batch for all ``k`` moves (one engine call). For moves that are not edges of the
+        graph, e.g. a plan executed with other timing (:class:`~planner.navigator.Navigator`'s
+        ``retime``)."""
+        A = np.asarray(A, dtype=float).reshape(-1, self._dim)
+        B = np.asarray(B, dtype=float).reshape(-1, self._dim)
+        if A.shape != B.shape:
+            raise ValueError(f"move_costs: A and B must have one shape; got {A.shape}, {B.shape}")
+        out = np.full(A.shape[0], INF)
+        same = np.all(A == B, axis=1)
+        out[same] = 0.0
+        ok = np.flatnonzero(~same & self.space.valid_move(A, B))
+        if ok.size == 0:
+            return out
+        G = self._graph
+        U, X = A[ok], B[ok]
+        a, b = G.orient(U, X)
+        rr = self.robot_radius
+        blocked = _static_hits(a, b, self._obstacles, rr) > 0
+        if self.predict_humans is None:
+            blocked |= humans_hit(a, b, self._humans, rr)
+        else:  # in space-time a feasible move runs from U (earlier) to X
+            blocked |= self._predicted_hits(U, X)
+        pdi = gated_pdi(self.cost, a, b, G.orient_times(U, X))
+        out[ok] = np.where(blocked, INF, self.space.distance(U, X) * (1.0 + pdi))
+        return out
+
     def _predicted_hits(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """``(k,)`` bool: the moves from states ``A`` to ``B`` (``(k, 3)`` each, ``A`` the
         earlier) that meet a pedestrian walking on at their velocity (``predict_humans`` mode;
@@ -779,8 +821,9 @@ class RRTX:
         )
         return hit.reshape(h, k).any(axis=0)
 
-    def _update_robot_target(self) -> None:
-        """A new target when the robot's node is cut off (lmc inf) or its edge is blocked:
+    def _update_robot_target(self, search: bool = False) -> None:
+        """A new target when the robot's node is cut off (lmc inf) or its edge is blocked
+        (or always, with ``search``):
         the node minimising ``d(robot, u) (1 + PDI) + lmc(u)`` over feasible free moves, in a
         ball of radius ``max(r, d(robot, v_bot))`` doubled up to the whole space (Otte).
         A robot without a target (the start not in the graph yet, or nothing reachable
@@ -789,7 +832,7 @@ class RRTX:
         that ``grow`` tries to insert."""
         b = self.v_bot
         G = self._graph
-        if b >= 0 and G.lmc[b] < INF and self._robot_edge_ok(b):
+        if not search and b >= 0 and G.lmc[b] < INF and self._robot_edge_ok(b):
             return
         x = self.robot_state
         rr = self.radius()
@@ -826,11 +869,15 @@ class RRTX:
                 return
             rr *= 2.0
 
-    def place_robot(self, xy: Sequence[float], t: float | None = None) -> None:
+    def place_robot(
+        self, xy: Sequence[float], t: float | None = None, *, retarget: bool = False
+    ) -> None:
         """The robot measured at ``xy`` (in space-time at state time ``t``), off its path: a
         robot that did not follow the plan (it executed an older one, or slipped). Its target
         is kept when the move to it is still feasible and free, else the best reachable node
-        is searched as for an orphaned target (:meth:`_update_robot_target`)."""
+        is searched as for an orphaned target (:meth:`_update_robot_target`). ``retarget``
+        searches in any case: a robot that ran ahead of its plan in time (executed faster)
+        can have passed its old target, which a slack in time keeps feasible behind it."""
         q = np.asarray(xy, dtype=float).reshape(-1)
         if q.shape != (2,) or not np.all(np.isfinite(q)):
             raise ValueError(f"xy must be two finite numbers (x, y), got {xy!r}")
@@ -842,7 +889,7 @@ class RRTX:
             self.robot_state = q.copy()
         if self.v_bot < 0:
             self._start_state = self.robot_state.copy()  # the start sample is where it is now
-        self._update_robot_target()
+        self._update_robot_target(search=retarget)
 
     def move_robot(self, dt: float) -> None:
         """Advance the robot by ``dt`` seconds along its path (Alg 1's robot update): in
