@@ -180,6 +180,8 @@ class Navigator:
       tick: the control period (s): a step's command holds for ``tick`` seconds.
       horizon: the space-time window ahead of the robot (s).
       v_max, robot_radius, goal_tolerance, epsilon: as the planner's (method §8, §10).
+      retime: execute the plan's geometry at ``v_max`` when that costs no more (:meth:`retime`,
+        docs/rrtx.md choice 17); ``False`` follows the plan's own timing.
       rrtx: further keyword arguments of :class:`~planner.rrtx.RRTX` (``rebuild_fraction``...).
 
     After a step: :attr:`reached`, :meth:`path`, and :attr:`planner` (the RRTX, for the viewer
@@ -206,6 +208,7 @@ class Navigator:
         robot_radius: float = ROBOT_RADIUS,
         goal_tolerance: float = GOAL_TOLERANCE,
         epsilon: float = 0.05,
+        retime: bool = True,
         **rrtx,
     ):
         for name, value in (
@@ -232,6 +235,10 @@ class Navigator:
         self.robot_radius = float(robot_radius)
         self.goal_tolerance = float(goal_tolerance)
         self.epsilon = float(epsilon)
+        self.retime_plans = bool(retime)
+        #: ticks whose executed plan was the retimed one (:meth:`retime`), and all plans
+        self.retimed_ticks = 0
+        self.planned_ticks = 0
         self._rrtx_kw = rrtx
         self._known = list(obstacles)  # the map: never removed by what the robot senses
         for ob in self._known:
@@ -309,7 +316,10 @@ class Navigator:
             self._refill()
         p.reduce()
         self._steps += 1
-        self._plan = self._plan_on_clock(p.path())
+        path = p.path()
+        if self.retime_plans:
+            path = self.retime(path)
+        self._plan = self._plan_on_clock(path)
         self.reached = bool(np.hypot(*(xy - self.goal)) <= self.goal_tolerance)
         if self.reached:
             return np.zeros(2)
@@ -323,7 +333,10 @@ class Navigator:
         goal = self._check_goal(goal_xy, name="goal_xy")
         if self.planner is not None:
             self.planner.set_goal(goal)
-            self._plan = self._plan_on_clock(self.planner.path())
+            path = self.planner.path()
+            if self.retime_plans:
+                path = self.retime(path, goal)
+            self._plan = self._plan_on_clock(path)
         self.goal = goal
         self.reached = False
 
@@ -340,6 +353,96 @@ class Navigator:
         if self.planner is None:
             raise ValueError("snapshot: the navigator has no graph before its first step")
         return self.planner.snapshot()
+
+    def retime(self, path: np.ndarray, goal=None) -> np.ndarray:
+        """The planner's path ``(k, 3)`` (rows ``(x, y, t)``, planner clock, from the robot to a
+        goal copy) or the same geometry executed at ``v_max``, whichever costs less.
+
+        The retimed plan keeps the path's spatial vertices ``q_0 .. q_m`` (consecutive equal
+        ones, waits, merged) and reaches them at ``t_i = t_0 + sum_{j<i} |q_{j+1} - q_j| / v_max``,
+        so it arrives at the goal at ``t_0 + L / v_max`` (``L`` the path's length) rather
+        than at the goal copy on the graph's ``wait_step`` grid. Its cost is
+        ``sum_i d(r_i, r_{i+1}) (1 + PDI_i)`` over its segments, costed by
+        :meth:`planner.rrtx.RRTX.move_costs` at their new times (people, predicted people,
+        the danger cost), plus the wait at the goal from its arrival to the copy's time, which
+        must be free and costs 0 (the graph's copies wait into the root, the goal at the end of
+        time, at cost 0: the goal is a line in time). The path's cost is the same sum over its
+        own segments, computed in the same call. The retimed plan is returned when its cost
+        is finite and not above the path's, else the path: a plan that waits for a person, or
+        whose timing keeps it out of a predicted encounter, keeps its timing.
+
+        Why: the graph's nodes are random in space-time, so its edges run at random speeds
+        below ``v_max`` (a 12.5 m crossing's plan averaged 1.25 m/s), and the plan arrives at
+        the first goal copy its nodes reach. With ``d = sqrt(|dq|^2 + (c_t dt)^2)`` the same
+        geometry at ``v_max`` costs less (and an untimed danger's space-time PDI, which scales
+        with ``max(L, v_ref dt)``, no more), so the planner's own objective prefers it."""
+        p = self.planner
+        goal = self.goal if goal is None else np.asarray(goal, dtype=float)
+        if path.shape[0] < 2 or not np.array_equal(path[-1, :2], goal):
+            return path
+        q = path[:, :2]
+        keep = np.r_[True, np.any(q[1:] != q[:-1], axis=1)]
+        q = q[keep]
+        if q.shape[0] < 2:
+            return path  # the plan only waits (at the goal)
+        cands = [self._at_v_max(q, path[0, 2])]
+        short = self._shortcut(q)
+        if short.shape[0] < q.shape[0]:
+            cands.append(self._at_v_max(short, path[0, 2]))
+        # the last row must be the goal's arrival, strictly before the copy (else no gain)
+        cands = [f for f in cands if f[-1, 2] < path[-1, 2]]
+        if not cands:
+            return path
+        # one batch: the path's segments, then each candidate's segments and its wait at the
+        # goal until the copy's time
+        A = np.concatenate([path[:-1]] + [np.r_[f[:-1], f[-1:]] for f in cands])
+        B = np.concatenate([path[1:]] + [np.r_[f[1:], path[-1:]] for f in cands])
+        c = p.move_costs(A, B)
+        k = path.shape[0] - 1
+        best, best_cost = path, c[:k].sum()
+        at = k
+        for f in cands:
+            m = f.shape[0] - 1
+            cost, wait = c[at : at + m].sum(), c[at + m]
+            at += m + 1
+            if np.isfinite(cost) and np.isfinite(wait) and cost <= best_cost:
+                best, best_cost = f, cost
+        self.planned_ticks += 1
+        self.retimed_ticks += best is not path
+        return best
+
+    def _at_v_max(self, q: np.ndarray, t0: float) -> np.ndarray:
+        """The polyline ``q`` ``(m, 2)`` timed at ``v_max`` from ``t0``: ``(m, 3)``."""
+        step = np.hypot(*(q[1:] - q[:-1]).T)
+        # a hair below v_max: times summed in floating point must not make a segment
+        # infeasible (|dq| <= v_max dt) by an ulp
+        dt = step / self.v_max * (1.0 + 1e-9)
+        return np.c_[q, t0 + np.r_[0.0, np.cumsum(dt)]]
+
+    def _shortcut(self, q: np.ndarray) -> np.ndarray:
+        """The shortest polyline from ``q[0]`` to ``q[-1]`` through a subsequence of the
+        vertices ``q`` ``(m, 2)`` whose every segment misses the obstacles and the people's
+        rectangles (:meth:`planner.rrtx.RRTX.segments_free`, all ``m (m - 1) / 2`` pairs in
+        one batch): path smoothing over the plan's own vertices. ``len(i, j) = |q_j - q_i|``;
+        ``D[j] = min_{i < j, free(i, j)} D[i] + len(i, j)`` in vertex order (the plan's own
+        segments are free, so ``D[m - 1]`` is at most the plan's length)."""
+        m = q.shape[0]
+        i, j = np.triu_indices(m, 1)
+        free = np.zeros((m, m), dtype=bool)
+        free[i, j] = self.planner.segments_free(q[i], q[j])
+        free[np.arange(m - 1), np.arange(1, m)] = True  # the plan's segments, checked already
+        dist = np.hypot(*(q[:, None, :] - q[None, :, :]).transpose(2, 0, 1))
+        D = np.full(m, np.inf)
+        prev = np.full(m, -1)
+        D[0] = 0.0
+        for b in range(1, m):
+            via = np.where(free[:b, b], D[:b] + dist[:b, b], np.inf)
+            prev[b] = int(np.argmin(via))
+            D[b] = via[prev[b]]
+        out = [m - 1]
+        while out[-1] != 0:
+            out.append(int(prev[out[-1]]))
+        return q[out[::-1]]
 
     # -- internals --------------------------------------------------------------------------------
     def _refill(self) -> None:
@@ -398,7 +501,9 @@ class Navigator:
         # the planner's clock is the caller's since the epoch (a sum of steps drifts by ulps)
         p.robot_state[2] = t - self._epoch
         if np.hypot(*(p.robot_state[:2] - xy)) > 1e-6:
-            p.place_robot(xy, t - self._epoch)
+            # a robot that executed a retimed plan is ahead of the tree's timing: its old
+            # target may lie behind it (still feasible thanks to the slack), so search anew
+            p.place_robot(xy, t - self._epoch, retarget=self.retime_plans)
 
     def _plan_on_clock(self, path: np.ndarray) -> np.ndarray:
         """The planner's path ``(k, 3)`` with its times on the caller's clock."""

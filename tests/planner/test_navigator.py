@@ -204,3 +204,109 @@ def test_set_goal_mid_run_and_a_bad_goal_refused():
         xy = xy + 0.1 * v
         assert not points_in_collision(xy[None], OBSTACLES, nav.robot_radius)[0]
     assert nav.reached and np.linalg.norm(xy - new) <= nav.goal_tolerance
+
+
+# -- retiming: the plan's geometry at v_max when it costs no more (docs/rrtx.md choice 17) ------
+HOTEL_BOUNDS = ((-3.3, 4.4), (-10.3, 4.4))  # the Hotel map's extent, no obstacles, nobody
+
+
+def drive_free(nav, start, ticks: int = 150, dt: float = 0.1):
+    """Integrate the commands on an empty map; the time of arrival (``inf`` if none)."""
+    xy = np.asarray(start, dtype=float)
+    for k in range(ticks):
+        v = nav.step(k * dt, xy, np.zeros((0, 3)))
+        assert np.linalg.norm(v) <= nav.v_max * (1 + 1e-12)
+        if nav.reached:
+            return k * dt
+        xy = xy + dt * v
+    return np.inf
+
+
+def test_a_free_crossing_takes_about_the_straight_line_time():
+    # the Hotel crossing of the bench (12.5 m, 6.25 s at v_max) on an empty map, small graphs:
+    # the graph's random node times make every edge slower than v_max; executed as planned
+    # the crossing took 1.3x-2x the straight-line time, retimed it stays within 1.3x
+    start, goal = (0.0, -9.0), (0.0, 3.5)
+    straight = 12.5 / 2.0
+    for seed in range(5):
+        nav = Navigator(HOTEL_BOUNDS, [], goal, nodes=300, seed=seed, start=start)
+        arrival = drive_free(nav, start)
+        assert arrival <= 1.3 * straight, (seed, arrival)
+        assert nav.retimed_ticks > 0
+
+
+def test_the_shortcut_is_the_shortest_free_polyline_through_the_plan_vertices():
+    # reference: SciPy's Dijkstra over the pairs (i < j) of vertices whose segment misses the
+    # obstacles by the robot radius (segments_in_collision, brute force over every pair)
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    nav = make(nodes=200, cost=None)
+    nav.step(0.0, START, np.zeros((0, 3)))
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = np.r_[[START], rng.uniform(0.5, 9.5, (6, 2)), [GOAL]]
+        m = q.shape[0]
+        i, j = np.triu_indices(m, 1)
+        free = ~segments_in_collision(q[i], q[j], OBSTACLES, nav.robot_radius)
+        free |= j == i + 1  # the plan's own segments count as free
+        w = np.where(free, np.hypot(*(q[j] - q[i]).T), 0.0)
+        graph = csr_matrix((w[free], (i[free], j[free])), shape=(m, m))
+        want = dijkstra(graph, indices=0)[m - 1]
+        got = nav._shortcut(q)
+        # a subsequence of the vertices from the first to the last, every new segment free
+        idx = np.array([np.flatnonzero((q == v).all(axis=1))[0] for v in got])
+        assert idx[0] == 0 and idx[-1] == m - 1 and np.all(np.diff(idx) > 0)
+        free_got = ~segments_in_collision(got[:-1], got[1:], OBSTACLES, nav.robot_radius)
+        assert np.all(free_got | (np.diff(idx) == 1))
+        assert np.hypot(*np.diff(got, axis=0).T).sum() == pytest.approx(want, rel=1e-12)
+
+
+def test_move_costs_of_the_graph_edges_are_their_stored_costs():
+    nav = make(nodes=300)
+    nav.step(0.0, START, walkers(0.0))
+    snap = nav.snapshot()
+    tail, head = snap["edges"].T
+    states = snap["states"]
+    ok = np.isfinite(states[head, 2])  # the waits into the root (the goal at t = inf) aside
+    got = nav.planner.move_costs(states[tail[ok]], states[head[ok]])
+    want = snap["edge_cost"][ok]
+    assert np.isinf(want).any() and np.isfinite(want).any()  # people block some edges
+    np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
+    np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=1e-12)
+    # a move backwards in time or faster than v_max is no move
+    a = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
+    b = np.array([[1.0, 1.0, 0.5], [4.0, 1.0, 2.0]])
+    assert np.all(np.isinf(nav.planner.move_costs(a, b)))
+
+
+def test_retiming_keeps_out_of_a_predicted_person():
+    # a person walks along y = 0 at 1.5 m/s and crosses x = 0 at t = 2 s, where the straight
+    # crossing at v_max from (0, -4) would be; the rrtx-cv planner predicts them for 3 s.
+    # Reference: the robot disc against the person's rectangle sampled every 10 ms
+    from planner.obstacles import HumanRect
+
+    bounds = ((-5.0, 5.0), (-5.0, 5.0))
+    start, goal = np.array([0.0, -4.0]), np.array([0.0, 4.0])
+    person, vel = np.array([[-3.0, 0.0, 0.0]]), np.array([[1.5, 0.0]])
+
+    def meets(plan):
+        ts = np.arange(plan[0, 2], min(plan[-1, 2], 3.0), 0.01)
+        for t in ts:
+            xy = np.array([np.interp(t, plan[:, 2], plan[:, k]) for k in (0, 1)])
+            rect = HumanRect([person[0, 0] + vel[0, 0] * t, 0.0, 0.0])
+            if points_in_collision(xy[None], [rect], 0.2)[0]:
+                return True
+        return False
+
+    nav = Navigator(bounds, [], goal, nodes=800, seed=0, start=start, predict_humans=3.0)
+    nav.step(0.0, start, person, humans_velocity=vel)
+    plan = nav.path()
+    assert plan.shape[0] >= 2
+    fast = nav._at_v_max(np.array([start, goal]), 0.0)
+    assert meets(fast)  # the shortcut at v_max would meet the person: it is not taken
+    assert not meets(plan)
+    # nobody there: the same navigator takes the straight line at v_max
+    free = Navigator(bounds, [], goal, nodes=800, seed=0, start=start, predict_humans=3.0)
+    free.step(0.0, start, np.zeros((0, 3)), humans_velocity=np.zeros((0, 2)))
+    np.testing.assert_allclose(free.path(), fast)
