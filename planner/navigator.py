@@ -356,63 +356,72 @@ class Navigator:
 
     def retime(self, path: np.ndarray, goal=None) -> np.ndarray:
         """The planner's path ``(k, 3)`` (rows ``(x, y, t)``, planner clock, from the robot to a
-        goal copy) or the same geometry executed at ``v_max``, whichever costs less.
+        goal copy), or its geometry executed at ``v_max``, whichever the planner's own cost
+        prefers (docs/rrtx.md choice 17).
 
-        The retimed plan keeps the path's spatial vertices ``q_0 .. q_m`` (consecutive equal
-        ones, waits, merged) and reaches them at ``t_i = t_0 + sum_{j<i} |q_{j+1} - q_j| / v_max``,
-        so it arrives at the goal at ``t_0 + L / v_max`` (``L`` the path's length) rather
-        than at the goal copy on the graph's ``wait_step`` grid. Its cost is
-        ``sum_i d(r_i, r_{i+1}) (1 + PDI_i)`` over its segments, costed by
-        :meth:`planner.rrtx.RRTX.move_costs` at their new times (people, predicted people,
-        the danger cost), plus the wait at the goal from its arrival to the copy's time, which
-        must be free and costs 0 (the graph's copies wait into the root, the goal at the end of
-        time, at cost 0: the goal is a line in time). The path's cost is the same sum over its
-        own segments, computed in the same call. The retimed plan is returned when its cost
-        is finite and not above the path's, else the path: a plan that waits for a person, or
-        whose timing keeps it out of a predicted encounter, keeps its timing.
+        The path's distinct spatial vertices ``q_0 .. q_m`` (a wait merges into the move after
+        it) are the candidates' vertices: the path's own polyline, and the shortest polyline
+        through a subsequence of them whose new segments miss the obstacles and the people
+        (:meth:`_shortcut`). A candidate reaches its vertices at ``v_max``,
+        ``t_i = t_0 + sum_{j<i} |q_{j+1} - q_j| / v_max``, so it arrives at the goal at
+        ``t_0 + L / v_max`` (``L`` its length) rather than at the goal copy on the graph's
+        ``wait_step`` grid; it waits there until the copy's time, a wait that must be free
+        and costs 0 (the copies wait into the root, the goal at the end of time, at cost 0:
+        the goal is a line in time).
+
+        Every segment (the path's and the candidates') is costed by
+        :meth:`planner.rrtx.RRTX.move_costs` at its own times (obstacles, people, predicted
+        people, the danger cost), in one batch. A candidate replaces the path when its cost
+        ``sum d (1 + PDI)`` is finite and not above the path's, and its danger ``sum d PDI``
+        is not above the path's either (no time bought with danger); the cheapest wins. Else
+        the path is returned: a plan whose timing keeps it out of a predicted encounter, or
+        a shortcut past a person, is not taken.
 
         Why: the graph's nodes are random in space-time, so its edges run at random speeds
-        below ``v_max`` (a 12.5 m crossing's plan averaged 1.25 m/s), and the plan arrives at
-        the first goal copy its nodes reach. With ``d = sqrt(|dq|^2 + (c_t dt)^2)`` the same
-        geometry at ``v_max`` costs less (and an untimed danger's space-time PDI, which scales
+        below ``v_max`` (a free 12.5 m crossing's plan averaged 1.25 m/s) and the plan arrives
+        at the first goal copy its nodes reach. With ``d = sqrt(|dq|^2 + (c_t dt)^2)`` the
+        same geometry faster costs less (and an untimed danger's space-time PDI, which grows
         with ``max(L, v_ref dt)``, no more), so the planner's own objective prefers it."""
         p = self.planner
         goal = self.goal if goal is None else np.asarray(goal, dtype=float)
         if path.shape[0] < 2 or not np.array_equal(path[-1, :2], goal):
             return path
-        q = path[:, :2]
-        keep = np.r_[True, np.any(q[1:] != q[:-1], axis=1)]
-        q = q[keep]
-        if q.shape[0] < 2:
+        xy = path[:, :2]
+        q = xy[np.r_[True, np.any(xy[1:] != xy[:-1], axis=1)]]
+        m = q.shape[0]
+        if m < 2:
             return path  # the plan only waits (at the goal)
-        cands = [self._at_v_max(q, path[0, 2])]
+        t0, t_copy = path[0, 2], path[-1, 2]
+        cands = [self._at_v_max(q, t0)]
         short = self._shortcut(q)
-        if short.shape[0] < q.shape[0]:
-            cands.append(self._at_v_max(short, path[0, 2]))
-        # the last row must be the goal's arrival, strictly before the copy (else no gain)
-        cands = [f for f in cands if f[-1, 2] < path[-1, 2]]
+        if short.size < m:
+            cands.append(self._at_v_max(q[short], t0))
+        cands = [f for f in cands if f[-1, 2] < t_copy]  # else nothing is gained
         if not cands:
             return path
-        # one batch: the path's segments, then each candidate's segments and its wait at the
-        # goal until the copy's time
+        # the path's segments, then each candidate's and its wait at the goal
         A = np.concatenate([path[:-1]] + [np.r_[f[:-1], f[-1:]] for f in cands])
         B = np.concatenate([path[1:]] + [np.r_[f[1:], path[-1:]] for f in cands])
         c = p.move_costs(A, B)
+        danger = np.where(np.isfinite(c), c - self.space.distance(A, B), np.inf)
         k = path.shape[0] - 1
-        best, best_cost = path, c[:k].sum()
+        best, best_cost, plan_danger = path, c[:k].sum(), danger[:k].sum()
         at = k
         for f in cands:
-            m = f.shape[0] - 1
-            cost, wait = c[at : at + m].sum(), c[at + m]
-            at += m + 1
+            n = f.shape[0] - 1
+            cost, wait, dang = c[at : at + n].sum(), c[at + n], danger[at : at + n].sum()
+            at += n + 1
+            # no danger traded for time: d (1 + PDI) alone would let a faster plan through a
+            # more dangerous place win on the time it saves
             if np.isfinite(cost) and np.isfinite(wait) and cost <= best_cost:
-                best, best_cost = f, cost
+                if dang <= plan_danger:
+                    best, best_cost = f, cost
         self.planned_ticks += 1
         self.retimed_ticks += best is not path
         return best
 
     def _at_v_max(self, q: np.ndarray, t0: float) -> np.ndarray:
-        """The polyline ``q`` ``(m, 2)`` timed at ``v_max`` from ``t0``: ``(m, 3)``."""
+        """The polyline ``q`` ``(n, 2)`` timed at ``v_max`` from ``t0``: ``(n, 3)``."""
         step = np.hypot(*(q[1:] - q[:-1]).T)
         # a hair below v_max: times summed in floating point must not make a segment
         # infeasible (|dq| <= v_max dt) by an ulp
@@ -420,11 +429,11 @@ class Navigator:
         return np.c_[q, t0 + np.r_[0.0, np.cumsum(dt)]]
 
     def _shortcut(self, q: np.ndarray) -> np.ndarray:
-        """The shortest polyline from ``q[0]`` to ``q[-1]`` through a subsequence of the
-        vertices ``q`` ``(m, 2)`` whose every segment misses the obstacles and the people's
-        rectangles (:meth:`planner.rrtx.RRTX.segments_free`, all ``m (m - 1) / 2`` pairs in
-        one batch): path smoothing over the plan's own vertices. ``len(i, j) = |q_j - q_i|``;
-        ``D[j] = min_{i < j, free(i, j)} D[i] + len(i, j)`` in vertex order (the plan's own
+        """Indices of the shortest polyline from ``q[0]`` to ``q[-1]`` through a subsequence
+        of the vertices ``q`` ``(m, 2)`` whose every segment misses the obstacles and the
+        people's rectangles (:meth:`planner.rrtx.RRTX.segments_free`, all ``m (m - 1) / 2``
+        pairs in one batch): path smoothing over the plan's own vertices.
+        ``D[j] = min_{i < j, free(i, j)} D[i] + |q_j - q_i|`` in vertex order (the plan's own
         segments are free, so ``D[m - 1]`` is at most the plan's length)."""
         m = q.shape[0]
         i, j = np.triu_indices(m, 1)
@@ -442,7 +451,7 @@ class Navigator:
         out = [m - 1]
         while out[-1] != 0:
             out.append(int(prev[out[-1]]))
-        return q[out[::-1]]
+        return np.array(out[::-1])
 
     # -- internals --------------------------------------------------------------------------------
     def _refill(self) -> None:

@@ -253,7 +253,7 @@ def test_the_shortcut_is_the_shortest_free_polyline_through_the_plan_vertices():
         w = np.where(free, np.hypot(*(q[j] - q[i]).T), 0.0)
         graph = csr_matrix((w[free], (i[free], j[free])), shape=(m, m))
         want = dijkstra(graph, indices=0)[m - 1]
-        got = nav._shortcut(q)
+        got = q[nav._shortcut(q)]
         # a subsequence of the vertices from the first to the last, every new segment free
         idx = np.array([np.flatnonzero((q == v).all(axis=1))[0] for v in got])
         assert idx[0] == 0 and idx[-1] == m - 1 and np.all(np.diff(idx) > 0)
@@ -310,3 +310,33 @@ def test_retiming_keeps_out_of_a_predicted_person():
     free = Navigator(bounds, [], goal, nodes=800, seed=0, start=start, predict_humans=3.0)
     free.step(0.0, start, np.zeros((0, 3)), humans_velocity=np.zeros((0, 2)))
     np.testing.assert_allclose(free.path(), fast)
+
+
+def test_retiming_buys_no_time_with_danger():
+    # a person stands 0.6 m beside the straight line from (0, -4) to (0, 4); the hand-made
+    # plan detours through (-1.5, 0), outside the danger's 1.5 m cutoff, at 1 m/s. With the
+    # length cost the robot takes the straight shortcut at v_max; with the danger cost the
+    # shortcut at v_max would cost less in all (the time it saves outweighs its danger), but
+    # carries danger the plan does not: the robot keeps the detour, at v_max
+    bounds = ((-5.0, 5.0), (-5.0, 5.0))
+    start, goal = np.array([0.0, -4.0]), np.array([0.0, 4.0])
+    person = np.array([[0.6, 0.0, 0.0]])
+    side = np.hypot(1.5, 4.0)
+    plan = np.array([[*start, 0.0], [-1.5, 0.0, side], [*goal, 2 * side]])
+    length = Navigator(bounds, [], goal, nodes=200, seed=0, start=start)
+    length.step(0.0, start, person)
+    got = length.retime(plan)
+    np.testing.assert_array_equal(got[:, :2], [start, goal])
+    assert got[-1, 2] == pytest.approx(8.0 / 2.0)
+    cost = RadialDangerCost(weight=0.01)
+    nav = Navigator(bounds, [], goal, cost=cost, nodes=200, seed=0, start=start)
+    nav.step(0.0, start, person)
+    got = nav.retime(plan)
+    np.testing.assert_array_equal(got[:, :2], plan[:, :2])
+    np.testing.assert_allclose(np.diff(got[:, 2]), side / 2.0, rtol=1e-8)
+    # the reference: d (1 + PDI) by hand, the PDI from the cost object itself
+    cost.set_humans(person)
+    assert np.all(cost.pdi(got[:-1, :2], got[1:, :2]) == 0.0)
+    pdi = cost.pdi(start[None], goal[None])[0]
+    straight = 8.0 * np.hypot(1.0, 0.5) * (1.0 + pdi)
+    assert pdi > 0 and straight < 2 * side * np.hypot(1.0, 0.5)
