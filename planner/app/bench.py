@@ -667,6 +667,7 @@ def replay_figures(
     time_limit: float = 6.0,
     crossing_nodes: int | None = None,
     crossing_time_limit: float | None = None,
+    crossing_seeds: int = 5,
 ) -> dict:
     """The whole simulation tick on the UCY university plaza (``ucy-students03``, its default
     run pair, ``time_limit`` s, ``n_nodes`` nodes, SM danger): with the 4 m sensor
@@ -675,9 +676,10 @@ def replay_figures(
     (``univ_replay_pedestrians_mean``, ``univ_replay_sensed_mean``); and the graph's speed
     efficiency on the free Hotel crossing :data:`CROSSING` with the danger and the length cost:
     ``hotel_crossing_time_ratio_<cost>`` = ``time_to_goal`` over the straight-line time at
-    ``v_max`` (inf when the goal is not reached); ``crossing_nodes`` and
-    ``crossing_time_limit`` size the crossings (default: ``RunConfig``'s, a smoke run's
-    smaller)."""
+    ``v_max`` (inf when the goal is not reached), the median over the RRTX seeds
+    ``0 .. crossing_seeds - 1`` (``..._max``: the slowest seed; a single seed can be lucky);
+    ``crossing_nodes`` and ``crossing_time_limit`` size the crossings (default:
+    ``RunConfig``'s, a smoke run's smaller)."""
     out: dict = {}
     univ = recorded_scene("ucy-students03", data_dir)
     cfg = simulation.RunConfig(time_limit=time_limit, n_init=n_nodes)
@@ -692,11 +694,17 @@ def replay_figures(
     out.update({f"univ_replay_all_{k}": v for k, v in full.items()})
     hotel = biwi_hotel(data_dir)
     straight = float(np.hypot(*np.subtract(CROSSING["goal"], CROSSING["start"]))) / V_MAX
+    sizes = {} if crossing_nodes is None else {"n_init": crossing_nodes}
     for cost in ("danger", "length"):
-        sizes = {} if crossing_nodes is None else {"n_init": crossing_nodes}
-        run = simulation.RunConfig(cost=cost, time_limit=crossing_time_limit, **sizes, **CROSSING)
-        ttg = simulation.simulate(hotel, run).metrics["time_to_goal"]
-        out[f"hotel_crossing_time_ratio_{cost}"] = float("inf") if ttg is None else ttg / straight
+        ratios = []
+        for seed in range(max(1, int(crossing_seeds))):
+            run = simulation.RunConfig(
+                cost=cost, seed=seed, time_limit=crossing_time_limit, **sizes, **CROSSING
+            )
+            ttg = simulation.simulate(hotel, run).metrics["time_to_goal"]
+            ratios.append(float("inf") if ttg is None else ttg / straight)
+        out[f"hotel_crossing_time_ratio_{cost}"] = float(np.median(ratios))
+        out[f"hotel_crossing_time_ratio_{cost}_max"] = float(np.max(ratios))
     out["hotel_crossing_straight_s"] = straight
     return out
 

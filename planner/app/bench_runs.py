@@ -55,7 +55,7 @@ QUICK = {
         seeds=1, time_limit=5.0, n_nodes=300, n_ticks=5, plaza=(2, 4), growth=(2_000, 500)
     ),
     "replay": dict(n_nodes=300, time_limit=1.0),
-    "crossing": dict(crossing_nodes=300, crossing_time_limit=8.0),
+    "crossing": dict(crossing_nodes=300, crossing_time_limit=8.0, crossing_seeds=1),
     "soak_s": 0.0,  # the soak has its own test (tests/planner/app/test_soak.py)
 }
 FULL = {
