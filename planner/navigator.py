@@ -157,6 +157,11 @@ def _obstacle_key(ob) -> tuple:
     return ("polygon", *np.asarray(ob.vertices).ravel().tolist())
 
 
+#: Relative slack of the timed-danger test of :meth:`Navigator.retime` (float32 engine sums):
+#: a retimed plan may carry ``plan (1 + 1e-6) + 1e-6`` of the plan's timed danger, no more.
+TIMED_TOLERANCE = 1e-6
+
+
 class Navigator:
     """RRTX in space-time (method §8) behind :class:`NavigatorProtocol`.
 
@@ -182,6 +187,11 @@ class Navigator:
       v_max, robot_radius, goal_tolerance, epsilon: as the planner's (method §8, §10).
       retime: execute the plan's geometry at ``v_max`` when that costs no more (:meth:`retime`,
         docs/rrtx.md choice 17); ``False`` follows the plan's own timing.
+      retime_danger: a timed danger cost (``DangerCost(hd.load_models()["sm_timed"],
+        timed=True)``) that judges *when* a retimed plan passes the sensed people: a faster
+        plan is taken only if its timed danger is no higher than the plan's (:meth:`retime`).
+        ``None``: the navigator's own ``cost`` when it is timed, else no such check (an
+        untimed danger cannot see a change of timing).
       rrtx: further keyword arguments of :class:`~planner.rrtx.RRTX` (``rebuild_fraction``...).
 
     After a step: :attr:`reached`, :meth:`path`, and :attr:`planner` (the RRTX, for the viewer
@@ -209,6 +219,7 @@ class Navigator:
         goal_tolerance: float = GOAL_TOLERANCE,
         epsilon: float = 0.05,
         retime: bool = True,
+        retime_danger: CostModel | None = None,
         **rrtx,
     ):
         for name, value in (
@@ -236,6 +247,16 @@ class Navigator:
         self.goal_tolerance = float(goal_tolerance)
         self.epsilon = float(epsilon)
         self.retime_plans = bool(retime)
+        if retime_danger is None and getattr(cost, "timed", False):
+            retime_danger = cost
+        if retime_danger is not None and not getattr(retime_danger, "timed", False):
+            raise ValueError(
+                "retime_danger must be a timed danger cost (DangerCost(model, timed=True)); got "
+                f"{type(retime_danger).__name__}"
+            )
+        self.retime_danger = retime_danger
+        #: ticks whose fastest admissible candidate was refused for its timed danger
+        self.retime_refused = 0
         #: ticks whose executed plan was the retimed one (:meth:`retime`), and all plans
         self.retimed_ticks = 0
         self.planned_ticks = 0
@@ -286,9 +307,12 @@ class Navigator:
     def warm_up(self) -> None:
         """Compile the cost's kernels for every human bucket up to ``max_humans`` (a cost
         without ``warm_up`` has nothing to compile)."""
-        warm = getattr(self.cost, "warm_up", None)
-        if warm is not None and self.max_humans > 0:
-            warm(self.max_humans)
+        if self.max_humans <= 0:
+            return
+        for cost in {id(c): c for c in (self.cost, self.retime_danger) if c is not None}.values():
+            warm = getattr(cost, "warm_up", None)
+            if warm is not None:
+                warm(self.max_humans)
 
     # -- the protocol -----------------------------------------------------------------------------
     def step(
@@ -311,6 +335,9 @@ class Navigator:
         if sensed is not None:
             self._sense_obstacles(sensed)
         p.set_humans(humans, time=t - self._epoch, velocities=velocity)
+        if self.retime_danger is not None and self.retime_danger is not self.cost:
+            # the judge sees the same people at the same time as the planner's cost
+            self.retime_danger.set_humans(humans, time=t - self._epoch)
         if self._steps > 0:
             p.grow(self.samples_per_tick)
             self._refill()
@@ -373,9 +400,13 @@ class Navigator:
         :meth:`planner.rrtx.RRTX.move_costs` at its own times (obstacles, people, predicted
         people, the danger cost), in one batch. A candidate replaces the path when its cost
         ``sum d (1 + PDI)`` is finite and not above the path's, and its danger ``sum d PDI``
-        is not above the path's either (no time bought with danger); the cheapest wins. Else
-        the path is returned: a plan whose timing keeps it out of a predicted encounter, or
-        a shortcut past a person, is not taken.
+        is not above the path's either (no time bought with danger), and, with a timed judge
+        (:attr:`retime_danger`), its timed danger over ``[t_0, t_copy]`` (its moves and its
+        wait at the goal; :meth:`_timed_danger`) is not above the path's own beyond
+        :data:`TIMED_TOLERANCE` (no earlier arrival where a person will then be: the untimed
+        danger prices *where* the robot passes, not *when*); the cheapest wins. Else the path
+        is returned, with its own timing: a plan whose timing keeps it out of a predicted
+        encounter, or a shortcut past a person, is not taken.
 
         Why: the graph's nodes are random in space-time, so its edges run at random speeds
         below ``v_max`` (a free 12.5 m crossing's plan averaged 1.25 m/s) and the plan arrives
@@ -404,21 +435,46 @@ class Navigator:
         B = np.concatenate([path[1:]] + [np.r_[f[1:], path[-1:]] for f in cands])
         c = p.move_costs(A, B)
         danger = np.where(np.isfinite(c), c - self.space.distance(A, B), np.inf)
+        timed = self._timed_danger(A, B)
         k = path.shape[0] - 1
         best, best_cost, plan_danger = path, c[:k].sum(), danger[:k].sum()
+        plan_timed = timed[:k].sum()
+        refused = False
         at = k
         for f in cands:
             n = f.shape[0] - 1
             cost, wait, dang = c[at : at + n].sum(), c[at + n], danger[at : at + n].sum()
+            # the whole span to the goal copy, the wait at the goal included: both plans
+            # cover [t_0, t_copy], so their timed dangers are comparable
+            when = timed[at : at + n + 1].sum()
             at += n + 1
             # no danger traded for time: d (1 + PDI) alone would let a faster plan through a
             # more dangerous place win on the time it saves
             if np.isfinite(cost) and np.isfinite(wait) and cost <= best_cost:
                 if dang <= plan_danger:
-                    best, best_cost = f, cost
+                    # and no earlier arrival where a person will then be: the untimed danger
+                    # above cannot see when the robot passes, the timed one does
+                    if when <= plan_timed + TIMED_TOLERANCE * (1.0 + plan_timed):
+                        best, best_cost = f, cost
+                    else:
+                        refused = True
         self.planned_ticks += 1
+        self.retime_refused += refused and best is path
         self.retimed_ticks += best is not path
         return best
+
+    def _timed_danger(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """``(k,)`` timed PDI of the space-time moves ``A[i] -> B[i]`` (``(k, 3)``, planner
+        clock) under :attr:`retime_danger`: ``sum_s P(|p(t_s) - q_s| <= eps)`` over the move's
+        space-time samples ``(q_s, t_s)``, each against the people predicted *at its time*
+        (method §5b). Zeros without a timed judge (the branch's untimed rule alone)."""
+        if self.retime_danger is None:
+            return np.zeros(A.shape[0])
+        ok = np.isfinite(A[:, 2]) & np.isfinite(B[:, 2]) & (B[:, 2] >= A[:, 2])
+        out = np.zeros(A.shape[0])
+        if ok.any():
+            out[ok] = np.asarray(self.retime_danger.pdi(A[ok], B[ok]), dtype=float)
+        return out
 
     def _at_v_max(self, q: np.ndarray, t0: float) -> np.ndarray:
         """The polyline ``q`` ``(n, 2)`` timed at ``v_max`` from ``t0``: ``(n, 3)``."""

@@ -74,6 +74,7 @@ OPTIONS = {
         "planner": "--planner",
         "pedestrians": "--pedestrians",
         "sampling": "--sampling",
+        "retime": "--no-retime",
     },
     "benchmark": {
         "scenes": "--scenes",
@@ -288,6 +289,13 @@ def _add_simulate(sub) -> None:
         action="store_true",
         help="static obstacles unknown until they come within the sensor radius",
     )
+    p.add_argument(
+        "--no-retime",
+        dest="retime",
+        action="store_false",
+        help="follow each plan's own timing (rrtx): by default the plan's geometry runs at "
+        "v_max where that costs no more and meets no more (timed) danger (docs/rrtx.md 17)",
+    )
     p.add_argument("--out", default="out/simulate", help="output folder (default out/simulate)")
     p.add_argument("--rerun", default="off", help="off (default), save, spawn or serve")
     p.add_argument("--quiet", action="store_true", help="no progress, no metrics table")
@@ -326,6 +334,7 @@ def cmd_simulate(args) -> int:
         cost=args.cost,
         model=args.model,
         sampling=args.sampling,
+        retime=args.retime,
         seed=args.seed,
         pedestrians=args.pedestrians,
         planner=args.planner,

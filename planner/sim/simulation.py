@@ -95,6 +95,9 @@ class RunConfig:
       pedestrians: ``"replay"`` or ``"reactive"`` (:mod:`planner.sim.pedestrians`, method §14).
       planner: the name of the navigator driven (``planner.sim.planners``); ``"rrtx"`` is the
         one :func:`make_navigator` builds from ``cost`` and ``model``.
+      retime: the RRTX navigator executes its plan's geometry at ``v_max`` where that costs no
+        more, carries no more danger and no more timed danger (the calibrated SM in time,
+        ``sm-timed``) than the plan (docs/rrtx.md choice 17); ``False``: the plan's own timing.
     """
 
     start: tuple[float, float] | None = None
@@ -120,6 +123,7 @@ class RunConfig:
     pedestrians: str = "replay"
     planner: str = "rrtx"
     sampling: str = SAMPLINGS[0]
+    retime: bool = True
 
     def resolve(self, scene: Scene) -> RunConfig:
         """This config with the scene's defaults filled in, checked; ``ValueError`` names the
@@ -188,6 +192,8 @@ class RunConfig:
             )
         else:
             latency = float(latency)
+        if not isinstance(self.retime, bool | np.bool_):
+            raise ValueError(f"retime must be True or False; got {self.retime!r}")
         for name in ("n_init", "samples_per_tick"):
             value = getattr(self, name)
             if not (isinstance(value, int | np.integer) and value >= 0):
@@ -286,6 +292,7 @@ class RunResult:
             cost=self.config.cost,
             model=self.config.model,
             sampling=self.config.sampling,
+            retime=self.config.retime,
             seed=self.config.seed,
             start=list(self.config.start),
             goal=list(self.config.goal),
@@ -360,6 +367,12 @@ def make_navigator(
     if config.cost != "length":
         timed = isinstance(model, hd.TimedStochasticModel)
         cost = DangerCost(model, timed=timed, sampling=config.sampling)
+    judge = None
+    if config.retime and not getattr(cost, "timed", False):
+        # a retimed plan is judged by a danger that sees time (a timed cost judges itself),
+        # over the whole window: a plan's danger past a 4 s prediction would read as none, so
+        # any plan that gets further within 4 s (a faster one) would look more dangerous
+        judge = DangerCost(load_danger_model("sm-timed"), timed=True, horizon=config.horizon)
     return Navigator(
         ((x0, x1), (y0, y1)),
         [] if config.discover_obstacles else scene.obstacles(),
@@ -377,6 +390,8 @@ def make_navigator(
         robot_radius=config.robot_radius,
         goal_tolerance=config.goal_tolerance,
         epsilon=config.epsilon,
+        retime=config.retime,
+        retime_danger=judge,
         predict_humans=predict_humans,
     )
 

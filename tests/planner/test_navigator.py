@@ -340,3 +340,56 @@ def test_retiming_buys_no_time_with_danger():
     pdi = cost.pdi(start[None], goal[None])[0]
     straight = 8.0 * np.hypot(1.0, 0.5) * (1.0 + pdi)
     assert pdi > 0 and straight < 2 * side * np.hypot(1.0, 0.5)
+
+
+def test_retiming_refuses_an_earlier_pass_where_a_person_will_then_be():
+    # the plan runs the straight line (0, -4) -> (0, 4) at 1 m/s, so it crosses y = 0 at 4 s;
+    # at v_max it would cross at 2 s. A person walking along y = 0 (heading +x) at the timed
+    # SM's mean speed reaches x = 0 at `meet` s. The length cost (no danger) and the plan's
+    # geometry leave only the timing to judge: with the timed judge the navigator keeps the
+    # plan's timing when the person is there at 2 s, and retimes when they are there at 4 s.
+    # Reference: hd.timed_path_danger_index summed over each timing's moves, in the person's
+    # frame, as the independent account of which timing meets the person
+    import hrdanger as hd
+
+    from planner.costs import DangerCost
+
+    model = hd.load_models()["sm_timed"]
+    v = float(model.sm.v_ln)
+    bounds = ((-5.0, 5.0), (-5.0, 5.0))
+    start, goal = np.array([0.0, -4.0]), np.array([0.0, 4.0])
+    plan = np.c_[np.linspace(0, 0, 9), np.linspace(-4.0, 4.0, 9), np.linspace(0.0, 8.0, 9)]
+
+    def timed_danger(path, person):
+        a, b = path[:-1], path[1:]
+        shift = lambda p: p[:, :2] - person[:2]  # noqa: E731 (heading 0: a translation)
+        pdi = hd.timed_path_danger_index(
+            model, shift(a), shift(b), a[:, 2], b[:, 2], horizon=30.0
+        )
+        return float(np.sum(pdi))
+
+    judge = DangerCost(model, timed=True, horizon=30.0)
+    judge.timed_cost.warm = False  # compile only what the test runs
+    # max_humans=0: nothing compiled up front, the one bucket this test needs at its call
+    nav = Navigator(
+        bounds, [], goal, nodes=100, seed=0, start=start, max_humans=0, retime_danger=judge
+    )
+    nav.step(0.0, start, np.zeros((0, 3)))
+    at_v_max = np.abs(plan[:, 1] + 4.0) / nav.v_max  # the times of the same line at v_max
+    for meet, keeps in ((2.0, True), (4.0, False)):
+        person = np.array([-v * meet, 0.0, 0.0])
+        nav.planner.set_humans(person[None], time=0.0)
+        judge.set_humans(person[None], time=0.0)
+        nav.retime_danger = judge
+        got = nav.retime(plan)
+        fast = np.r_[nav._at_v_max(plan[:, :2], 0.0), plan[-1:]]  # with its wait at the goal
+        earlier, own = timed_danger(fast, person), timed_danger(plan, person)
+        assert (earlier > own) == keeps, (meet, earlier, own)  # the premise, by the engine
+        if keeps:
+            np.testing.assert_array_equal(got, plan)  # the plan's own timing
+        else:  # the same line at v_max (the polyline or its shortcut: one geometry)
+            assert np.all(got[:, 0] == 0.0) and got[-1, 2] == pytest.approx(4.0)
+            np.testing.assert_allclose(got[:, 2], np.abs(got[:, 1] + 4.0) / nav.v_max)
+        # without the timed judge the length cost retimes in both cases
+        nav.retime_danger = None
+        assert nav.retime(plan)[-1, 2] == pytest.approx(at_v_max[-1])
