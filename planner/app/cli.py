@@ -294,7 +294,7 @@ def _add_simulate(sub) -> None:
         dest="retime",
         action="store_false",
         help="follow each plan's own timing (rrtx): by default the plan's geometry runs at "
-        "v_max where that costs no more and meets no more (timed) danger (docs/rrtx.md 17)",
+        "v_max where that costs no more and meets no more (timed) danger (docs/rrtx.md choice 19)",
     )
     p.add_argument("--out", default="out/simulate", help="output folder (default out/simulate)")
     p.add_argument("--rerun", default="off", help="off (default), save, spawn or serve")

@@ -56,6 +56,7 @@ from planner.costs import CostModel, LengthCost, gated_pdi
 from planner.obstacles import (
     Disc,
     HumanRect,
+    HumanRects,
     Polygon,
     check_poses,
     humans_contain,
@@ -89,10 +90,26 @@ GROWTH_REBUILD = 250.0
 
 
 def _static_hits(a: np.ndarray, b: np.ndarray, obstacles, robot_radius: float) -> np.ndarray:
-    """``(E,)`` int32: the number of ``obstacles`` each segment ``[a, b]`` touches."""
+    """``(E,)`` int32: the number of ``obstacles`` each segment ``[a, b]`` touches.
+
+    Only the segments whose bounding box meets the square around an obstacle's bounding circle
+    ``(c, rho)`` of half-side ``rho + robot_radius`` are tested exactly: a segment that touches
+    the inflated obstacle has a point within that distance of ``c``, so its box meets the
+    square (the square gets 1e-6 m more, against rounding). A batch's segments are mostly far
+    from every obstacle, and the exact tests are elementwise, so the subset gets the bits the
+    whole batch would."""
     out = np.zeros(a.shape[0], dtype=np.int32)
+    if not obstacles or a.shape[0] == 0:
+        return out
+    x_lo, y_lo = np.minimum(a, b).T
+    x_hi, y_hi = np.maximum(a, b).T
     for ob in obstacles:
-        out += ob.hits(a, b, robot_radius)
+        c, rho = ob.bounding_circle()
+        h = rho + robot_radius + 1e-6
+        maybe = (x_lo <= c[0] + h) & (x_hi >= c[0] - h) & (y_lo <= c[1] + h) & (y_hi >= c[1] - h)
+        idx = np.flatnonzero(maybe)
+        if idx.size:
+            out[idx] += ob.hits(a[idx], b[idx], robot_radius)
     return out
 
 
@@ -703,7 +720,7 @@ class RRTX:
             raise ValueError(
                 f"set_humans: velocities must be finite ({poses.shape[0]}, 2); got {velocities!r}"
             )
-        self._humans = [HumanRect(p) for p in poses]
+        self._humans = HumanRects(poses)  # one batch, its arrays shared by every test
         self._human_velocity = velocities
         if self._st:
             self._human_t = float(self.robot_state[2])
@@ -1166,26 +1183,30 @@ class RRTX:
             return False
         return not self._st or (self.robot_state[2] < x[2] <= self._window_end())
 
-    def grow(self, n: int, batch: int | None = None) -> int:
+    def grow(self, n: int, batch: int | None = None, min_batch: int = MIN_BATCH) -> int:
         """Alg 1's sampling loop for ``n`` samples; returns the number of nodes added.
 
         ``batch`` (default ``grow_batch``) is the most samples inserted together
         (:meth:`_grow_batch`: one spatial query, one collision test and one engine call for all
         their edges, one repair of the tree); a batch never outgrows the graph it joins (at
-        most ``max(MIN_BATCH, n)`` samples for ``n`` live nodes), and fewer than ``MIN_BATCH``
-        samples, or ``batch = 1``, go one at a time as in the paper (:meth:`_grow_one`)."""
+        most ``max(MIN_BATCH, n)`` samples for ``n`` live nodes), and fewer than ``min_batch``
+        (default ``MIN_BATCH``) samples, or ``batch = 1``, go one at a time as in the paper
+        (:meth:`_grow_one`). A replanning tick's few samples pass ``min_batch=2``: one engine
+        call for all of them instead of one per sample (docs/rrtx.md, choice 17)."""
         if n < 0:
             raise ValueError(f"grow: n must be >= 0, got {n!r}")
         batch = self.grow_batch if batch is None else int(batch)
         if batch < 1:
             raise ValueError(f"grow: batch must be >= 1, got {batch!r}")
+        if min_batch < 1:
+            raise ValueError(f"grow: min_batch must be >= 1, got {min_batch!r}")
         G = self._graph
         added = 0
         left = int(n)
         while left > 0:
             k = min(left, batch, max(MIN_BATCH, G.n_live))
-            if k < MIN_BATCH:
-                k = left if batch >= MIN_BATCH else min(left, batch)
+            if k < min_batch:
+                k = left if batch >= min_batch else min(left, batch)
                 for _ in range(k):
                     added += self._grow_one()
             else:
@@ -1441,14 +1462,11 @@ class RRTX:
         from_graph = par == k
         par_id = np.where(from_graph, -1, vid[np.minimum(par, k - 1)])
         if np.any(from_graph):
-            # the graph node attaining best[i] (first in id order among ties)
-            gsel = np.flatnonzero(np.isfinite(via))
-            gi, gu, gc = rows[gsel], old[gsel], via[gsel]
-            o = np.lexsort((gu, gc, gi))
-            gi, gu, gc = gi[o], gu[o], gc[o]
-            firsts = np.r_[True, gi[1:] != gi[:-1]]
-            pick = np.full(k, -1, dtype=np.int64)
-            pick[gi[firsts]] = gu[firsts]
+            # the graph node attaining best[i] (first in id order among ties): of the pairs
+            # whose offer is the minimum, the least node per new node (no sort of all pairs)
+            att = np.flatnonzero((via == best[rows]) & np.isfinite(via))
+            pick = np.full(k, np.iinfo(np.int64).max, dtype=np.int64)
+            np.minimum.at(pick, rows[att], old[att])
             par_id[from_graph] = pick[order[from_graph]]
         # the parent edge of each new node: its edge new -> parent among those just added
         key_e = tails * (G.n + 1) + heads
@@ -1458,9 +1476,7 @@ class RRTX:
         assert np.array_equal(key_e[pos], want), "a new node's parent edge was not added"
         pe = es[pos]
         G.lmc[ids] = lmc_new
-        make_parent = G.make_parent
-        for v, u, e in zip(ids.tolist(), par_id.tolist(), pe.tolist()):
-            make_parent(v, u, e)
+        G.adopt(ids, par_id, pe)
         # one repair of the tree
         if G.n_live_edges() <= self.growth_rebuild * ids.size:
             self._rebuild_tree(growth=True)

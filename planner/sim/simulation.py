@@ -97,7 +97,7 @@ class RunConfig:
         one :func:`make_navigator` builds from ``cost`` and ``model``.
       retime: the RRTX navigator executes its plan's geometry at ``v_max`` where that costs no
         more, carries no more danger and no more timed danger (the calibrated SM in time,
-        ``sm-timed``) than the plan (docs/rrtx.md choice 17); ``False``: the plan's own timing.
+        ``sm-timed``) than the plan (docs/rrtx.md choice 19); ``False``: the plan's own timing.
     """
 
     start: tuple[float, float] | None = None
