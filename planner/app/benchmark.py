@@ -110,6 +110,7 @@ CSV_COLUMNS = (
         "nodes",
         "latency",
         "sampling",
+        "retime",
         "latency_ticks_mean",
         "ticks_late",
         "trajectory_sha",
@@ -131,9 +132,11 @@ TEXT = {
     "trajectory_sha",
 }
 #: The settings every row of one results file shares (a resume with others is refused).
-SETTINGS = ("time_limit", "nodes", "latency", "sampling")
+SETTINGS = ("time_limit", "nodes", "latency", "sampling", "retime")
 #: The sampling of a row written before the column existed: the paper's (the only one then).
 LEGACY_SAMPLING = "spatial"
+#: The retiming of a row written before the column existed: none (the plans' own timing).
+LEGACY_RETIME = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,6 +153,8 @@ class Job:
     latency: float | str = 0.0
     #: how the untimed danger models sample a space-time edge (``RunConfig.sampling``)
     sampling: str = "spacetime"
+    #: the RRTX navigators' retimed execution (``RunConfig.retime``; the baselines ignore it)
+    retime: bool = True
 
     @property
     def key(self) -> tuple:
@@ -260,6 +265,7 @@ def _base_row(job: Job) -> dict:
         "nodes": job.nodes,
         "latency": str(job.latency),
         "sampling": job.sampling,
+        "retime": job.retime,
         "error": "",
     }
 
@@ -279,6 +285,7 @@ def simulate_job(job: Job, scene):
         planner=job.planner,
         latency=job.latency,
         sampling=job.sampling,
+        retime=job.retime,
     )
     return planners_mod.simulate(scene, cfg)
 
@@ -358,6 +365,7 @@ def plan_jobs(
     data_dir: str | None,
     latency: float | str = 0.0,
     sampling: str = "spacetime",
+    retime: bool = True,
 ) -> list[Job]:
     """Every combination, in the benchmark's order (module docstring)."""
     per_scene = {
@@ -387,6 +395,7 @@ def plan_jobs(
                                     keep,
                                     latency,
                                     sampling,
+                                    retime,
                                 )
                             )
     return jobs
@@ -437,29 +446,46 @@ def read_results(path: Path) -> list[dict]:
 
 
 def check_settings(
-    rows, time_limit: float, nodes: int, latency, path, sampling: str = "spacetime"
+    rows,
+    time_limit: float,
+    nodes: int,
+    latency,
+    path,
+    sampling: str = "spacetime",
+    retime: bool = True,
 ) -> None:
     """A ``ValueError`` naming the file and the setting when a row of ``rows`` was run with
-    another time limit, graph size, latency or danger sampling than this benchmark asks for: a
-    resumed file holds runs of one size only (a row without a sampling was the paper's)."""
+    another time limit, graph size, latency, danger sampling or retiming than this benchmark
+    asks for: a resumed file holds runs of one size only (a row without a sampling was the
+    paper's, one without a retiming followed its plans' own timing)."""
     option = {
         "time_limit": "--time-limit",
         "nodes": "--nodes",
         "latency": "--latency",
         "sampling": "--sampling",
+        "retime": "retiming",  # on by default, off with --no-retime
     }
     show = {
         "time_limit": lambda v: f"{float(v):g}",
         "nodes": lambda v: f"{int(v)}",
         "latency": str,
         "sampling": str,
+        "retime": lambda v: "on" if v in (True, "True") else "off",
     }
-    want = {"time_limit": time_limit, "nodes": nodes, "latency": latency, "sampling": sampling}
+    want = {
+        "time_limit": time_limit,
+        "nodes": nodes,
+        "latency": latency,
+        "sampling": sampling,
+        "retime": retime,
+    }
     for r in rows:
         for k in SETTINGS:
             have = r.get(k)
             if k == "sampling" and not have:
                 have = LEGACY_SAMPLING
+            if k == "retime" and have in (None, ""):
+                have = LEGACY_RETIME
             if have is None or show[k](have) != show[k](want[k]):
                 raise ValueError(
                     f"out {str(path)!r} holds runs with {option[k]} "
@@ -547,6 +573,7 @@ def run_benchmark(
     retry_errors: bool = False,
     latency: float | str = 0.0,
     sampling: str = "spacetime",
+    retime: bool = True,
     figures: bool = True,
     runner: Callable[[Job], dict] = run_job,
     log=print,
@@ -558,7 +585,8 @@ def run_benchmark(
     scheduler, and that a results file to resume holds runs of the same :data:`SETTINGS`.
     ``runner`` runs one :class:`Job` on a worker (:func:`run_job`). ``latency``: the planning
     latency of every run (``0``, ``"measured"`` or seconds; ``RunConfig.latency``);
-    ``sampling``: the danger sampling of every run (``RunConfig.sampling``).
+    ``sampling``: the danger sampling of every run (``RunConfig.sampling``); ``retime``: the
+    RRTX navigators' retimed execution (``RunConfig.retime``).
     """
     scenes_ = check_names("scenes", scenes_, SCENES + ("sidewalk",))
     pedestrians = check_names("pedestrians", pedestrians, PEDESTRIAN_MODES)
@@ -585,6 +613,7 @@ def run_benchmark(
         data_dir,
         latency,
         sampling,
+        retime,
     )
     out_dir = Path(out_dir)
     csv_path = out_dir / "results.csv"
@@ -592,7 +621,7 @@ def run_benchmark(
     rows = read_results(csv_path)
     if rows and not csv_path.read_bytes().endswith(b"\n"):
         rows = rows[:-1]  # a last line cut off by a kill, dropped below
-    check_settings(rows, time_limit, nodes, latency, csv_path, sampling)
+    check_settings(rows, time_limit, nodes, latency, csv_path, sampling, retime)
     client, close = connect(scheduler, workers)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -88,6 +88,7 @@ OPTIONS = {
         "workers": "--workers",
         "out": "--out",
         "sampling": "--sampling",
+        "retime": "--no-retime",
     },
     "experiment": {
         "data_dir": "--data-dir",
@@ -493,6 +494,13 @@ def _add_benchmark(sub) -> None:
         help="danger sampling of every run: spacetime (default) or spatial (the paper's), as "
         "hrnav simulate's; a results file holds one setting",
     )
+    p.add_argument(
+        "--no-retime",
+        dest="retime",
+        action="store_false",
+        help="the RRTX planners follow each plan's own timing (as hrnav simulate --no-retime); "
+        "a results file holds one setting",
+    )
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument(
@@ -545,6 +553,7 @@ def cmd_benchmark(args) -> int:
         retry_errors=args.retry_errors,
         latency=args.latency,
         sampling=args.sampling,
+        retime=args.retime,
         figures=not args.no_figures,
         log=(lambda *_: None) if args.quiet else benchmark.main_log,
     )

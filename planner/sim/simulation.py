@@ -368,10 +368,12 @@ def make_navigator(
         timed = isinstance(model, hd.TimedStochasticModel)
         cost = DangerCost(model, timed=timed, sampling=config.sampling)
     judge = None
-    if config.retime and not getattr(cost, "timed", False):
-        # a retimed plan is judged by a danger that sees time (a timed cost judges itself),
-        # over the whole window: a plan's danger past a 4 s prediction would read as none, so
-        # any plan that gets further within 4 s (a faster one) would look more dangerous
+    if config.retime and cost is not None and not cost.timed:
+        # a danger-aware plan's retiming is judged by a danger that sees time (a timed cost
+        # judges itself), over the whole window: a plan's danger past a 4 s prediction would
+        # read as none, so any plan that gets further within 4 s (a faster one) would look
+        # more dangerous. The length cost (and rrtx-cv) knows no danger and gets no judge: a
+        # baseline that does not price danger must not be handed a danger model here
         judge = DangerCost(load_danger_model("sm-timed"), timed=True, horizon=config.horizon)
     return Navigator(
         ((x0, x1), (y0, y1)),

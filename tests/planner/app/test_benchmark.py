@@ -258,7 +258,8 @@ def test_the_sampling_reaches_every_run_and_a_resume_keeps_it(monkeypatch):
                         0.0, "spatial")  # fmt: skip
     assert [j.sampling for j in jobs] == ["spatial"]
     assert bm.simulate_job(jobs[0], scene) == "result" and seen == ["spatial"]
-    row = {"time_limit": "5.0", "nodes": "100", "latency": "0.0", "sampling": "spatial"}
+    row = {"time_limit": "5.0", "nodes": "100", "latency": "0.0", "sampling": "spatial",
+           "retime": True}  # fmt: skip
     bm.check_settings([row], 5.0, 100, 0.0, "x", "spatial")
     with pytest.raises(ValueError, match="--sampling spatial, this benchmark asks spacetime"):
         bm.check_settings([row], 5.0, 100, 0.0, "x", "spacetime")
@@ -267,6 +268,33 @@ def test_the_sampling_reaches_every_run_and_a_resume_keeps_it(monkeypatch):
     bm.check_settings([legacy], 5.0, 100, 0.0, "x", "spatial")
     with pytest.raises(ValueError, match="--sampling spatial"):
         bm.check_settings([legacy], 5.0, 100, 0.0, "x", "spacetime")
+
+
+def test_the_retiming_reaches_every_run_and_a_resume_keeps_it(monkeypatch):
+    seen = []
+
+    def fake(scene, cfg):
+        seen.append(cfg.retime)
+        return "result"
+
+    monkeypatch.setattr(bm.planners_mod, "simulate", fake)
+    scene = bm.load_scene("sidewalk", None)
+    for retime in (False, True):
+        jobs = bm.plan_jobs({"sidewalk": scene}, ["replay"], ["rrtx-sm"], 1, range(1), 5.0, 100,
+                            None, 0.0, "spacetime", retime)  # fmt: skip
+        assert [j.retime for j in jobs] == [retime]
+        assert bm.simulate_job(jobs[0], scene) == "result" and seen[-1] is retime
+        assert bm._base_row(jobs[0])["retime"] is retime
+    # as the results file gives it back (text parsed to a boolean)
+    row = {"time_limit": "5.0", "nodes": "100", "latency": "0.0", "sampling": "spacetime"}
+    on = {**row, "retime": bm._parse("retime", "True")}
+    bm.check_settings([on], 5.0, 100, 0.0, "x", "spacetime", True)
+    with pytest.raises(ValueError, match="holds runs with retiming on, this benchmark asks off"):
+        bm.check_settings([on], 5.0, 100, 0.0, "x", "spacetime", False)
+    # a row from before the column followed its plans' own timing
+    bm.check_settings([row], 5.0, 100, 0.0, "x", "spacetime", False)
+    with pytest.raises(ValueError, match="retiming off, this benchmark asks on"):
+        bm.check_settings([row], 5.0, 100, 0.0, "x", "spacetime", True)
 
 
 def test_the_latency_reaches_every_run(monkeypatch):

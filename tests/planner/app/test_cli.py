@@ -224,6 +224,30 @@ def test_goals_patrol_and_long_run_metrics_from_the_command_line(capsys, tmp_pat
     assert "goals_reached" in stdout
 
 
+def test_no_retime_reaches_the_navigator_and_the_metrics(capsys, tmp_path, monkeypatch):
+    # the flag is the navigator's setting (recorded in metrics.json): with it off no plan of
+    # the run is retimed; on (the default) the free start of the default scene retimes
+    from planner import navigator as nav_mod
+
+    built = []
+    init = nav_mod.Navigator.__init__
+
+    def spy(self, *a, **k):
+        init(self, *a, **k)
+        built.append(self)
+
+    monkeypatch.setattr(nav_mod.Navigator, "__init__", spy)
+    argv = ["simulate", "--cost", "length", "--nodes", "300", "--time-limit", "2"]
+    for extra, want in (([], True), (["--no-retime"], False)):
+        out = tmp_path / str(want)
+        rc, stdout, _ = run_cli(capsys, *argv, *extra, "--out", str(out), "--quiet")
+        assert rc == 0, stdout
+        assert json.loads((out / "metrics.json").read_text())["retime"] is want
+        nav = built[-1]
+        assert nav.retime_plans is want
+        assert (nav.planned_ticks > 0) is want and (nav.retimed_ticks > 0) is want
+
+
 @pytest.mark.slow
 @pytest.mark.biwi
 def test_no_tick_compiles_when_more_people_come_into_view(tmp_path, biwi_dir):

@@ -422,3 +422,23 @@ def test_danger_models_by_name_and_the_gmm_on_the_sm_gmr_scale():
     ratio = {k: np.median(pdi["gmr"][near] / np.maximum(p[near], 1e-30)) for k, p in pdi.items()}
     assert 0.8 < ratio["gmm"] < 1.25
     assert ratio["box"] > 8 and ratio["line"] > 30
+
+
+def test_only_a_danger_aware_navigator_judges_its_retiming_by_the_timed_danger(sidewalk):
+    # docs/rrtx.md choice 19: an untimed danger cost is judged by the calibrated SM in time;
+    # a timed cost judges itself; the length cost knows no danger and is handed none (the
+    # baseline stays danger-blind); with retime off there is nothing to judge
+    import hrdanger as hd
+
+    def built(**kw):
+        cfg = sim.RunConfig(n_init=20, **kw).resolve(sidewalk)
+        model = None if cfg.cost == "length" else sim.load_danger_model(cfg.model)
+        return sim.make_navigator(sidewalk, cfg, model)  # nothing grown or compiled yet
+
+    judge = built(cost="danger", model="sm").retime_danger
+    assert judge.timed and isinstance(judge.model, hd.TimedStochasticModel)
+    timed = built(cost="danger", model="sm-timed")
+    assert timed.retime_danger is timed.cost and timed.cost.timed
+    assert built(cost="length").retime_danger is None
+    off = built(cost="danger", model="sm", retime=False)
+    assert off.retime_danger is None and not off.retime_plans
