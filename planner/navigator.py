@@ -158,6 +158,11 @@ def _obstacle_key(ob) -> tuple:
     return ("polygon", *np.asarray(ob.vertices).ravel().tolist())
 
 
+#: Relative slack of the timed-danger test of :meth:`Navigator.retime` (float32 engine sums):
+#: a retimed plan may carry ``plan (1 + 1e-6) + 1e-6`` of the plan's timed danger, no more.
+TIMED_TOLERANCE = 1e-6
+
+
 class Navigator:
     """RRTX in space-time (method §8) behind :class:`NavigatorProtocol`.
 
@@ -183,6 +188,13 @@ class Navigator:
       tick: the control period (s): a step's command holds for ``tick`` seconds.
       horizon: the space-time window ahead of the robot (s).
       v_max, robot_radius, goal_tolerance, epsilon: as the planner's (method §8, §10).
+      retime: execute the plan's geometry at ``v_max`` when that costs no more (:meth:`retime`,
+        docs/rrtx.md choice 19); ``False`` follows the plan's own timing.
+      retime_danger: a timed danger cost (``DangerCost(hd.load_models()["sm_timed"],
+        timed=True)``) that judges *when* a retimed plan passes the sensed people: a faster
+        plan is taken only if its timed danger is no higher than the plan's (:meth:`retime`).
+        ``None``: the navigator's own ``cost`` when it is timed, else no such check (an
+        untimed danger cannot see a change of timing).
       rrtx: further keyword arguments of :class:`~planner.rrtx.RRTX` (``rebuild_fraction``...).
 
     After a step: :attr:`reached`, :meth:`path`, and :attr:`planner` (the RRTX, for the viewer
@@ -210,6 +222,8 @@ class Navigator:
         robot_radius: float = ROBOT_RADIUS,
         goal_tolerance: float = GOAL_TOLERANCE,
         epsilon: float = 0.05,
+        retime: bool = True,
+        retime_danger: CostModel | None = None,
         **rrtx,
     ):
         for name, value in (
@@ -237,6 +251,20 @@ class Navigator:
         self.robot_radius = float(robot_radius)
         self.goal_tolerance = float(goal_tolerance)
         self.epsilon = float(epsilon)
+        self.retime_plans = bool(retime)
+        if retime_danger is None and getattr(cost, "timed", False):
+            retime_danger = cost
+        if retime_danger is not None and not getattr(retime_danger, "timed", False):
+            raise ValueError(
+                "retime_danger must be a timed danger cost (DangerCost(model, timed=True)); got "
+                f"{type(retime_danger).__name__}"
+            )
+        self.retime_danger = retime_danger
+        #: ticks whose fastest admissible candidate was refused for its timed danger
+        self.retime_refused = 0
+        #: ticks whose executed plan was the retimed one (:meth:`retime`), and all plans
+        self.retimed_ticks = 0
+        self.planned_ticks = 0
         self._rrtx_kw = rrtx
         self._known = list(obstacles)  # the map: never removed by what the robot senses
         for ob in self._known:
@@ -284,9 +312,12 @@ class Navigator:
     def warm_up(self) -> None:
         """Compile the cost's kernels for every human bucket up to ``max_humans`` (a cost
         without ``warm_up`` has nothing to compile)."""
-        warm = getattr(self.cost, "warm_up", None)
-        if warm is not None and self.max_humans > 0:
-            warm(self.max_humans)
+        if self.max_humans <= 0:
+            return
+        for cost in {id(c): c for c in (self.cost, self.retime_danger) if c is not None}.values():
+            warm = getattr(cost, "warm_up", None)
+            if warm is not None:
+                warm(self.max_humans)
 
     # -- the protocol -----------------------------------------------------------------------------
     def step(
@@ -309,11 +340,17 @@ class Navigator:
         if sensed is not None:
             self._sense_obstacles(sensed)
         p.set_humans(humans, time=t - self._epoch, velocities=velocity)
+        if self.retime_danger is not None and self.retime_danger is not self.cost:
+            # the judge sees the same people at the same time as the planner's cost
+            self.retime_danger.set_humans(humans, time=t - self._epoch)
         if self._steps > 0:
             self._grow_tick()
         p.reduce()
         self._steps += 1
-        self._plan = self._plan_on_clock(p.path())
+        path = p.path()
+        if self.retime_plans:
+            path = self.retime(path)
+        self._plan = self._plan_on_clock(path)
         self.reached = bool(np.hypot(*(xy - self.goal)) <= self.goal_tolerance)
         if self.reached:
             return np.zeros(2)
@@ -327,7 +364,10 @@ class Navigator:
         goal = self._check_goal(goal_xy, name="goal_xy")
         if self.planner is not None:
             self.planner.set_goal(goal)
-            self._plan = self._plan_on_clock(self.planner.path())
+            path = self.planner.path()
+            if self.retime_plans:
+                path = self.retime(path, goal)
+            self._plan = self._plan_on_clock(path)
         self.goal = goal
         self.reached = False
 
@@ -344,6 +384,134 @@ class Navigator:
         if self.planner is None:
             raise ValueError("snapshot: the navigator has no graph before its first step")
         return self.planner.snapshot()
+
+    def retime(self, path: np.ndarray, goal=None) -> np.ndarray:
+        """The planner's path ``(k, 3)`` (rows ``(x, y, t)``, planner clock, from the robot to a
+        goal copy), or its geometry executed at ``v_max``, whichever the planner's own cost
+        prefers (docs/rrtx.md choice 19).
+
+        The path's distinct spatial vertices ``q_0 .. q_m`` (a wait merges into the move after
+        it) are the candidates' vertices: the path's own polyline, and the shortest polyline
+        through a subsequence of them whose new segments miss the obstacles and the people
+        (:meth:`_shortcut`). A candidate reaches its vertices at ``v_max``,
+        ``t_i = t_0 + sum_{j<i} |q_{j+1} - q_j| / v_max``, so it arrives at the goal at
+        ``t_0 + L / v_max`` (``L`` its length) rather than at the goal copy on the graph's
+        ``wait_step`` grid; it waits there until the copy's time, a wait that must be free
+        and costs 0 (the copies wait into the root, the goal at the end of time, at cost 0:
+        the goal is a line in time).
+
+        Every segment (the path's and the candidates') is costed by
+        :meth:`planner.rrtx.RRTX.move_costs` at its own times (obstacles, people, predicted
+        people, the danger cost), in one batch. A candidate replaces the path when its cost
+        ``sum d (1 + PDI)`` is finite and not above the path's, and its danger ``sum d PDI``
+        is not above the path's either (no time bought with danger), and, with a timed judge
+        (:attr:`retime_danger`), its timed danger over ``[t_0, t_copy]`` (its moves and its
+        wait at the goal; :meth:`_timed_danger`) is not above the path's own beyond
+        :data:`TIMED_TOLERANCE` (no earlier arrival where a person will then be: the untimed
+        danger prices *where* the robot passes, not *when*); the cheapest wins. Else the path
+        is returned, with its own timing: a plan whose timing keeps it out of a predicted
+        encounter, or a shortcut past a person, is not taken.
+
+        Why: the graph's nodes are random in space-time, so its edges run at random speeds
+        below ``v_max`` (a free 12.5 m crossing's plan averaged 1.25 m/s) and the plan arrives
+        at the first goal copy its nodes reach. With ``d = sqrt(|dq|^2 + (c_t dt)^2)`` the
+        same geometry faster costs less (and an untimed danger's space-time PDI, which grows
+        with ``max(L, v_ref dt)``, no more), so the planner's own objective prefers it."""
+        p = self.planner
+        goal = self.goal if goal is None else np.asarray(goal, dtype=float)
+        if path.shape[0] < 2 or not np.array_equal(path[-1, :2], goal):
+            return path
+        xy = path[:, :2]
+        q = xy[np.r_[True, np.any(xy[1:] != xy[:-1], axis=1)]]
+        m = q.shape[0]
+        if m < 2:
+            return path  # the plan only waits (at the goal)
+        t0, t_copy = path[0, 2], path[-1, 2]
+        cands = [self._at_v_max(q, t0)]
+        short = self._shortcut(q)
+        if short.size < m:
+            cands.append(self._at_v_max(q[short], t0))
+        cands = [f for f in cands if f[-1, 2] < t_copy]  # else nothing is gained
+        if not cands:
+            return path
+        # the path's segments, then each candidate's and its wait at the goal
+        A = np.concatenate([path[:-1]] + [np.r_[f[:-1], f[-1:]] for f in cands])
+        B = np.concatenate([path[1:]] + [np.r_[f[1:], path[-1:]] for f in cands])
+        c = p.move_costs(A, B)
+        danger = np.where(np.isfinite(c), c - self.space.distance(A, B), np.inf)
+        timed = self._timed_danger(A, B)
+        k = path.shape[0] - 1
+        best, best_cost, plan_danger = path, c[:k].sum(), danger[:k].sum()
+        plan_timed = timed[:k].sum()
+        refused = False
+        at = k
+        for f in cands:
+            n = f.shape[0] - 1
+            cost, wait, dang = c[at : at + n].sum(), c[at + n], danger[at : at + n].sum()
+            # the whole span to the goal copy, the wait at the goal included: both plans
+            # cover [t_0, t_copy], so their timed dangers are comparable
+            when = timed[at : at + n + 1].sum()
+            at += n + 1
+            # no danger traded for time: d (1 + PDI) alone would let a faster plan through a
+            # more dangerous place win on the time it saves
+            if np.isfinite(cost) and np.isfinite(wait) and cost <= best_cost:
+                if dang <= plan_danger:
+                    # and no earlier arrival where a person will then be: the untimed danger
+                    # above cannot see when the robot passes, the timed one does
+                    if when <= plan_timed + TIMED_TOLERANCE * (1.0 + plan_timed):
+                        best, best_cost = f, cost
+                    else:
+                        refused = True
+        self.planned_ticks += 1
+        self.retime_refused += refused and best is path
+        self.retimed_ticks += best is not path
+        return best
+
+    def _timed_danger(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """``(k,)`` timed PDI of the space-time moves ``A[i] -> B[i]`` (``(k, 3)``, planner
+        clock) under :attr:`retime_danger`: ``sum_s P(|p(t_s) - q_s| <= eps)`` over the move's
+        space-time samples ``(q_s, t_s)``, each against the people predicted *at its time*
+        (method §5b). Zeros without a timed judge (the branch's untimed rule alone)."""
+        if self.retime_danger is None:
+            return np.zeros(A.shape[0])
+        ok = np.isfinite(A[:, 2]) & np.isfinite(B[:, 2]) & (B[:, 2] >= A[:, 2])
+        out = np.zeros(A.shape[0])
+        if ok.any():
+            out[ok] = np.asarray(self.retime_danger.pdi(A[ok], B[ok]), dtype=float)
+        return out
+
+    def _at_v_max(self, q: np.ndarray, t0: float) -> np.ndarray:
+        """The polyline ``q`` ``(n, 2)`` timed at ``v_max`` from ``t0``: ``(n, 3)``."""
+        step = np.hypot(*(q[1:] - q[:-1]).T)
+        # a hair below v_max: times summed in floating point must not make a segment
+        # infeasible (|dq| <= v_max dt) by an ulp
+        dt = step / self.v_max * (1.0 + 1e-9)
+        return np.c_[q, t0 + np.r_[0.0, np.cumsum(dt)]]
+
+    def _shortcut(self, q: np.ndarray) -> np.ndarray:
+        """Indices of the shortest polyline from ``q[0]`` to ``q[-1]`` through a subsequence
+        of the vertices ``q`` ``(m, 2)`` whose every segment misses the obstacles and the
+        people's rectangles (:meth:`planner.rrtx.RRTX.segments_free`, all ``m (m - 1) / 2``
+        pairs in one batch): path smoothing over the plan's own vertices.
+        ``D[j] = min_{i < j, free(i, j)} D[i] + |q_j - q_i|`` in vertex order (the plan's own
+        segments are free, so ``D[m - 1]`` is at most the plan's length)."""
+        m = q.shape[0]
+        i, j = np.triu_indices(m, 1)
+        free = np.zeros((m, m), dtype=bool)
+        free[i, j] = self.planner.segments_free(q[i], q[j])
+        free[np.arange(m - 1), np.arange(1, m)] = True  # the plan's segments, checked already
+        dist = np.hypot(*(q[:, None, :] - q[None, :, :]).transpose(2, 0, 1))
+        D = np.full(m, np.inf)
+        prev = np.full(m, -1)
+        D[0] = 0.0
+        for b in range(1, m):
+            via = np.where(free[:b, b], D[:b] + dist[:b, b], np.inf)
+            prev[b] = int(np.argmin(via))
+            D[b] = via[prev[b]]
+        out = [m - 1]
+        while out[-1] != 0:
+            out.append(int(prev[out[-1]]))
+        return np.array(out[::-1])
 
     # -- internals --------------------------------------------------------------------------------
     def _grow_tick(self) -> None:
@@ -429,7 +597,9 @@ class Navigator:
         # the planner's clock is the caller's since the epoch (a sum of steps drifts by ulps)
         p.robot_state[2] = t - self._epoch
         if np.hypot(*(p.robot_state[:2] - xy)) > 1e-6:
-            p.place_robot(xy, t - self._epoch)
+            # a robot that executed a retimed plan is ahead of the tree's timing: its old
+            # target may lie behind it (still feasible thanks to the slack), so search anew
+            p.place_robot(xy, t - self._epoch, retarget=self.retime_plans)
 
     def _plan_on_clock(self, path: np.ndarray) -> np.ndarray:
         """The planner's path ``(k, 3)`` with its times on the caller's clock."""

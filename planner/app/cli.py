@@ -74,6 +74,7 @@ OPTIONS = {
         "planner": "--planner",
         "pedestrians": "--pedestrians",
         "sampling": "--sampling",
+        "retime": "--no-retime",
     },
     "benchmark": {
         "scenes": "--scenes",
@@ -87,6 +88,7 @@ OPTIONS = {
         "workers": "--workers",
         "out": "--out",
         "sampling": "--sampling",
+        "retime": "--no-retime",
     },
     "experiment": {
         "data_dir": "--data-dir",
@@ -288,6 +290,13 @@ def _add_simulate(sub) -> None:
         action="store_true",
         help="static obstacles unknown until they come within the sensor radius",
     )
+    p.add_argument(
+        "--no-retime",
+        dest="retime",
+        action="store_false",
+        help="follow each plan's own timing (rrtx): by default the plan's geometry runs at "
+        "v_max where that costs no more and meets no more (timed) danger (docs/rrtx.md choice 19)",
+    )
     p.add_argument("--out", default="out/simulate", help="output folder (default out/simulate)")
     p.add_argument("--rerun", default="off", help="off (default), save, spawn or serve")
     p.add_argument("--quiet", action="store_true", help="no progress, no metrics table")
@@ -326,6 +335,7 @@ def cmd_simulate(args) -> int:
         cost=args.cost,
         model=args.model,
         sampling=args.sampling,
+        retime=args.retime,
         seed=args.seed,
         pedestrians=args.pedestrians,
         planner=args.planner,
@@ -484,6 +494,13 @@ def _add_benchmark(sub) -> None:
         help="danger sampling of every run: spacetime (default) or spatial (the paper's), as "
         "hrnav simulate's; a results file holds one setting",
     )
+    p.add_argument(
+        "--no-retime",
+        dest="retime",
+        action="store_false",
+        help="the RRTX planners follow each plan's own timing (as hrnav simulate --no-retime); "
+        "a results file holds one setting",
+    )
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument(
@@ -536,6 +553,7 @@ def cmd_benchmark(args) -> int:
         retry_errors=args.retry_errors,
         latency=args.latency,
         sampling=args.sampling,
+        retime=args.retime,
         figures=not args.no_figures,
         log=(lambda *_: None) if args.quiet else benchmark.main_log,
     )

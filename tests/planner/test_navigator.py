@@ -206,6 +206,192 @@ def test_set_goal_mid_run_and_a_bad_goal_refused():
     assert nav.reached and np.linalg.norm(xy - new) <= nav.goal_tolerance
 
 
+# -- retiming: the plan's geometry at v_max when it costs no more (docs/rrtx.md choice 19) ------
+HOTEL_BOUNDS = ((-3.3, 4.4), (-10.3, 4.4))  # the Hotel map's extent, no obstacles, nobody
+
+
+def drive_free(nav, start, ticks: int = 150, dt: float = 0.1):
+    """Integrate the commands on an empty map; the time of arrival (``inf`` if none)."""
+    xy = np.asarray(start, dtype=float)
+    for k in range(ticks):
+        v = nav.step(k * dt, xy, np.zeros((0, 3)))
+        assert np.linalg.norm(v) <= nav.v_max * (1 + 1e-12)
+        if nav.reached:
+            return k * dt
+        xy = xy + dt * v
+    return np.inf
+
+
+def test_a_free_crossing_takes_about_the_straight_line_time():
+    # the Hotel crossing of the bench (12.5 m, 6.25 s at v_max) on an empty map, small graphs:
+    # the graph's random node times make every edge slower than v_max; executed as planned
+    # the crossing took 1.3x-2x the straight-line time, retimed it stays within 1.3x
+    start, goal = (0.0, -9.0), (0.0, 3.5)
+    straight = 12.5 / 2.0
+    for seed in range(5):
+        nav = Navigator(HOTEL_BOUNDS, [], goal, nodes=300, seed=seed, start=start)
+        arrival = drive_free(nav, start)
+        assert arrival <= 1.3 * straight, (seed, arrival)
+        assert nav.retimed_ticks > 0
+
+
+def test_the_shortcut_is_the_shortest_free_polyline_through_the_plan_vertices():
+    # reference: SciPy's Dijkstra over the pairs (i < j) of vertices whose segment misses the
+    # obstacles by the robot radius (segments_in_collision, brute force over every pair)
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    nav = make(nodes=200, cost=None)
+    nav.step(0.0, START, np.zeros((0, 3)))
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = np.r_[[START], rng.uniform(0.5, 9.5, (6, 2)), [GOAL]]
+        m = q.shape[0]
+        i, j = np.triu_indices(m, 1)
+        free = ~segments_in_collision(q[i], q[j], OBSTACLES, nav.robot_radius)
+        free |= j == i + 1  # the plan's own segments count as free
+        w = np.where(free, np.hypot(*(q[j] - q[i]).T), 0.0)
+        graph = csr_matrix((w[free], (i[free], j[free])), shape=(m, m))
+        want = dijkstra(graph, indices=0)[m - 1]
+        got = q[nav._shortcut(q)]
+        # a subsequence of the vertices from the first to the last, every new segment free
+        idx = np.array([np.flatnonzero((q == v).all(axis=1))[0] for v in got])
+        assert idx[0] == 0 and idx[-1] == m - 1 and np.all(np.diff(idx) > 0)
+        free_got = ~segments_in_collision(got[:-1], got[1:], OBSTACLES, nav.robot_radius)
+        assert np.all(free_got | (np.diff(idx) == 1))
+        assert np.hypot(*np.diff(got, axis=0).T).sum() == pytest.approx(want, rel=1e-12)
+
+
+def test_move_costs_of_the_graph_edges_are_their_stored_costs():
+    nav = make(nodes=300)
+    nav.step(0.0, START, walkers(0.0))
+    snap = nav.snapshot()
+    tail, head = snap["edges"].T
+    states = snap["states"]
+    ok = np.isfinite(states[head, 2])  # the waits into the root (the goal at t = inf) aside
+    got = nav.planner.move_costs(states[tail[ok]], states[head[ok]])
+    want = snap["edge_cost"][ok]
+    assert np.isinf(want).any() and np.isfinite(want).any()  # people block some edges
+    np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
+    np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=1e-12)
+    # a move backwards in time or faster than v_max is no move
+    a = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
+    b = np.array([[1.0, 1.0, 0.5], [4.0, 1.0, 2.0]])
+    assert np.all(np.isinf(nav.planner.move_costs(a, b)))
+
+
+def test_retiming_keeps_out_of_a_predicted_person():
+    # a person walks along y = 0 at 1.5 m/s and crosses x = 0 at t = 2 s, where the straight
+    # crossing at v_max from (0, -4) would be; the rrtx-cv planner predicts them for 3 s.
+    # Reference: the robot disc against the person's rectangle sampled every 10 ms
+    from planner.obstacles import HumanRect
+
+    bounds = ((-5.0, 5.0), (-5.0, 5.0))
+    start, goal = np.array([0.0, -4.0]), np.array([0.0, 4.0])
+    person, vel = np.array([[-3.0, 0.0, 0.0]]), np.array([[1.5, 0.0]])
+
+    def meets(plan):
+        ts = np.arange(plan[0, 2], min(plan[-1, 2], 3.0), 0.01)
+        for t in ts:
+            xy = np.array([np.interp(t, plan[:, 2], plan[:, k]) for k in (0, 1)])
+            rect = HumanRect([person[0, 0] + vel[0, 0] * t, 0.0, 0.0])
+            if points_in_collision(xy[None], [rect], 0.2)[0]:
+                return True
+        return False
+
+    nav = Navigator(bounds, [], goal, nodes=800, seed=0, start=start, predict_humans=3.0)
+    nav.step(0.0, start, person, humans_velocity=vel)
+    plan = nav.path()
+    assert plan.shape[0] >= 2
+    fast = nav._at_v_max(np.array([start, goal]), 0.0)
+    assert meets(fast)  # the shortcut at v_max would meet the person: it is not taken
+    assert not meets(plan)
+    # nobody there: the same navigator takes the straight line at v_max
+    free = Navigator(bounds, [], goal, nodes=800, seed=0, start=start, predict_humans=3.0)
+    free.step(0.0, start, np.zeros((0, 3)), humans_velocity=np.zeros((0, 2)))
+    np.testing.assert_allclose(free.path(), fast)
+
+
+def test_retiming_buys_no_time_with_danger():
+    # a person stands 0.6 m beside the straight line from (0, -4) to (0, 4); the hand-made
+    # plan detours through (-1.5, 0), outside the danger's 1.5 m cutoff, at 1 m/s. With the
+    # length cost the robot takes the straight shortcut at v_max; with the danger cost the
+    # shortcut at v_max would cost less in all (the time it saves outweighs its danger), but
+    # carries danger the plan does not: the robot keeps the detour, at v_max
+    bounds = ((-5.0, 5.0), (-5.0, 5.0))
+    start, goal = np.array([0.0, -4.0]), np.array([0.0, 4.0])
+    person = np.array([[0.6, 0.0, 0.0]])
+    side = np.hypot(1.5, 4.0)
+    plan = np.array([[*start, 0.0], [-1.5, 0.0, side], [*goal, 2 * side]])
+    length = Navigator(bounds, [], goal, nodes=200, seed=0, start=start)
+    length.step(0.0, start, person)
+    got = length.retime(plan)
+    np.testing.assert_array_equal(got[:, :2], [start, goal])
+    assert got[-1, 2] == pytest.approx(8.0 / 2.0)
+    cost = RadialDangerCost(weight=0.01)
+    nav = Navigator(bounds, [], goal, cost=cost, nodes=200, seed=0, start=start)
+    nav.step(0.0, start, person)
+    got = nav.retime(plan)
+    np.testing.assert_array_equal(got[:, :2], plan[:, :2])
+    np.testing.assert_allclose(np.diff(got[:, 2]), side / 2.0, rtol=1e-8)
+    # the reference: d (1 + PDI) by hand, the PDI from the cost object itself
+    cost.set_humans(person)
+    assert np.all(cost.pdi(got[:-1, :2], got[1:, :2]) == 0.0)
+    pdi = cost.pdi(start[None], goal[None])[0]
+    straight = 8.0 * np.hypot(1.0, 0.5) * (1.0 + pdi)
+    assert pdi > 0 and straight < 2 * side * np.hypot(1.0, 0.5)
+
+
+def test_retiming_refuses_an_earlier_pass_where_a_person_will_then_be():
+    # the plan runs the straight line (0, -4) -> (0, 4) at 1 m/s, so it crosses y = 0 at 4 s;
+    # at v_max it would cross at 2 s. A person walking along y = 0 (heading +x) at the timed
+    # SM's mean speed reaches x = 0 at `meet` s. The length cost (no danger) and the plan's
+    # geometry leave only the timing to judge: with the timed judge the navigator keeps the
+    # plan's timing when the person is there at 2 s, and retimes when they are there at 4 s.
+    # Reference: hd.timed_path_danger_index summed over each timing's moves, in the person's
+    # frame, as the independent account of which timing meets the person
+    import hrdanger as hd
+    from planner.costs import DangerCost
+
+    model = hd.load_models()["sm_timed"]
+    v = float(model.sm.v_ln)
+    bounds = ((-5.0, 5.0), (-5.0, 5.0))
+    start, goal = np.array([0.0, -4.0]), np.array([0.0, 4.0])
+    plan = np.c_[np.linspace(0, 0, 9), np.linspace(-4.0, 4.0, 9), np.linspace(0.0, 8.0, 9)]
+
+    def timed_danger(path, person):
+        a, b = path[:-1], path[1:]
+        shift = lambda p: p[:, :2] - person[:2]  # noqa: E731 (heading 0: a translation)
+        pdi = hd.timed_path_danger_index(model, shift(a), shift(b), a[:, 2], b[:, 2], horizon=30.0)
+        return float(np.sum(pdi))
+
+    judge = DangerCost(model, timed=True, horizon=30.0)
+    judge.timed_cost.warm = False  # compile only what the test runs
+    # max_humans=0: nothing compiled up front, the one bucket this test needs at its call
+    nav = Navigator(
+        bounds, [], goal, nodes=100, seed=0, start=start, max_humans=0, retime_danger=judge
+    )
+    nav.step(0.0, start, np.zeros((0, 3)))
+    at_v_max = np.abs(plan[:, 1] + 4.0) / nav.v_max  # the times of the same line at v_max
+    for meet, keeps in ((2.0, True), (4.0, False)):
+        person = np.array([-v * meet, 0.0, 0.0])
+        nav.planner.set_humans(person[None], time=0.0)
+        judge.set_humans(person[None], time=0.0)
+        nav.retime_danger = judge
+        got = nav.retime(plan)
+        fast = np.r_[nav._at_v_max(plan[:, :2], 0.0), plan[-1:]]  # with its wait at the goal
+        earlier, own = timed_danger(fast, person), timed_danger(plan, person)
+        assert (earlier > own) == keeps, (meet, earlier, own)  # the premise, by the engine
+        if keeps:
+            np.testing.assert_array_equal(got, plan)  # the plan's own timing
+        else:  # the same line at v_max (the polyline or its shortcut: one geometry)
+            assert np.all(got[:, 0] == 0.0) and got[-1, 2] == pytest.approx(4.0)
+            np.testing.assert_allclose(got[:, 2], np.abs(got[:, 1] + 4.0) / nav.v_max)
+        # without the timed judge the length cost retimes in both cases
+        nav.retime_danger = None
+        assert nav.retime(plan)[-1, 2] == pytest.approx(at_v_max[-1])
+
+
 def _counting(f, counts: dict, key: str):
     """``f`` counting its calls in ``counts[key]``."""
 
