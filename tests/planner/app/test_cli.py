@@ -133,7 +133,9 @@ def test_simulate_biwi_replay_end_to_end(capsys, tmp_path, biwi_dir):
     scene = scenes.biwi_hotel(biwi_dir)
     np.testing.assert_allclose(traj[0, 1:3], scene.start)  # dataset world frame
     speed = np.linalg.norm(np.diff(traj[:, 1:3], axis=0), axis=1) / 0.1
-    assert speed.max() <= 2.0 + 1e-6
+    # the file holds positions to 1e-6 m: a step between two rounded positions is off by at
+    # most sqrt(2) 1e-6 m, 1.5e-5 m/s over a tick (the retimed robot drives at v_max itself)
+    assert speed.max() <= 2.0 + 1.5e-5
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(METRIC_NAMES) <= set(metrics)
     assert "tick_ms_median" in stdout
