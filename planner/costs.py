@@ -266,15 +266,18 @@ class DangerCost:
         if max_humans < 1:
             return
         self._human_frame_gate()
-        if self.timed:
-            self.timed_cost.warm_up(int(max_humans))
-            return
         n = 1
         sizes = []
         while n < max_humans:
             sizes.append(n)
             n *= 2
         sizes.append(int(max_humans))
+        if self.timed:
+            # every bucket, not only the largest: a tick with fewer people than max_humans
+            # runs a smaller bucket's kernels (a warm bucket costs a lookup)
+            for h in sizes:
+                self.timed_cost.warm_up(h)
+            return
         for h in sizes:
             hd.warm_up(
                 self.model,

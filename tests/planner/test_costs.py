@@ -122,6 +122,27 @@ def test_timed_danger_cost_gating_drops_no_pair_that_matters():
     np.testing.assert_allclose(got, dense, atol=1e-6, rtol=0)
 
 
+def test_timed_warm_up_leaves_no_human_bucket_to_compile():
+    # warm_up(max_humans) before a run must cover a tick with fewer people than the most
+    # (a smaller bucket): it warmed only the largest, so a plaza tick with 10 people
+    # compiled the 16-person kernels mid-run (a 10 s tick). n_max = 27 is no other test's,
+    # so these kernels start cold in this process
+    from hrdanger.compiles import count_compilations
+
+    cost = DangerCost(hd.load_models()["sm_timed"], timed=True, n_max=27)
+    cost.warm_up(20)  # the buckets of 16 and 32 people
+    a, b = _spacetime_edges()
+    rng = np.random.default_rng(5)
+    with count_compilations() as compiles:
+        for h in (3, 20):
+            humans = np.c_[rng.uniform(-2, 2, (h, 2)), rng.uniform(-np.pi, np.pi, h)]
+            cost.set_humans(humans, time=0.5)
+            for e in (5, a.shape[0]):  # the direct kernel and the gated chunks
+                pdi = cost.pdi(a[:e], b[:e])
+                assert np.all(np.isfinite(pdi))
+    assert compiles() == 0
+
+
 def test_spacetime_sampling_of_an_untimed_model():
     """A waiting edge counts N_st = 1 + ceil(v_ref dt / ds) samples of its point; an edge at
     the reference speed keeps the paper's PDI; ``sampling="spatial"`` ignores the times."""
