@@ -245,19 +245,26 @@ def test_a_resume_with_other_settings_is_refused_before_running(tmp_path, cluste
     assert (tmp_path / "results.csv").read_text() == before
 
 
-def test_the_sampling_reaches_every_run_and_a_resume_keeps_it(monkeypatch):
+def _configs_seen(monkeypatch) -> tuple[list, object]:
+    """The ``RunConfig`` of every run ``simulate_job`` hands the simulation (which is faked:
+    it returns ``"result"``), and the sidewalk scene to plan jobs on."""
     seen = []
 
     def fake(scene, cfg):
-        seen.append(cfg.sampling)
+        seen.append(cfg)
         return "result"
 
     monkeypatch.setattr(bm.planners_mod, "simulate", fake)
-    scene = bm.load_scene("sidewalk", None)
+    return seen, bm.load_scene("sidewalk", None)
+
+
+def test_the_sampling_reaches_every_run_and_a_resume_keeps_it(monkeypatch):
+    seen, scene = _configs_seen(monkeypatch)
     jobs = bm.plan_jobs({"sidewalk": scene}, ["replay"], ["rrtx-sm"], 1, range(1), 5.0, 100, None,
                         0.0, "spatial")  # fmt: skip
     assert [j.sampling for j in jobs] == ["spatial"]
-    assert bm.simulate_job(jobs[0], scene) == "result" and seen == ["spatial"]
+    assert bm.simulate_job(jobs[0], scene) == "result"
+    assert [c.sampling for c in seen] == ["spatial"]
     row = {"time_limit": "5.0", "nodes": "100", "latency": "0.0", "sampling": "spatial",
            "retime": True}  # fmt: skip
     bm.check_settings([row], 5.0, 100, 0.0, "x", "spatial")
@@ -271,19 +278,12 @@ def test_the_sampling_reaches_every_run_and_a_resume_keeps_it(monkeypatch):
 
 
 def test_the_retiming_reaches_every_run_and_a_resume_keeps_it(monkeypatch):
-    seen = []
-
-    def fake(scene, cfg):
-        seen.append(cfg.retime)
-        return "result"
-
-    monkeypatch.setattr(bm.planners_mod, "simulate", fake)
-    scene = bm.load_scene("sidewalk", None)
+    seen, scene = _configs_seen(monkeypatch)
     for retime in (False, True):
         jobs = bm.plan_jobs({"sidewalk": scene}, ["replay"], ["rrtx-sm"], 1, range(1), 5.0, 100,
                             None, 0.0, "spacetime", retime)  # fmt: skip
         assert [j.retime for j in jobs] == [retime]
-        assert bm.simulate_job(jobs[0], scene) == "result" and seen[-1] is retime
+        assert bm.simulate_job(jobs[0], scene) == "result" and seen[-1].retime is retime
         assert bm._base_row(jobs[0])["retime"] is retime
     # as the results file gives it back (text parsed to a boolean)
     row = {"time_limit": "5.0", "nodes": "100", "latency": "0.0", "sampling": "spacetime"}
@@ -298,15 +298,9 @@ def test_the_retiming_reaches_every_run_and_a_resume_keeps_it(monkeypatch):
 
 
 def test_the_latency_reaches_every_run(monkeypatch):
-    seen = []
-
-    def fake(scene, cfg):
-        seen.append(cfg.latency)
-        return "result"
-
-    monkeypatch.setattr(bm.planners_mod, "simulate", fake)
-    scene = bm.load_scene("sidewalk", None)
+    seen, scene = _configs_seen(monkeypatch)
     jobs = bm.plan_jobs({"sidewalk": scene}, ["replay"], ["orca"], 1, range(1), 5.0, 100, None,
                         "measured")  # fmt: skip
     assert [j.latency for j in jobs] == ["measured"]
-    assert bm.simulate_job(jobs[0], scene) == "result" and seen == ["measured"]
+    assert bm.simulate_job(jobs[0], scene) == "result"
+    assert [c.latency for c in seen] == ["measured"]
