@@ -35,7 +35,11 @@ from hrdanger import COMBINE, DEFAULT_DS, DEFAULT_EPS, DEFAULT_HORIZON, DEFAULT_
 from hrdanger import timed as hd_timed
 from hrdanger.costs.timed import TimedEdgeCost
 from hrdanger.timed import DEFAULT_V_REF, SAMPLINGS
-from planner.obstacles import check_poses, point_segment_distance
+from planner.obstacles import (
+    check_poses,
+    circle_boxes_meet_segment_boxes,
+    point_segment_distance,
+)
 
 __all__ = [
     "CostModel",
@@ -82,18 +86,12 @@ def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray, times=None)
     if not gates or starts.shape[0] == 0:
         return out
     near = np.zeros(starts.shape[0], dtype=bool)
-    lo, hi = np.minimum(starts, ends), np.maximum(starts, ends)
     cen = np.array([c for c, _ in gates], dtype=float).reshape(-1, 2)
     rad = np.array([r for _, r in gates], dtype=float)
     # the exact distance only where the segment's bounding box meets the circle's (a
     # necessary condition: a batch of new edges lies mostly far from any one person), for
     # every (segment, gate) pair at once: no loop over the people
-    box = np.all(
-        (lo[:, None, :] <= (cen + rad[:, None])[None])
-        & (hi[:, None, :] >= (cen - rad[:, None])[None]),
-        axis=2,
-    )
-    i, j = np.nonzero(box)
+    j, i = np.nonzero(circle_boxes_meet_segment_boxes(starts, ends, cen, rad))
     if i.size:
         hit = point_segment_distance(cen[j], starts[i], ends[i]) <= rad[j]
         near[i[hit]] = True

@@ -352,6 +352,19 @@ def humans_hit(a: np.ndarray, b: np.ndarray, humans: Sequence[HumanRect], margin
     return hit.reshape(h, e).any(axis=0)
 
 
+def circle_boxes_meet_segment_boxes(
+    a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray
+) -> np.ndarray:
+    """``(C, E)`` bool: whether the bounding box of circle ``j`` (``centres (C, 2)``, ``radii
+    (C,)``) overlaps that of segment ``[a[i], b[i]]`` (``(E, 2)`` each), for all pairs at once
+    (no loop over the circles). A necessary condition for the segment to come within the
+    radius of the centre: the cheap first pass of the batched pedestrian and gate tests."""
+    lo, hi = np.minimum(a, b)[None], np.maximum(a, b)[None]
+    c_lo = (centres - radii[:, None])[:, None, :]
+    c_hi = (centres + radii[:, None])[:, None, :]
+    return np.all((lo <= c_hi) & (hi >= c_lo), axis=2)
+
+
 def humans_hit_boxed(a: np.ndarray, b: np.ndarray, humans, robot_radius: float) -> np.ndarray:
     """``humans_hit(a, b, humans, robot_radius)`` (``(E,)`` bool, the same flags: the same
     exact pair test, :func:`~planner.obstacles.human_pair_hits`) for a batch of segments
@@ -361,14 +374,9 @@ def humans_hit_boxed(a: np.ndarray, b: np.ndarray, humans, robot_radius: float) 
     out = np.zeros(e, dtype=bool)
     if e == 0 or not humans:
         return out
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
     cen, rad, _, _ = rect_arrays(humans)
-    r = rad + robot_radius
-    # (pedestrian, segment) box overlaps for all pairs at once, pedestrian-major as the
-    # pairs are tested (no loop over the people)
-    c_lo, c_hi = (cen - r[:, None])[:, None, :], (cen + r[:, None])[:, None, :]
-    box = np.all((lo[None] <= c_hi) & (hi[None] >= c_lo), axis=2)
-    w, i = np.nonzero(box)
+    # pedestrian-major, as the pairs are tested
+    w, i = np.nonzero(circle_boxes_meet_segment_boxes(a, b, cen, rad + robot_radius))
     if i.size:
         hit = human_pair_hits(a[i], b[i], w, humans, robot_radius)
         out[i[hit]] = True
