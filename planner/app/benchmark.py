@@ -91,6 +91,7 @@ METRICS = (
     "danger_frequency",
     "jerk",
     "time_not_moving",
+    "side_switches",
     "tick_ms_median",
     "tick_ms_p95",
 )
@@ -821,10 +822,13 @@ def summarize(rows: list[dict]) -> str:
         "Per planner over all scenes and modes: the median wall time of a run, of which compile "
         "(tracing, lowering and compiling, from jax.monitoring; with the persistent cache warm "
         "it is the tracing and lowering left) and run; runs that compiled anything the cache "
-        "did not hold; the median of the runs' median tick.",
+        "did not hold; the median of the runs' median tick. The 10 Hz budget: the runs with a "
+        "planning call longer than one tick (0.1 s), and such calls in all runs together "
+        "(`ticks_late`; with `--latency measured` each one delayed its plan).",
         "",
-        "| planner | runs | wall s | compile s | run s | runs compiling | tick ms |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| planner | runs | wall s | compile s | run s | runs compiling | tick ms "
+        "| runs with a late tick | late ticks |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for p in planners:
         rs = [r for r in ok if r["planner"] == p]
@@ -837,9 +841,12 @@ def summarize(rows: list[dict]) -> str:
             return float(np.median(v)) if v.size else math.nan
 
         compiling = sum(1 for r in rs if (r.get("compiles") or 0) > 0)
+        late = [int(float(r["ticks_late"])) for r in rs if r.get("ticks_late") not in (None, "")]
+        late_runs = f"{sum(v > 0 for v in late)} / {len(late)}" if late else "–"
         lines.append(
             f"| {p} | {len(rs)} | {_fmt(med('wall_s'))} | {_fmt(med('compile_s'))} | "
-            f"{_fmt(med('run_s'))} | {compiling} | {_fmt(med('tick_ms_median'))} |"
+            f"{_fmt(med('run_s'))} | {compiling} | {_fmt(med('tick_ms_median'))} | "
+            f"{late_runs} | {sum(late) if late else '–'} |"
         )
     lines.append("")
     lines += identical_trajectories(ok, scene_list, modes, planners)

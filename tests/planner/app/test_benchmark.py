@@ -304,3 +304,31 @@ def test_the_latency_reaches_every_run(monkeypatch):
     assert [j.latency for j in jobs] == ["measured"]
     assert bm.simulate_job(jobs[0], scene) == "result"
     assert [c.latency for c in seen] == ["measured"]
+
+
+def test_side_switches_and_late_ticks_reach_the_row_and_the_summary():
+    scene = bm.load_scene("sidewalk", None)
+    jobs = bm.plan_jobs({"sidewalk": scene}, ["replay"], list(PLANNERS), 2, range(1), 10.0, 500,
+                        None, "measured")  # fmt: skip
+
+    def late_simulate(job, scene):
+        # rrtx-sm's plan flips side twice in pair 1, and pair 1's planning calls run late
+        result = fake_simulate(job, scene)
+        pair = job.scenario.pair
+        result.metrics.update(
+            side_switches=2 * pair if job.planner == "rrtx-sm" else 0,
+            ticks_late=3 * pair if job.planner != "orca" else 0,
+        )
+        return result
+
+    rows = [bm.run_job(j, simulate=late_simulate) for j in jobs]
+    by = {(r["planner"], r["pair"]): r for r in rows}
+    assert by[("rrtx-sm", 1)]["side_switches"] == 2 and by[("rrtx-sm", 0)]["side_switches"] == 0
+    assert by[("rrtx-length", 1)]["ticks_late"] == 3
+    text = bm.summarize(rows)
+    # the mean of 0 and 2 switches in the metric table, rrtx-sm first
+    assert "| side_switches | 1.000 ± 12.706 | 0.000" in text
+    cost = text[text.index("## Cost of a run") :]
+    # one of the two runs of each RRTX planner had late ticks (3 of them), orca none
+    assert "| 1 / 2 | 3 |" in cost.split("| rrtx-sm |")[1].splitlines()[0]
+    assert "| 0 / 2 | 0 |" in cost.split("| orca |")[1].splitlines()[0]
