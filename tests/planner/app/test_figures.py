@@ -40,3 +40,38 @@ def test_figures_render(tmp_path):
     assert [s["t"] for s in runs[1][1].shots] == pytest.approx([0.7, 1.5, 2.1])
     for p in (p2, p3):
         assert p.stat().st_size > 10_000
+
+
+def test_the_benchmark_pick_is_the_closest_length_only_arrival():
+    base = {"scene": "biwi-hotel", "pedestrians": "replay", "planner": "rrtx-length"}
+    rows = [
+        {**base, "pair": 0, "seed": 0, "success": True, "min_distance": 0.4},
+        {**base, "pair": 1, "seed": 0, "success": False, "min_distance": -0.1},  # did not arrive
+        {**base, "pair": 2, "seed": 0, "success": True, "min_distance": 0.2},
+        {**base, "pair": 3, "seed": 0, "success": True, "min_distance": 0.2},  # tie: lower pair
+        {**base, "planner": "rrtx-sm", "pair": 4, "seed": 0, "success": True, "min_distance": 0},
+        {**base, "pedestrians": "reactive", "pair": 5, "seed": 0, "success": True,
+         "min_distance": 0.0},
+    ]  # fmt: skip
+    assert figs.benchmark_pick(rows, "biwi-hotel")["pair"] == 2
+    assert figs.benchmark_pick(rows, "ucy-zara01") is None
+
+
+@pytest.mark.slow
+def test_the_benchmark_figures_rerun_the_benchmark_runs_exactly(tmp_path):
+    from planner.app import benchmark as bm
+
+    scene = bm.load_scene("sidewalk", None)
+    jobs = bm.plan_jobs({"sidewalk": scene}, ["replay"], ["rrtx-length", "rrtx-sm"], 2,
+                        range(1), 6.0, 300, None)  # fmt: skip
+    rows = [bm.run_job(j) for j in jobs]
+    assert all(r["outcome"] != "error" for r in rows), rows
+    for r in rows:
+        r["success"] = True  # whichever arrived: the pick needs a candidate
+    drawn = figs.benchmark_figures(scene, rows, tmp_path)
+    pick = figs.benchmark_pick(rows, "sidewalk")
+    assert (drawn["pair"], drawn["seed"]) == (pick["pair"], pick["seed"])
+    # with no latency a run is deterministic: the re-runs drove the benchmark's trajectories
+    assert drawn["same_trajectory_as_benchmark"] == {"rrtx-length": True, "rrtx-sm": True}
+    assert (tmp_path / "fig2b.png").stat().st_size > 10_000
+    assert (tmp_path / "fig3.png").stat().st_size > 10_000
