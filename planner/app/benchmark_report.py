@@ -108,9 +108,10 @@ def _demote(text: str) -> str:
     return "\n".join("#" + line if line.startswith("#") else line for line in text.splitlines())
 
 
-def report(doc: dict) -> str:
+def report(doc: dict, figures: dict | None = None) -> str:
     """The whole of ``docs/results/benchmark.md`` (module docstring) from :func:`load`'s
-    document."""
+    document; ``figures``: what ``python -m planner.app.figures --benchmark`` drew
+    (``figures.json``), said under the claims."""
     rows, run = doc["rows"], doc["run"]
     judged = claims.judge(rows)
     beaten = claims.beaten(rows)
@@ -157,6 +158,18 @@ def report(doc: dict) -> str:
                 else "–"
             )
         lines.append(f"| {cell} | " + " | ".join(cells) + " |")
+    if figures:
+        same = figures["same_trajectory_as_benchmark"]
+        lines += [
+            "",
+            f"Fig. 2b and Fig. 3 (`docs/figures/fig2b.png`, `fig3.png`) re-run the unit where "
+            f"the length-only robot, arriving, came closest to a person: {figures['scene']} "
+            f"{figures['pedestrians']}, pair {figures['pair']}, seed {figures['seed']} (t0 = "
+            f"{figures['t0']:g} s), at the benchmark's settings. The re-runs drove the "
+            "benchmark's trajectory: "
+            + ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in same.items())
+            + " (with a measured latency a re-run's timing may differ).",
+        ]
     lines += [
         "",
         "## What the danger cost costs",

@@ -21,6 +21,7 @@ import argparse
 import json
 import math
 import os
+import platform
 import subprocess
 import sys
 import tempfile
@@ -28,6 +29,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from planner.app.bench_runs import current_commit
 from planner.app.benchmark import WORKER_ENV
 from planner.sim.pedestrians import PEDESTRIAN_MODES
 from planner.sim.simulation import MODELS
@@ -191,8 +193,14 @@ def run_patrols(
         for p in planners:
             if (p, mode) in done:
                 continue
+            load0 = os.getloadavg()[0]
             metrics, wall = run(p, mode, duration, latency, data_dir, tuple(extra))
             row = patrol_row(p, mode, metrics, wall)
+            row.update(
+                commit=current_commit(),
+                machine=f"{platform.machine()}, {os.cpu_count()} cores",
+                load=[round(load0, 2), round(os.getloadavg()[0], 2)],
+            )
             with open(path, "a") as f:
                 f.write(json.dumps(row) + "\n")
             rows.append(row)
@@ -224,8 +232,19 @@ def markdown(rows: list[dict], note: str = "") -> str:
         "0.1 s.",
         "",
     ]
-    if note:
-        lines += [note, ""]
+    commits = sorted({r.get("commit", "unknown") for r in rows})
+    machines = sorted({r.get("machine", "unknown") for r in rows})
+    loads = [x for r in rows for x in r.get("load", [])]
+    lines += [
+        f"Measured at commit {', '.join(commits)} on {', '.join(machines)}"
+        + (
+            f", 1-minute load average {min(loads):.1f}-{max(loads):.1f} over the runs."
+            if loads
+            else "."
+        )  # fmt: skip
+        + (f" {note}" if note else ""),
+        "",
+    ]
     lines += [
         "| pedestrians | planner | goals | goals / min | contacts | contacts / min | robot on "
         "person | person on robot | min distance m | time not moving s | side switches | tick "

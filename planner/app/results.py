@@ -39,7 +39,7 @@ from pathlib import Path
 from hrdanger.datasets import benchmark as ethucy_benchmark
 from hrdanger.datasets import evaluate
 from planner.app import bench as planner_bench
-from planner.app import benchmark, experiment, soak
+from planner.app import benchmark, benchmark_report, claims, experiment, patrols, soak
 
 __all__ = [
     "BENCH_TABLE",
@@ -153,6 +153,28 @@ def _load_experiment_gmm(path: Path) -> dict:
     }
 
 
+def _load_benchmark(path: Path) -> dict:
+    doc = benchmark_report.load(path.parent)
+    figures = path.parent / "figures.json"
+    return {
+        "benchmark_doc": doc,
+        "claims": claims.judge(doc["rows"]),
+        "beaten": claims.beaten(doc["rows"]),
+        "benchmark_figures": json.loads(figures.read_text()) if figures.exists() else {},
+    }
+
+
+def _load_patrols(path: Path) -> dict:
+    return {"patrol_rows": patrols.read_rows(path)}
+
+
+#: The commands of the social-navigation benchmark, in order, into one folder.
+BENCHMARK_COMMAND = (
+    "see docs/results/benchmark/run.json (hrnav benchmark ... --latency measured --out "
+    "docs/results/benchmark, then python -m planner.app.figures --benchmark "
+    "docs/results/benchmark)"
+)
+
 SOURCES = {
     s.name: s
     for s in (
@@ -214,6 +236,19 @@ SOURCES = {
             'hrnav experiment --data-dir "$HRDANGER_DATA" --pairs 50 --costs '
             f"{','.join(GMM_RERUN_COSTS)} --out out/experiment-gmm (its results.csv, copied)",
             _load_experiment_gmm,
+        ),
+        Source(
+            "benchmark",
+            "docs/results/benchmark/results.csv",
+            BENCHMARK_COMMAND,
+            _load_benchmark,
+        ),
+        Source(
+            "patrols",
+            "docs/results/patrols.jsonl",
+            "python -m planner.app.patrols --out docs/results/patrols.jsonl --markdown "
+            "docs/results/patrols.md",
+            _load_patrols,
         ),
     )
 }
@@ -682,6 +717,16 @@ RESULTS: list[Rendered] = [
         "docs/rrtx.md",
         ("scaling",),
         {"scaling-table": lambda c: planner_bench.scaling_markdown(c["scaling"]).rstrip("\n")},
+    ),
+    Rendered(
+        "docs/results/benchmark.md",
+        ("benchmark",),
+        whole=lambda c: benchmark_report.report(c["benchmark_doc"], c["benchmark_figures"]),
+    ),
+    Rendered(
+        "docs/results/patrols.md",
+        ("patrols",),
+        whole=lambda c: patrols.markdown(c["patrol_rows"]),
     ),
     Rendered(
         "docs/results/experiment.md",
