@@ -110,7 +110,7 @@ def _demote(text: str) -> str:
 
 def report(doc: dict, figures: dict | None = None) -> str:
     """The whole of ``docs/results/benchmark.md`` (module docstring) from :func:`load`'s
-    document; ``figures``: what ``python -m planner.app.figures --benchmark`` drew
+    document; ``figures``: what ``hrnav figures --benchmark`` drew
     (``figures.json``), said under the claims."""
     rows, run = doc["rows"], doc["run"]
     judged = claims.judge(rows)

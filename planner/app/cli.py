@@ -34,7 +34,7 @@ from hrdanger.datasets import benchmark as benchmark_command
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
 from planner.app import bench as planner_bench
-from planner.app import bench_runs, benchmark, experiment, results
+from planner.app import bench_runs, benchmark, experiment, figures, patrols, results
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import planners, scenes, simulation, viewer
 from planner.sim.pedestrians import PEDESTRIAN_MODES
@@ -42,6 +42,8 @@ from planner.sim.planners import PLANNER_NAMES
 
 #: The data layer's commands, which parse their own options: ``main(argv) -> status``.
 DATA_COMMANDS = {"fit": fit_command, "evaluate": evaluate_command}
+#: Subcommands that parse their own options: the data layer's and two of the benchmark's.
+DELEGATED = {**DATA_COMMANDS, "patrols": patrols, "figures": figures}
 
 #: Optional third-party packages (imported where they are used) and the extra that installs them.
 OPTIONAL_EXTRAS = {
@@ -565,11 +567,12 @@ def cmd_benchmark(args) -> int:
 
 def _delegate(command: str, argv: Sequence[str]) -> int:
     argv = list(argv)
-    if any(a == "--benchmark" or a.startswith("--benchmark=") for a in argv):
+    benchmark_option = any(a == "--benchmark" or a.startswith("--benchmark=") for a in argv)
+    if command in DATA_COMMANDS and benchmark_option:
         # the leave-one-out benchmark's fit / evaluate (they check the benchmark's name)
         main = benchmark_command.fit_main if command == "fit" else benchmark_command.evaluate_main
         return int(main(argv) or 0)
-    rc = DATA_COMMANDS[command].main(argv)
+    rc = DELEGATED[command].main(argv)
     return int(rc or 0)
 
 
@@ -639,10 +642,16 @@ def build_parser() -> argparse.ArgumentParser:
             "evaluate the motion models on held-out tracks (with --benchmark eth-ucy: on the "
             "ETH/UCY leave-one-out benchmark)",
         ),
+        (
+            "patrols",
+            "600 s Hotel patrols with each RRTX navigator: goals and contacts per minute "
+            "(resumable JSON lines)",
+        ),
+        ("figures", "Fig. 2b and Fig. 3 from a benchmark folder's runs (--benchmark DIR)"),
     ):
         p = sub.add_parser(name, help=text, add_help=False, description=text)
         p.add_argument(
-            "args", nargs=argparse.REMAINDER, help=f"options of {DATA_COMMANDS[name].__name__}"
+            "args", nargs=argparse.REMAINDER, help=f"options of {DELEGATED[name].__name__}"
         )
         p.set_defaults(func=lambda a, c=name: _delegate(c, a.args))
     p = sub.add_parser(
@@ -742,7 +751,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv:
         argv = ["simulate"]  # the quick start: `hrnav` alone runs the embedded default
-    if argv[0] in ("fit", "evaluate"):
+    if argv[0] in DELEGATED:
         # Those parse their own options (argparse's REMAINDER drops a leading option such as
         # --help or --data-dir, so they are handed over before parsing).
         try:

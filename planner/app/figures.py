@@ -283,7 +283,7 @@ def benchmark_figures(scene, rows: list[dict], fig_dir: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m planner.app.figures --benchmark DIR [--out docs/figures]``: Fig. 2b and
+    """``hrnav figures --benchmark DIR [--out docs/figures]``: Fig. 2b and
     Fig. 3 from a benchmark folder's runs (:func:`benchmark_figures`); what was drawn goes to
     ``DIR/figures.json``."""
     import argparse
@@ -291,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from planner.app import benchmark
 
-    ap = argparse.ArgumentParser(prog="python -m planner.app.figures", description=main.__doc__)
+    ap = argparse.ArgumentParser(prog="hrnav figures", description=main.__doc__)
     ap.add_argument("--benchmark", required=True, help="a benchmark folder (its results.csv)")
     ap.add_argument("--out", default="docs/figures", help="where fig2b.png and fig3.png go")
     ap.add_argument("--data-dir", default=None, help="data folder (default: $HRDANGER_DATA)")

@@ -11,7 +11,7 @@ One JSON line per finished run goes to ``FILE`` as the run ends (:func:`run_patr
 reads the finished lines and runs only the missing ``(planner, pedestrians)`` runs, so a killed
 series resumes where it stopped. :func:`markdown` renders the table from the file alone.
 
-``python -m planner.app.patrols --out FILE [--markdown FILE] [--duration S] [--latency L]
+``hrnav patrols --out FILE [--markdown FILE] [--duration S] [--latency L]
 [--planners ...] [--pedestrians ...]``.
 """
 
@@ -224,7 +224,7 @@ def markdown(rows: list[dict], note: str = "") -> str:
     lines = [
         f"# Patrols on BIWI Hotel: {duration:g} s with each RRTX navigator",
         "",
-        "`python -m planner.app.patrols` (`planner/app/patrols.py`): `hrnav simulate "
+        "`hrnav patrols` (`planner/app/patrols.py`): `hrnav simulate "
         f"{' '.join(PATROL_ARGS)} --time-limit {duration:g} --latency {latency}` with each "
         "navigator, every pedestrian within the 4 m sensor, in a fresh single-threaded process "
         "per run. Contacts are onsets of contact with a person (`collisions`), split by who "
@@ -269,9 +269,7 @@ def markdown(rows: list[dict], note: str = "") -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m planner.app.patrols", description=__doc__.split("\n")[0]
-    )
+    ap = argparse.ArgumentParser(prog="hrnav patrols", description=__doc__.split("\n")[0])
     ap.add_argument("--out", required=True, help="the runs' JSON lines (resumed when present)")
     ap.add_argument("--markdown", default=None, help="write the table here")
     ap.add_argument("--duration", type=float, default=600.0, help="simulated seconds (600)")

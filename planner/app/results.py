@@ -170,9 +170,9 @@ def _load_patrols(path: Path) -> dict:
 
 #: The commands of the social-navigation benchmark, in order, into one folder.
 BENCHMARK_COMMAND = (
-    "see docs/results/benchmark/run.json (hrnav benchmark ... --latency measured --out "
-    "docs/results/benchmark, then python -m planner.app.figures --benchmark "
-    "docs/results/benchmark)"
+    "hrnav benchmark ... --latency measured --out docs/results/benchmark (the commands of "
+    "docs/results/benchmark/run.json, in order), then hrnav figures --benchmark "
+    "docs/results/benchmark"
 )
 
 SOURCES = {
@@ -246,8 +246,7 @@ SOURCES = {
         Source(
             "patrols",
             "docs/results/patrols.jsonl",
-            "python -m planner.app.patrols --out docs/results/patrols.jsonl --markdown "
-            "docs/results/patrols.md",
+            "hrnav patrols --out docs/results/patrols.jsonl --markdown docs/results/patrols.md",
             _load_patrols,
         ),
     )
@@ -759,7 +758,12 @@ def render(entry: Rendered, root: Path) -> str:
 def stale(root: Path, entries: Sequence[Rendered] | None = None) -> list[str]:
     """The files whose text differs from their rendering."""
     entries = RESULTS if entries is None else entries
-    return [e.path for e in entries if render(e, root) != (Path(root) / e.path).read_text()]
+    return [e.path for e in entries if render(e, root) != _text(Path(root) / e.path)]
+
+
+def _text(path: Path) -> str | None:
+    """The file's text, ``None`` when it does not exist yet (a new whole-file rendering)."""
+    return path.read_text() if path.exists() else None
 
 
 def update(root: Path, entries: Sequence[Rendered] | None = None) -> list[str]:
@@ -768,7 +772,7 @@ def update(root: Path, entries: Sequence[Rendered] | None = None) -> list[str]:
     for e in RESULTS if entries is None else entries:
         path = Path(root) / e.path
         text = render(e, root)
-        if text != path.read_text():
+        if text != _text(path):
             path.write_text(text)
             changed.append(e.path)
     return changed

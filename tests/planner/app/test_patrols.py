@@ -101,3 +101,15 @@ def test_a_short_reactive_patrol_end_to_end(biwi_dir, tmp_path):
     )
     assert row["tick_ms_median"] > 0 and row["outcome"] in ("time_limit", "goal")
     assert patrols.read_rows(path) == rows
+
+
+def test_hrnav_patrols_renders_a_file_and_names_a_bad_option(tmp_path, capsys):
+    from planner.app import cli
+
+    path, md = tmp_path / "p.jsonl", tmp_path / "p.md"
+    patrols.run_patrols(path, ["rrtx-sm"], ["replay"], 600.0, simulate=_fake([]),
+                        log=lambda *_: None)  # fmt: skip
+    assert cli.main(["patrols", "--out", str(path), "--report-only", "--markdown", str(md)]) == 0
+    assert md.read_text() == patrols.markdown(patrols.read_rows(path))
+    assert cli.main(["patrols", "--out", str(path), "--duration", "-5"]) == 2
+    assert "duration must be a positive number of seconds; got -5.0" in capsys.readouterr().err
