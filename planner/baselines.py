@@ -79,6 +79,11 @@ def _humans(poses, velocity) -> tuple[np.ndarray, np.ndarray]:
 class _Reactive:
     """What both reactive navigators share: the goal, the clock, ``reached``, ``path``."""
 
+    #: The command is the navigator's output; ``path()`` is only the line to the goal. Under a
+    #: planning latency the simulation holds the last command that took over instead of
+    #: following ``path()`` (which would drive a reactive navigator straight to its goal).
+    reactive = True
+
     def __init__(self, bounds, obstacles, goal, v_max, robot_radius, goal_tolerance, tick):
         b = np.asarray(bounds, dtype=float).reshape(2, 2)
         if not (np.all(np.isfinite(b)) and np.all(b[:, 1] > b[:, 0])):

@@ -20,7 +20,19 @@ from pathlib import Path
 from planner.app import benchmark, claims
 from planner.app.experiment import mean_ci
 
-__all__ = ["load", "report", "danger_cost_table", "budget_table"]
+__all__ = ["load", "report", "danger_cost_table", "budget_table", "headline_table", "HEADLINE"]
+
+#: The metrics of the README's table, pooled over every scene and mode, with their headings.
+HEADLINE = (
+    ("success", "success"),
+    ("collisions_robot_on_person", "robot-on-person contacts / run"),
+    ("collisions_person_on_robot", "person-on-robot contacts / run"),
+    ("min_distance", "min distance m"),
+    ("personal_intrusions", "personal-space share"),
+    ("time_to_goal", "time to goal s"),
+    ("time_not_moving", "time not moving s"),
+    ("side_switches", "side switches / run"),
+)
 
 
 def load(folder: str | Path) -> dict:
@@ -100,6 +112,31 @@ def budget_table(rows: Sequence[dict]) -> str:
             f"| {p} | {len(rs)} | {sum(v > 0 for v in late)} | {sum(late)} | {_fmt(med)} | "
             f"{_fmt(p95[-1] if p95 else math.nan)} |"
         )
+    return "\n".join(lines) + "\n"
+
+
+def headline_table(rows: Sequence[dict]) -> str:
+    """Per planner (``rrtx-sm`` first), the :data:`HEADLINE` metrics' means ± 95 % t
+    half-widths over every finished run of every scene and mode, and the runs with a late
+    tick."""
+    ok = _ok(rows)
+    names = benchmark.planners_mod.PLANNER_NAMES
+    planners = [p for p in names if any(r["planner"] == p for r in ok)]
+    planners = [claims.REFERENCE] * (claims.REFERENCE in planners) + [
+        p for p in planners if p != claims.REFERENCE
+    ]
+    lines = [
+        "| planner | runs | " + " | ".join(h for _, h in HEADLINE) + " | runs with a late tick |",
+        "| --- | --- | " + " | ".join("---" for _ in HEADLINE) + " | --- |",
+    ]
+    for p in planners:
+        rs = [r for r in ok if r["planner"] == p]
+        cells = []
+        for key, _ in HEADLINE:
+            mean, half, n = mean_ci([_num(r.get(key)) for r in rs])
+            cells.append(_fmt(mean, half) + (f" [{n}]" if 0 < n < len(rs) else ""))
+        late = sum(_num(r.get("ticks_late")) > 0 for r in rs)
+        lines.append(f"| {p} | {len(rs)} | " + " | ".join(cells) + f" | {late} |")
     return "\n".join(lines) + "\n"
 
 

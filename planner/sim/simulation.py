@@ -596,8 +596,10 @@ def simulate(
     goals_reached = 0
     outcome = "time_limit"
     # latency mode: the robot executes the last plan that took over (its command held where
-    # the navigator gives no timed plan); a new one waits in `pending` until its tick comes
+    # the navigator gives no timed plan, or is reactive); a new one waits in `pending` until
+    # its tick comes
     active, active_cmd, active_from = np.zeros((0, 3)), np.zeros(2), -1
+    reactive = bool(getattr(planner, "reactive", False))
     pending = None  # (plan, command, tick it was computed at, tick it takes over)
     free_at = 0  # latency mode: the first tick at which the planner is free again
     for k in range(n_max):
@@ -638,8 +640,12 @@ def simulate(
         else:
             compiles.append(0)
         if cfg.latency != 0.0:
+            # a planner follows its stale timed plan; a reactive navigator (social force,
+            # ORCA), whose path() is only the line to its goal, holds its stale command
             command = (
-                follow_plan(active, t, robot, cfg.dt, cfg.v_max) if len(active) else active_cmd
+                follow_plan(active, t, robot, cfg.dt, cfg.v_max)
+                if len(active) and not reactive
+                else active_cmd
             )
         for i in ids:
             seen.setdefault(int(i), len(seen))

@@ -442,3 +442,56 @@ def test_only_a_danger_aware_navigator_judges_its_retiming_by_the_timed_danger(s
     assert built(cost="length").retime_danger is None
     off = built(cost="danger", model="sm", retime=False)
     assert off.retime_danger is None and not off.retime_plans
+
+
+class Sideways(sim.StraightLineNavigator):
+    """Commands 1 m/s across the sidewalk (+x) while its ``path()`` is the line to the goal
+    (+y): which of the two the robot executes under latency tells a reactive navigator from a
+    planner."""
+
+    def __init__(self, goal, reactive: bool, delay: float = 0.0):
+        super().__init__(goal, delay=delay)
+        self.reactive = reactive
+
+    def step(self, *args, **kwargs):
+        super().step(*args, **kwargs)
+        return np.array([1.0, 0.0])
+
+
+@pytest.mark.parametrize("latency", [0.3, "measured"])
+def test_under_latency_a_reactive_navigator_holds_its_command_a_planner_its_plan(sidewalk, latency):
+    cfg = sim.RunConfig(start=(-2.0, -8.0), goal=(-2.0, 2.0), cost="length", time_limit=2.0)
+    cfg = dataclasses.replace(cfg, latency=latency)
+    delay = 0.15 if latency == "measured" else 0.0  # a call of 0.15 s: two ticks late
+    react = sim.simulate(sidewalk, cfg, planner=Sideways((-2.0, 2.0), True, delay))
+    plans = sim.simulate(sidewalk, cfg, planner=Sideways((-2.0, 2.0), False, delay))
+    # the reactive one: 0.1 m a tick across, never along, from the first command on (before
+    # the first call's command takes over the robot stands: a held zero command)
+    steps = np.diff(react.xy, axis=0)
+    moving = np.flatnonzero(np.linalg.norm(steps, axis=1) > 0)
+    assert moving.size and np.all(react.plan_from[moving] >= 0)
+    np.testing.assert_allclose(steps[moving], [[0.1, 0.0]] * moving.size, atol=1e-12)
+    # the planner's robot follows its timed plan along y, never across
+    np.testing.assert_allclose(np.diff(plans.xy, axis=0)[:, 0], 0.0, atol=1e-12)
+    assert plans.xy[-1, 1] > plans.xy[0, 1] + 1.0
+
+
+@pytest.mark.parametrize("planner", ["orca", "social-force"])
+def test_a_reactive_baseline_under_a_measured_latency_still_avoids_a_person(sidewalk, planner):
+    """The walker of ``Crossing`` meets the straight line to the goal. Under a measured
+    latency the baselines act on their commands a tick late, and still steer round the walker
+    (following their path() instead, they drove the straight line through the walker)."""
+    cfg = sim.RunConfig(
+        start=(0.5, -8.0), goal=(0.5, 2.0), planner=planner, time_limit=8.0, latency="measured"
+    )
+    result = planners.simulate(sidewalk, cfg, pedestrians=Crossing())
+    straight = sim.simulate(
+        sidewalk, cfg, planner=sim.StraightLineNavigator((0.5, 2.0)), pedestrians=Crossing()
+    )
+
+    def closest(r):
+        return float(np.min(np.linalg.norm(r.ped_pose[:, 0, :2] - r.xy, axis=1)))
+
+    assert np.max(np.abs(result.xy[:, 0] - 0.5)) > 0.05  # it left the line
+    assert closest(result) > closest(straight) + 0.1
+    assert result.metrics["latency_ticks_mean"] >= 1.0  # the latency was there
