@@ -585,6 +585,20 @@ def _readme_bench(context: Mapping) -> str:
 # --- the README's evaluation and experiment tables -------------------------------------------
 
 
+def _readme_benchmark_headline(context: Mapping) -> str:
+    """The README's first table of the benchmark: every planner pooled over the scenes and
+    modes, with the runs' count and the run's note (the machine, and whether it is complete)."""
+    doc = context["benchmark_doc"]
+    rows = doc["rows"]
+    errors = sum(r.get("outcome") == "error" for r in rows)
+    return (
+        f"{len(rows)} runs ({errors} errors). {doc['run'].get('note', '')}\n\n"
+        "Every planner over every scene and pedestrian mode (means ± 95 % t half-widths; "
+        "n in brackets where a metric is defined for fewer runs):\n\n"
+        + benchmark_report.headline_table(rows)
+    )
+
+
 def _readme_evaluation(context: Mapping) -> str:
     res = context["evaluation"]
     h = res["horizons_s"]
@@ -679,8 +693,10 @@ class Rendered:
 RESULTS: list[Rendered] = [
     Rendered(
         "README.md",
-        ("bench", "evaluation", "experiment", "experiment_gmm", "ethucy"),
+        ("bench", "evaluation", "ethucy", "benchmark"),
         {
+            "benchmark-headline": _readme_benchmark_headline,
+            "benchmark-claims": lambda c: claims.markdown(c["claims"], c["beaten"]),
             "bench-table": _readme_bench,
             "evaluation-table": _readme_evaluation,
             "ethucy-table": lambda c: ethucy_table(c["ethucy"]),
