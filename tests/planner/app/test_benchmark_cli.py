@@ -87,11 +87,13 @@ def test_pedestrian_ade_writes_the_table_and_runs_nothing(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_ci_benchmark(tmp_path, data_root, ucy_dir):
-    # two scenes, both pedestrian modes, every planner, one pair, sized for CI
+    # one recorded scene (UCY, with its static obstacles), both pedestrian modes, every
+    # planner, one pair, on one worker: sized for CI (Dask with two workers is tested in
+    # test_benchmark.py, the other scenes' loading in tests/planner/sim/test_scenes.py)
     out = tmp_path / "bench"
     argv = [
-        "benchmark", "--scenes", "biwi-hotel,ucy-zara01", "--pairs", "1", "--time-limit", "2",
-        "--nodes", "150", "--workers", "2", "--data-dir", str(data_root), "--out", str(out),
+        "benchmark", "--scenes", "ucy-zara01", "--pairs", "1", "--time-limit", "2",
+        "--nodes", "150", "--workers", "1", "--data-dir", str(data_root), "--out", str(out),
         "--quiet",
     ]  # fmt: skip
     assert cli.main(argv) == 0
@@ -99,7 +101,7 @@ def test_ci_benchmark(tmp_path, data_root, ucy_dir):
         reader = csv.DictReader(f)
         assert tuple(reader.fieldnames) == bm.CSV_COLUMNS
         rows = list(reader)
-    assert len(rows) == 2 * 2 * len(PLANNER_NAMES)
+    assert len(rows) == 1 * 2 * len(PLANNER_NAMES)
     assert {r["planner"] for r in rows} == set(PLANNER_NAMES)
     for r in rows:
         assert r["outcome"] in ("goal", "time_limit", "collision"), (r["planner"], r["error"])
@@ -110,9 +112,8 @@ def test_ci_benchmark(tmp_path, data_root, ucy_dir):
             assert r[c] != "", (r["planner"], c)
         assert (r["time_to_goal"] != "") == (r["success"] == "True")
     assert (out / "summary.md").read_text() == bm.summarize(bm.read_results(out / "results.csv"))
-    for scene in ("biwi-hotel", "ucy-zara01"):
-        assert (out / "figures" / f"{scene}_metrics.png").stat().st_size > 10_000
-        assert (out / "figures" / f"{scene}_trajectories.png").stat().st_size > 10_000
+    assert (out / "figures" / "ucy-zara01_metrics.png").stat().st_size > 10_000
+    assert (out / "figures" / "ucy-zara01_trajectories.png").stat().st_size > 10_000
 
 
 def _rows(path):
