@@ -41,7 +41,7 @@ import jax
 import numpy as np
 
 from planner.app import benchmark_figures
-from planner.app.experiment import mean_ci, paired
+from planner.app.experiment import fmt_ci, mean_ci, metric_value, p_text, paired
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import planners as planners_mod
 from planner.sim import scenarios as scen
@@ -699,28 +699,6 @@ def _execute(client, jobs, csv_path: Path, out_dir: Path, n_done, total, runner,
 # --- the summary --------------------------------------------------------------------------------
 
 
-def _fmt(x: float, half: float = math.nan) -> str:
-    if not math.isfinite(x):
-        return "–"
-    digits = 3 if abs(x) < 100 else 1
-    if math.isfinite(half):
-        return f"{x:.{digits}f} ± {half:.{digits}f}"
-    return f"{x:.{digits}f}"
-
-
-def _p(p: float) -> str:
-    if not math.isfinite(p):
-        return "–"
-    return f"{p:.2g}" if p >= 1e-4 else "<1e-4"
-
-
-def _value(row: dict, metric: str) -> float:
-    v = row.get(metric)
-    if v is None:
-        return math.nan
-    return float(v)
-
-
 def _ordered(values, order) -> list:
     present = set(values)
     return [v for v in order if v in present] + sorted(present - set(order))
@@ -770,7 +748,7 @@ def summarize(rows: list[dict]) -> str:
                 p: {
                     m: np.array(
                         [
-                            _value(index[(scene, mode, p, *u)], m)
+                            metric_value(index[(scene, mode, p, *u)], m)
                             if (scene, mode, p, *u) in index
                             else math.nan
                             for u in cell_units
@@ -790,7 +768,7 @@ def summarize(rows: list[dict]) -> str:
                 cells = []
                 for p in here:
                     mean, half, n = mean_ci(table[p][m])
-                    cell = _fmt(mean, half)
+                    cell = fmt_ci(mean, half)
                     if 0 < n < len(cell_units):
                         cell += f" [{n}]"
                     cells.append(cell)
@@ -811,8 +789,8 @@ def summarize(rows: list[dict]) -> str:
                     for p in others:
                         r = paired(table[p][m], table[REFERENCE][m])
                         cells.append(
-                            f"{_fmt(r['mean'], r['half'])} (p {_p(r['p_t'])} / "
-                            f"{_p(r['p_wilcoxon'])})"
+                            f"{fmt_ci(r['mean'], r['half'])} (p {p_text(r['p_t'])} / "
+                            f"{p_text(r['p_wilcoxon'])})"
                         )
                     lines.append(f"| {m} | " + " | ".join(cells) + " |")
             lines.append("")
@@ -836,7 +814,7 @@ def summarize(rows: list[dict]) -> str:
             continue
 
         def med(key, rs=rs):
-            v = np.array([_value(r, key) for r in rs])
+            v = np.array([metric_value(r, key) for r in rs])
             v = v[np.isfinite(v)]
             return float(np.median(v)) if v.size else math.nan
 
@@ -844,8 +822,8 @@ def summarize(rows: list[dict]) -> str:
         late = [int(float(r["ticks_late"])) for r in rs if r.get("ticks_late") not in (None, "")]
         late_runs = f"{sum(v > 0 for v in late)} / {len(late)}" if late else "–"
         lines.append(
-            f"| {p} | {len(rs)} | {_fmt(med('wall_s'))} | {_fmt(med('compile_s'))} | "
-            f"{_fmt(med('run_s'))} | {compiling} | {_fmt(med('tick_ms_median'))} | "
+            f"| {p} | {len(rs)} | {fmt_ci(med('wall_s'))} | {fmt_ci(med('compile_s'))} | "
+            f"{fmt_ci(med('run_s'))} | {compiling} | {fmt_ci(med('tick_ms_median'))} | "
             f"{late_runs} | {sum(late) if late else '–'} |"
         )
     lines.append("")

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from planner.app import benchmark, claims
-from planner.app.experiment import mean_ci
+from planner.app.experiment import fmt_ci, mean_ci, metric_value, p_text
 
 __all__ = ["load", "report", "danger_cost_table", "budget_table", "headline_table", "HEADLINE"]
 
@@ -70,23 +70,13 @@ def danger_cost_table(rows: Sequence[dict]) -> str:
         sa = sum(bool(a[u].get("success")) for u in units)
         sb = sum(bool(b[u].get("success")) for u in units)
         r = claims.compare(table, [cell], claims.REFERENCE, claims.LENGTH, "time_to_goal")
-        mean_len, half_len, _ = mean_ci([_num(a[u].get("time_to_goal")) for u in units])
+        mean_len, half_len, _ = mean_ci([metric_value(a[u], "time_to_goal") for u in units])
         lines.append(
             f"| {cell[0]} | {cell[1]} | {sa} / {len(units)} | {sb} / {len(units)} | "
-            f"{_fmt(mean_len, half_len)} | {_fmt(r['mean'], r['half'])} (n = {r['n']}, "
-            f"p = {claims.p_text(r['p_t'])}) |"
+            f"{fmt_ci(mean_len, half_len, digits=2)} | "
+            f"{fmt_ci(r['mean'], r['half'], digits=2)} (n = {r['n']}, p = {p_text(r['p_t'])}) |"
         )
     return "\n".join(lines) + "\n"
-
-
-def _num(v) -> float:
-    return math.nan if v in (None, "") else float(v)
-
-
-def _fmt(x: float, half: float = math.nan) -> str:
-    if not math.isfinite(x):
-        return "–"
-    return f"{x:.2f} ± {half:.2f}" if math.isfinite(half) else f"{x:.2f}"
 
 
 def budget_table(rows: Sequence[dict]) -> str:
@@ -103,14 +93,14 @@ def budget_table(rows: Sequence[dict]) -> str:
     ]
     for p in planners:
         rs = [r for r in ok if r["planner"] == p]
-        late = [
-            int(_num(r.get("ticks_late"))) for r in rs if math.isfinite(_num(r.get("ticks_late")))
-        ]
-        p95 = sorted(v for v in (_num(r.get("tick_ms_p95")) for r in rs) if math.isfinite(v))
+        late = [metric_value(r, "ticks_late") for r in rs]
+        late = [int(v) for v in late if math.isfinite(v)]
+        p95 = sorted(v for v in (metric_value(r, "tick_ms_p95") for r in rs) if math.isfinite(v))
         med = statistics.median(p95) if p95 else math.nan
+        top = p95[-1] if p95 else math.nan
         lines.append(
-            f"| {p} | {len(rs)} | {sum(v > 0 for v in late)} | {sum(late)} | {_fmt(med)} | "
-            f"{_fmt(p95[-1] if p95 else math.nan)} |"
+            f"| {p} | {len(rs)} | {sum(v > 0 for v in late)} | {sum(late)} | "
+            f"{fmt_ci(med, digits=2)} | {fmt_ci(top, digits=2)} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -133,9 +123,9 @@ def headline_table(rows: Sequence[dict]) -> str:
         rs = [r for r in ok if r["planner"] == p]
         cells = []
         for key, _ in HEADLINE:
-            mean, half, n = mean_ci([_num(r.get(key)) for r in rs])
-            cells.append(_fmt(mean, half) + (f" [{n}]" if 0 < n < len(rs) else ""))
-        late = sum(_num(r.get("ticks_late")) > 0 for r in rs)
+            mean, half, n = mean_ci([metric_value(r, key) for r in rs])
+            cells.append(fmt_ci(mean, half, digits=2) + (f" [{n}]" if 0 < n < len(rs) else ""))
+        late = sum(metric_value(r, "ticks_late") > 0 for r in rs)
         lines.append(f"| {p} | {len(rs)} | " + " | ".join(cells) + f" | {late} |")
     return "\n".join(lines) + "\n"
 
@@ -190,7 +180,7 @@ def report(doc: dict, figures: dict | None = None) -> str:
         for c in claims.CLAIMS:
             r = judged[c.key]["cells"][cell]
             cells.append(
-                f"{r['mean']:+.3f} (p {claims.p_text(r['p_t'])}, n {r['n']})"
+                f"{r['mean']:+.3f} (p {p_text(r['p_t'])}, n {r['n']})"
                 if r["n"] and math.isfinite(r["mean"])
                 else "–"
             )

@@ -41,7 +41,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from planner.app.experiment import paired
+from planner.app.experiment import metric_value, p_text, paired
 
 __all__ = [
     "CLAIMS",
@@ -52,7 +52,6 @@ __all__ = [
     "beaten",
     "holm",
     "judge",
-    "p_text",
     "markdown",
     "units_table",
     "verdict",
@@ -112,13 +111,6 @@ DIRECTION = {
 }
 
 
-def _value(row: dict, metric: str) -> float:
-    v = row.get(metric)
-    if v is None or v == "":
-        return math.nan
-    return float(v)
-
-
 def units_table(rows: Sequence[dict]) -> dict:
     """``{(scene, pedestrians): {planner: {unit: row}}}`` of the finished rows (unit ``(pair,
     seed)``)."""
@@ -138,8 +130,8 @@ def _arrays(table: dict, cells, a: str, b: str, metric: str) -> tuple[np.ndarray
         runs = table.get(cell, {})
         ra, rb = runs.get(a, {}), runs.get(b, {})
         for u in sorted(set(ra) & set(rb)):
-            xa.append(_value(ra[u], metric))
-            xb.append(_value(rb[u], metric))
+            xa.append(metric_value(ra[u], metric))
+            xb.append(metric_value(rb[u], metric))
     return np.asarray(xa, float), np.asarray(xb, float)
 
 
@@ -274,13 +266,6 @@ def beaten(rows: Sequence[dict], reference: str = REFERENCE) -> list[dict]:
 
 def _num(x: float, digits: int = 3) -> str:
     return "–" if not math.isfinite(x) else f"{x:.{digits}f}"
-
-
-def p_text(p: float) -> str:
-    """A p-value as the tables print it (``<1e-4`` below that)."""
-    if not math.isfinite(p):
-        return "–"
-    return f"{p:.2g}" if p >= 1e-4 else "<1e-4"
 
 
 def markdown(judged: dict, beaten_rows: Sequence[dict] = ()) -> str:

@@ -313,9 +313,11 @@ COMPARISONS = (
 )
 
 
-def _value(row: dict, metric: str) -> float:
+def metric_value(row: dict, metric: str) -> float:
+    """``row[metric]`` as a float, NaN where the run does not define it (missing, ``None`` or
+    an empty CSV cell)."""
     v = row.get(metric)
-    if v is None:
+    if v is None or v == "":
         return math.nan
     return float(v)
 
@@ -360,7 +362,7 @@ def _by_cost(rows: list[dict], costs: Sequence[str]) -> tuple[list[int], dict]:
             if r["cost"] != cost or r.get("outcome") in (None, "error"):
                 continue
             for name in SUMMARY_METRICS:
-                m[name][index[int(r["pair"])]] = _value(r, name)
+                m[name][index[int(r["pair"])]] = metric_value(r, name)
         table[cost] = m
     return pairs, table
 
@@ -376,16 +378,20 @@ def same_paths(table: dict, a: str, b: str) -> tuple[int, int]:
     return int(same.sum()), int(both.sum())
 
 
-def _fmt(x: float, half: float = math.nan) -> str:
+def fmt_ci(x: float, half: float = math.nan, digits: int | None = None) -> str:
+    """``x ± half`` as the tables print it (``–`` for NaN; ``digits`` decimals, by default 3
+    below 100 and 1 above)."""
     if not math.isfinite(x):
         return "–"
-    digits = 3 if abs(x) < 100 else 1
+    if digits is None:
+        digits = 3 if abs(x) < 100 else 1
     if math.isfinite(half):
         return f"{x:.{digits}f} ± {half:.{digits}f}"
     return f"{x:.{digits}f}"
 
 
-def _p(p: float) -> str:
+def p_text(p: float) -> str:
+    """A p-value as the tables print it (``–`` for NaN, ``<1e-4`` below that)."""
     if not math.isfinite(p):
         return "–"
     return f"{p:.2g}" if p >= 1e-4 else "<1e-4"
@@ -452,7 +458,7 @@ def summary_tables(rows: list[dict], costs: Sequence[str] = COST_LABELS) -> str:
         cells = []
         for cost in costs:
             mean, half, n = mean_ci(table[cost][name])
-            cell = _fmt(mean, half)
+            cell = fmt_ci(mean, half)
             if 0 < n < len(pairs):
                 cell += f" [{n}]"
             cells.append(cell)
@@ -499,8 +505,8 @@ def summary_tables(rows: list[dict], costs: Sequence[str] = COST_LABELS) -> str:
         for name in SUMMARY_METRICS:
             r = paired(table[a][name], table[b][name])
             lines.append(
-                f"| {name} | {_fmt(r['mean'], r['half'])} | {r['n']} | {_p(r['p_t'])} | "
-                f"{_p(r['p_wilcoxon'])} |"
+                f"| {name} | {fmt_ci(r['mean'], r['half'])} | {r['n']} | {p_text(r['p_t'])} | "
+                f"{p_text(r['p_wilcoxon'])} |"
             )
         lines.append("")
     if errors:

@@ -211,6 +211,11 @@ def run_patrols(
     return rows
 
 
+#: How a patrol ended, as the table says it (a patrol has no last goal: it runs to its limit
+#: unless the robot meets a static obstacle, which ends a run).
+ENDED = {"time_limit": "ran its {duration:g} s", "collision": "**hit a static obstacle**"}
+
+
 def _f(v, fmt: str) -> str:
     return "–" if v is None else format(v, fmt)
 
@@ -246,18 +251,20 @@ def markdown(rows: list[dict], note: str = "") -> str:
         "",
     ]
     lines += [
-        "| pedestrians | planner | goals | goals / min | contacts | contacts / min | robot on "
-        "person | person on robot | min distance m | time not moving s | side switches | tick "
-        "ms median / p95 | late ticks |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| pedestrians | planner | how it ended | goals | goals / min | contacts | contacts / min "
+        "| robot on person | person on robot | min distance m | time not moving s | side "
+        "switches | tick ms median / p95 | late ticks |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     order = {p: i for i, p in enumerate(PATROL_PLANNERS)}
     modes = {m: i for i, m in enumerate(PEDESTRIAN_MODES)}
     for r in sorted(
         rows, key=lambda r: (modes.get(r["pedestrians"], 9), order.get(r["planner"], 9))
     ):
+        ended = ENDED.get(r["outcome"], r["outcome"]).format(duration=r["duration_s"])
         lines.append(
-            f"| {r['pedestrians']} | {r['planner']} | {r['goals_reached']} | "
+            f"| {r['pedestrians']} | {r['planner']} | {ended} | "
+            f"{r['goals_reached']} | "
             f"{r['goals_per_minute']:.2f} | {r['collisions']} | {r['contacts_per_minute']:.2f} | "
             f"{r['collisions_robot_on_person']} | {r['collisions_person_on_robot']} | "
             f"{_f(r['min_distance'], '.2f')} | {_f(r['time_not_moving'], '.1f')} | "

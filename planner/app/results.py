@@ -168,6 +168,14 @@ def _load_patrols(path: Path) -> dict:
     return {"patrol_rows": patrols.read_rows(path)}
 
 
+#: What the committed patrols' rows cannot say themselves.
+PATROL_NOTE = (
+    "`-dirty`: the reporting code of the checkout was being edited while they ran; the "
+    "planners and the simulation were e4d57fc's. Each run was pinned to one core, while the "
+    "benchmark ran on the other; the load average counts both, and some test runs at the "
+    "lowest priority."
+)
+
 #: The commands of the social-navigation benchmark, in order, into one folder.
 BENCHMARK_COMMAND = (
     "hrnav benchmark ... --latency measured --out docs/results/benchmark (the commands of "
@@ -741,7 +749,7 @@ RESULTS: list[Rendered] = [
     Rendered(
         "docs/results/patrols.md",
         ("patrols",),
-        whole=lambda c: patrols.markdown(c["patrol_rows"]),
+        whole=lambda c: patrols.markdown(c["patrol_rows"], PATROL_NOTE),
     ),
     Rendered(
         "docs/results/experiment.md",

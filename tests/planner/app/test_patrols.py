@@ -81,8 +81,8 @@ def test_the_table_has_a_row_per_run_in_planner_order():
     text = patrols.markdown(rows[::-1], note="on a quiet machine")
     assert "600 s with each RRTX navigator" in text and "on a quiet machine" in text
     body = [x for x in text.splitlines() if x.startswith("| replay |")]
-    assert body[0].startswith("| replay | rrtx-length | 15 | 1.50 | 3 | 0.30 |")
-    assert body[1].startswith("| replay | rrtx-sm | 12 | 1.20 | 1 | 0.10 |")
+    assert body[0].startswith("| replay | rrtx-length | ran its 600 s | 15 | 1.50 | 3 | 0.30 |")
+    assert body[1].startswith("| replay | rrtx-sm | ran its 600 s | 12 | 1.20 | 1 | 0.10 |")
 
 
 @pytest.mark.slow
