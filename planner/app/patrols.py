@@ -42,6 +42,7 @@ __all__ = [
     "read_rows",
     "run_patrols",
     "markdown",
+    "summary",
 ]
 
 #: The navigators of the patrols: every RRTX variant of the benchmark.
@@ -273,6 +274,41 @@ def markdown(rows: list[dict], note: str = "") -> str:
         )
     lines.append("")
     return "\n".join(lines)
+
+
+def summary(rows: list[dict]) -> str:
+    """The README's sentence on the patrols, from the rows alone: the runs a static obstacle
+    ended, the range of goals and contacts per minute of the others, and per pedestrian mode
+    the navigator with the fewest contacts."""
+    hit = [r for r in rows if r["outcome"] == "collision"]
+    ran = [r for r in rows if r["outcome"] != "collision"]
+    parts = []
+    if hit:
+        parts.append(
+            "A static obstacle ended "
+            + ", ".join(
+                f"{r['planner']} among {r['pedestrians']} people after {r['goals_reached']} goals"
+                for r in hit
+            )
+            + "."
+        )
+    if ran:
+        g = [r["goals_per_minute"] for r in ran]
+        c = [r["contacts_per_minute"] for r in ran]
+        parts.append(
+            f"The other {len(ran)} runs reached {min(g):.1f}-{max(g):.1f} goals a minute with "
+            f"{min(c):.1f}-{max(c):.1f} contacts a minute."
+        )
+        for mode in PEDESTRIAN_MODES:
+            here = [r for r in ran if r["pedestrians"] == mode]
+            if here:
+                best = min(r["collisions"] for r in here)
+                names = [r["planner"] for r in here if r["collisions"] == best]
+                parts.append(
+                    f"Fewest contacts among {mode} people: {', '.join(names)} ({best} in "
+                    f"{here[0]['duration_s'] / 60:g} minutes)."
+                )
+    return " ".join(parts)
 
 
 def main(argv: list[str] | None = None) -> int:

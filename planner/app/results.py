@@ -701,8 +701,9 @@ class Rendered:
 RESULTS: list[Rendered] = [
     Rendered(
         "README.md",
-        ("bench", "evaluation", "ethucy", "benchmark"),
+        ("bench", "evaluation", "ethucy", "benchmark", "patrols"),
         {
+            "patrols-summary": lambda c: patrols.summary(c["patrol_rows"]),
             "benchmark-headline": _readme_benchmark_headline,
             "benchmark-claims": lambda c: claims.markdown(c["claims"], c["beaten"]),
             "bench-table": _readme_bench,

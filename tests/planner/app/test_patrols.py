@@ -113,3 +113,23 @@ def test_hrnav_patrols_renders_a_file_and_names_a_bad_option(tmp_path, capsys):
     assert md.read_text() == patrols.markdown(patrols.read_rows(path))
     assert cli.main(["patrols", "--out", str(path), "--duration", "-5"]) == 2
     assert "duration must be a positive number of seconds; got -5.0" in capsys.readouterr().err
+
+
+def test_the_summary_names_the_runs_an_obstacle_ended_and_the_fewest_contacts():
+    def row(planner, mode, goals, contacts, outcome="time_limit"):
+        m = dict(_fake([])(planner, mode, 600.0, "measured", None, ())[0])
+        m.update(goals_reached=goals, collisions=contacts, outcome=outcome)
+        return patrols.patrol_row(planner, mode, m, 1.0)
+
+    rows = [
+        row("rrtx-sm", "replay", 60, 3),
+        row("rrtx-length", "replay", 90, 6),
+        row("rrtx-sm", "reactive", 12, 0, "collision"),
+        row("rrtx-length", "reactive", 30, 2),
+    ]
+    assert patrols.summary(rows) == (
+        "A static obstacle ended rrtx-sm among reactive people after 12 goals. "
+        "The other 3 runs reached 3.0-9.0 goals a minute with 0.2-0.6 contacts a minute. "
+        "Fewest contacts among replay people: rrtx-sm (3 in 10 minutes). "
+        "Fewest contacts among reactive people: rrtx-length (2 in 10 minutes)."
+    )
