@@ -148,11 +148,13 @@ def test_edge_costs_gradient_wrt_segments_poses_and_parameters(kind, combine, gm
     def total(m=model, s=starts, e=ends, h=humans):
         return jnp.sum(w * hd.edge_costs(m, s, e, h, combine=combine)[0])
 
-    _check(lambda s: total(s=s), starts, rng)
-    _check(lambda e: total(e=e), ends, rng)
+    # one random direction each: the eager gated call is slow to differentiate, and a wrong
+    # gradient fails along almost every direction
+    _check(lambda s: total(s=s), starts, rng, n_dirs=1)
+    _check(lambda e: total(e=e), ends, rng, n_dirs=1)
     # small pose moves keep every edge's gate (the margin above is 1 mm; 1e-6 here)
-    _check(lambda h: total(h=h), humans, rng)
-    _check(lambda m: total(m=m), model, rng)
+    _check(lambda h: total(h=h), humans, rng, n_dirs=1)
+    _check(lambda m: total(m=m), model, rng, n_dirs=1)
 
 
 def test_reference_gradient_oracle_agrees_on_one_segment():
