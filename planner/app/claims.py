@@ -300,13 +300,18 @@ def markdown(judged: dict, beaten_rows: Sequence[dict] = ()) -> str:
     if beaten_rows:
         lines += [
             "Where another planner beats `rrtx-sm` (pooled over every scene and mode, paired "
-            "t p < 0.05):",
+            "t p < 0.05; its mean, then the SM's):",
             "",
         ]
+        by: dict = {}
         for b in beaten_rows:
+            by.setdefault(b["planner"], []).append(b)
+        for planner, bs in by.items():
             lines.append(
-                f"- {b['planner']} on `{b['metric']}`: {_num(b['mean_a'])} against "
-                f"{_num(b['mean_b'])} (n = {b['n']}, p = {p_text(b['p_t'])})"
+                f"- {planner}: "
+                + "; ".join(
+                    f"`{b['metric']}` {_num(b['mean_a'])} against {_num(b['mean_b'])}" for b in bs
+                )
             )
         lines.append("")
     return "\n".join(lines)

@@ -106,5 +106,5 @@ def test_beaten_lists_where_another_planner_is_better_than_the_sm():
     (b,) = claims.beaten(rows)
     assert b["planner"] == "orca" and b["metric"] == "time_to_goal" and b["mean"] < 0
     text = claims.markdown(claims.judge(rows), [b])
-    assert "- orca on `time_to_goal`" in text
+    assert f"- orca: `time_to_goal` {b['mean_a']:.3f} against {b['mean_b']:.3f}" in text
     assert text.count("| **") == 4  # one verdict per claim
