@@ -34,7 +34,7 @@ from hrdanger.datasets import benchmark as benchmark_command
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
 from planner.app import bench as planner_bench
-from planner.app import bench_runs, benchmark, experiment, figures, patrols, results
+from planner.app import bench_runs, benchmark, crossing_figures, experiment, patrols, results
 from planner.app.jax_cache import setup_jax_cache
 from planner.sim import planners, scenes, simulation, viewer
 from planner.sim.pedestrians import PEDESTRIAN_MODES
@@ -43,7 +43,7 @@ from planner.sim.planners import PLANNER_NAMES
 #: The data layer's commands, which parse their own options: ``main(argv) -> status``.
 DATA_COMMANDS = {"fit": fit_command, "evaluate": evaluate_command}
 #: Subcommands that parse their own options: the data layer's and two of the benchmark's.
-DELEGATED = {**DATA_COMMANDS, "patrols": patrols, "figures": figures}
+DELEGATED = {**DATA_COMMANDS, "patrols": patrols, "figures": crossing_figures}
 
 #: Optional third-party packages (imported where they are used) and the extra that installs them.
 OPTIONAL_EXTRAS = {

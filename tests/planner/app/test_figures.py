@@ -2,6 +2,7 @@
 
 import pytest
 
+from planner.app import crossing_figures
 from planner.app import figures as figs
 from planner.sim import scenes
 from planner.sim import simulation as sim
@@ -53,8 +54,8 @@ def test_the_benchmark_pick_is_the_closest_length_only_arrival():
         {**base, "pedestrians": "reactive", "pair": 5, "seed": 0, "success": True,
          "min_distance": 0.0},
     ]  # fmt: skip
-    assert figs.benchmark_pick(rows, "biwi-hotel")["pair"] == 2
-    assert figs.benchmark_pick(rows, "ucy-zara01") is None
+    assert crossing_figures.benchmark_pick(rows, "biwi-hotel")["pair"] == 2
+    assert crossing_figures.benchmark_pick(rows, "ucy-zara01") is None
 
 
 @pytest.mark.slow
@@ -68,8 +69,8 @@ def test_the_benchmark_figures_rerun_the_benchmark_runs_exactly(tmp_path):
     assert all(r["outcome"] != "error" for r in rows), rows
     for r in rows:
         r["success"] = True  # whichever arrived: the pick needs a candidate
-    drawn = figs.benchmark_figures(scene, rows, tmp_path)
-    pick = figs.benchmark_pick(rows, "sidewalk")
+    drawn = crossing_figures.benchmark_figures(scene, rows, tmp_path)
+    pick = crossing_figures.benchmark_pick(rows, "sidewalk")
     assert (drawn["pair"], drawn["seed"]) == (pick["pair"], pick["seed"])
     # with no latency a run is deterministic: the re-runs drove the benchmark's trajectories
     assert drawn["same_trajectory_as_benchmark"] == {"rrtx-length": True, "rrtx-sm": True}
