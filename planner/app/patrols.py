@@ -1,11 +1,11 @@
 """Patrols on BIWI Hotel with each RRTX navigator: goals and contacts per minute over a long run.
 
-Each run is the soak's patrol (:data:`planner.app.soak.SOAK_ARGS` without its cost: between
-``(0, -9)`` and ``(0, 3.5)`` from ``t0`` = 100 s, every pedestrian within the 4 m sensor) for
-``duration`` simulated seconds, with one navigator of :data:`PATROL_PLANNERS` and one pedestrian
-mode, as ``hrnav simulate`` in a fresh process. Each process runs as a benchmark worker does
-(:data:`planner.app.benchmark.WORKER_ENV`: one XLA thread), so with ``--latency measured`` the
-planning latency is that of one core, as in the benchmark's rows.
+Each run is the soak's patrol without the soak's cost (:data:`planner.app.soak.PATROL_ARGS`:
+between ``(0, -9)`` and ``(0, 3.5)`` from ``t0`` = 100 s, every pedestrian within the 4 m
+sensor) for ``duration`` simulated seconds, with one navigator of :data:`PATROL_PLANNERS` and
+one pedestrian mode, as ``hrnav simulate`` in a fresh process. Each process runs as a benchmark
+worker does (:data:`planner.app.benchmark.WORKER_ENV`: one XLA thread), so with ``--latency
+measured`` the planning latency is that of one core, as in the benchmark's rows.
 
 One JSON line per finished run goes to ``FILE`` as the run ends (:func:`run_patrols`); a rerun
 reads the finished lines and runs only the missing ``(planner, pedestrians)`` runs, so a killed
@@ -31,6 +31,7 @@ from pathlib import Path
 
 from planner.app.bench_runs import current_commit
 from planner.app.benchmark import WORKER_ENV
+from planner.app.soak import PATROL_ARGS
 from planner.sim.pedestrians import PEDESTRIAN_MODES
 from planner.sim.simulation import MODELS
 
@@ -47,18 +48,6 @@ __all__ = [
 
 #: The navigators of the patrols: every RRTX variant of the benchmark.
 PATROL_PLANNERS = ("rrtx-length", "rrtx-sm", "rrtx-gmr", "rrtx-gmm", "rrtx-cv")
-#: The patrol itself (the soak's, without its cost: each planner brings its own).
-PATROL_ARGS = (
-    "--scene",
-    "biwi-hotel",
-    "--start",
-    "0,-9",
-    "--goal",
-    "0,3.5",
-    "--patrol",
-    "--t0",
-    "100",
-)
 #: What a row keeps of the run's ``metrics.json``.
 KEPT = (
     "goals_reached",

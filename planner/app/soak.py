@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 __all__ = [
+    "PATROL_ARGS",
     "SOAK_ARGS",
     "format_curve",
     "markdown",
@@ -40,8 +41,9 @@ __all__ = [
 #: The per-minute series of the curve (``metrics.json``), as plotted.
 SOAK_CURVE = ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute")
 
-#: The soak's ``hrnav simulate`` options (the scene, the patrol, the length).
-SOAK_ARGS = (
+#: The Hotel patrol between the ends of the sidewalk (the scene, the goals, the start time),
+#: which the soak and the patrols of every navigator (:mod:`planner.app.patrols`) run.
+PATROL_ARGS = (
     "--scene",
     "biwi-hotel",
     "--start",
@@ -51,9 +53,9 @@ SOAK_ARGS = (
     "--patrol",
     "--t0",
     "100",
-    "--cost",
-    "danger",
 )
+#: The soak's ``hrnav simulate`` options: the patrol with the danger-aware SM cost.
+SOAK_ARGS = PATROL_ARGS + ("--cost", "danger")
 
 
 def soak_checks(metrics: dict) -> dict:
