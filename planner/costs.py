@@ -142,6 +142,10 @@ class DangerCost:
         samples in space-time.
       v_ref: the space-time sampling's reference speed [m/s] (samples every ``ds`` in space
         and ``ds / v_ref`` in time; default the robot's 2 m/s speed limit).
+      small_calls: with ``timed``, every call is a few segments (a plan's, judged before it
+        is executed: the navigator's ``retime_danger``): the timed engine runs its direct
+        kernel only, so :meth:`warm_up` compiles one kernel per human bucket instead of
+        thirteen (``TimedEdgeCost``'s ``direct_only``; the same values).
 
     ``hd.edge_costs`` runs fixed-shape kernels, and the first call for each human bucket runs
     ``hd.warm_up``, so a long run compiles everything up front and then nothing.
@@ -163,6 +167,7 @@ class DangerCost:
         timed: bool = False,
         sampling: str = SAMPLINGS[0],
         v_ref: float = DEFAULT_V_REF,
+        small_calls: bool = False,
     ):
         if sampling not in SAMPLINGS:
             raise ValueError(f"sampling must be one of {', '.join(SAMPLINGS)}, got {sampling!r}")
@@ -173,6 +178,8 @@ class DangerCost:
                 "timed=True needs a TimedStochasticModel (hd.load_models()['sm_timed']), got "
                 f"{type(model).__name__}"
             )
+        if small_calls and not timed:
+            raise ValueError("small_calls=True applies to the timed cost only (timed=True)")
         if not timed and isinstance(model, hd.TimedStochasticModel):
             raise ValueError("a TimedStochasticModel needs timed=True (or pass its .sm untimed)")
         if not (np.isfinite(eps) and eps >= 0):
@@ -205,6 +212,7 @@ class DangerCost:
                 n_max=n_max,
                 combine=combine,
                 dtype=dtype,
+                direct_only=small_calls,
             )
 
         def _regions(poses):

@@ -195,6 +195,11 @@ class TimedEdgeCost:
       n_sigma: the gate's half-width in standard deviations.
       warm: compile every kernel of a human bucket on its first call (:meth:`warm_up`), so
         that a replanner compiles nothing later (default); ``False``: compile on demand.
+      direct_only: every call runs the direct kernel, in pieces of :data:`DIRECT_EDGES`
+        edges, and never the gate and the evaluation passes: for a caller whose calls are a
+        few segments (a plan's, judged before it is executed), whose warm-up then compiles one
+        kernel per human bucket instead of thirteen. Each edge's value is the same as in a
+        call of at most :data:`DIRECT_EDGES` edges (the kernel is elementwise over edges).
     """
 
     def __init__(
@@ -209,6 +214,7 @@ class TimedEdgeCost:
         dtype=None,
         n_sigma: float = TIMED_GATE_SIGMA,
         warm: bool = True,
+        direct_only: bool = False,
     ):
         if not isinstance(model, TimedStochasticModel):
             raise TypeError(f"model must be a TimedStochasticModel, got {type(model).__name__}")
@@ -226,6 +232,7 @@ class TimedEdgeCost:
         self.n_max, self.combine = int(n_max), combine
         self._warm: set[int] = set()
         self.warm = bool(warm)
+        self.direct_only = bool(direct_only)
 
     def _kernel_combine(self) -> str:
         return "union" if self.combine == "union" else "sum"
@@ -275,7 +282,7 @@ class TimedEdgeCost:
         humans = _human_table(jax.device_put(np.zeros((hp, 3), npdt)))
         rows = jax.device_put(np.zeros((6, DIRECT_EDGES), npdt))
         self._direct(rows, humans, 1).block_until_ready()
-        for size in TIMED_CHUNKS:
+        for size in () if self.direct_only else TIMED_CHUNKS:
             rows = jax.device_put(np.zeros((6, size), npdt))
             self._gate(rows, humans, 1)
             for k in UNROLLED_SLOTS + (hp,):
@@ -329,9 +336,19 @@ class TimedEdgeCost:
         ).astype(npdt)
         table = _human_table(jax.device_put(_pad(humans.T, hp).T.astype(npdt)))
         scale = 1.0 / h if self.combine == "mean" else 1.0
-        if e <= DIRECT_EDGES:
-            pdi = self._direct(jax.device_put(_pad(rows, DIRECT_EDGES)), table, h)
-            return lambda: np.asarray(pdi, dtype=float)[:e] * scale
+        if e <= DIRECT_EDGES or self.direct_only:
+            pieces = [
+                (lo, hi, self._direct(jax.device_put(_pad(rows[:, lo:hi], DIRECT_EDGES)), table, h))
+                for lo, hi in ((lo, min(lo + DIRECT_EDGES, e)) for lo in range(0, e, DIRECT_EDGES))
+            ]
+
+            def finish_direct() -> np.ndarray:
+                out = np.empty(e)
+                for lo, hi, pdi in pieces:
+                    out[lo:hi] = np.asarray(pdi, dtype=float)[: hi - lo]
+                return out * scale
+
+            return finish_direct
         gates = []
         for lo, hi, size in _chunk_plan(e):
             chunk = jax.device_put(_pad(rows[:, lo:hi], size))

@@ -374,7 +374,10 @@ def make_navigator(
         # read as none, so any plan that gets further within 4 s (a faster one) would look
         # more dangerous. The length cost (and rrtx-cv) knows no danger and gets no judge: a
         # baseline that does not price danger must not be handed a danger model here
-        judge = DangerCost(load_danger_model("sm-timed"), timed=True, horizon=config.horizon)
+        # (a plan's few segments per call: the direct kernel only, so its warm-up is short)
+        judge = DangerCost(
+            load_danger_model("sm-timed"), timed=True, horizon=config.horizon, small_calls=True
+        )
     return Navigator(
         ((x0, x1), (y0, y1)),
         [] if config.discover_obstacles else scene.obstacles(),

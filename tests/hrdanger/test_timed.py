@@ -212,6 +212,36 @@ def test_gated_equals_dense(timed, rng, n_edges):
     assert np.any(skipped & (dense > 0))
 
 
+def test_direct_only_equals_the_two_passes_and_warms_one_kernel_per_bucket(timed, rng):
+    """``direct_only``: a call of any size runs the direct kernel in pieces of
+    ``DIRECT_EDGES``, with the two passes' values (the gated dense reference at 1e-12, as
+    above), and its warm-up, a fraction of the full one, leaves nothing to compile for a call
+    of any size. ``n_max = 23`` and ``24`` are no other test's, so the kernels start cold."""
+    from hrdanger.compiles import count_compilations
+    from hrdanger.costs.timed import DIRECT_EDGES
+
+    a, b = _random_edges(rng, 3 * DIRECT_EDGES + 7)  # three full pieces and a partial one
+    humans = np.c_[rng.uniform(-4, 4, (6, 2)), rng.uniform(-np.pi, np.pi, 6)]
+    with count_compilations() as warm:
+        cost = TimedEdgeCost(timed, n_max=23, direct_only=True)
+        cost.warm_up(humans.shape[0])
+    with count_compilations() as full:
+        TimedEdgeCost(timed, n_max=24).warm_up(humans.shape[0])
+    # the full warm-up adds the gate and five evaluations for each of two chunk sizes (the
+    # direct-only one paid the shared helpers too, by running first)
+    assert full() >= warm() + 10
+    with count_compilations() as calls:
+        got = cost(a, b, humans, 0.3)
+        few = cost(a[:5], b[:5], humans, 0.3)
+    assert calls() == 0
+    gated = np.asarray(timed_edge_pdi_dense(timed, a, b, humans, 0.3, n_max=23, gate=True))
+    two_pass = TimedEdgeCost(timed, n_max=23, warm=False)(a, b, humans, 0.3)
+    assert np.mean(gated > 1e-3) > 0.05
+    np.testing.assert_allclose(got, gated, atol=1e-12, rtol=1e-12)
+    np.testing.assert_allclose(got, two_pass, atol=1e-12, rtol=1e-12)
+    np.testing.assert_array_equal(few, got[:5])  # a piece's values do not depend on the call
+
+
 def test_timed_edge_cost_one_person_is_its_path_index(timed, rng):
     """One person: the world-frame edge cost is the human-frame path index of the edge."""
     a, b = _random_edges(rng, 40, t_hi=3.0)

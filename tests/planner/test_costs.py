@@ -204,6 +204,8 @@ def test_timed_danger_cost_bad_arguments():
         DangerCost(hd.load_models()["sm_timed"])
     with pytest.raises(ValueError, match="sampling"):
         DangerCost(hd.StochasticModel(), sampling="time")
+    with pytest.raises(ValueError, match="small_calls"):
+        DangerCost(hd.StochasticModel(), small_calls=True)
     cost = DangerCost(hd.load_models()["sm_timed"], timed=True)
     cost.set_humans(HUMANS)
     with pytest.raises(ValueError, match=r"\(E, 3\)"):

@@ -437,6 +437,7 @@ def test_only_a_danger_aware_navigator_judges_its_retiming_by_the_timed_danger(s
 
     judge = built(cost="danger", model="sm").retime_danger
     assert judge.timed and isinstance(judge.model, hd.TimedStochasticModel)
+    assert judge.timed_cost.direct_only  # a plan's few segments: the direct kernel only
     timed = built(cost="danger", model="sm-timed")
     assert timed.retime_danger is timed.cost and timed.cost.timed
     assert built(cost="length").retime_danger is None
