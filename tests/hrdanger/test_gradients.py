@@ -33,16 +33,24 @@ def _direction(leaves, rng):
     return out
 
 
-def _check(f, x, rng, n_dirs=2):
+def _check(f, x, rng, n_dirs=2, per_part=False):
     """``grad f . v`` equals the central difference of ``f`` along ``v`` for a few ``v``.
 
     ``x`` is an array or a pytree (a model); the gradient is taken over its leaves, so that a
-    model's constructor never sees a gradient or a direction as parameters."""
+    model's constructor never sees a gradient or a direction as parameters. With
+    ``per_part``, ``x`` is a tuple and each direction moves one of its items only (every item
+    checked on its own, from one gradient)."""
     leaves, treedef = jax.tree.flatten(x)
     fl = lambda ls: f(jax.tree.unflatten(treedef, ls))  # noqa: E731
     g = jax.grad(fl)(leaves)
-    for _ in range(n_dirs):
+    parts = [None]
+    if per_part:
+        sizes = [len(jax.tree.leaves(item)) for item in x]
+        parts = [range(sum(sizes[:i]), sum(sizes[: i + 1])) for i in range(len(x))]
+    for _, part in ((d, p) for d in range(n_dirs) for p in parts):
         v = _direction(leaves, rng)
+        if part is not None:
+            v = [d if i in part else np.zeros_like(d) for i, d in enumerate(v)]
         ad = sum(float(np.vdot(np.asarray(a), b)) for a, b in zip(g, v))
         up = [jnp.asarray(np.asarray(x) + H * d) for x, d in zip(leaves, v)]
         down = [jnp.asarray(np.asarray(x) - H * d) for x, d in zip(leaves, v)]
@@ -145,16 +153,15 @@ def test_edge_costs_gradient_wrt_segments_poses_and_parameters(kind, combine, gm
     assert 0.1 < gated.mean() < 0.9  # both costed and length-only edges
     w = jnp.asarray(rng.uniform(0.5, 1.5, starts.shape[0]))
 
-    def total(m=model, s=starts, e=ends, h=humans):
+    def total(args):
+        s, e, h, m = args
         return jnp.sum(w * hd.edge_costs(m, s, e, h, combine=combine)[0])
 
-    # one random direction each: the eager gated call is slow to differentiate, and a wrong
-    # gradient fails along almost every direction
-    _check(lambda s: total(s=s), starts, rng, n_dirs=1)
-    _check(lambda e: total(e=e), ends, rng, n_dirs=1)
-    # small pose moves keep every edge's gate (the margin above is 1 mm; 1e-6 here)
-    _check(lambda h: total(h=h), humans, rng, n_dirs=1)
-    _check(lambda m: total(m=m), model, rng, n_dirs=1)
+    # one gradient of all four arguments (the eager gated call is slow to differentiate:
+    # one reverse pass, not four), checked along one random direction of each argument on
+    # its own (a wrong gradient fails along almost every direction); small pose moves keep
+    # every edge's gate (the margin above is 1 mm; 1e-6 here)
+    _check(total, (starts, ends, humans, model), rng, n_dirs=1, per_part=True)
 
 
 def test_reference_gradient_oracle_agrees_on_one_segment():
