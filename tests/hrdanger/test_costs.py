@@ -176,11 +176,12 @@ def test_jit_vmap_grad_through_edge_costs(scene, gmm3, gmm3_paths):
         np.testing.assert_allclose(
             f(model, starts, ends, humans), hd.edge_costs(model, starts, ends, humans)[0]
         )
-        g = jax.grad(lambda e, m=model: jnp.sum(hd.edge_costs(m, starts, e, humans)[0]))(ends)
+        # the segments and, in the same call (one reverse pass), zero-length ones
+        both = jnp.concatenate([starts, starts])
+        g = jax.grad(lambda e, m=model: jnp.sum(hd.edge_costs(m, both, e, humans)[0]))(
+            jnp.concatenate([ends, starts])
+        )
         assert np.all(np.isfinite(g))
-        # zero-length segments
-        gz = jax.grad(lambda e, m=model: jnp.sum(hd.edge_costs(m, starts, e, humans)[0]))(starts)
-        assert np.all(np.isfinite(gz))
     batched = hd.edge_costs(SM, starts.reshape(4, 64, 2), ends.reshape(4, 64, 2), humans)[0]
     np.testing.assert_allclose(batched.reshape(-1), hd.edge_costs(SM, starts, ends, humans)[0])
     vm = jax.vmap(lambda h: hd.edge_costs(SM, starts, ends, h[None])[1])(humans)
