@@ -146,6 +146,10 @@ class DangerCost:
         is executed: the navigator's ``retime_danger``): the timed engine runs its direct
         kernel only, so :meth:`warm_up` compiles one kernel per human bucket instead of
         thirteen (``TimedEdgeCost``'s ``direct_only``; the same values).
+      warm: compile every engine kernel of a human bucket on the first call with it
+        (:meth:`warm_up`'s work for that bucket), so that a replanner compiles nothing later
+        (default); ``False``: compile what each call runs, when it runs (a few one-off calls:
+        a notebook cell, a test). The attribute of that name can be changed later.
 
     ``hd.edge_costs`` runs fixed-shape kernels, and the first call for each human bucket runs
     ``hd.warm_up``, so a long run compiles everything up front and then nothing.
@@ -168,6 +172,7 @@ class DangerCost:
         sampling: str = SAMPLINGS[0],
         v_ref: float = DEFAULT_V_REF,
         small_calls: bool = False,
+        warm: bool = True,
     ):
         if sampling not in SAMPLINGS:
             raise ValueError(f"sampling must be one of {', '.join(SAMPLINGS)}, got {sampling!r}")
@@ -212,8 +217,10 @@ class DangerCost:
                 n_max=n_max,
                 combine=combine,
                 dtype=dtype,
+                warm=warm,
                 direct_only=small_calls,
             )
+        self._warm = bool(warm)
 
         def _regions(poses):
             return hd.future_region(model, poses, horizon=horizon)
@@ -309,6 +316,17 @@ class DangerCost:
                         horizon=self.horizon,
                     ).block_until_ready()
 
+    @property
+    def warm(self) -> bool:
+        """Whether a call warms its human bucket first (the constructor's ``warm``)."""
+        return self._warm
+
+    @warm.setter
+    def warm(self, value: bool) -> None:
+        self._warm = bool(value)
+        if self.timed_cost is not None:
+            self.timed_cost.warm = self._warm
+
     def gates(self) -> list[tuple[np.ndarray, float]]:
         return list(self._gates)
 
@@ -352,18 +370,19 @@ class DangerCost:
                 scale = np.asarray(scale, dtype=float)
             starts, ends = starts[:, :2], ends[:, :2]
         npdt = np.dtype(self.dtype.name)
-        # compile every engine kernel this configuration can need now, not in the middle of a
-        # replanning tick the first time an edge meets, say, five regions (returns at once
-        # when this human bucket is warm)
-        hd.warm_up(
-            self.model,
-            h,
-            dtype=npdt,
-            combine=self.combine,
-            horizon=self.horizon,
-            n_max=self.n_max,
-            cache=self._cache,
-        )
+        if self._warm:
+            # compile every engine kernel this configuration can need now, not in the middle
+            # of a replanning tick the first time an edge meets, say, five regions (returns
+            # at once when this human bucket is warm)
+            hd.warm_up(
+                self.model,
+                h,
+                dtype=npdt,
+                combine=self.combine,
+                horizon=self.horizon,
+                n_max=self.n_max,
+                cache=self._cache,
+            )
         finish = hd.edge_costs_start(
             self.model,
             starts.astype(npdt),

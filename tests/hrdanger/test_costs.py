@@ -178,7 +178,7 @@ def test_jit_vmap_grad_through_edge_costs(scene, gmm3, gmm3_paths):
         )
         # the segments and, in the same call (one reverse pass), zero-length ones
         both = jnp.concatenate([starts, starts])
-        g = jax.grad(lambda e, m=model: jnp.sum(hd.edge_costs(m, both, e, humans)[0]))(
+        g = jax.grad(lambda e, m=model, s=both: jnp.sum(hd.edge_costs(m, s, e, humans)[0]))(
             jnp.concatenate([ends, starts])
         )
         assert np.all(np.isfinite(g))

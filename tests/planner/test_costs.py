@@ -33,7 +33,7 @@ def _outside_gates(cost, a, b):
 @pytest.mark.parametrize("model", [hd.StochasticModel(), hd.StochasticModel(sigma2_v0=0.05)])
 def test_danger_cost_is_the_engine_pdi_and_gates_are_sound(model):
     a, b = _segments()
-    cost = DangerCost(model)
+    cost = DangerCost(model, warm=False)  # compile only what the test runs
     cost.set_humans(HUMANS)
     pdi = cost.pdi(a, b)
     # Independent of the cap while every segment's points fit (here L < 3.1 m, N <= 32).
@@ -112,8 +112,7 @@ def test_timed_danger_cost_gating_drops_no_pair_that_matters():
     model = hd.load_models()["sm_timed"]
     a, b = _spacetime_edges()
     with jax.enable_x64(True):
-        cost = DangerCost(model, timed=True, dtype="float64")
-        cost.timed_cost.warm = False  # compile only what the test runs
+        cost = DangerCost(model, timed=True, dtype="float64", warm=False)  # only what it runs
         cost.set_humans(HUMANS, time=0.5)
         got = gated_pdi(cost, a[:, :2], b[:, :2], (a[:, 2], b[:, 2]))
         dense = np.asarray(timed_edge_pdi_dense(model, a, b, HUMANS, 0.5))
@@ -147,8 +146,8 @@ def test_spacetime_sampling_of_an_untimed_model():
     """A waiting edge counts N_st = 1 + ceil(v_ref dt / ds) samples of its point; an edge at
     the reference speed keeps the paper's PDI; ``sampling="spatial"`` ignores the times."""
     model = hd.StochasticModel()
-    st = DangerCost(model)
-    paper = DangerCost(model, sampling="spatial")
+    st = DangerCost(model, warm=False)  # compile only what the test runs
+    paper = DangerCost(model, sampling="spatial", warm=False)
     assert st.uses_time and not paper.uses_time
     for c in (st, paper):
         c.set_humans(HUMANS[:1], time=0.0)
@@ -171,9 +170,9 @@ def test_spacetime_sampling_of_the_gmm_waiting_edges():
     cond = hd.load_models()["gmm"]
     gmm = dataclasses.replace(cond, pdi="line")
     q3 = np.array([[1.0, 0.3, 0.0]])
-    cost_c = DangerCost(cond)
+    cost_c = DangerCost(cond, warm=False)  # compile only what the test runs
     cost_c.set_humans(HUMANS, time=0.0)
-    spatial = DangerCost(cond, sampling="spatial")
+    spatial = DangerCost(cond, sampling="spatial", warm=False)
     spatial.set_humans(HUMANS, time=0.0)
     point = float(spatial.pdi(q3[:, :2], q3[:, :2])[0])
     assert point > 0.01
@@ -181,7 +180,7 @@ def test_spacetime_sampling_of_the_gmm_waiting_edges():
     assert float(wait_c[0]) == pytest.approx(11.0 * point, rel=1e-5)  # 1 + 2 m/s x 0.5 s / ds
     with pytest.raises(ValueError, match="model.pdi must be 'line'"):
         hd_timed.gmm_density_at(cond, q3[:, :2], HUMANS)
-    cost = DangerCost(gmm)
+    cost = DangerCost(gmm, warm=False)
     cost.set_humans(HUMANS, time=0.0)
     q = np.array([[1.0, 0.3]])
     dens = float(hd_timed.gmm_density_at(gmm, q, HUMANS)[0])

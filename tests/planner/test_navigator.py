@@ -365,8 +365,7 @@ def test_retiming_refuses_an_earlier_pass_where_a_person_will_then_be():
         pdi = hd.timed_path_danger_index(model, shift(a), shift(b), a[:, 2], b[:, 2], horizon=30.0)
         return float(np.sum(pdi))
 
-    judge = DangerCost(model, timed=True, horizon=30.0)
-    judge.timed_cost.warm = False  # compile only what the test runs
+    judge = DangerCost(model, timed=True, horizon=30.0, warm=False)  # only what the test runs
     # max_humans=0: nothing compiled up front, the one bucket this test needs at its call
     nav = Navigator(
         bounds, [], goal, nodes=100, seed=0, start=start, max_humans=0, retime_danger=judge

@@ -39,8 +39,9 @@ def _space(kind):
 
 def _cost(kind):
     if kind == "sm-timed":  # the timed danger: the costs see the edges' times
-        return DangerCost(hd.load_models()["sm_timed"], timed=True)
-    return None if kind == "length" else DangerCost(hd.load_models()["sm_calibrated"])
+        return DangerCost(hd.load_models()["sm_timed"], timed=True, warm=False)
+    # (warm=False: the kernels a case runs compile when it runs them)
+    return None if kind == "length" else DangerCost(hd.load_models()["sm_calibrated"], warm=False)
 
 
 def _planner(space, cost, delta, rebuild, n):

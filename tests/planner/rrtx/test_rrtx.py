@@ -56,10 +56,11 @@ def _costs():
     return {
         "length": None,
         "radial": RadialDangerCost(),
-        "sm": DangerCost(hd.StochasticModel()),  # in space-time: sampled along its length
-        "sm-spatial": DangerCost(hd.StochasticModel(), sampling="spatial"),
+        # (warm=False: the kernels a scenario runs compile when it runs them)
+        "sm": DangerCost(hd.StochasticModel(), warm=False),  # in space-time: along its length
+        "sm-spatial": DangerCost(hd.StochasticModel(), sampling="spatial", warm=False),
         "sm-timed": DangerCost(
-            hd.TimedStochasticModel(hd.StochasticModel(), sigma_v=0.2), timed=True
+            hd.TimedStochasticModel(hd.StochasticModel(), sigma_v=0.2), timed=True, warm=False
         ),
     }
 
