@@ -146,3 +146,15 @@ def ethucy_dir() -> pathlib.Path:
             if not any((p / scene / split).glob("*.txt")):
                 raise FileNotFoundError(f"{p / scene / split} holds no .txt file")
     return p
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files with ``slow`` cases first, the rest after, each in collection order.
+
+    ``make test`` runs whole files on the xdist workers (``--dist loadfile``), handed out in
+    this order as workers come free: with the long files first and the many short ones last,
+    the workers finish at about the same time (longest first is the classic rule for
+    balancing jobs over machines), where a long file handed out last keeps one worker busy
+    while the other waits."""
+    slow_files = {item.path for item in items if item.get_closest_marker("slow") is not None}
+    items.sort(key=lambda item: item.path not in slow_files)  # (stable: otherwise as collected)

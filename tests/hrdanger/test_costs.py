@@ -78,6 +78,7 @@ def test_per_human_pdi_and_union_of_one(scene, gmm3, gmm3_paths):
             np.testing.assert_allclose(pdi, expect, rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.slow  # every model's kernels compile
 def test_missing_every_region_costs_exactly_length(gmm3, gmm3_paths):
     # Humans walk away along +x at x <= 0; segments lie behind them.
     humans = np.array([[0.0, 0.0, 0.0], [-1.0, 2.0, 0.0]])
@@ -90,6 +91,7 @@ def test_missing_every_region_costs_exactly_length(gmm3, gmm3_paths):
             np.testing.assert_array_equal(cost, np.linalg.norm(ends - starts, axis=1))
 
 
+@pytest.mark.slow  # every model's kernels compile
 def test_combinations_order(scene, gmm3, gmm3_paths):
     starts, ends, humans = scene
     for model in (SM, hd.GMR(gmm3), *gmm3_paths):
@@ -169,6 +171,7 @@ def test_bucketed_shapes_bound_compilations(rng):
     assert n() == 0
 
 
+@pytest.mark.slow  # every model's kernels compile
 def test_jit_vmap_grad_through_edge_costs(scene, gmm3, gmm3_paths):
     starts, ends, humans = (jnp.asarray(x[:256]) for x in scene)
     for model in (SM, hd.GMR(gmm3), *gmm3_paths):
@@ -237,6 +240,7 @@ def _models(gmm3, gmm3_paths, combine):
     return (SM, hd.GMR(gmm3), *gmms)
 
 
+@pytest.mark.slow  # every model's kernels compile, each combine
 @pytest.mark.parametrize("combine", hd.COMBINE)
 def test_gated_two_pass_equals_dense_kernel(scene, gmm3, combine, gmm3_paths):
     starts, ends, humans = scene
@@ -271,6 +275,7 @@ def _region_counts(model, starts, ends, humans):
     return np.sum(np.stack(hits), axis=0)
 
 
+@pytest.mark.slow  # every model's kernels compile, each combine
 @pytest.mark.parametrize("combine", hd.COMBINE)
 def test_edges_meeting_many_regions_equal_dense_kernel(crowd, gmm3, combine, gmm3_paths):
     # Edges meeting 1, 2, 3-4 regions run unrolled kernels, more a looped one, and small calls

@@ -139,6 +139,7 @@ def _robust_edges(model, starts, ends, humans, d=1e-3):
     return keep
 
 
+@pytest.mark.slow  # the eager gated call's reverse pass compiles its own kernels
 @pytest.mark.parametrize(
     "kind, combine", [("sm", "union"), ("sm", "sum"), ("gmr", "union"), ("gmm", "union")]
 )
