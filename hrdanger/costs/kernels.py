@@ -147,22 +147,31 @@ def gate_kernel(poly, rows, humans, n_humans, ds, n_max):
     return count * (n_max + 1) + n, jnp.stack(words), length
 
 
+def _next_slot(words: tuple):
+    """The lowest set bit of each column of the bit words ``(C,)`` each: ``((h, on), words)``,
+    ``h (C,)`` its human index (0 where no bit is left), ``on (C,)`` whether there was one, and
+    the words with that bit cleared."""
+    words = list(words)
+    h = jnp.zeros(words[0].shape, jnp.int32)
+    found = jnp.zeros(words[0].shape, bool)
+    for w, x in enumerate(words):
+        take = (x != 0) & ~found
+        low = x & (~x + jnp.uint32(1))  # lowest set bit
+        idx = 31 - jax.lax.clz(low).astype(jnp.int32)
+        h = jnp.where(take, 32 * w + idx, h)
+        words[w] = jnp.where(take, x & (x - jnp.uint32(1)), x)
+        found = found | take
+    return (h, found), tuple(words)
+
+
 def _slots(bits, k: int):
     """The first ``k`` set bits of each column of ``bits (W, C)``: ``k`` pairs ``(h, on)`` of
     ``(C,)`` human indices (0 where the slot is empty) and masks."""
-    words = [bits[w] for w in range(bits.shape[0])]
+    words = tuple(bits[w] for w in range(bits.shape[0]))
     slots = []
     for _ in range(k):
-        h = jnp.zeros(words[0].shape, jnp.int32)
-        found = jnp.zeros(words[0].shape, bool)
-        for w, x in enumerate(words):
-            take = (x != 0) & ~found
-            low = x & (~x + jnp.uint32(1))  # lowest set bit
-            idx = 31 - jax.lax.clz(low).astype(jnp.int32)
-            h = jnp.where(take, 32 * w + idx, h)
-            words[w] = jnp.where(take, x & (x - jnp.uint32(1)), x)
-            found = found | take
-        slots.append((h, found))
+        slot, words = _next_slot(words)
+        slots.append(slot)
     return slots
 
 
@@ -192,24 +201,39 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
     """
     dtype = rows.dtype
     s_t, e_t, n = rows[0:2], rows[2:4], rows[4]
-    frames = []
-    for h, on in _slots(bits, k):
+
+    def frame_of(h, on):
         pose = humans[h]  # (C, 4)
         c, s = pose[:, 2], pose[:, 3]
         ax, ay = s_t[0] - pose[:, 0], s_t[1] - pose[:, 1]
         bx, by = e_t[0] - pose[:, 0], e_t[1] - pose[:, 1]
         a_ln, a_lt = c * ax + s * ay, -s * ax + c * ay
         # b - a in the human frame, as the dense kernel forms it (the same rounding)
-        frames.append((a_ln, a_lt, c * bx + s * by - a_ln, -s * bx + c * by - a_lt, on))
+        return a_ln, a_lt, c * bx + s * by - a_ln, -s * bx + c * by - a_lt, on
+
     looped = k > max(UNROLLED_K)
     if looped:
-        stacked = tuple(jnp.stack(x) for x in zip(*frames))  # 5 arrays (k, C)
+        # The first k_hi slots only, one at a time (the bits taken as _slots takes them):
+        # building all k = the human bucket's slots cost 1.6 us an edge at 64 people, whatever
+        # the chunk's counts (5-14 in the UCY plaza's crowd), more than its samples did
+        def build(j, carry):
+            words, stacked = carry
+            (h, on), words = _next_slot(words)
+            stacked = tuple(x.at[j].set(f) for x, f in zip(stacked, frame_of(h, on)))
+            return words, stacked
+
+        width = n.shape[0]
+        empty = tuple(jnp.zeros((k, width), dtype) for _ in range(4))
+        empty += (jnp.zeros((k, width), bool),)
+        words0 = tuple(bits[w] for w in range(bits.shape[0]))
+        _, stacked = jax.lax.fori_loop(0, k_hi, build, (words0, empty))  # 5 arrays (k, C)
 
         def each_frame(fn, init):
             """``fn(carry, frame)`` over the chunk's first ``k_hi`` human slots."""
             row = lambda j: tuple(x[j] for x in stacked)  # noqa: E731
             return jax.lax.fori_loop(0, k_hi, lambda j, c: fn(c, row(j)), init)
     else:
+        frames = [frame_of(h, on) for h, on in _slots(bits, k)]
 
         def each_frame(fn, init):
             for frame in frames:

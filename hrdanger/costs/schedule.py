@@ -110,6 +110,19 @@ def _slot_bucket(count: int, h_pad: int) -> int:
     return next((k for k in UNROLLED_K if count <= k), h_pad)
 
 
+#: The slots per edge that size a looped group kernel's chunks (``GROUP_CHUNKS / LOOPED_PER``
+#: edges), whatever its bucket: its inner loop runs over the chunk's largest count ``k_hi``,
+#: not over the bucket's ``k`` slots, and the counts past ``max(UNROLLED_K)`` met in a crowd
+#: are mostly 5-15 (the UCY plaza's 47 people: every count from 5 to 14). Sized by ``k`` (64
+#: for that crowd), its chunks held 256 edges, and one tick made 46 calls of them.
+LOOPED_PER = 2 * max(UNROLLED_K)
+
+
+def _chunk_per(k: int) -> int:
+    """Slots per edge by which the group kernel with ``k`` slots sizes its chunks."""
+    return k if k <= max(UNROLLED_K) else LOOPED_PER
+
+
 def _kernel_combine(combine: str) -> str:
     """The group kernels' combination: ``"mean"`` is a ``"sum"`` divided on the host."""
     return "union" if combine == "union" else "sum"
@@ -241,7 +254,7 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
         if not len(idx):
             continue
         k = _slot_bucket(int(cnt[0]), h_pad)
-        for a, b, c in _chunks(len(idx), GROUP_CHUNKS, per=k, slack=slack):
+        for a, b, c in _chunks(len(idx), GROUP_CHUNKS, per=_chunk_per(k), slack=slack):
             piece = np.full(c, n_edges, np.int64)  # padded with the dummy column
             piece[: b - a] = idx[a:b] + lo
             pieces.append(piece)
@@ -348,7 +361,7 @@ def warm_up(
         )
     for k in sorted({_slot_bucket(count, h_pad) for count in range(1, h_pad + 1)}):
         for size in GROUP_CHUNKS:
-            c = max(size // k, 1)
+            c = max(size // _chunk_per(k), 1)
             rows = np.zeros((5, c), dtype)
             bits = np.zeros((n_words(h_pad), c), np.uint32)
             calls.append(
