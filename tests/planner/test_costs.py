@@ -44,6 +44,25 @@ def test_danger_cost_is_the_engine_pdi_and_gates_are_sound(model):
     assert np.all(pdi[_outside_gates(cost, a, b)] == 0.0)
 
 
+def test_warm_false_runs_no_warm_up_and_gives_the_same_numbers(monkeypatch):
+    # warm=False: a call compiles what it runs, nothing of hd.warm_up's (stubbed here, so
+    # that nothing is compiled for the bucket); switched on later, the next call warms
+    warmed = []
+    monkeypatch.setattr(hd, "warm_up", lambda *a, **k: warmed.append(a[1]))
+    a, b = _segments(50)
+    cost = DangerCost(hd.StochasticModel(), warm=False)
+    cost.set_humans(HUMANS)
+    cold = cost.pdi(a, b)
+    assert warmed == []
+    cost.warm = True
+    np.testing.assert_array_equal(cost.pdi(a, b), cold)
+    assert warmed == [len(HUMANS)]
+    timed = DangerCost(hd.load_models()["sm_timed"], timed=True, warm=False)
+    assert not timed.timed_cost.warm  # the timed engine's own flag follows
+    timed.warm = True
+    assert timed.timed_cost.warm
+
+
 def test_danger_cost_without_humans_is_zero():
     cost = DangerCost(hd.StochasticModel())
     a, b = _segments(10)
