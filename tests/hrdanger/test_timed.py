@@ -215,21 +215,19 @@ def test_gated_equals_dense(timed, rng, n_edges):
 def test_direct_only_equals_the_two_passes_and_warms_one_kernel_per_bucket(timed, rng):
     """``direct_only``: a call of any size runs the direct kernel in pieces of
     ``DIRECT_EDGES``, with the two passes' values (the gated dense reference at 1e-12, as
-    above), and its warm-up, a fraction of the full one, leaves nothing to compile for a call
-    of any size. ``n_max = 23`` and ``24`` are no other test's, so the kernels start cold."""
+    above); its warm-up of a further human bucket compiles that bucket's direct kernel and
+    people table only (the full warm-up compiles 13 kernels a bucket), and nothing compiles in
+    the calls after it. ``n_max = 23`` is no other test's, so the kernels start cold."""
     from hrdanger.compiles import count_compilations
     from hrdanger.costs.timed import DIRECT_EDGES
 
     a, b = _random_edges(rng, 3 * DIRECT_EDGES + 7)  # three full pieces and a partial one
     humans = np.c_[rng.uniform(-4, 4, (6, 2)), rng.uniform(-np.pi, np.pi, 6)]
+    cost = TimedEdgeCost(timed, n_max=23, direct_only=True)
+    cost.warm_up(humans.shape[0])  # the 16-person bucket, and the helpers every bucket shares
     with count_compilations() as warm:
-        cost = TimedEdgeCost(timed, n_max=23, direct_only=True)
-        cost.warm_up(humans.shape[0])
-    with count_compilations() as full:
-        TimedEdgeCost(timed, n_max=24).warm_up(humans.shape[0])
-    # the full warm-up adds the gate and five evaluations for each of two chunk sizes (the
-    # direct-only one paid the shared helpers too, by running first)
-    assert full() >= warm() + 10
+        cost.warm_up(20)  # the 32-person bucket
+    assert 1 <= warm() <= 2
     with count_compilations() as calls:
         got = cost(a, b, humans, 0.3)
         few = cost(a[:5], b[:5], humans, 0.3)
