@@ -338,8 +338,8 @@ class TimedEdgeCost:
         scale = 1.0 / h if self.combine == "mean" else 1.0
         if e <= DIRECT_EDGES or self.direct_only:
             pieces = [
-                (lo, hi, self._direct(jax.device_put(_pad(rows[:, lo:hi], DIRECT_EDGES)), table, h))
-                for lo, hi in ((lo, min(lo + DIRECT_EDGES, e)) for lo in range(0, e, DIRECT_EDGES))
+                (lo, hi, self._direct(jax.device_put(_pad(rows[:, lo:hi], size)), table, h))
+                for lo, hi, size in _chunk_plan(e, (DIRECT_EDGES,))
             ]
 
             def finish_direct() -> np.ndarray:

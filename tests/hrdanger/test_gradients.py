@@ -8,6 +8,8 @@ entering a future region, ``q_ln = 0``, the variance floor), and that they stay 
 ``+- h`` is asserted, so a disagreement is a wrong gradient, not a kink.
 """
 
+import itertools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -47,7 +49,7 @@ def _check(f, x, rng, n_dirs=2, per_part=False):
     if per_part:
         sizes = [len(jax.tree.leaves(item)) for item in x]
         parts = [range(sum(sizes[:i]), sum(sizes[: i + 1])) for i in range(len(x))]
-    for _, part in ((d, p) for d in range(n_dirs) for p in parts):
+    for _, part in itertools.product(range(n_dirs), parts):
         v = _direction(leaves, rng)
         if part is not None:
             v = [d if i in part else np.zeros_like(d) for i, d in enumerate(v)]
