@@ -307,8 +307,12 @@ def human_pair_hits(
     ``(k, 4, 2)``. A pair is a hit without the full test when the segment passes within
     ``margin + in-radius`` of the rectangle's centre, less 1e-7 m: it then comes within
     ``margin`` of the rectangle with the in-radius (0.15 m for a pedestrian) to spare, far beyond
-    rounding. Callers choose the pairs (e.g. by overlapping bounding boxes): every segment
-    against every rectangle is ``which = np.repeat(np.arange(H), E)`` with tiled segments.
+    rounding. Of the pairs in the band between the in-radius and the bounding circle, those
+    that clearly miss or clearly meet the rectangle in its own frame are decided there
+    (:func:`_box_pair_filter`, by the same 1e-7 m); the full test runs on the rest, the segments
+    that pass by a corner. Callers choose the pairs (e.g. by overlapping bounding boxes): every
+    segment against every rectangle is ``which = np.repeat(np.arange(H), E)`` with tiled
+    segments.
     """
     a = np.asarray(a, dtype=float).reshape(-1, 2)
     b = np.asarray(b, dtype=float).reshape(-1, 2)
@@ -323,9 +327,84 @@ def human_pair_hits(
     maybe = (d0 <= rad[which] + margin) & ~sure  # Polygon.hits's own exact pre-filter
     out = sure
     if np.any(maybe):
-        w = which[maybe]
-        out[maybe] = _polygon_hits(a[maybe], b[maybe], va[w], vb[w], margin)
+        idx = np.flatnonzero(maybe)
+        decided, hit = _box_pair_filter(a[idx], b[idx], which[idx], va, margin)
+        out[idx[hit]] = True
+        rest = idx[~decided]
+        if rest.size:
+            w = which[rest]
+            out[rest] = _polygon_hits(a[rest], b[rest], va[w], vb[w], margin)
     return out
+
+
+#: Distance (m) by which :func:`_box_pair_filter` keeps clear of a rectangle's inflated
+#: boundary: far beyond the rounding of either test (about 1e-15 m on a plaza's coordinates).
+_BOX_TOL = 1e-7
+
+
+def _segments_meet_boxes(mx, my, hx, hy, X, Y) -> np.ndarray:
+    """Whether segments of midpoint ``(mx, my)`` and half-extent ``(hx, hy)`` meet the closed
+    boxes ``[-X, X] x [-Y, Y]`` (all ``(k,)``): the separating-axis test, whose axes in the
+    plane are the box's two and the segment's normal (exact for a convex box and a segment)."""
+    ahx, ahy = np.abs(hx), np.abs(hy)
+    return (
+        (np.abs(mx) <= X + ahx)
+        & (np.abs(my) <= Y + ahy)
+        & (np.abs(mx * hy - my * hx) <= X * ahy + Y * ahx)
+    )
+
+
+def _box_pair_filter(
+    a: np.ndarray, b: np.ndarray, which: np.ndarray, va: np.ndarray, margin: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs of :func:`human_pair_hits` that its bounding-circle band leaves open, decided
+    where the answer is sure: ``(decided, hit)``, ``(k,)`` bool each (``hit`` only where
+    decided). ``va (H, 4, 2)``: the polygons' vertices; only rectangles are decided.
+
+    In a rectangle's own frame (half-sides ``X``, ``Y``) the rectangle inflated by ``margin``
+    lies inside the box of half-sides ``X + margin``, ``Y + margin``, and holds the two boxes
+    of half-sides ``(X + margin, Y)`` and ``(X, Y + margin)``. A segment that misses the outer
+    box grown by ``_BOX_TOL`` passes farther than ``margin + _BOX_TOL`` from the rectangle; one
+    that meets an inner box shrunk by ``_BOX_TOL`` comes within ``margin - _BOX_TOL``. Either
+    way the exact test (:func:`_polygon_hits`) gives the same flag, as its rounding is far
+    below ``_BOX_TOL``; only the segments that pass by a corner, within the gap between the
+    boxes, are left to it."""
+    o = va[:, 0]
+    u = va[:, 1] - o
+    w = va[:, 3] - o
+    lu = np.sqrt(_dot2(u, u))
+    lw = np.sqrt(_dot2(w, w))
+    lu_ok = np.where(lu > 0.0, lu, 1.0)
+    lw_ok = np.where(lw > 0.0, lw, 1.0)
+    # a rectangle: perpendicular sides from vertex 0, and its far vertex where they close it
+    scale = lu + lw
+    rect = (
+        (va.shape[1] == 4)
+        & (lu > 0.0)
+        & (lw > 0.0)
+        & (np.abs(_dot2(u, w)) <= 1e-12 * lu_ok * lw_ok)
+        & np.all(np.abs(va[:, 2] - (o + u + w)) <= 1e-12 * scale[:, None], axis=1)
+    )
+    c = o + 0.5 * (u + w)
+    eu = u / lu_ok[:, None]
+    ew = w / lw_ok[:, None]
+    X, Y = 0.5 * lu, 0.5 * lw
+    # the segments in their rectangle's frame: midpoint and half-extent
+    cw, euw, eww = c[which], eu[which], ew[which]
+    m = 0.5 * (a + b) - cw
+    h = 0.5 * (b - a)
+    mx, my = _dot2(m, euw), _dot2(m, eww)
+    hx, hy = _dot2(h, euw), _dot2(h, eww)
+    Xw, Yw = X[which], Y[which]
+    t = _BOX_TOL
+    far = ~_segments_meet_boxes(mx, my, hx, hy, Xw + margin + t, Yw + margin + t)
+    inner_x = (Xw + margin - t, np.maximum(Yw - t, 0.0))
+    inner_y = (np.maximum(Xw - t, 0.0), Yw + margin - t)
+    near = _segments_meet_boxes(mx, my, hx, hy, *inner_x) | _segments_meet_boxes(
+        mx, my, hx, hy, *inner_y
+    )
+    rect_w = rect[which]
+    return rect_w & (far | near), rect_w & near
 
 
 def rect_arrays(humans: Sequence[Polygon]):

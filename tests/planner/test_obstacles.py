@@ -87,6 +87,82 @@ def test_batched_pedestrian_hits_equal_the_obstacle_test():
     assert human_pair_hits(a[:0], b[:0], which[:0], humans, R).shape == (0,)
 
 
+def test_pair_hits_on_the_inflated_boundary_equal_the_obstacle_test_and_a_hand_worked_case():
+    """Segments tangent to a rectangle inflated by ``R + delta`` (on its sides and round its
+    corners, ``|delta|`` from 1e-9 to 1e-2 m, both signs), along its sides, crossing it, inside
+    it and as points: ``human_pair_hits`` (whose box filter decides the clear cases) gives the
+    flags of ``HumanRect.hits`` (the full test) pair by pair, and, where ``|delta| >= 1e-6``,
+    the hand-worked truth: a hit exactly when ``delta <= 0``. In a random crowd the filter
+    leaves the full test a small share of the pairs; a polygon that is no rectangle is always
+    left to it."""
+    from planner.obstacles import _box_pair_filter, rect_arrays
+
+    rng = np.random.default_rng(21)
+    poses = np.c_[rng.uniform(-5, 5, (8, 2)), rng.uniform(-np.pi, np.pi, 8)]
+    humans = HumanRects(poses)
+    X, Y = 0.15, 0.25  # half depth (along the heading), half width
+    deltas = np.concatenate([s * 10.0 ** -np.arange(2, 10) for s in (1.0, -1.0)])
+    rows, truth = [], []
+    for j, (x, y, th) in enumerate(poses):
+        rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+        for d in deltas:
+            r = R + d
+            # (point on the inflated boundary, tangent there) in the rectangle's frame
+            cases = [((X + r, 0.1), (0.0, 1.0)), ((-0.05, -Y - r), (1.0, 0.0))]
+            for phi in rng.uniform(0.05, np.pi / 2 - 0.05, 3):
+                cases.append(
+                    ((X + r * np.cos(phi), Y + r * np.sin(phi)), (-np.sin(phi), np.cos(phi)))
+                )
+            for p, t in cases:
+                p, t = np.asarray(p), np.asarray(t)
+                half = rng.uniform(0.01, 0.3)
+                ends = np.stack([p - half * t, p + half * t]) @ rot.T + (x, y)
+                rows.append((ends[0], ends[1], j))
+                truth.append(d <= 0.0)
+    a = np.array([r[0] for r in rows])
+    b = np.array([r[1] for r in rows])
+    which = np.array([r[2] for r in rows])
+    got = human_pair_hits(a, b, which, humans, R)
+    want = np.array([humans[w].hits(a[i : i + 1], b[i : i + 1], R)[0] for i, w in enumerate(which)])
+    np.testing.assert_array_equal(got, want)
+    clear = np.abs(np.repeat(np.tile(deltas, 8), 5)) >= 1e-6
+    np.testing.assert_array_equal(got[clear], np.asarray(truth)[clear])
+    # along the sides, across, inside and points
+    c = poses[:, :2]
+    e = np.c_[np.cos(poses[:, 2]), np.sin(poses[:, 2])]
+    a2 = np.concatenate([c - 2 * e, c, c + 0.01 * e, c + (X + R + 0.05) * e])
+    b2 = np.concatenate([c + 2 * e, c + 0.05 * e, c + 0.01 * e, c + (X + R + 0.05) * e])
+    w2 = np.tile(np.arange(8), 4)
+    got2 = human_pair_hits(a2, b2, w2, humans, R)
+    np.testing.assert_array_equal(got2, [True] * 24 + [False] * 8)
+    # segments near the people: the filter decides most of the pairs in the band between the
+    # in-radius (0.15 m) and the bounding circle, inflated by R, with the full test's flags
+    n = 3000
+    w3 = rng.integers(0, 8, n)
+    a3 = poses[w3, :2] + rng.uniform(-0.8, 0.8, (n, 2))
+    b3 = a3 + rng.normal(0, 0.5, a3.shape)
+    cen, rad, va, _ = rect_arrays(humans)
+    s = np.linspace(0.0, 1.0, 1000)[None, :, None]
+    d0 = np.linalg.norm(a3[:, None] + s * (b3 - a3)[:, None] - cen[w3][:, None], axis=2).min(1)
+    band = (d0 > R + 0.15 + 1e-3) & (d0 < rad[w3] + R - 1e-3)
+    decided, hit = _box_pair_filter(a3, b3, w3, va, R)
+    # about three in four of these band pairs are decided (0.73 at this seed); every one left
+    # to the full test passes through a corner square of side R (+ 1e-7) of its rectangle,
+    # so within sqrt(2) R of a corner
+    assert band.sum() > 300 and decided[band].mean() > 0.5
+    left = np.flatnonzero(~decided)
+    pts = a3[left, None] + s * (b3 - a3)[left, None]  # (k, 1000, 2)
+    to_corner = np.linalg.norm(pts[:, :, None] - va[w3[left]][:, None], axis=3).min(axis=(1, 2))
+    half_step = 0.5 * np.linalg.norm(b3 - a3, axis=1)[left] / 999  # of the sampled segment
+    assert np.all(to_corner <= np.sqrt(2) * (R + 1e-7) + half_step)
+    full = np.array([humans[w].hits(a3[i : i + 1], b3[i : i + 1], R)[0] for i, w in enumerate(w3)])
+    np.testing.assert_array_equal(hit[decided], full[decided])
+    quad = [Polygon([(0, 0), (1, 0), (1.2, 0.6), (0, 0.5)])] * 8  # not a rectangle
+    dq, _ = _box_pair_filter(a3[:200], b3[:200], w3[:200], rect_arrays(quad)[2], R)
+    assert not dq.any()
+    np.testing.assert_array_equal(human_pair_hits(a3, b3, w3, quad, R), quad[0].hits(a3, b3, R))
+
+
 def test_crowd_checks_equal_the_obstacle_tests():
     """``humans_hit`` and ``humans_contain`` (all people in one batch) flag exactly what
     ``segments_in_collision`` and ``points_in_collision`` (one rectangle at a time) flag, in a
