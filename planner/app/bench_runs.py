@@ -12,6 +12,7 @@ a long benchmark never loses a finished run::
     {"command": ..., "commit": ..., "date": ..., "machine": ..., "runs": N, "quick": ...,
      "soak_s": ...,
      "load_average": [[1-min load at the start, at the end] per run],
+     "steal_share": [share of the busy cores' time the host took, per run],
      "figures": {key: {"median": m, "min": a, "max": b, "runs": [v1, ..., vN]}}}
 
 (a figure that is a list per run, the race's per-seed times say, has only ``"runs"``). The
@@ -167,7 +168,41 @@ def aggregate(runs: list[dict], meta: dict | None = None) -> dict:
 
 
 #: The top-level keys of a ``bench.json`` document that describe the measurement, not a run.
-META_KEYS = ("command", "commit", "date", "load_average", "runs", "soak_s", "figures")
+META_KEYS = (
+    "command",
+    "commit",
+    "date",
+    "load_average",
+    "steal_share",
+    "runs",
+    "soak_s",
+    "figures",
+)
+
+
+def cpu_times() -> tuple[int, int] | None:
+    """``(steal, wanted)`` CPU time of the whole machine so far, in clock ticks, from the first
+    line of ``/proc/stat`` (None where there is none): ``wanted`` is the time its cores ran or
+    were ready to run (user, nice, system, irq, softirq and steal; not idle). On a virtual
+    machine the steal is the time they were ready but the host ran something else."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+    except OSError:
+        return None
+    if not fields or fields[0] != "cpu" or len(fields) < 9:
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[1:9])
+    return steal, user + nice + system + irq + softirq + steal
+
+
+def steal_share(before: tuple[int, int] | None, after: tuple[int, int] | None) -> float | None:
+    """The share of the busy cores' time the host took between two :func:`cpu_times`
+    readings: the same code runs slower by about ``1 / (1 - share)``, which the load average
+    does not show (a stolen core still counts as running)."""
+    if before is None or after is None or after[1] <= before[1]:
+        return None
+    return (after[0] - before[0]) / (after[1] - before[1])
 
 
 def runs_of(doc: dict) -> list[dict]:
@@ -222,8 +257,9 @@ class ResumeError(ValueError):
     """A ``bench.json`` that cannot be resumed (another commit, other sizes, too many runs)."""
 
 
-def _resumed(json_path, meta: dict) -> tuple[list[dict], list]:
-    """The runs and load averages an interrupted ``json_path`` holds (none if it is absent),
+def _resumed(json_path, meta: dict) -> tuple[list[dict], list, list]:
+    """The runs, load averages and steal shares an interrupted ``json_path`` holds (none if
+    it is absent),
     checked to have been measured at this commit with these sizes."""
     if meta["commit"].endswith("-dirty") or meta["commit"] == "unknown":
         raise ResumeError(
@@ -231,7 +267,7 @@ def _resumed(json_path, meta: dict) -> tuple[list[dict], list]:
         )
     path = Path(json_path)
     if not path.exists():
-        return [], []
+        return [], [], []
     doc = json.loads(path.read_text())
     for key in ("commit", "quick", "soak_s"):
         if doc.get(key) != meta[key]:
@@ -239,7 +275,7 @@ def _resumed(json_path, meta: dict) -> tuple[list[dict], list]:
                 f"cannot resume {path}: its {key} is {doc.get(key)!r}, this run's is "
                 f"{meta[key]!r} (measure afresh without --resume)"
             )
-    return runs_of(doc), list(doc.get("load_average", []))
+    return runs_of(doc), list(doc.get("load_average", [])), list(doc.get("steal_share", []))
 
 
 def run(
@@ -280,18 +316,19 @@ def run(
         "quick": quick,
         "soak_s": soak_seconds(quick, soak),
         "load_average": [],
+        "steal_share": [],
     }
     options = {"soak_s": meta["soak_s"], "soak_plot": soak_plot, "soak_json": soak_json}
     results: list[dict] = []
     if resume:
-        results, meta["load_average"] = _resumed(json_path, meta)
+        results, meta["load_average"], meta["steal_share"] = _resumed(json_path, meta)
         if len(results) > runs:
             raise ResumeError(f"{json_path} holds {len(results)} runs already, more than {runs}")
         _say(f"resuming {json_path}: {len(results)} of {runs} runs done")
     fresh = runs > 1 if fresh_process is None else fresh_process
     doc: dict = aggregate(results, meta) if results else {}
     for i in range(len(results), runs):
-        start = os.getloadavg()[0]
+        start, ticks = os.getloadavg()[0], cpu_times()
         if not fresh:
             figures = once(quick, **options)
         else:
@@ -300,6 +337,7 @@ def run(
             with mp.get_context("spawn").Pool(1) as pool:
                 figures = pool.apply(once, (quick,), options)
         meta["load_average"].append([start, os.getloadavg()[0]])
+        meta["steal_share"].append(steal_share(ticks, cpu_times()))
         results.append(figures)
         doc = aggregate(results, meta)
         if json_path is not None:

@@ -570,11 +570,17 @@ def bench_header(context: Mapping) -> str:
     command = meta.get("command", "hrnav bench")
     commit, date = meta.get("commit", "unknown"), meta.get("date", "undated")
     machine = meta.get("machine", "an unrecorded machine")
+    steals = [x for x in meta.get("steal_share", []) if x is not None]
+    steal = (
+        f", the host took {100 * max(steals):.1f} % of the busy cores' time at most (steal)"
+        if steals
+        else ""
+    )
     text = (
         f"Generated from `docs/results/bench.json` ({what} of `{command}`, commit {commit}, "
-        f"{date}) on {machine}, {load} during the runs. Every ratio is against a baseline timed "
-        "in the same run, interleaved with it; the CPU-time ratio is the same ratio in process "
-        "CPU time, which other jobs on the machine disturb less."
+        f"{date}) on {machine}, {load} during the runs{steal}. Every ratio is against a "
+        "baseline timed in the same run, interleaved with it; the CPU-time ratio is the same "
+        "ratio in process CPU time, which other jobs on the machine disturb less."
     )
     cores = re.search(r"(\d+) cores", machine)
     if loads and cores and max(loads) > int(cores[1]):
@@ -583,7 +589,17 @@ def bench_header(context: Mapping) -> str:
             "other jobs shared the cores, so these figures are not final; re-measure them on "
             "an idle machine."
         )
+    if steals and max(steals) > STEAL_LIMIT:
+        text += (
+            f" **Measured on a contended host** (more than {100 * STEAL_LIMIT:.0f} % of the "
+            "busy time stolen): every time in it is slower than the machine's own; re-measure "
+            "them when the host is quiet."
+        )
     return text
+
+
+#: The steal share above which :func:`bench_header` flags the figures as not the machine's own.
+STEAL_LIMIT = 0.05
 
 
 def _readme_bench(context: Mapping) -> str:

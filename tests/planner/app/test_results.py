@@ -129,6 +129,39 @@ def test_bench_header_names_the_run_and_flags_a_loaded_machine():
         results.bench_header({"bench_meta": busy})
     )
     assert "load not recorded" in results.bench_header({"bench_meta": dict(meta)})
+    quiet = dict(idle, steal_share=[0.001, None, 0.004])
+    text = results.bench_header({"bench_meta": quiet})
+    assert "the host took 0.4 % of the busy cores' time at most" in text
+    assert "contended host" not in text
+    stolen = dict(idle, steal_share=[0.01, 0.3])
+    assert "**Measured on a contended host** (more than 5 % of the busy time stolen)" in (
+        results.bench_header({"bench_meta": stolen})
+    )
+
+
+def test_steal_share_from_proc_stat_by_hand(tmp_path, monkeypatch):
+    """``cpu_times`` reads steal and the busy time (user + nice + system + irq + softirq +
+    steal, idle and iowait left out) from ``/proc/stat``'s first line; ``steal_share`` is
+    their ratio over an interval: 30 of the 295 busy ticks between the two readings."""
+    lines = [
+        "cpu  100 10 40 900 5 2 3 20 0 0\ncpu0 1 2 3\n",
+        "cpu  300 10 100 1500 9 4 6 50 0 0\ncpu0 1 2 3\n",
+    ]
+    real_open = open
+
+    def fake_open(path, *a, **k):
+        if path == "/proc/stat":
+            p = tmp_path / "stat"
+            p.write_text(lines.pop(0))
+            return real_open(p, *a, **k)
+        return real_open(path, *a, **k)
+
+    monkeypatch.setattr("builtins.open", fake_open)
+    before, after = bench_runs.cpu_times(), bench_runs.cpu_times()
+    assert before == (20, 175) and after == (50, 470)  # 100+10+40+2+3+20, 300+10+100+4+6+50
+    assert bench_runs.steal_share(before, after) == pytest.approx(30 / 295)  # 470 - 175
+    assert bench_runs.steal_share(None, after) is None
+    assert bench_runs.steal_share(after, after) is None  # no time passed
 
 
 def test_target_met():
@@ -180,6 +213,7 @@ def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypa
     assert json.loads(path.read_text())["figures"]["ratio"]["runs"] == [10.0, 20.0]
     doc = bench_runs.run(5, resume=True, **kw)
     assert len(calls) == 5 and doc["runs"] == 5 and len(doc["load_average"]) == 5
+    assert len(doc["steal_share"]) == 5  # carried over from the interrupted file
     assert doc["figures"]["ratio"]["runs"] == [10.0, 20.0, 30.0, 40.0, 50.0]
     assert set(doc["figures"]) == {"ratio"} and doc["soak_s"] == 600.0
     assert json.loads(path.read_text()) == json.loads(json.dumps(doc))
