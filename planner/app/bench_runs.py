@@ -12,7 +12,8 @@ a long benchmark never loses a finished run::
     {"command": ..., "commit": ..., "date": ..., "machine": ..., "runs": N, "quick": ...,
      "soak_s": ...,
      "load_average": [[1-min load at the start, at the end] per run],
-     "steal_share": [share of the busy cores' time the host took, per run],
+     "steal_share": [share of the cores' running time the host took, per run],
+     "other_cpu_share": [share of the cores other processes used, per run],
      "figures": {key: {"median": m, "min": a, "max": b, "runs": [v1, ..., vN]}}}
 
 (a figure that is a list per run, the race's per-seed times say, has only ``"runs"``). The
@@ -28,8 +29,10 @@ import json
 import math
 import multiprocessing as mp
 import os
+import resource
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -168,12 +171,17 @@ def aggregate(runs: list[dict], meta: dict | None = None) -> dict:
 
 
 #: The top-level keys of a ``bench.json`` document that describe the measurement, not a run.
+#: The host's state recorded per run: the 1-minute load average at the start and the end, the
+#: steal share (:func:`steal_share`) and the other processes' share (:func:`other_cpu_share`).
+HOST_KEYS = ("load_average", "steal_share", "other_cpu_share")
+
 META_KEYS = (
     "command",
     "commit",
     "date",
     "load_average",
     "steal_share",
+    "other_cpu_share",
     "runs",
     "soak_s",
     "figures",
@@ -181,10 +189,10 @@ META_KEYS = (
 
 
 def cpu_times() -> tuple[int, int] | None:
-    """``(steal, wanted)`` CPU time of the whole machine so far, in clock ticks, from the first
-    line of ``/proc/stat`` (None where there is none): ``wanted`` is the time its cores ran or
-    were ready to run (user, nice, system, irq, softirq and steal; not idle). On a virtual
-    machine the steal is the time they were ready but the host ran something else."""
+    """``(steal, busy)`` CPU time of the whole machine so far, in clock ticks, from the first
+    line of ``/proc/stat`` (None where there is none): ``busy`` is the time its cores ran
+    anything (user, nice, system, irq, softirq; not idle, iowait or steal). On a virtual
+    machine the steal is the time they were ready to run but the host ran something else."""
     try:
         with open("/proc/stat") as f:
             fields = f.readline().split()
@@ -193,16 +201,44 @@ def cpu_times() -> tuple[int, int] | None:
     if not fields or fields[0] != "cpu" or len(fields) < 9:
         return None
     user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[1:9])
-    return steal, user + nice + system + irq + softirq + steal
+    return steal, user + nice + system + irq + softirq
 
 
 def steal_share(before: tuple[int, int] | None, after: tuple[int, int] | None) -> float | None:
-    """The share of the busy cores' time the host took between two :func:`cpu_times`
-    readings: the same code runs slower by about ``1 / (1 - share)``, which the load average
-    does not show (a stolen core still counts as running)."""
-    if before is None or after is None or after[1] <= before[1]:
+    """The share of the cores' running time the host took between two :func:`cpu_times`
+    readings, ``steal / (busy + steal)``: the same code runs slower by about
+    ``1 / (1 - share)``, which the load average does not show (a stolen core still counts as
+    running)."""
+    if before is None or after is None:
         return None
-    return (after[0] - before[0]) / (after[1] - before[1])
+    steal, busy = after[0] - before[0], after[1] - before[1]
+    return steal / (steal + busy) if steal + busy > 0 else None
+
+
+def own_cpu_s() -> float:
+    """CPU seconds of this process and of its children that have ended (a fresh-process run's
+    worker and what it ran), user and system."""
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def other_cpu_share(
+    before: tuple[int, int] | None,
+    after: tuple[int, int] | None,
+    own_s: float,
+    wall_s: float,
+    cores: int | None = None,
+) -> float | None:
+    """The share of the machine's cores that other processes used while a run took
+    ``wall_s`` seconds and ``own_s`` CPU seconds (:func:`own_cpu_s`): the machine's busy time
+    between two :func:`cpu_times` readings less the run's own, over ``wall_s x cores``. This is
+    what the load average stands in for, without counting the benchmark's own threads."""
+    cores = cores or os.cpu_count() or 1
+    if before is None or after is None or wall_s <= 0:
+        return None
+    busy_s = (after[1] - before[1]) / os.sysconf("SC_CLK_TCK")
+    return max(0.0, busy_s - own_s) / (wall_s * cores)
 
 
 def runs_of(doc: dict) -> list[dict]:
@@ -257,9 +293,9 @@ class ResumeError(ValueError):
     """A ``bench.json`` that cannot be resumed (another commit, other sizes, too many runs)."""
 
 
-def _resumed(json_path, meta: dict) -> tuple[list[dict], list, list]:
-    """The runs, load averages and steal shares an interrupted ``json_path`` holds (none if
-    it is absent),
+def _resumed(json_path, meta: dict) -> tuple[list[dict], dict]:
+    """The runs and the host's state per run (:data:`HOST_KEYS`) an interrupted ``json_path``
+    holds (none if it is absent),
     checked to have been measured at this commit with these sizes."""
     if meta["commit"].endswith("-dirty") or meta["commit"] == "unknown":
         raise ResumeError(
@@ -267,7 +303,7 @@ def _resumed(json_path, meta: dict) -> tuple[list[dict], list, list]:
         )
     path = Path(json_path)
     if not path.exists():
-        return [], [], []
+        return [], {k: [] for k in HOST_KEYS}
     doc = json.loads(path.read_text())
     for key in ("commit", "quick", "soak_s"):
         if doc.get(key) != meta[key]:
@@ -275,7 +311,7 @@ def _resumed(json_path, meta: dict) -> tuple[list[dict], list, list]:
                 f"cannot resume {path}: its {key} is {doc.get(key)!r}, this run's is "
                 f"{meta[key]!r} (measure afresh without --resume)"
             )
-    return runs_of(doc), list(doc.get("load_average", [])), list(doc.get("steal_share", []))
+    return runs_of(doc), {k: list(doc.get(k, [])) for k in HOST_KEYS}
 
 
 def run(
@@ -315,20 +351,20 @@ def run(
         "machine": engine_bench.machine(),
         "quick": quick,
         "soak_s": soak_seconds(quick, soak),
-        "load_average": [],
-        "steal_share": [],
+        **{k: [] for k in HOST_KEYS},
     }
     options = {"soak_s": meta["soak_s"], "soak_plot": soak_plot, "soak_json": soak_json}
     results: list[dict] = []
     if resume:
-        results, meta["load_average"], meta["steal_share"] = _resumed(json_path, meta)
+        results, host = _resumed(json_path, meta)
+        meta.update(host)
         if len(results) > runs:
             raise ResumeError(f"{json_path} holds {len(results)} runs already, more than {runs}")
         _say(f"resuming {json_path}: {len(results)} of {runs} runs done")
     fresh = runs > 1 if fresh_process is None else fresh_process
     doc: dict = aggregate(results, meta) if results else {}
     for i in range(len(results), runs):
-        start, ticks = os.getloadavg()[0], cpu_times()
+        start, ticks, own, wall = os.getloadavg()[0], cpu_times(), own_cpu_s(), time.monotonic()
         if not fresh:
             figures = once(quick, **options)
         else:
@@ -336,8 +372,12 @@ def run(
             # spawn: a fresh interpreter, so compilation is counted in every run
             with mp.get_context("spawn").Pool(1) as pool:
                 figures = pool.apply(once, (quick,), options)
+        after = cpu_times()
         meta["load_average"].append([start, os.getloadavg()[0]])
-        meta["steal_share"].append(steal_share(ticks, cpu_times()))
+        meta["steal_share"].append(steal_share(ticks, after))
+        meta["other_cpu_share"].append(
+            other_cpu_share(ticks, after, own_cpu_s() - own, time.monotonic() - wall)
+        )
         results.append(figures)
         doc = aggregate(results, meta)
         if json_path is not None:

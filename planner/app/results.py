@@ -571,33 +571,47 @@ def bench_header(context: Mapping) -> str:
     commit, date = meta.get("commit", "unknown"), meta.get("date", "undated")
     machine = meta.get("machine", "an unrecorded machine")
     steals = [x for x in meta.get("steal_share", []) if x is not None]
-    steal = (
-        f", the host took {100 * max(steals):.1f} % of the busy cores' time at most (steal)"
-        if steals
-        else ""
-    )
+    others = [x for x in meta.get("other_cpu_share", []) if x is not None]
+    host = ""
+    if others:
+        host += f", other processes used {100 * max(others):.0f} % of the cores at most"
+    if steals:
+        host += f", the host took {100 * max(steals):.1f} % of their running time (steal)"
     text = (
         f"Generated from `docs/results/bench.json` ({what} of `{command}`, commit {commit}, "
-        f"{date}) on {machine}, {load} during the runs{steal}. Every ratio is against a "
+        f"{date}) on {machine}, {load} during the runs{host}. Every ratio is against a "
         "baseline timed in the same run, interleaved with it; the CPU-time ratio is the same "
         "ratio in process CPU time, which other jobs on the machine disturb less."
     )
     cores = re.search(r"(\d+) cores", machine)
-    if loads and cores and max(loads) > int(cores[1]):
+    if others:
+        # measured directly: the load average also counts the benchmark's own threads
+        busy = max(others) > OTHERS_LIMIT
+    else:
+        busy = bool(loads and cores and max(loads) > int(cores[1]))
+    if busy:
+        why = (
+            f"other processes used more than {100 * OTHERS_LIMIT:.0f} % of the cores"
+            if others
+            else f"load average above its {cores[1]} cores"
+        )
         text += (
-            f" **Measured on a loaded machine** (load average above its {cores[1]} cores): "
+            f" **Measured on a loaded machine** ({why}): "
             "other jobs shared the cores, so these figures are not final; re-measure them on "
             "an idle machine."
         )
     if steals and max(steals) > STEAL_LIMIT:
         text += (
             f" **Measured on a contended host** (more than {100 * STEAL_LIMIT:.0f} % of the "
-            "busy time stolen): every time in it is slower than the machine's own; re-measure "
-            "them when the host is quiet."
+            "running time stolen): every time in it is slower than the machine's own; "
+            "re-measure them when the host is quiet."
         )
     return text
 
 
+#: The other processes' share of the cores above which :func:`bench_header` flags a loaded
+#: machine.
+OTHERS_LIMIT = 0.1
 #: The steal share above which :func:`bench_header` flags the figures as not the machine's own.
 STEAL_LIMIT = 0.05
 

@@ -129,20 +129,30 @@ def test_bench_header_names_the_run_and_flags_a_loaded_machine():
         results.bench_header({"bench_meta": busy})
     )
     assert "load not recorded" in results.bench_header({"bench_meta": dict(meta)})
-    quiet = dict(idle, steal_share=[0.001, None, 0.004])
+    quiet = dict(idle, steal_share=[0.001, None, 0.004], other_cpu_share=[0.02, 0.04])
     text = results.bench_header({"bench_meta": quiet})
-    assert "the host took 0.4 % of the busy cores' time at most" in text
-    assert "contended host" not in text
+    assert "other processes used 4 % of the cores at most" in text
+    assert "the host took 0.4 % of their running time (steal)" in text
+    assert "contended host" not in text and "loaded machine" not in text
+    # the measured share decides, not the load average (which counts the benchmark itself)
+    own_load = dict(quiet, load_average=[[1.6, 2.1]])
+    assert "loaded machine" not in results.bench_header({"bench_meta": own_load})
+    shared = dict(quiet, other_cpu_share=[0.02, 0.35])
+    assert "**Measured on a loaded machine** (other processes used more than 10 % of the" in (
+        results.bench_header({"bench_meta": shared})
+    )
     stolen = dict(idle, steal_share=[0.01, 0.3])
-    assert "**Measured on a contended host** (more than 5 % of the busy time stolen)" in (
+    assert "**Measured on a contended host** (more than 5 % of the running time stolen)" in (
         results.bench_header({"bench_meta": stolen})
     )
 
 
-def test_steal_share_from_proc_stat_by_hand(tmp_path, monkeypatch):
-    """``cpu_times`` reads steal and the busy time (user + nice + system + irq + softirq +
-    steal, idle and iowait left out) from ``/proc/stat``'s first line; ``steal_share`` is
-    their ratio over an interval: 30 of the 295 busy ticks between the two readings."""
+def test_host_state_from_proc_stat_by_hand(tmp_path, monkeypatch):
+    """``cpu_times`` reads steal and the busy time (user + nice + system + irq + softirq;
+    idle, iowait and steal left out) from ``/proc/stat``'s first line. Between the two
+    readings below 30 ticks were stolen and 265 run: ``steal_share`` is 30 / 295. At 100
+    ticks a second those 265 are 2.65 CPU seconds; a run that took 1.0 of them over 1 s of a
+    2-core machine leaves the other processes (2.65 - 1.0) / 2 of the cores."""
     lines = [
         "cpu  100 10 40 900 5 2 3 20 0 0\ncpu0 1 2 3\n",
         "cpu  300 10 100 1500 9 4 6 50 0 0\ncpu0 1 2 3\n",
@@ -157,11 +167,28 @@ def test_steal_share_from_proc_stat_by_hand(tmp_path, monkeypatch):
         return real_open(path, *a, **k)
 
     monkeypatch.setattr("builtins.open", fake_open)
+    monkeypatch.setattr(bench_runs.os, "sysconf", lambda name: 100)
     before, after = bench_runs.cpu_times(), bench_runs.cpu_times()
-    assert before == (20, 175) and after == (50, 470)  # 100+10+40+2+3+20, 300+10+100+4+6+50
-    assert bench_runs.steal_share(before, after) == pytest.approx(30 / 295)  # 470 - 175
+    assert before == (20, 155) and after == (50, 420)  # 100+10+40+2+3, 300+10+100+4+6
+    assert bench_runs.steal_share(before, after) == pytest.approx(30 / 295)
     assert bench_runs.steal_share(None, after) is None
     assert bench_runs.steal_share(after, after) is None  # no time passed
+    share = bench_runs.other_cpu_share(before, after, own_s=1.0, wall_s=1.0, cores=2)
+    assert share == pytest.approx((2.65 - 1.0) / 2)
+    assert bench_runs.other_cpu_share(before, after, own_s=5.0, wall_s=1.0, cores=2) == 0.0
+    assert bench_runs.other_cpu_share(None, after, 1.0, 1.0) is None
+
+
+def test_own_cpu_counts_a_finished_child():
+    """``own_cpu_s`` counts this process and its ended children: a child that spins for
+    about 0.3 s of CPU adds about that much."""
+    import subprocess
+    import sys
+
+    before = bench_runs.own_cpu_s()
+    spin = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.3: pass"
+    subprocess.run([sys.executable, "-c", spin], check=True)
+    assert bench_runs.own_cpu_s() - before >= 0.28
 
 
 def test_target_met():
@@ -213,7 +240,7 @@ def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypa
     assert json.loads(path.read_text())["figures"]["ratio"]["runs"] == [10.0, 20.0]
     doc = bench_runs.run(5, resume=True, **kw)
     assert len(calls) == 5 and doc["runs"] == 5 and len(doc["load_average"]) == 5
-    assert len(doc["steal_share"]) == 5  # carried over from the interrupted file
+    assert len(doc["steal_share"]) == len(doc["other_cpu_share"]) == 5  # carried over
     assert doc["figures"]["ratio"]["runs"] == [10.0, 20.0, 30.0, 40.0, 50.0]
     assert set(doc["figures"]) == {"ratio"} and doc["soak_s"] == 600.0
     assert json.loads(path.read_text()) == json.loads(json.dumps(doc))
