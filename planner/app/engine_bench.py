@@ -10,16 +10,19 @@ machine disturbs less). ``python -m planner.app.engine_bench [--json FILE] [--qu
   two-``ndtr`` form (:func:`hrdanger.reference.edge_costs_sm_gated`), as a throughput ratio
   (target >= 20). The dense float64 reference (:func:`hrdanger.reference.edge_costs_sm`) is the
   accuracy oracle (``pdi_sm_f32_max_abs_err_vs_numpy``).
-- ``pdi_sm_f32_vs_erf_roofline``: the same call against a jitted ``erf`` over as many float32
-  values as the points the engine evaluates (the gated pairs' sample points); the dense edge
+- ``pdi_sm_f32_vs_erf_roofline``: the same call against the erf roofline (:func:`erf_sum`, a
+  jitted ``sum(erf(x))``: the arithmetic of one ``erf`` a value, no output array) over as many
+  float32 values as the points the engine evaluates (the gated pairs' sample points); the dense edge
   cost kernel (every pair, the path under ``jit``) against ``erf`` over all the batch's points
   is ``pdi_sm_f32_dense_kernel_vs_erf_roofline``. Reported, no target: the gated call also
   gates every pair and sorts the gated ones, work the roofline does not count.
 - ``pdi_sm_dense_vs_numpy`` and ``pdi_sm_dense_vs_erf_roofline``: the dense path a user calls,
   ``jax.jit(hd.path_danger_index)`` on a million human-frame segments (float32, SM, lengths
   0.1-1.5 m, the default ``n_max``), against the vectorised NumPy/SciPy PDI of the same points
-  (:func:`hrdanger.reference.path_danger_index_sm`, float32) and against a jitted ``erf`` over
-  as many values as the segments have sample points (targets >= 20 and >= 0.5).
+  (:func:`hrdanger.reference.path_danger_index_sm`, float32) and against the erf roofline
+  over as many values as the segments have sample points (targets >= 20 and >= 0.5);
+  ``pdi_sm_dense_vs_erf_array`` against a jitted ``erf`` that writes those values to an array,
+  the roofline of earlier tables, which mostly measures its output buffer's page faults.
 - GMR and GMM PDI throughput (segment-human pairs per second).
 - ``em_vs_sklearn_k{3,6,9}``: 100 EM iterations on 20,000 2-D points against scikit-learn's
   ``GaussianMixture(tol=0, max_iter=100)`` from the same k-means labels, both in float64, in
@@ -109,8 +112,28 @@ def _sample_counts(starts, ends, ds, n_max):
     return np.minimum(1 + np.ceil(np.linalg.norm(ends - starts, axis=-1) / ds), n_max)
 
 
+@jax.jit
+def erf_sum(x):
+    """``sum(erf(x))`` over float32 values ``x (n,)``: the erf roofline. XLA fuses the ``erf``
+    into the reduction, so the time is the arithmetic of ``n`` erfs and one read of ``x``, as
+    in a kernel that evaluates its samples in registers. A jitted ``erf`` that writes an
+    ``(n,)`` array instead pays for that fresh output buffer: 11-12 ms for 9.5 M points on the
+    development machine against 1.9 ms summed, the difference being the page faults of 38 MB
+    of new memory on every call (:func:`_erf_array_of`)."""
+    return jnp.sum(jax.scipy.special.erf(x))
+
+
 def _erf_of(n_points: int, rng):
-    """A jitted ``erf`` over ``n_points`` float32 values (compiled), and its input."""
+    """The erf roofline (:func:`erf_sum`) over ``n_points`` float32 values, compiled: a
+    function that times one evaluation."""
+    x = jnp.asarray(rng.uniform(-4, 4, n_points), jnp.float32)
+    _block(erf_sum(x))
+    return lambda: _block(erf_sum(x))
+
+
+def _erf_array_of(n_points: int, rng):
+    """A jitted ``erf`` that writes its ``n_points`` results to an array (the roofline of
+    earlier tables, reported beside the summed one)."""
     x = jnp.asarray(rng.uniform(-4, 4, n_points), jnp.float32)
     erf = jax.jit(jax.scipy.special.erf)
     _block(erf(x))
@@ -212,7 +235,7 @@ def bench_dense_path(n_segments: int, n_numpy: int, repeat: int, rng) -> dict:
     an, bn = a32[:n_numpy], b32[:n_numpy]
     numpy_run = lambda: reference.path_danger_index_sm(an, bn)  # noqa: E731
     n_points = int(_sample_counts(a, b, hd.DEFAULT_DS, hd.DEFAULT_N_MAX).sum())
-    erf = _erf_of(n_points, rng)
+    erf, erf_array = _erf_of(n_points, rng), _erf_array_of(n_points, rng)
     max_err = float(
         np.max(
             np.abs(
@@ -223,6 +246,7 @@ def bench_dense_path(n_segments: int, n_numpy: int, repeat: int, rng) -> dict:
     )
     (t_jax, c_jax), (t_np, c_np) = _timed([run, numpy_run], max(3, repeat // 2))
     (t_jax2, c_jax2), (t_erf, c_erf) = _timed([run, erf], 3 * repeat)
+    (t_jax3, _), (t_erf_array, _) = _timed([run, erf_array], repeat)
     return {
         "pdi_sm_dense_vs_numpy": (n_segments / t_jax) / (n_numpy / t_np),
         "pdi_sm_dense_vs_numpy_cpu": (n_segments / c_jax) / (n_numpy / c_np),
@@ -234,6 +258,8 @@ def bench_dense_path(n_segments: int, n_numpy: int, repeat: int, rng) -> dict:
         "pdi_sm_dense_sample_points": n_points,
         "pdi_sm_dense_numpy_segments_per_s": n_numpy / t_np,
         "pdi_sm_dense_erf_ms": 1e3 * t_erf,
+        "pdi_sm_dense_vs_erf_array": t_erf_array / t_jax3,
+        "pdi_sm_dense_erf_array_ms": 1e3 * t_erf_array,
         "pdi_sm_dense_max_abs_err_vs_numpy_f64": max_err,
     }
 

@@ -323,6 +323,10 @@ def may_be_infinite(key: str) -> bool:
 #: growth, plaza and crossing figures exist.
 FAIR_RACE = "8e2b171"
 
+#: The commit from which the erf roofline is the summed one (``engine_bench.erf_sum``, the
+#: arithmetic of one ``erf`` a point) and the array form is reported beside it.
+SUMMED_ROOFLINE = "9d9461d"
+
 #: The README's benchmark table, in its order. A benchmark that adds a figure adds its row here.
 BENCH_TABLE: list[BenchRow] = [
     BenchRow(
@@ -336,18 +340,20 @@ BENCH_TABLE: list[BenchRow] = [
     BenchRow("pdi_sm_f32_ms", "the same call: wall time", None, "{:.1f} ms"),
     BenchRow(
         "pdi_sm_f32_vs_erf_roofline",
-        "the same call vs a jitted `erf` over the points it evaluates (the gated pairs' samples; "
-        "the call also gates every pair)",
+        "the same call vs the erf roofline over the points it evaluates (the gated pairs' "
+        "samples; the call also gates every pair)",
         None,
         "{:.2f}",
         cpu=True,
+        since=SUMMED_ROOFLINE,
     ),
     BenchRow(
         "pdi_sm_f32_dense_kernel_vs_erf_roofline",
-        "the dense edge-cost kernel (every pair: the path under `jit`/`grad`) vs `erf` over all "
-        "the batch's points",
+        "the dense edge-cost kernel (every pair: the path under `jit`/`grad`) vs the erf "
+        "roofline over all the batch's points",
         None,
         "{:.2f}",
+        since=SUMMED_ROOFLINE,
     ),
     BenchRow(
         "pdi_sm_dense_vs_numpy",
@@ -359,10 +365,20 @@ BENCH_TABLE: list[BenchRow] = [
     ),
     BenchRow(
         "pdi_sm_dense_vs_erf_roofline",
-        "the dense path vs a jitted `erf` over its sample points",
+        "the dense path vs the erf roofline over its sample points (a jitted `sum(erf(x))`: "
+        "the arithmetic of one `erf` a point)",
         ">= 0.5",
         "{:.2f}",
         cpu=True,
+        since=SUMMED_ROOFLINE,
+    ),
+    BenchRow(
+        "pdi_sm_dense_vs_erf_array",
+        "the same vs a jitted `erf` that writes an array of its points (the roofline of "
+        "earlier tables: mostly the page faults of its fresh 38 MB output)",
+        None,
+        "{:.2f}",
+        since=SUMMED_ROOFLINE,
     ),
     BenchRow(
         "pdi_gmr_f32_pairs_per_s",

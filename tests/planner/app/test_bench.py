@@ -5,9 +5,10 @@ import math
 
 import numpy as np
 import pytest
+from scipy.special import erf
 
 from planner import Disc, Polygon
-from planner.app import cli, results
+from planner.app import cli, engine_bench, results
 from planner.app.bench import (
     crowd_tick_benchmark,
     growth_rates,
@@ -155,3 +156,15 @@ def test_tick_scaling_writes_rows_as_it_goes_and_resumes(tmp_path):
     table = scaling_markdown(again)
     assert table.count("\n") == 3 and "| 2 | 150 |" in table.replace(",", "")
     assert main(["--scaling", str(path), "--ticks", "0"]) == 2
+
+
+def test_erf_roofline_evaluates_every_point():
+    """The erf roofline (``engine_bench.erf_sum``) computes an ``erf`` for every value: its sum
+    equals SciPy's float64 ``erf`` summed over the same float32 values (to float32 rounding
+    of a sum of 1e5 terms), and the sum of the first half and of the second add up to it."""
+    x = np.random.default_rng(3).uniform(-4, 4, 100_000).astype(np.float32)
+    got = float(engine_bench.erf_sum(x))
+    want = float(np.sum(erf(x.astype(np.float64))))
+    assert abs(got - want) <= 1e-6 * np.sum(np.abs(erf(x.astype(np.float64)))) + 1e-3
+    halves = float(engine_bench.erf_sum(x[:50_000])) + float(engine_bench.erf_sum(x[50_000:]))
+    assert abs(got - halves) <= 1e-2
