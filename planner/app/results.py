@@ -325,7 +325,7 @@ FAIR_RACE = "8e2b171"
 
 #: The commit from which the erf roofline is the summed one (``engine_bench.erf_sum``, the
 #: arithmetic of one ``erf`` a point) and the array form is reported beside it.
-SUMMED_ROOFLINE = "9d9461d"
+SUMMED_ROOFLINE = "20fbcbe"
 
 #: The README's benchmark table, in its order. A benchmark that adds a figure adds its row here.
 BENCH_TABLE: list[BenchRow] = [
@@ -375,7 +375,8 @@ BENCH_TABLE: list[BenchRow] = [
     BenchRow(
         "pdi_sm_dense_vs_erf_array",
         "the same vs a jitted `erf` that writes an array of its points (the roofline of "
-        "earlier tables: mostly the page faults of its fresh 38 MB output)",
+        "earlier tables: 2-12 ms for the same erfs, as its 38 MB output is reused or fresh "
+        "memory)",
         None,
         "{:.2f}",
         since=SUMMED_ROOFLINE,
