@@ -175,17 +175,7 @@ def aggregate(runs: list[dict], meta: dict | None = None) -> dict:
 #: steal share (:func:`steal_share`) and the other processes' share (:func:`other_cpu_share`).
 HOST_KEYS = ("load_average", "steal_share", "other_cpu_share")
 
-META_KEYS = (
-    "command",
-    "commit",
-    "date",
-    "load_average",
-    "steal_share",
-    "other_cpu_share",
-    "runs",
-    "soak_s",
-    "figures",
-)
+META_KEYS = ("command", "commit", "date", *HOST_KEYS, "runs", "soak_s", "figures")
 
 
 def cpu_times() -> tuple[int, int] | None:
