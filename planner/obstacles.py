@@ -369,6 +369,9 @@ def _box_pair_filter(
     way the exact test (:func:`_polygon_hits`) gives the same flag, as its rounding is far
     below ``_BOX_TOL``; only the segments that pass by a corner, within the gap between the
     boxes, are left to it."""
+    k = which.shape[0]
+    if va.shape[1] != 4:  # not quadrilaterals: every pair is left to the full test
+        return np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
     o = va[:, 0]
     u = va[:, 1] - o
     w = va[:, 3] - o
@@ -379,8 +382,7 @@ def _box_pair_filter(
     # a rectangle: perpendicular sides from vertex 0, and its far vertex where they close it
     scale = lu + lw
     rect = (
-        (va.shape[1] == 4)
-        & (lu > 0.0)
+        (lu > 0.0)
         & (lw > 0.0)
         & (np.abs(_dot2(u, w)) <= 1e-12 * lu_ok * lw_ok)
         & np.all(np.abs(va[:, 2] - (o + u + w)) <= 1e-12 * scale[:, None], axis=1)

@@ -8,11 +8,13 @@ from matplotlib.path import Path
 from planner import Disc, HumanRect, Polygon
 from planner.obstacles import (
     HumanRects,
+    _box_pair_filter,
     human_pair_hits,
     humans_contain,
     humans_hit,
     humans_hit_boxed,
     points_in_collision,
+    rect_arrays,
     segments_in_collision,
 )
 
@@ -93,10 +95,8 @@ def test_pair_hits_on_the_inflated_boundary_equal_the_obstacle_test_and_a_hand_w
     it and as points: ``human_pair_hits`` (whose box filter decides the clear cases) gives the
     flags of ``HumanRect.hits`` (the full test) pair by pair, and, where ``|delta| >= 1e-6``,
     the hand-worked truth: a hit exactly when ``delta <= 0``. In a random crowd the filter
-    leaves the full test a small share of the pairs; a polygon that is no rectangle is always
-    left to it."""
-    from planner.obstacles import _box_pair_filter, rect_arrays
-
+    leaves the full test a small share of the pairs; a polygon that is no rectangle (a
+    quadrilateral or a triangle) is always left to it."""
     rng = np.random.default_rng(21)
     poses = np.c_[rng.uniform(-5, 5, (8, 2)), rng.uniform(-np.pi, np.pi, 8)]
     humans = HumanRects(poses)
@@ -157,6 +157,10 @@ def test_pair_hits_on_the_inflated_boundary_equal_the_obstacle_test_and_a_hand_w
     assert np.all(to_corner <= np.sqrt(2) * (R + 1e-7) + half_step)
     full = np.array([humans[w].hits(a3[i : i + 1], b3[i : i + 1], R)[0] for i, w in enumerate(w3)])
     np.testing.assert_array_equal(hit[decided], full[decided])
+    tri = [Polygon([(0, 0), (1, 0), (0.5, 1)])] * 8  # three vertices: the full test alone
+    dt, _ = _box_pair_filter(a3[:200], b3[:200], w3[:200], rect_arrays(tri)[2], R)
+    assert not dt.any()
+    np.testing.assert_array_equal(human_pair_hits(a3, b3, w3, tri, R), tri[0].hits(a3, b3, R))
     quad = [Polygon([(0, 0), (1, 0), (1.2, 0.6), (0, 0.5)])] * 8  # not a rectangle
     dq, _ = _box_pair_filter(a3[:200], b3[:200], w3[:200], rect_arrays(quad)[2], R)
     assert not dq.any()
