@@ -119,25 +119,17 @@ def erf_sum(x):
     in a kernel that evaluates its samples in registers. A jitted ``erf`` that writes an
     ``(n,)`` array instead pays for that fresh output buffer: 11-12 ms for 9.5 M points on the
     development machine against 1.9 ms summed, the difference being the page faults of 38 MB
-    of new memory on every call (:func:`_erf_array_of`)."""
+    of new memory on every call."""
     return jnp.sum(jax.scipy.special.erf(x))
 
 
-def _erf_of(n_points: int, rng):
-    """The erf roofline (:func:`erf_sum`) over ``n_points`` float32 values, compiled: a
-    function that times one evaluation."""
+def _erf_of(n_points: int, rng, fn=erf_sum):
+    """``fn`` (the erf roofline :func:`erf_sum` by default) over ``n_points`` float32 values,
+    compiled: a function that times one evaluation. ``fn = jax.jit(jax.scipy.special.erf)``
+    is the array form, the roofline of earlier tables, reported beside the summed one."""
     x = jnp.asarray(rng.uniform(-4, 4, n_points), jnp.float32)
-    _block(erf_sum(x))
-    return lambda: _block(erf_sum(x))
-
-
-def _erf_array_of(n_points: int, rng):
-    """A jitted ``erf`` that writes its ``n_points`` results to an array (the roofline of
-    earlier tables, reported beside the summed one)."""
-    x = jnp.asarray(rng.uniform(-4, 4, n_points), jnp.float32)
-    erf = jax.jit(jax.scipy.special.erf)
-    _block(erf(x))
-    return lambda: _block(erf(x))
+    _block(fn(x))
+    return lambda: _block(fn(x))
 
 
 def bench_sm(n_edges: int, n_numpy: int, repeat: int, rng) -> dict:
@@ -235,7 +227,8 @@ def bench_dense_path(n_segments: int, n_numpy: int, repeat: int, rng) -> dict:
     an, bn = a32[:n_numpy], b32[:n_numpy]
     numpy_run = lambda: reference.path_danger_index_sm(an, bn)  # noqa: E731
     n_points = int(_sample_counts(a, b, hd.DEFAULT_DS, hd.DEFAULT_N_MAX).sum())
-    erf, erf_array = _erf_of(n_points, rng), _erf_array_of(n_points, rng)
+    erf = _erf_of(n_points, rng)
+    erf_array = _erf_of(n_points, rng, jax.jit(jax.scipy.special.erf))
     max_err = float(
         np.max(
             np.abs(
