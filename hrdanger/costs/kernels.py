@@ -178,18 +178,24 @@ def _slots(bits, k: int):
 UNROLLED_K = (1, 2, 4)  # human slots unrolled in the group kernel; more take the looped one
 
 
-def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
+def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine, slots=None):
     """Path danger of a chunk of edges against up to ``k`` gated humans each.
 
     Args:
-      rows: ``(5, C)`` the edges' world-frame start ``x, y``, end ``x, y`` and sample count.
+      rows: ``(5, C)`` the edges' world-frame start ``x, y``, end ``x, y`` and sample count
+        ``N``, or ``(6, C)`` with a sixth row ``i0``: the column evaluates the samples ``i0,
+        i0 + 1, ...`` of its edge (a piece of a long edge, ``schedule.PIECE_SLOTS``).
       bits: ``(W, C)`` which humans each edge meets (``gate_kernel``); every edge of the chunk
         meets at most ``k`` (static) of them.
       humans: ``(H, 4)`` human ``x, y, cos(theta), sin(theta)``.
-      n_hi: the largest ``N`` of the chunk (traced): the sample loop runs that many slots, so
-        chunks of short edges do not pay for the longest one.
+      n_hi: the largest number of samples of a column of the chunk (traced): the sample loop
+        runs that many slots, so chunks of short edges do not pay for the longest one.
       k_hi: the largest count of the chunk (traced), used when ``k`` is past ``UNROLLED_K``.
       combine: ``"union"`` or ``"sum"`` over the edge's humans.
+      slots: with ``rows (6, C)`` and ``k`` past ``UNROLLED_K`` (static; not for the GMM line
+        integral): every column has at most this many samples, and the looped kernel runs its
+        loop over the human slots with all ``(slots, C)`` samples at once
+        (:func:`_humans_outer`).
 
     Returns:
       ``(C,)`` PDI. Up to ``max(UNROLLED_K)`` humans, the human slots are separate ``(C,)``
@@ -201,6 +207,7 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
     """
     dtype = rows.dtype
     s_t, e_t, n = rows[0:2], rows[2:4], rows[4]
+    i0 = rows[5] if rows.shape[0] > 5 else None
 
     def frame_of(h, on):
         pose = humans[h]  # (C, 4)
@@ -212,6 +219,8 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
         return a_ln, a_lt, c * bx + s * by - a_ln, -s * bx + c * by - a_lt, on
 
     looped = k > max(UNROLLED_K)
+    if looped and slots is not None:
+        return _humans_outer(model, s_t, e_t, n, i0, bits, frame_of, eps, k_hi, combine, slots)
     if looped:
         # The first k_hi slots only, one at a time (the bits taken as _slots takes them):
         # building all k = the human bucket's slots cost 1.6 us an edge at 64 people, whatever
@@ -260,6 +269,7 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
         length = jnp.sqrt(dx * dx + dy * dy)
 
     def slot(i, acc):
+        i = i if i0 is None else i0 + i  # the sample's index on its edge (exact in floats)
         t = i * step
         live = i < n
 
@@ -290,7 +300,41 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine):
     return jnp.maximum(out, 0.0) if line_pdi else out
 
 
-group_kernel = jax.jit(_group_kernel, static_argnames=("k", "combine"))
+def _humans_outer(model, s_t, e_t, n, i0, bits, frame_of, eps, k_hi, combine, slots: int):
+    """The looped group kernel for columns of at most ``slots`` samples: a loop over the
+    chunk's first ``k_hi`` human slots (each taken from the bits as :func:`_slots` takes them),
+    each trip evaluating that human's danger at all ``(slots, C)`` samples at once and folding
+    it into the running sum, union and survival of every sample. The sample-outer form takes
+    one trip per sample and human, each over a ``(C,)`` row of stacked frames: 2.5x the
+    unrolled kernel's cost per sample on a 2,048-edge chunk, most of it trips.
+
+    The same arithmetic and order as the sample-outer form: per sample, humans in bit order;
+    per column, samples added in index order."""
+    dtype = s_t.dtype
+    step = 1.0 / jnp.maximum(n - 1.0, 1.0)
+    i = i0 + jnp.arange(slots, dtype=dtype)[:, None]  # (S, C) sample indices on the edge
+    t = i * step
+    live = i < n
+    zero = jnp.zeros(t.shape, dtype)
+
+    def human(_, carry):
+        words, total, union, survive = carry
+        (h, on), words = _next_slot(words)
+        a_ln, a_lt, d_ln, d_lt, on = frame_of(h, on)
+        p = point_danger(model, a_ln + t * d_ln, a_lt + t * d_lt, eps)
+        p = jnp.where(on & live, p, 0.0)
+        return words, total + p, union + p * survive, survive * (1.0 - p)
+
+    words = tuple(bits[w] for w in range(bits.shape[0]))
+    _, total, union, _ = jax.lax.fori_loop(0, k_hi, human, (words, zero, zero, zero + 1.0))
+    per_sample = union if combine == "union" else total
+    out = jnp.zeros(n.shape, dtype)
+    for j in range(slots):
+        out = out + per_sample[j]
+    return out
+
+
+group_kernel = jax.jit(_group_kernel, static_argnames=("k", "combine", "slots"))
 
 
 def _direct_kernel(poly, model, rows, humans, n_humans, eps, ds, n_max, combine):

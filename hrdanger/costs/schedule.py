@@ -29,7 +29,7 @@ from hrdanger.costs.kernels import (
     n_words,
 )
 from hrdanger.danger import DEFAULT_DS, DEFAULT_EPS, DEFAULT_N_MAX
-from hrdanger.models import model_kind
+from hrdanger.models import is_line_gmm, model_kind
 from hrdanger.numerics import bucket_size
 from hrdanger.regions import DEFAULT_HORIZON
 from hrdanger.validation import (
@@ -43,6 +43,14 @@ from hrdanger.validation import (
 GATE_CHUNKS = (65536, 8192, 1024)  # edges per gate-kernel call, largest first
 GROUP_CHUNKS = (16384, 2048, 256)  # edge-human slots per group-kernel call
 
+
+#: Sample slots per column of the group kernel: an edge with more sample points is evaluated
+#: in pieces of this many consecutive points, one column each, and its pieces' sums are added
+#: on the host. A chunk's sample loop runs to its largest count, so without pieces one long
+#: edge makes every column of its chunk pay for its samples (on a Hotel tick, whose edges
+#: have 2-35 points, the chunks evaluated 3.5x the pairs' samples). Even, so that the loop's
+#: two slots a trip never pass a full piece.
+PIECE_SLOTS = 16
 
 CHUNK_SLACK = 2048  # padding (edges, or edge-human slots) worth saving a kernel call
 
@@ -121,6 +129,19 @@ LOOPED_PER = 2 * max(UNROLLED_K)
 def _chunk_per(k: int) -> int:
     """Slots per edge by which the group kernel with ``k`` slots sizes its chunks."""
     return k if k <= max(UNROLLED_K) else LOOPED_PER
+
+
+def _group_sizes(k: int) -> tuple:
+    """Edges per call of the group kernel with ``k`` slots, largest first."""
+    return tuple(max(size // _chunk_per(k), 1) for size in GROUP_CHUNKS)
+
+
+def _group_slots(model, k: int, n_max: int):
+    """The group kernel's static ``slots`` for bucket ``k``: the piece size for the looped
+    kernel (not for the GMM line integral, whose edges are one piece), else ``None``."""
+    if k <= max(UNROLLED_K) or is_line_gmm(model):
+        return None
+    return min(PIECE_SLOTS, n_max)
 
 
 def _kernel_combine(combine: str) -> str:
@@ -221,9 +242,13 @@ def _gated_start(cache, model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max)
             keys, first = [], hi
 
     def finish():
-        pdi = np.zeros(n_edges + 1, dtype)
-        for where, out in calls:
-            pdi[where] = np.asarray(out)
+        if calls:
+            # an edge's pieces added (in float64: a single piece keeps its value exactly)
+            where = np.concatenate([w for w, _ in calls])
+            out = np.concatenate([np.asarray(p) for _, p in calls])
+            pdi = np.bincount(where, out, minlength=n_edges + 1).astype(dtype)
+        else:
+            pdi = np.zeros(n_edges + 1, dtype)
         pdi = pdi[:n_edges]  # (the dummy column took every padding slot's zero)
         if combine == "mean":
             pdi /= np.asarray(max(n_humans, 1), dtype)
@@ -232,38 +257,58 @@ def _gated_start(cache, model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max)
     return finish
 
 
+def _pieces(n: np.ndarray, count: np.ndarray, piece: int):
+    """The pieces of the gated edges (``count > 0``) of sample counts ``n``: per piece its
+    edge (an index into ``n``), its first sample ``i0`` and its number of samples."""
+    gated = np.flatnonzero(count > 0)
+    per = -(-n[gated] // piece)
+    edge = np.repeat(gated, per)
+    first = np.cumsum(per) - per
+    i0 = (np.arange(edge.size) - np.repeat(first, per)) * piece
+    return edge, i0, np.minimum(n[edge] - i0, piece)
+
+
 def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
-    """Sort, group and dispatch the gated edges ``lo .. lo + len(key)`` of ``table``; returns
-    ``(table columns (C,), pending PDI (C,))`` per group-kernel call."""
+    """Sort, group and dispatch the gated edges ``lo .. lo + len(key)`` of ``table`` in
+    pieces of at most :data:`PIECE_SLOTS` samples; returns ``(table columns (C,), pending
+    PDI (C,))`` per group-kernel call, a column's PDI being its piece's share of its edge's."""
     model, humans, eps, _ = shared
     n_edges = table.shape[1] - 1
     # a mixture's slot costs K Gaussians: padding is worth fewer slots than for the SM
     slack = CHUNK_SLACK if model_kind(model) == "sm" else CHUNK_SLACK // 8
     n = key % (n_max + 1)
     table[4, lo : lo + len(key)] = n
+    # the closed-form line integral is over the whole edge: one piece, its own samples
+    piece = n_max if is_line_gmm(model) else min(PIECE_SLOTS, n_max)
+    edge, i0, m = _pieces(n, key // (n_max + 1), piece)
+    pkey = key[edge] // (n_max + 1) * (piece + 1) + m
     h_pad = humans.shape[0]
     # int16 keys take NumPy's radix sort (several times faster than its int32 merge sort)
-    small = (h_pad + 1) * (n_max + 1) < 2**15
-    order = np.argsort(key.astype(np.int16 if small else np.int32), kind="stable")
-    count = key[order] // (n_max + 1)
-    cuts = [0] + [c for c in UNROLLED_K if c < h_pad] + [h_pad]
-    bounds = np.searchsorted(count, np.array(cuts) + 0.5)  # edges by slot bucket
-    plan, pieces, offset = [], [], 0  # (k, offset, size, n_hi, k_hi) per chunk
-    for j in range(len(cuts) - 1):
-        idx, cnt = order[bounds[j] : bounds[j + 1]], count[bounds[j] : bounds[j + 1]]
+    small = (h_pad + 1) * (piece + 1) < 2**15
+    order = np.argsort(pkey.astype(np.int16 if small else np.int32), kind="stable")
+    count = pkey[order] // (piece + 1)
+    cuts = [c for c in UNROLLED_K if c < h_pad] + [h_pad]
+    bounds = np.searchsorted(count, np.array(cuts) + 0.5)  # pieces by slot bucket
+    plan, cols, offset, b0 = [], [], 0, 0  # (k, offset, size, n_hi, k_hi) per chunk
+    for b1 in bounds:
+        idx, cnt = order[b0:b1], count[b0:b1]
+        b0 = b1
         if not len(idx):
             continue
         k = _slot_bucket(int(cnt[0]), h_pad)
         for a, b, c in _chunks(len(idx), GROUP_CHUNKS, per=_chunk_per(k), slack=slack):
-            piece = np.full(c, n_edges, np.int64)  # padded with the dummy column
-            piece[: b - a] = idx[a:b] + lo
-            pieces.append(piece)
-            plan.append((k, offset, c, n[idx[a:b]].max(), cnt[b - 1]))
+            col = np.full(c, -1, np.int64)  # padded with the dummy column
+            col[: b - a] = idx[a:b]
+            cols.append(col)
+            plan.append((k, offset, c, m[idx[a:b]].max(), cnt[b - 1]))
             offset += c
     if not plan:
         return []
-    where = np.concatenate(pieces)
-    rows, rbits = table[:, where], bits[:, where]
+    col = np.concatenate(cols)
+    pad = col < 0
+    where = np.where(pad, n_edges, edge[col] + lo)
+    rows = np.concatenate([table[:, where], np.where(pad, 0, i0[col])[None].astype(table.dtype)])
+    rbits = bits[:, where]
     kernel_combine = _kernel_combine(combine)
     return [
         (
@@ -278,6 +323,7 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
                 np.int32(k_hi),
                 k=k,
                 combine=kernel_combine,
+                slots=_group_slots(model, k, n_max),
             ),
         )
         for k, o, c, n_hi, k_hi in plan
@@ -360,9 +406,8 @@ def warm_up(
             )
         )
     for k in sorted({_slot_bucket(count, h_pad) for count in range(1, h_pad + 1)}):
-        for size in GROUP_CHUNKS:
-            c = max(size // _chunk_per(k), 1)
-            rows = np.zeros((5, c), dtype)
+        for c in _group_sizes(k):
+            rows = np.zeros((6, c), dtype)
             bits = np.zeros((n_words(h_pad), c), np.uint32)
             calls.append(
                 functools.partial(
@@ -376,6 +421,7 @@ def warm_up(
                     np.int32(1),
                     k=k,
                     combine=kernel_combine,
+                    slots=_group_slots(model, k, n_max),
                 )
             )
     settings = _thread_settings()

@@ -301,6 +301,39 @@ def test_union_of_many_humans_matches_numpy_reference(crowd):
     np.testing.assert_allclose(pdi, rpdi, rtol=1e-10, atol=1e-12)
 
 
+def test_pieces_cover_every_sample_of_every_gated_edge_once():
+    # hand-worked: sample counts 1, 16, 17, 40 in pieces of 16; the second edge is not gated
+    edge, i0, m = schedule._pieces(np.array([1, 16, 17, 40]), np.array([1, 0, 2, 1]), 16)
+    np.testing.assert_array_equal(edge, [0, 2, 2, 3, 3, 3])
+    np.testing.assert_array_equal(i0, [0, 0, 16, 0, 16, 32])
+    np.testing.assert_array_equal(m, [1, 16, 1, 16, 16, 8])
+
+
+@pytest.mark.slow  # the models' kernels compile
+@pytest.mark.parametrize("combine", ["union", "sum"])
+def test_long_edges_in_pieces_equal_dense_kernel_and_reference(rng, gmm3, combine):
+    # Edges of up to 8 m have up to the cap of 64 samples: four pieces of PIECE_SLOTS. Nine
+    # walkers close together make most edges meet several regions, so every slot bucket
+    # (the looped one too) evaluates pieces. Each piece's sum is its share of its edge's PDI.
+    e = 2000
+    starts = rng.uniform([-4, -4], [4, 4], (e, 2))
+    ang, length = rng.uniform(-np.pi, np.pi, e), rng.uniform(0.1, 8.0, e)
+    ends = starts + length[:, None] * np.c_[np.cos(ang), np.sin(ang)]
+    humans = np.c_[rng.uniform(-1.0, 1.0, (9, 2)), rng.uniform(-np.pi, np.pi, 9)]
+    n = np.minimum(1 + np.ceil(length / hd.DEFAULT_DS), hd.DEFAULT_N_MAX)
+    assert np.sum(n > 3 * schedule.PIECE_SLOTS) > 300
+    count = _region_counts(SM, starts, ends, humans)
+    assert np.sum((count > max(schedule.UNROLLED_K)) & (n > schedule.PIECE_SLOTS)) > 100
+    for model in (SM, hd.GMR(gmm3)):
+        c1, p1 = hd.edge_costs(model, starts, ends, humans, combine=combine)
+        c2, p2 = hd.edge_costs(model, starts, ends, humans, combine=combine, gated=False)
+        np.testing.assert_allclose(p1, p2, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(c1, c2, rtol=1e-12, atol=1e-15)
+    _, rpdi = ref.edge_costs_sm(starts, ends, humans, combine=combine)
+    _, pdi = hd.edge_costs(SM, starts, ends, humans, combine=combine)
+    np.testing.assert_allclose(pdi, rpdi, rtol=1e-10, atol=1e-12)
+
+
 def test_warm_up_leaves_nothing_to_compile(rng):
     # n_max = 24 is used by no other test, so these kernels start cold in this process
     n = hd.warm_up(SM, 5, dtype=np.float32, n_max=24)
