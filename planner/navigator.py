@@ -406,7 +406,7 @@ class Navigator:
         ``sum d (1 + PDI)`` is finite and not above the path's, and its danger ``sum d PDI``
         is not above the path's either (no time bought with danger), and, with a timed judge
         (:attr:`retime_danger`), its timed danger over ``[t_0, t_copy]`` (its moves and its
-        wait at the goal; :meth:`_timed_danger`) is not above the path's own beyond
+        wait at the goal; :meth:`_timed_danger_start`) is not above the path's own beyond
         :data:`TIMED_TOLERANCE` (no earlier arrival where a person will then be: the untimed
         danger prices *where* the robot passes, not *when*); the cheapest wins. Else the path
         is returned, with its own timing: a plan whose timing keeps it out of a predicted
@@ -437,9 +437,11 @@ class Navigator:
         # the path's segments, then each candidate's and its wait at the goal
         A = np.concatenate([path[:-1]] + [np.r_[f[:-1], f[-1:]] for f in cands])
         B = np.concatenate([path[1:]] + [np.r_[f[1:], path[-1:]] for f in cands])
+        # the timed judge's engine call runs while move_costs tests and costs the moves
+        timed_done = self._timed_danger_start(A, B)
         c = p.move_costs(A, B)
         danger = np.where(np.isfinite(c), c - self.space.distance(A, B), np.inf)
-        timed = self._timed_danger(A, B)
+        timed = timed_done()
         k = path.shape[0] - 1
         best, best_cost, plan_danger = path, c[:k].sum(), danger[:k].sum()
         plan_timed = timed[:k].sum()
@@ -467,18 +469,25 @@ class Navigator:
         self.retimed_ticks += best is not path
         return best
 
-    def _timed_danger(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        """``(k,)`` timed PDI of the space-time moves ``A[i] -> B[i]`` (``(k, 3)``, planner
-        clock) under :attr:`retime_danger`: ``sum_s P(|p(t_s) - q_s| <= eps)`` over the move's
-        space-time samples ``(q_s, t_s)``, each against the people predicted *at its time*
-        (method §5b). Zeros without a timed judge (the branch's untimed rule alone)."""
-        if self.retime_danger is None:
-            return np.zeros(A.shape[0])
-        ok = np.isfinite(A[:, 2]) & np.isfinite(B[:, 2]) & (B[:, 2] >= A[:, 2])
+    def _timed_danger_start(self, A: np.ndarray, B: np.ndarray):
+        """A function that returns the ``(k,)`` timed PDI of the space-time moves ``A[i] ->
+        B[i]`` (``(k, 3)``, planner clock) under :attr:`retime_danger`: ``sum_s P(|p(t_s) -
+        q_s| <= eps)`` over the move's space-time samples ``(q_s, t_s)``, each against the
+        people predicted *at its time* (method §5b); zeros without a timed judge (the branch's
+        untimed rule alone). The engine call starts now, and the function waits for it."""
         out = np.zeros(A.shape[0])
-        if ok.any():
-            out[ok] = np.asarray(self.retime_danger.pdi(A[ok], B[ok]), dtype=float)
-        return out
+        if self.retime_danger is None:
+            return lambda: out
+        ok = np.isfinite(A[:, 2]) & np.isfinite(B[:, 2]) & (B[:, 2] >= A[:, 2])
+        if not ok.any():
+            return lambda: out
+        pending = self.retime_danger.pdi_start(A[ok], B[ok])
+
+        def done() -> np.ndarray:
+            out[ok] = np.asarray(pending(), dtype=float)
+            return out
+
+        return done
 
     def _at_v_max(self, q: np.ndarray, t0: float) -> np.ndarray:
         """The polyline ``q`` ``(n, 2)`` timed at ``v_max`` from ``t0``: ``(n, 3)``."""

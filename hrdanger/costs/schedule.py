@@ -82,6 +82,13 @@ def _chunk_plan(n: int, sizes: tuple, per: float) -> tuple:
     while n > 2 * sizes[-1]:
         head.append(sizes[-1])
         n -= sizes[-1]
+    return tuple(head) + _chunk_tail(n, sizes, per)
+
+
+@functools.lru_cache(maxsize=4096)
+def _chunk_tail(n: int, sizes: tuple, per: float) -> tuple:
+    """The cheapest chunk sizes for the last ``n`` items of :func:`_chunk_plan` (at most two
+    of the largest size's worth): remembered, as a replanner asks for the same few often."""
     desc = sizes[::-1]
     best, best_cost = (), float("inf")
 
@@ -100,7 +107,7 @@ def _chunk_plan(n: int, sizes: tuple, per: float) -> tuple:
 
     if n > 0:
         search(0, n, [])
-    return tuple(head) + best
+    return best
 
 
 def _padded(x, lo, hi, size):

@@ -97,9 +97,9 @@ def apply_humans(
     pd_new = np.flatnonzero(graph.edges_in_boxes(cost.gates()).any(axis=0))
     pd_new = pd_new[~graph.waiting[pd_new]]
     if pd_new.size:
-        pending = cost.pdi_start(
-            *with_times(cost, *graph.segments(pd_new), graph.segment_times(pd_new))
-        )
+        # the ends' times only for a cost that reads them (gathering them costs 0.8 ms a tick)
+        times = graph.segment_times(pd_new) if getattr(cost, "uses_time", False) else None
+        pending = cost.pdi_start(*with_times(cost, *graph.segments(pd_new), times))
     # Blocking: only edges near a pedestrian (now) or blocked by one (before) can change.
     hb_old = graph.human_edges[graph.alive[graph.human_edges]]
     hb_new = human_hit_edges(graph, humans, robot_radius) if hit_edges is None else hit_edges()
