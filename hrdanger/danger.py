@@ -44,6 +44,13 @@ DEFAULT_N_MAX = 64
 #: integrand a step in ``ln``, which no node count resolves fast (``docs/engine.md``).
 GL_NODES = 32
 GL_NODES_F32 = 8
+#: The order of the edge costs' sums over a segment's sample points: pieces of this many
+#: consecutive points, each summed in order from zero, the pieces' sums added in order. The
+#: gated kernels evaluate a long edge's pieces in separate columns (``schedule.PIECE_SLOTS``)
+#: and the dense and small-call kernels sum in the same order, so every path gives an edge
+#: the same float32 number whatever the batch it is costed in (a single piece, up to 16
+#: points, is the plain sum in order).
+SUM_PIECE = 16
 
 
 def _gl_nodes(dtype) -> int:
@@ -259,7 +266,8 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
     shape = (
         n.shape if combine_axis is None else n.shape[:combine_axis] + n.shape[combine_axis + 1 :]
     )
-    return blocked_sample_sum(slot, n_hi, block, n_max, jnp.zeros(shape, a_ln.dtype))
+    zero = jnp.zeros(shape, a_ln.dtype)
+    return blocked_sample_sum(slot, n_hi, block, n_max, zero, piece=SUM_PIECE)
 
 
 def sm_variance_coefficients(model: StochasticModel):
@@ -311,14 +319,17 @@ def sm_points_sum(model: StochasticModel, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max
     return 0.5 * blocked_sample_sum(slot, n_hi, block, n_max, jnp.zeros(n.shape, a_ln.dtype))
 
 
-def blocked_sample_sum(slot, n_hi, block: int, n_max: int, total):
+def blocked_sample_sum(slot, n_hi, block: int, n_max: int, total, piece: int | None = None):
     """``slot(i, total)`` over the sample slots ``i = 0 .. n_max - 1`` in blocks of ``block``
     (static), each block under a ``lax.cond`` that skips it once ``i0 >= n_hi`` (the batch's
     largest sample count, traced): the sample loop of :func:`pdi_points_sum` and of the timed
-    index, which costs the samples the batch has, not the static cap."""
+    index, which costs the samples the batch has, not the static cap.
 
-    def blocks(j, total):
-        i0 = j * block
+    With ``piece`` (a multiple of ``block``), the slots are summed in pieces of that many,
+    each from zero, and the pieces' sums added to ``total`` in order (:data:`SUM_PIECE`)."""
+
+    def blocks(j, total, first=0):
+        i0 = first + j * block
 
         def run(total):
             for u in range(block):
@@ -327,7 +338,18 @@ def blocked_sample_sum(slot, n_hi, block: int, n_max: int, total):
 
         return jax.lax.cond(i0 < n_hi, run, lambda total: total, total)
 
-    return jax.lax.fori_loop(0, -(-n_max // block), blocks, total)
+    if piece is None or n_max <= piece:  # one piece: the plain sum in order
+        return jax.lax.fori_loop(0, -(-n_max // block), blocks, total)
+    if piece % block:
+        raise ValueError(f"piece must be a multiple of block; got {piece} and {block}")
+
+    def pieces(p, total):
+        part = jax.lax.fori_loop(
+            0, piece // block, lambda j, acc: blocks(j, acc, p * piece), jnp.zeros_like(total)
+        )
+        return total + part
+
+    return jax.lax.fori_loop(0, -(-n_max // piece), pieces, total)
 
 
 def loop_unroll(model, n_max: int) -> int:

@@ -47,6 +47,7 @@ __all__ = [
     "DangerCost",
     "RadialDangerCost",
     "gated_pdi",
+    "gated_pdi_start",
     "with_times",
 ]
 
@@ -81,10 +82,40 @@ def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray, times=None)
     """``(E,)`` PDI of segments, with one ``cost.pdi`` call for those that come near a gate
     circle (the others are exactly 0 by the gates' definition); ``times = (t_a, t_b)``, the
     ends' times in space-time, go to a cost that uses them (:func:`with_times`)."""
+    return gated_pdi_start(cost, starts, ends, times)()
+
+
+def gated_pdi_start(
+    cost: CostModel, starts: np.ndarray, ends: np.ndarray, times=None
+) -> Callable[[], np.ndarray]:
+    """:func:`gated_pdi` without waiting for the engine (``cost.pdi_start``): returns a
+    function that waits and returns the ``(E,)`` PDI, so the caller can test collisions while
+    the kernels run."""
     out = np.zeros(starts.shape[0])
     gates = cost.gates()
     if not gates or starts.shape[0] == 0:
+        return lambda: out
+    near = np.zeros(starts.shape[0], dtype=bool)
+    cen = np.array([c for c, _ in gates], dtype=float).reshape(-1, 2)
+    rad = np.array([r for _, r in gates], dtype=float)
+    # the exact distance only where the segment's bounding box meets the circle's (a
+    # necessary condition: a batch of new edges lies mostly far from any one person), for
+    # every (segment, gate) pair at once: no loop over the people
+    j, i = np.nonzero(circle_boxes_meet_segment_boxes(starts, ends, cen, rad))
+    if i.size:
+        hit = point_segment_distance(cen[j], starts[i], ends[i]) <= rad[j]
+        near[i[hit]] = True
+    if not np.any(near):
+        return lambda: out
+    if times is not None:
+        times = (times[0][near], times[1][near])
+    pending = cost.pdi_start(*with_times(cost, starts[near], ends[near], times))
+
+    def done() -> np.ndarray:
+        out[near] = pending()
         return out
+
+    return done
     near = np.zeros(starts.shape[0], dtype=bool)
     cen = np.array([c for c, _ in gates], dtype=float).reshape(-1, 2)
     rad = np.array([r for _, r in gates], dtype=float)

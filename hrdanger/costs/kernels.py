@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 
 from hrdanger.danger import (
+    SUM_PIECE,
     pdi_gmm_line,
     pdi_points_sum,
     point_danger,
@@ -293,11 +294,27 @@ def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine, slots=
         w = jnp.where(live & (n > 1), w, 0.0)
         return acc - w * (total - union)
 
-    def body(j, acc):  # two slots per iteration: fewer loop trips, the same masks
-        return slot(2 * j + 1.0, slot(2.0 * j, acc))
+    if line_pdi:
 
-    out = jax.lax.fori_loop(0, (n_hi + 1) // 2, body, total if line_pdi else zero)
-    return jnp.maximum(out, 0.0) if line_pdi else out
+        def body(j, acc):  # two slots per iteration: fewer loop trips, the same masks
+            return slot(2 * j + 1.0, slot(2.0 * j, acc))
+
+        out = jax.lax.fori_loop(0, (n_hi + 1) // 2, body, total)
+        return jnp.maximum(out, 0.0)
+
+    # the sum in pieces of SUM_PIECE samples (the dense kernel's order); a column that is a
+    # piece of a long edge (rows with i0) has one
+    def piece_sum(p, acc):
+        lo = p * SUM_PIECE
+        trips = jnp.minimum((n_hi - lo + 1) // 2, SUM_PIECE // 2)
+        first = lo.astype(dtype)
+
+        def body(j, part):  # two slots per iteration: fewer loop trips, the same masks
+            return slot(first + 2 * j + 1.0, slot(first + 2.0 * j, part))
+
+        return acc + jax.lax.fori_loop(0, trips, body, zero)
+
+    return jax.lax.fori_loop(0, (n_hi + SUM_PIECE - 1) // SUM_PIECE, piece_sum, zero)
 
 
 def _humans_outer(model, s_t, e_t, n, i0, bits, frame_of, eps, k_hi, combine, slots: int):

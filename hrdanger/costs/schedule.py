@@ -28,7 +28,7 @@ from hrdanger.costs.kernels import (
     human_table,
     n_words,
 )
-from hrdanger.danger import DEFAULT_DS, DEFAULT_EPS, DEFAULT_N_MAX
+from hrdanger.danger import DEFAULT_DS, DEFAULT_EPS, DEFAULT_N_MAX, SUM_PIECE
 from hrdanger.models import is_line_gmm, model_kind
 from hrdanger.numerics import bucket_size
 from hrdanger.regions import DEFAULT_HORIZON
@@ -46,11 +46,11 @@ GROUP_CHUNKS = (16384, 2048, 256)  # edge-human slots per group-kernel call
 
 #: Sample slots per column of the group kernel: an edge with more sample points is evaluated
 #: in pieces of this many consecutive points, one column each, and its pieces' sums are added
-#: on the host. A chunk's sample loop runs to its largest count, so without pieces one long
-#: edge makes every column of its chunk pay for its samples (on a Hotel tick, whose edges
-#: have 2-35 points, the chunks evaluated 3.5x the pairs' samples). Even, so that the loop's
-#: two slots a trip never pass a full piece.
-PIECE_SLOTS = 16
+#: on the host in order (the order every kernel sums in, :data:`hrdanger.danger.SUM_PIECE`).
+#: A chunk's sample loop runs to its largest count, so without pieces one long edge makes
+#: every column of its chunk pay for its samples (on a Hotel tick, whose edges have 2-35
+#: points, the chunks evaluated 3.5x the pairs' samples).
+PIECE_SLOTS = SUM_PIECE
 
 CHUNK_SLACK = 2048  # padding (edges, or edge-human slots) worth saving a kernel call
 
@@ -249,19 +249,25 @@ def _gated_start(cache, model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max)
             keys, first = [], hi
 
     def finish():
-        if calls:
-            # an edge's pieces added (in float64: a single piece keeps its value exactly)
-            where = np.concatenate([w for w, _ in calls])
-            out = np.concatenate([np.asarray(p) for _, p in calls])
-            pdi = np.bincount(where, out, minlength=n_edges + 1).astype(dtype)
-        else:
-            pdi = np.zeros(n_edges + 1, dtype)
+        # an edge's pieces' sums, added in order in the kernels' dtype (SUM_PIECE)
+        parts = np.zeros((-(-n_max // _piece_size(model, n_max)), n_edges + 1), dtype)
+        for where, part, out in calls:
+            parts[part, where] = np.asarray(out)
+        pdi = parts[0]
+        for more in parts[1:]:
+            pdi = pdi + more
         pdi = pdi[:n_edges]  # (the dummy column took every padding slot's zero)
         if combine == "mean":
             pdi /= np.asarray(max(n_humans, 1), dtype)
         return length * (1 + pdi), pdi
 
     return finish
+
+
+def _piece_size(model, n_max: int) -> int:
+    """Samples per piece: :data:`PIECE_SLOTS`, or the whole edge for the closed-form line
+    integral (its sum is over the whole edge)."""
+    return n_max if is_line_gmm(model) else min(PIECE_SLOTS, n_max)
 
 
 def _pieces(n: np.ndarray, count: np.ndarray, piece: int):
@@ -277,16 +283,16 @@ def _pieces(n: np.ndarray, count: np.ndarray, piece: int):
 
 def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
     """Sort, group and dispatch the gated edges ``lo .. lo + len(key)`` of ``table`` in
-    pieces of at most :data:`PIECE_SLOTS` samples; returns ``(table columns (C,), pending
-    PDI (C,))`` per group-kernel call, a column's PDI being its piece's share of its edge's."""
+    pieces of at most :data:`PIECE_SLOTS` samples; returns ``(table columns (C,), piece
+    numbers (C,), pending PDI (C,))`` per group-kernel call, a column's PDI being its
+    piece's sum."""
     model, humans, eps, _ = shared
     n_edges = table.shape[1] - 1
     # a mixture's slot costs K Gaussians: padding is worth fewer slots than for the SM
     slack = CHUNK_SLACK if model_kind(model) == "sm" else CHUNK_SLACK // 8
     n = key % (n_max + 1)
     table[4, lo : lo + len(key)] = n
-    # the closed-form line integral is over the whole edge: one piece, its own samples
-    piece = n_max if is_line_gmm(model) else min(PIECE_SLOTS, n_max)
+    piece = _piece_size(model, n_max)
     edge, i0, m = _pieces(n, key // (n_max + 1), piece)
     pkey = key[edge] // (n_max + 1) * (piece + 1) + m
     h_pad = humans.shape[0]
@@ -314,12 +320,15 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
     col = np.concatenate(cols)
     pad = col < 0
     where = np.where(pad, n_edges, edge[col] + lo)
-    rows = np.concatenate([table[:, where], np.where(pad, 0, i0[col])[None].astype(table.dtype)])
+    first = np.where(pad, 0, i0[col])
+    rows = np.concatenate([table[:, where], first[None].astype(table.dtype)])
     rbits = bits[:, where]
+    part = first // piece
     kernel_combine = _kernel_combine(combine)
     return [
         (
             where[o : o + c],
+            part[o : o + c],
             group_kernel(
                 model,
                 rows[:, o : o + c],

@@ -52,7 +52,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from planner.constants import RETIRE_MARGIN, ROBOT_RADIUS
-from planner.costs import CostModel, LengthCost, gated_pdi
+from planner.costs import CostModel, LengthCost, gated_pdi, gated_pdi_start
 from planner.obstacles import (
     Disc,
     HumanRect,
@@ -807,13 +807,14 @@ class RRTX:
         G = self._graph
         U, X = A[ok], B[ok]
         a, b = G.orient(U, X)
+        pdi_done = gated_pdi_start(self.cost, a, b, G.orient_times(U, X))  # runs meanwhile
         rr = self.robot_radius
         blocked = _static_hits(a, b, self._obstacles, rr) > 0
         if self.predict_humans is None:
             blocked |= humans_hit(a, b, self._humans, rr)
         else:  # in space-time a feasible move runs from U (earlier) to X
             blocked |= self._predicted_hits(U, X)
-        pdi = gated_pdi(self.cost, a, b, G.orient_times(U, X))
+        pdi = pdi_done()
         out[ok] = np.where(blocked, INF, self.space.distance(U, X) * (1.0 + pdi))
         return out
 
@@ -1395,6 +1396,8 @@ class RRTX:
         d = sp.distance(U, Xi)
         # one segment per pair in the canonical order, tested and costed in one batch
         a, b = G.orient(U, Xi)
+        # the engine call first (times for a timed cost): the collision tests run meanwhile
+        pdi_done = gated_pdi_start(self.cost, a, b, G.orient_times(U, Xi))
         rr = self.robot_radius
         sblock = _static_hits(a, b, self._obstacles, rr)
         if self.predict_humans is None:
@@ -1404,7 +1407,7 @@ class RRTX:
             src = np.where(earlier[:, None], U, Xi)
             dst = np.where(earlier[:, None], Xi, U)
             hblock = self._predicted_hits(src, dst)
-        pdi = gated_pdi(self.cost, a, b, G.orient_times(U, Xi))  # times for a timed cost
+        pdi = pdi_done()
         cost = np.where((sblock > 0) | hblock, INF, d * (1.0 + pdi))
         ng = rows.size
         # the order: Dijkstra over the new nodes from a virtual source (index k) whose arc

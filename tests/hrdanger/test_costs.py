@@ -334,6 +334,38 @@ def test_long_edges_in_pieces_equal_dense_kernel_and_reference(rng, gmm3, combin
     np.testing.assert_allclose(pdi, rpdi, rtol=1e-10, atol=1e-12)
 
 
+@pytest.mark.slow  # the models' float32 kernels compile
+def test_an_edge_costs_the_same_float32_number_in_any_batch(rng, gmm3):
+    # A planner costs an edge in a small call (the one-pass kernel), in a large one (the
+    # two-pass path, long edges in pieces) or densely, and compares stored costs with a
+    # recomputation: every path sums in the same order (SUM_PIECE), so for the SM all agree
+    # bit for bit. The GMR's K-wide conditional rounds differently in differently shaped
+    # kernels (XLA's fusion of the sums over components), so it agrees to float32 rounding.
+    e = 1500
+    starts = rng.uniform([-3, -3], [3, 3], (e, 2)).astype(np.float32)
+    ang, length = rng.uniform(-np.pi, np.pi, e), rng.uniform(0.1, 6.0, e)
+    ends = (starts + length[:, None] * np.c_[np.cos(ang), np.sin(ang)]).astype(np.float32)
+    humans = np.c_[rng.uniform(-1.0, 1.0, (7, 2)), rng.uniform(-np.pi, np.pi, 7)]
+    humans = humans.astype(np.float32)
+    assert np.sum(length > 3 * 0.1 * schedule.PIECE_SLOTS) > 200  # edges of four pieces
+    for model in (SM, hd.GMR(gmm3)):
+        _, big = hd.edge_costs(model, starts, ends, humans)
+        _, dense = hd.edge_costs(model, starts, ends, humans, gated=False)
+        small = np.concatenate(
+            [
+                hd.edge_costs(model, starts[i : i + 100], ends[i : i + 100], humans)[1]
+                for i in range(0, e, 100)
+            ]
+        )
+        assert big.dtype == np.float32 and np.mean(big > 0) > 0.5
+        if model is SM:
+            np.testing.assert_array_equal(big, small)
+            np.testing.assert_array_equal(big, dense)
+        else:
+            np.testing.assert_allclose(big, small, rtol=1e-6, atol=1e-9)
+            np.testing.assert_allclose(big, dense, rtol=1e-6, atol=1e-9)
+
+
 def test_warm_up_leaves_nothing_to_compile(rng):
     # n_max = 24 is used by no other test, so these kernels start cold in this process
     n = hd.warm_up(SM, 5, dtype=np.float32, n_max=24)
