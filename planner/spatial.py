@@ -18,10 +18,38 @@ RRTX radius.
 
 from __future__ import annotations
 
+import math
+import mmap
+
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["PointIndex"]
+__all__ = ["PointIndex", "mapped_zeros"]
+
+#: Arrays of at least this many bytes that the graph grows into are anonymous mappings of the
+#: kernel's base page size (:func:`mapped_zeros`).
+MAPPED_MIN_BYTES = 1 << 22
+
+
+def mapped_zeros(shape, dtype=float) -> np.ndarray:
+    """A zeroed array of ``shape`` in its own private anonymous mapping, of at least
+    ``MAPPED_MIN_BYTES`` (smaller ones are ``np.zeros``): the storage of the graph's edge
+    arrays and of this index, which grow to hundreds of megabytes and are written once, in
+    order.
+
+    NumPy asks the kernel for transparent huge pages on every allocation of 4 MB or more, and
+    on the development machine (a virtual machine) a first touch of fresh memory then costs
+    about four times the system time it costs in 4 KB pages: growing the static Hotel graph
+    to 20,000 nodes (2.3 M edges) spent 0.91 s in the kernel against 0.24 s with NumPy's hint
+    off, of 1.6 s in all. A mapping of the base page size is also zero until written, and
+    capacity never written is never backed by memory. The array owns nothing: it keeps its
+    mapping alive as its base and frees it with it."""
+    dtype = np.dtype(dtype)
+    count = math.prod(shape) if isinstance(shape, tuple) else int(shape)
+    if count * dtype.itemsize < MAPPED_MIN_BYTES or not hasattr(mmap, "MAP_ANONYMOUS"):
+        return np.zeros(shape, dtype)  # (and where the platform has no anonymous mappings)
+    buf = mmap.mmap(-1, count * dtype.itemsize, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    return np.frombuffer(buf, dtype=dtype, count=count).reshape(shape)
 
 
 class PointIndex:
@@ -38,10 +66,10 @@ class PointIndex:
         self.min_tail = min_tail
         self.tail_frac = tail_frac
         cap = 1024
-        self._pts = np.empty((cap, dim))
-        self._alive = np.zeros(cap, dtype=bool)
-        self._fresh = np.zeros(cap, dtype=bool)  # the tree holds the id's current coordinates
-        self._in_tail = np.zeros(cap, dtype=bool)
+        self._pts = mapped_zeros((cap, dim))
+        self._alive = mapped_zeros(cap, bool)
+        self._fresh = mapped_zeros(cap, bool)  # the tree holds the id's current coordinates
+        self._in_tail = mapped_zeros(cap, bool)
         self.n = 0  # ids below n have been used
         self._tree: cKDTree | None = None
         self._tree_ids = np.zeros(0, dtype=np.int64)
@@ -65,11 +93,11 @@ class PointIndex:
             return
         while cap < n:
             cap *= 4  # fewer copies into fresh pages (an edge index holds millions of points)
-        pts = np.empty((cap, self.dim))
+        pts = mapped_zeros((cap, self.dim))
         pts[: self.n] = self._pts[: self.n]
         self._pts = pts
         for name in ("_alive", "_fresh", "_in_tail"):
-            a = np.zeros(cap, dtype=bool)
+            a = mapped_zeros(cap, bool)
             a[: self.n] = getattr(self, name)[: self.n]
             setattr(self, name, a)
 
@@ -97,7 +125,7 @@ class PointIndex:
         if new.size:
             need = self._n_tail + new.size
             if need > self._tail.shape[0]:
-                tail = np.empty(max(need, 2 * self._tail.shape[0]), dtype=np.int64)
+                tail = mapped_zeros(max(need, 2 * self._tail.shape[0]), np.int64)
                 tail[: self._n_tail] = self._tail[: self._n_tail]
                 self._tail = tail
             self._tail[self._n_tail : need] = new

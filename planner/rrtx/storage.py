@@ -28,7 +28,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from planner.spatial import PointIndex
+from planner.spatial import PointIndex, mapped_zeros
 
 __all__ = ["EdgeLists", "Graph", "index_union"]
 
@@ -77,7 +77,7 @@ class EdgeLists:
     MIN_BLOCK = 8  # the smallest block a node gets on its first append
 
     def __init__(self, node_capacity: int = 1024, pool_capacity: int = 4096):
-        self.pool = np.empty(pool_capacity, dtype=np.int64)
+        self.pool = mapped_zeros(pool_capacity, np.int64)
         self.start = np.zeros(node_capacity, dtype=np.int64)
         self.size = np.zeros(node_capacity, dtype=np.int64)
         self.cap = np.zeros(node_capacity, dtype=np.int64)
@@ -133,7 +133,7 @@ class EdgeLists:
                 cap = self.pool.shape[0]
                 while cap < self.top + n:
                     cap *= 4  # (as the edge arrays: fewer copies into fresh pages)
-                pool = np.empty(cap, dtype=np.int64)
+                pool = mapped_zeros(cap, np.int64)
                 pool[: self.top] = self.pool[: self.top]
                 self.pool = pool
         s = self.top
@@ -283,19 +283,19 @@ class Graph:
 
         self.m = 0
         ecap = edge_capacity
-        self.tail = np.empty(ecap, dtype=np.int64)
-        self.head = np.empty(ecap, dtype=np.int64)
-        self.length = np.empty(ecap)
-        self.spatial_length = np.empty(ecap)
-        self.waiting = np.zeros(ecap, dtype=bool)
-        self.pdi = np.zeros(ecap)
-        self.static_hits = np.zeros(ecap, dtype=np.int32)
-        self.human_hit = np.zeros(ecap, dtype=bool)
-        self.cost = np.empty(ecap)
-        self.original = np.zeros(ecap, dtype=bool)
-        self.alive = np.zeros(ecap, dtype=bool)
-        self.segment = np.empty((ecap, 4))
-        self.box = np.empty((4, ecap))
+        self.tail = mapped_zeros(ecap, np.int64)
+        self.head = mapped_zeros(ecap, np.int64)
+        self.length = mapped_zeros(ecap)
+        self.spatial_length = mapped_zeros(ecap)
+        self.waiting = mapped_zeros(ecap, bool)
+        self.pdi = mapped_zeros(ecap)
+        self.static_hits = mapped_zeros(ecap, np.int32)
+        self.human_hit = mapped_zeros(ecap, bool)
+        self.cost = mapped_zeros(ecap)
+        self.original = mapped_zeros(ecap, bool)
+        self.alive = mapped_zeros(ecap, bool)
+        self.segment = mapped_zeros((ecap, 4))
+        self.box = mapped_zeros((4, ecap))
         self.edge_index = PointIndex(2)
         self.max_spatial_length = 0.0
         self.topology = 0
@@ -350,13 +350,13 @@ class Graph:
             "alive",
         ):
             old = getattr(self, name)
-            a = np.zeros(cap, dtype=old.dtype)
+            a = mapped_zeros(cap, old.dtype)
             a[:m] = old[:m]
             setattr(self, name, a)
-        seg = np.empty((cap, 4))
+        seg = mapped_zeros((cap, 4))
         seg[:m] = self.segment[:m]
         self.segment = seg
-        box = np.empty((4, cap))
+        box = mapped_zeros((4, cap))
         box[:, :m] = self.box[:, :m]
         self.box = box
 

@@ -1,8 +1,10 @@
 """The growable spatial index against brute force."""
 
+import mmap
+
 import numpy as np
 
-from planner.spatial import PointIndex
+from planner.spatial import MAPPED_MIN_BYTES, PointIndex, mapped_zeros
 
 
 def test_ball_and_nearest_match_brute_force_while_growing():
@@ -116,3 +118,22 @@ def test_batched_queries_on_an_empty_index():
     j, dj = idx.nearest_many(np.zeros((3, 2)))
     np.testing.assert_array_equal(j, [-1, -1, -1])
     assert np.all(np.isinf(dj))
+
+
+def test_mapped_zeros_are_zero_writable_arrays_of_the_asked_shape():
+    big = MAPPED_MIN_BYTES // 8 + 3  # float64 values: one mapping
+    for shape, dtype in (((big,), np.float64), ((4, big), np.float64), ((big, 2), np.int64)):
+        a = mapped_zeros(shape, dtype)
+        assert a.shape == shape and a.dtype == dtype and a.flags.c_contiguous
+        base = a.base
+        while isinstance(base, np.ndarray):
+            base = base.base
+        base = base.obj if isinstance(base, memoryview) else base
+        assert isinstance(base, mmap.mmap) and not a.any()
+        a[-1] = 7
+        a[0] = 1
+        b = a.copy()  # an ordinary array with the same values
+        np.testing.assert_array_equal(b, a)
+        assert b.sum() == 8 * (a.size // a.shape[0])
+    small = mapped_zeros(10, bool)  # under the threshold: np.zeros
+    assert small.base is None and small.dtype == bool and not small.any()
