@@ -355,8 +355,10 @@ def blocked_sample_sum(slot, n_hi, block: int, n_max: int, total, piece: int | N
 def loop_unroll(model, n_max: int) -> int:
     """Sample slots per block of the sample loop: the SM body is small, so several slots in one
     block let XLA fuse them into one pass; the GMR/GMM bodies are K-wide and would bloat
-    compilation."""
-    return min(n_max, 8) if model_kind(model) == "sm" else 1
+    compilation. Four SM slots, not eight: ``jax.jit(path_danger_index)`` on a million
+    segments of 0.1-1.5 m took 14.8-15.8 ms against 17.1-18.8 ms with eight (and the dense
+    edge-cost kernel 155 against 166 ms on 200,000 segments x 16 humans), the same sums."""
+    return min(n_max, 4) if model_kind(model) == "sm" else 1
 
 
 def union_probability(p, axis: int):
