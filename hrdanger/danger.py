@@ -270,6 +270,34 @@ def pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max: int, combine_a
     return blocked_sample_sum(slot, n_hi, block, n_max, zero, piece=SUM_PIECE)
 
 
+def pdi_union_rows(model, frames, eps, ds, n_max: int):
+    """:func:`pdi_points_sum` combined as a union over a few humans given one by one:
+    ``frames`` is a sequence of ``(a_ln, a_lt, b_ln, b_lt)``, each ``(...)``, one per human.
+
+    The union's terms in :func:`union_probability`'s order, every human's danger elementwise
+    on the batch: the dense edge-cost kernel's path for fewer humans than a vector holds. On a
+    ``(..., H)`` layout with a short human axis XLA's CPU code vectorises poorly (200,000
+    segments x 5 humans: 283 ms, against 155 ms with 16 humans and 33 ms one by one).
+
+    Returns:
+      ``(...)`` path danger, the same numbers as ``pdi_points_sum(..., combine_axis=...)``.
+    """
+    samples = [segment_samples(*f, ds, n_max) for f in frames]  # (d_ln, d_lt, _, n, step)
+    n_hi = jnp.max(jnp.stack([jnp.max(x[3], initial=0.0) for x in samples]))
+    zero = jnp.zeros(jnp.shape(frames[0][0]), frames[0][0].dtype)
+
+    def slot(i, total):
+        union, survive = zero, zero + 1.0  # 0 + p_0 * 1 and 1 (1 - p_0): union_probability's
+        for (a_ln, a_lt, _, _), (d_ln, d_lt, _, n, step) in zip(frames, samples):
+            t = i * step
+            p = jnp.where(i < n, point_danger(model, a_ln + t * d_ln, a_lt + t * d_lt, eps), 0.0)
+            union, survive = union + p * survive, survive * (1.0 - p)
+        return total + union
+
+    block = loop_unroll(model, n_max)
+    return blocked_sample_sum(slot, n_hi, block, n_max, zero, piece=SUM_PIECE)
+
+
 def sm_variance_coefficients(model: StochasticModel):
     """``(c1, c2, c3)`` with ``2 sigma_p^2(k) = k (c1 + k (c2 + k c3))``: the closed form of
     :meth:`~hrdanger.models.StochasticModel.position_variance_steps` expanded in the step index

@@ -21,6 +21,7 @@ from hrdanger.danger import (
     SUM_PIECE,
     pdi_gmm_line,
     pdi_points_sum,
+    pdi_union_rows,
     point_danger,
     sample_count,
     sample_points,
@@ -53,6 +54,12 @@ def _trapezoid_weights(mask, n):
     end = (idx == 0) | (idx == (n - 1.0)[..., None])
     w = jnp.where(end, 0.5, 1.0) * step[..., None]
     return jnp.where(mask & (n[..., None] > 1), w, 0.0)
+
+
+#: The dense kernel takes its humans one by one (:func:`hrdanger.danger.pdi_union_rows`)
+#: when there are fewer than this (a float32 vector's lanes on AVX-512), else on a trailing
+#: axis of the batch.
+UNION_ROWS_BELOW = 16
 
 
 def _dense_kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, combine, n_max):
@@ -88,7 +95,10 @@ def _dense_kernel(model, starts, ends, humans, human_mask, eps, ds, horizon, com
         # gated-out pairs are moved far behind their human, where the danger is exactly 0
         far = jnp.asarray(-1e6, a_ln.dtype)
         a_ln, b_ln = jnp.where(gate, a_ln, far), jnp.where(gate, b_ln, far)
-        if combine == "union":
+        if combine == "union" and humans.shape[0] < UNION_ROWS_BELOW:
+            rows = [(a_ln[:, h], a_lt[:, h], b_ln[:, h], b_lt[:, h]) for h in range(gate.shape[1])]
+            pdi = pdi_union_rows(model, rows, eps, ds, n_max)
+        elif combine == "union":
             pdi = pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max, combine_axis=1)
         else:
             pdi = jnp.sum(pdi_points_sum(model, a_ln, a_lt, b_ln, b_lt, eps, ds, n_max), axis=1)

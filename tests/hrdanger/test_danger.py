@@ -353,3 +353,26 @@ def test_bad_input_is_named(call, match):
 def test_unknown_model_type():
     with pytest.raises(TypeError, match="model must be"):
         hd.danger_index(object(), jnp.zeros(2))
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_union_over_humans_one_by_one_equals_the_union_on_an_axis(rng, gmm3, dtype):
+    # pdi_union_rows takes each human's frame as its own arrays; pdi_points_sum combines a
+    # trailing human axis: the same union terms in the same order, equal to the last bits
+    # XLA's code for the two layouts rounds differently (its fused multiply-adds)
+    from hrdanger.danger import pdi_points_sum, pdi_union_rows
+
+    e, h = 400, 5
+    a = rng.uniform([-1, -2], [5, 2], (e, h, 2)).astype(dtype)
+    b = (a + rng.normal(scale=1.5, size=(e, h, 2))).astype(dtype)  # up to ~60 samples
+    for model in (SM, hd.GMR(gmm3)):
+        model = jax.tree.map(lambda x: jnp.asarray(x, dtype), model)  # the inputs' dtype
+        a_j, b_j = jnp.asarray(a), jnp.asarray(b)
+        axis = pdi_points_sum(
+            model, a_j[..., 0], a_j[..., 1], b_j[..., 0], b_j[..., 1], 0.25, 0.1, 64, 1
+        )
+        rows = [(a_j[:, k, 0], a_j[:, k, 1], b_j[:, k, 0], b_j[:, k, 1]) for k in range(h)]
+        one_by_one = pdi_union_rows(model, rows, 0.25, 0.1, 64)
+        assert one_by_one.dtype == dtype and np.all(np.asarray(axis) > 0)
+        rtol = 1e-6 if dtype == np.float32 else 1e-14
+        np.testing.assert_allclose(np.asarray(one_by_one), np.asarray(axis), rtol=rtol)
