@@ -235,17 +235,22 @@ def _gated_start(cache, model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max)
         )
         for lo, hi, c in _chunks(n_edges, GATE_CHUNKS)
     ]
-    calls, keys, first = [], [], 0
+    calls, keys, first, held = [], [], 0, None
     for lo, hi, (k_c, b_c, l_c) in gates:
         keys.append(np.asarray(k_c)[: hi - lo])  # waits for this gate chunk only
         bits[:, lo:hi] = np.asarray(b_c)[:, : hi - lo]
         length[lo:hi] = np.asarray(l_c)[: hi - lo]
         if hi - first >= GATE_CHUNKS[0] or hi == n_edges:
             # Group whole large gate chunks on their own (the device evaluates one while the
-            # host sorts the next); smaller calls are grouped at once, so that their group
-            # chunks stay full (each kernel call has a fixed cost).
+            # host sorts the next), dispatching only full largest chunks and holding the
+            # rest of each bucket for the next (each kernel call has a fixed cost: on
+            # 200,000 edges x 5 humans, grouping every gate chunk whole made 32 calls, 12 of
+            # them partial); smaller calls are grouped at once.
             key = np.concatenate(keys)
-            calls += _dispatch_groups(shared, table, bits, first, key, n_max, combine)
+            more, held = _dispatch_groups(
+                shared, table, bits, first, key, n_max, combine, held, final=hi == n_edges
+            )
+            calls += more
             keys, first = [], hi
 
     def finish():
@@ -274,6 +279,8 @@ def _pieces(n: np.ndarray, count: np.ndarray, piece: int):
     """The pieces of the gated edges (``count > 0``) of sample counts ``n``: per piece its
     edge (an index into ``n``), its first sample ``i0`` and its number of samples."""
     gated = np.flatnonzero(count > 0)
+    if not gated.size or n[gated].max() <= piece:  # every gated edge is one piece
+        return gated, np.zeros(gated.size, n.dtype), n[gated]
     per = -(-n[gated] // piece)
     edge = np.repeat(gated, per)
     first = np.cumsum(per) - per
@@ -281,11 +288,13 @@ def _pieces(n: np.ndarray, count: np.ndarray, piece: int):
     return edge, i0, np.minimum(n[edge] - i0, piece)
 
 
-def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
+def _dispatch_groups(shared, table, bits, lo, key, n_max, combine, held=None, final=True):
     """Sort, group and dispatch the gated edges ``lo .. lo + len(key)`` of ``table`` in
-    pieces of at most :data:`PIECE_SLOTS` samples; returns ``(table columns (C,), piece
-    numbers (C,), pending PDI (C,))`` per group-kernel call, a column's PDI being its
-    piece's sum."""
+    pieces of at most :data:`PIECE_SLOTS` samples, with the pieces ``held`` back by the
+    previous call; returns ``(table columns (C,), piece numbers (C,), pending PDI (C,))`` per
+    group-kernel call, a column's PDI being its piece's sum, and, unless ``final``, the pieces
+    held back (each bucket's beyond its full largest chunks) as ``(edge, i0, samples, key)``
+    arrays."""
     model, humans, eps, _ = shared
     n_edges = table.shape[1] - 1
     # a mixture's slot costs K Gaussians: padding is worth fewer slots than for the SM
@@ -295,6 +304,9 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
     piece = _piece_size(model, n_max)
     edge, i0, m = _pieces(n, key // (n_max + 1), piece)
     pkey = key[edge] // (n_max + 1) * (piece + 1) + m
+    edge = edge + lo
+    if held is not None:
+        edge, i0, m, pkey = (np.concatenate(x) for x in zip(held, (edge, i0, m, pkey)))
     h_pad = humans.shape[0]
     # int16 keys take NumPy's radix sort (several times faster than its int32 merge sort)
     small = (h_pad + 1) * (piece + 1) < 2**15
@@ -302,26 +314,37 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
     count = pkey[order] // (piece + 1)
     cuts = [c for c in UNROLLED_K if c < h_pad] + [h_pad]
     bounds = np.searchsorted(count, np.array(cuts) + 0.5)  # pieces by slot bucket
-    plan, cols, offset, b0 = [], [], 0, 0  # (k, offset, size, n_hi, k_hi) per chunk
+    plan, cols, offset, b0, keep = [], [], 0, 0, []  # (k, offset, size, n_hi, k_hi) per chunk
     for b1 in bounds:
         idx, cnt = order[b0:b1], count[b0:b1]
         b0 = b1
         if not len(idx):
             continue
         k = _slot_bucket(int(cnt[0]), h_pad)
-        for a, b, c in _chunks(len(idx), GROUP_CHUNKS, per=_chunk_per(k), slack=slack):
+        if final:
+            cuts_k = _chunks(len(idx), GROUP_CHUNKS, per=_chunk_per(k), slack=slack)
+        else:  # full largest chunks only; the rest waits for the next gate chunk's pieces
+            big = _group_sizes(k)[0]
+            full = len(idx) // big * big
+            keep.append(idx[full:])
+            cuts_k = [(a, a + big, big) for a in range(0, full, big)]
+        for a, b, c in cuts_k:
             col = np.full(c, -1, np.int64)  # padded with the dummy column
             col[: b - a] = idx[a:b]
             cols.append(col)
             plan.append((k, offset, c, m[idx[a:b]].max(), cnt[b - 1]))
             offset += c
+    rest = np.concatenate(keep) if keep else np.zeros(0, np.int64)
+    held = None if final else (edge[rest], i0[rest], m[rest], pkey[rest])
     if not plan:
-        return []
+        return [], held
     col = np.concatenate(cols)
     pad = col < 0
-    where = np.where(pad, n_edges, edge[col] + lo)
+    where = np.where(pad, n_edges, edge[col])
     first = np.where(pad, 0, i0[col])
-    rows = np.concatenate([table[:, where], first[None].astype(table.dtype)])
+    rows = np.empty((6, where.size), table.dtype)  # the table's columns and the first sample
+    np.take(table, where, axis=1, out=rows[:5])
+    rows[5] = first
     rbits = bits[:, where]
     part = first // piece
     kernel_combine = _kernel_combine(combine)
@@ -343,7 +366,7 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine):
             ),
         )
         for k, o, c, n_hi, k_hi in plan
-    ]
+    ], held
 
 
 def warm_up(

@@ -366,6 +366,22 @@ def test_an_edge_costs_the_same_float32_number_in_any_batch(rng, gmm3):
             np.testing.assert_allclose(big, dense, rtol=1e-6, atol=1e-9)
 
 
+@pytest.mark.slow  # 140,000 edges, densely too
+def test_a_call_past_one_gate_chunk_holds_partial_chunks_and_gives_the_same_numbers(rng):
+    # Past GATE_CHUNKS[0] edges the gated edges are grouped per gate chunk, each bucket's
+    # partial chunk held for the next: every edge is still costed once, as densely.
+    e = 2 * schedule.GATE_CHUNKS[0] + 7000
+    starts = rng.uniform([-3, -3], [3, 3], (e, 2)).astype(np.float32)
+    ang, length = rng.uniform(-np.pi, np.pi, e), rng.uniform(0.1, 3.0, e)
+    ends = (starts + length[:, None] * np.c_[np.cos(ang), np.sin(ang)]).astype(np.float32)
+    humans = np.c_[rng.uniform(-1.5, 1.5, (6, 2)), rng.uniform(-np.pi, np.pi, 6)]
+    humans = humans.astype(np.float32)
+    _, pdi = hd.edge_costs(SM, starts, ends, humans)
+    _, dense = hd.edge_costs(SM, starts, ends, humans, gated=False)
+    assert np.mean(pdi > 0) > 0.3
+    np.testing.assert_array_equal(pdi, dense)
+
+
 def test_warm_up_leaves_nothing_to_compile(rng):
     # n_max = 24 is used by no other test, so these kernels start cold in this process
     n = hd.warm_up(SM, 5, dtype=np.float32, n_max=24)
