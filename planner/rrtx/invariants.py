@@ -172,6 +172,12 @@ def check_invariants(planner: RRTX, *, drained: bool = False, rtol: float = 1e-9
     assert np.allclose(G.length[live], d, rtol=1e-12, atol=1e-12), "stored lengths differ"
     assert np.all(w | sp.valid_move(X[t], X[h])), "an edge is not a feasible move"
     a, b = G.canonical_segments(t, h)
+    seg_a, seg_b = G.segments(live)
+    assert np.array_equal(seg_a, a) and np.array_equal(seg_b, b), "stored segments differ"
+    if G.times is not None:
+        t_a, t_b = G.segment_times(live)
+        want_a, want_b = G.orient_times(X[t], X[h])
+        assert np.array_equal(t_a, want_a) and np.array_equal(t_b, want_b), "stored times differ"
     blocked = _blocked(P, X[t], X[h])
     pdi = np.zeros(live.size)
     nw = ~w

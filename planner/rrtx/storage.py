@@ -251,6 +251,8 @@ class Graph:
       alive: ``(cap,)`` bool, not culled.
       segment: ``(cap, 4)`` the canonical spatial segment ``(a, b)``
         (:meth:`canonical_segments`).
+      times: ``(cap, 2)`` in space-time the times of its ends (:meth:`orient_times`), else
+        ``None``.
       box: ``(4, cap)`` its bounding box, rows ``x_lo, y_lo, x_hi, y_hi`` (contiguous rows:
         every tick scans them).
       edge_index: the live segments' midpoints (range queries around obstacles).
@@ -295,6 +297,9 @@ class Graph:
         self.original = mapped_zeros(ecap, bool)
         self.alive = mapped_zeros(ecap, bool)
         self.segment = mapped_zeros((ecap, 4))
+        # space-time: the segment's end times (earlier first), stored as its ends are, since a
+        # tick gathers tens of thousands (from the nodes' states: 0.9 ms on a Hotel tick)
+        self.times = mapped_zeros((ecap, 2)) if dim == 3 else None
         self.box = mapped_zeros((4, ecap))
         self.edge_index = PointIndex(2)
         self.max_spatial_length = 0.0
@@ -356,6 +361,10 @@ class Graph:
         seg = mapped_zeros((cap, 4))
         seg[:m] = self.segment[:m]
         self.segment = seg
+        if self.times is not None:
+            times = mapped_zeros((cap, 2))
+            times[:m] = self.times[:m]
+            self.times = times
         box = mapped_zeros((4, cap))
         box[:, :m] = self.box[:, :m]
         self.box = box
@@ -510,10 +519,12 @@ class Graph:
         return np.minimum(p[:, 2], q[:, 2]), np.maximum(p[:, 2], q[:, 2])
 
     def segment_times(self, es: np.ndarray):
-        """:meth:`orient_times` of edges ``es`` (``None`` in the plane)."""
-        if self.dim != 3:
+        """:meth:`orient_times` of edges ``es`` (``None`` in the plane): stored at insertion
+        (nodes never move)."""
+        if self.times is None:
             return None
-        return self.orient_times(self.states[self.tail[es]], self.states[self.head[es]])
+        t = self.times[es]
+        return t[:, 0], t[:, 1]
 
     def add_edges(
         self,
@@ -547,6 +558,8 @@ class Graph:
         self.m += fresh
         self.topology += 1
         a, b = self.canonical_segments(tails, heads) if segments is None else segments
+        if self.times is not None:
+            t_a, t_b = self.orient_times(self.states[tails], self.states[heads])
         lengths = np.asarray(lengths, dtype=float)
         original = np.asarray(original, dtype=bool)
         human_hit = np.asarray(human_hit, dtype=bool)
@@ -571,6 +584,9 @@ class Graph:
             self.alive[dst] = True
             self.segment[dst, :2] = a[src]
             self.segment[dst, 2:] = b[src]
+            if self.times is not None:
+                self.times[dst, 0] = t_a[src]
+                self.times[dst, 1] = t_b[src]
             self.box[:2, dst] = lo[src].T
             self.box[2:, dst] = hi[src].T
             self.spatial_length[dst] = spatial[src]
