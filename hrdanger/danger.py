@@ -277,10 +277,11 @@ def pdi_union_rows(model, frames, eps, ds, n_max: int):
     The union's terms in :func:`union_probability`'s order, every human's danger elementwise
     on the batch: the dense edge-cost kernel's path for fewer humans than a vector holds. On a
     ``(..., H)`` layout with a short human axis XLA's CPU code vectorises poorly (200,000
-    segments x 5 humans: 283 ms, against 155 ms with 16 humans and 33 ms one by one).
+    segments x 5 humans: 283 ms, against 155 ms with 16 humans and 36 ms one by one).
 
     Returns:
-      ``(...)`` path danger, the same numbers as ``pdi_points_sum(..., combine_axis=...)``.
+      ``(...)`` path danger: ``pdi_points_sum(..., combine_axis=...)``'s sums, to the last bit
+      in which XLA rounds the two layouts' fused multiply-adds differently.
     """
     samples = [segment_samples(*f, ds, n_max) for f in frames]  # (d_ln, d_lt, _, n, step)
     n_hi = jnp.max(jnp.stack([jnp.max(x[3], initial=0.0) for x in samples]))
