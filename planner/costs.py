@@ -116,21 +116,6 @@ def gated_pdi_start(
         return out
 
     return done
-    near = np.zeros(starts.shape[0], dtype=bool)
-    cen = np.array([c for c, _ in gates], dtype=float).reshape(-1, 2)
-    rad = np.array([r for _, r in gates], dtype=float)
-    # the exact distance only where the segment's bounding box meets the circle's (a
-    # necessary condition: a batch of new edges lies mostly far from any one person), for
-    # every (segment, gate) pair at once: no loop over the people
-    j, i = np.nonzero(circle_boxes_meet_segment_boxes(starts, ends, cen, rad))
-    if i.size:
-        hit = point_segment_distance(cen[j], starts[i], ends[i]) <= rad[j]
-        near[i[hit]] = True
-    if np.any(near):
-        if times is not None:
-            times = (times[0][near], times[1][near])
-        out[near] = cost.pdi(*with_times(cost, starts[near], ends[near], times))
-    return out
 
 
 class LengthCost:
