@@ -1397,7 +1397,8 @@ class RRTX:
         # one segment per pair in the canonical order, tested and costed in one batch
         a, b = G.orient(U, Xi)
         # the engine call first (times for a timed cost): the collision tests run meanwhile
-        pdi_done = gated_pdi_start(self.cost, a, b, G.orient_times(U, Xi))
+        times = G.orient_times(U, Xi)
+        pdi_done = gated_pdi_start(self.cost, a, b, times)
         rr = self.robot_radius
         sblock = _static_hits(a, b, self._obstacles, rr)
         if self.predict_humans is None:
@@ -1457,6 +1458,7 @@ class RRTX:
             human_hit=hblock[es_sel],
             pdi=pdi[es_sel],
             segments=(a[es_sel], b[es_sel]),  # canonical: both directions share one
+            times=None if times is None else (times[0][es_sel], times[1][es_sel]),
         )
         # parents: the Dijkstra predecessor, or the best graph node for the source's arcs
         lmc_new = dist[order]

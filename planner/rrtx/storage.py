@@ -537,11 +537,13 @@ class Graph:
         pdi: np.ndarray,
         waiting: bool = False,
         segments: tuple[np.ndarray, np.ndarray] | None = None,
+        times: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
         """Register the directed edges ``tails[i] -> heads[i]`` (``(k,)`` each) with their
         lengths, original flags, blocking counts and flags and PDIs (``(k,)`` each; the
         segments are :meth:`canonical_segments`, or ``segments``, ``(k, 2)`` each, when the
-        caller has them already); returns their ids ``(k,)``, free ids first. Each joins
+        caller has them already; in space-time their ends' times likewise :meth:`orient_times`
+        or ``times``, ``(k,)`` each); returns their ids ``(k,)``, free ids first. Each joins
         ``N+`` of its tail and ``N-`` of its head; its cost is :meth:`cost_values`."""
         tails, heads = np.asarray(tails), np.asarray(heads)
         k = len(tails)
@@ -559,7 +561,11 @@ class Graph:
         self.topology += 1
         a, b = self.canonical_segments(tails, heads) if segments is None else segments
         if self.times is not None:
-            t_a, t_b = self.orient_times(self.states[tails], self.states[heads])
+            t_a, t_b = (
+                self.orient_times(self.states[tails], self.states[heads])
+                if times is None
+                else times
+            )
         lengths = np.asarray(lengths, dtype=float)
         original = np.asarray(original, dtype=bool)
         human_hit = np.asarray(human_hit, dtype=bool)
