@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrdanger.models import GMM, Model, StochasticModel, is_line_gmm, model_kind
-from hrdanger.numerics import inv_det_2x2, safe_log, safe_norm
+from hrdanger.numerics import even_batch, inv_det_2x2, safe_log, safe_norm
 from hrdanger.special import (
     centred_interval,
     centred_interval_x2,
@@ -481,4 +481,8 @@ def _path_danger_index_jit(model, a, b, eps, ds, n_max: int):
     if is_line_gmm(model):
         return pdi_gmm_line(model, a, b)
     sum_points = sm_points_sum if model_kind(model) == "sm" else pdi_points_sum
-    return sum_points(model, a[..., 0], a[..., 1], b[..., 0], b[..., 1], eps, ds, n_max)
+
+    def run(a, b):
+        return sum_points(model, a[..., 0], a[..., 1], b[..., 0], b[..., 1], eps, ds, n_max)
+
+    return even_batch(run, a.shape[:-1], a, b, scalars=(eps, ds))

@@ -6,10 +6,13 @@ between the modules that use it.
 
 from __future__ import annotations
 
+import math
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["LOG_2PI", "bucket_size", "inv_det_2x2", "safe_log", "safe_norm"]
+__all__ = ["LOG_2PI", "bucket_size", "even_batch", "inv_det_2x2", "safe_log", "safe_norm"]
 
 #: ``log(2 pi)``, the normalising constant of the Gaussian log-densities.
 LOG_2PI = float(np.log(2.0 * np.pi))
@@ -42,3 +45,27 @@ def bucket_size(n: int, minimum: int = 64) -> int:
     """Smallest power of two ``>= max(n, minimum)``: the padded batch size for ``n`` items."""
     n = max(int(n), int(minimum), 1)
     return 1 << (n - 1).bit_length()
+
+
+def even_batch(fn, batch_shape: tuple, *xs, scalars=()):
+    """``fn(*xs)`` for arrays ``xs`` of shapes ``batch_shape + (...)``, evaluated over the
+    batch flattened to one axis and, when its size is odd, padded by a copy of its last item;
+    the result (a pytree of ``(n, ...)`` arrays) is cut back and reshaped to ``batch_shape +
+    (...)``. ``fn`` must treat the batch items independently, except for reductions that a
+    repeated item cannot change (the sample loop's batch maximum of sample counts).
+
+    Why: on the CPU, XLA compiles a loop over an odd number of items that contains an
+    ``rsqrt`` to scalar code: the SM path danger index on 999,999 segments took 9x the time of
+    1,000,000 (the same numbers, bit for bit). One copied item restores the vector loop. It
+    helps where ``fn`` materialises its result before the cut (the sample loops): a purely
+    elementwise ``fn`` fuses with the cut into one odd-length loop again, so the point
+    danger indices do not use it (``docs/engine.md``). ``scalars`` are the other arguments
+    ``fn`` reads (``eps``, ``ds``); an array among them (a per-item ``eps``) would need the
+    same padding, so then ``fn`` runs on the batch as it is."""
+    n = math.prod(batch_shape)
+    if n % 2 == 0 or n == 1 or any(jnp.ndim(x) for x in scalars):
+        return fn(*xs)
+    k = len(batch_shape)
+    flat = [jnp.reshape(x, (n,) + jnp.shape(x)[k:]) for x in xs]
+    out = fn(*(jnp.concatenate([x, x[-1:]], axis=0) for x in flat))
+    return jax.tree.map(lambda r: jnp.reshape(r[:n], tuple(batch_shape) + r.shape[1:]), out)

@@ -48,6 +48,7 @@ from hrdanger.danger import (
     union_probability,
 )
 from hrdanger.models import StochasticModel, TimedStochasticModel, model_kind
+from hrdanger.numerics import even_batch
 from hrdanger.regions import DEFAULT_HORIZON, region_polygon, segment_hits_polygon_xy
 from hrdanger.special import centred_interval, normal_interval
 from hrdanger.validation import check_finite, check_last_dim, check_option, check_positive
@@ -291,20 +292,24 @@ def _timed_pdi_jit(model, a, b, tau_a, tau_b, eps, ds, v_ref, horizon, n_max: in
     a = jnp.broadcast_to(a, shape + (2,))
     b = jnp.broadcast_to(b, shape + (2,))
     tau_a, tau_b = jnp.broadcast_to(tau_a, shape), jnp.broadcast_to(tau_b, shape)
-    return timed_pdi_sum(
-        model,
-        a[..., 0],
-        a[..., 1],
-        b[..., 0],
-        b[..., 1],
-        tau_a,
-        tau_b,
-        eps,
-        ds,
-        v_ref,
-        horizon,
-        n_max,
-    )
+
+    def run(a, b, tau_a, tau_b):
+        return timed_pdi_sum(
+            model,
+            a[..., 0],
+            a[..., 1],
+            b[..., 0],
+            b[..., 1],
+            tau_a,
+            tau_b,
+            eps,
+            ds,
+            v_ref,
+            horizon,
+            n_max,
+        )
+
+    return even_batch(run, shape, a, b, tau_a, tau_b, scalars=(eps, ds, v_ref, horizon))
 
 
 # ---------------------------------------------------------------------------------------------

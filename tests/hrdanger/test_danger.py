@@ -273,6 +273,36 @@ def test_pdi_leading_batch_dims(gmm3, rng):
         np.testing.assert_allclose(out.reshape(-1), flat, rtol=1e-12)
 
 
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_an_odd_batch_gives_the_numbers_of_an_even_one(gmm3, rng, dtype):
+    """An odd batch is padded by one copied segment (``numerics.even_batch``: on the CPU, XLA
+    runs a loop over an odd length that holds an ``rsqrt`` as scalar code, 9x slower). The SM's
+    values are those of any batch holding the same segments, bit for bit, under ``jit``,
+    ``vmap`` and ``grad``, for 1-D and 2-D batches, and a per-segment ``eps`` is evaluated
+    unpadded; the mixtures', whose ``exp`` and ``log`` XLA may round differently in another
+    loop, to a few ulps."""
+    a = rng.uniform([-1, -2], [5, 2], (16, 2)).astype(dtype)
+    b = (a + rng.uniform(-1.5, 1.5, (16, 2))).astype(dtype)
+    pdi = jax.jit(lambda a, b: hd.path_danger_index(SM, a, b))
+    even = np.asarray(pdi(a, b))
+    for n in (15, 9, 1):
+        np.testing.assert_array_equal(np.asarray(pdi(a[:n], b[:n])), even[:n])
+    grid = np.asarray(pdi(a[:15].reshape(3, 5, 2), b[:15].reshape(3, 5, 2)))
+    np.testing.assert_array_equal(grid, even[:15].reshape(3, 5))
+    mapped = jax.vmap(pdi)(a[:15].reshape(5, 3, 2), b[:15].reshape(5, 3, 2))
+    np.testing.assert_array_equal(np.asarray(mapped).reshape(-1), even[:15])
+    total = lambda b, n: jnp.sum(hd.path_danger_index(SM, a[:n], b))  # noqa: E731
+    np.testing.assert_array_equal(jax.grad(total)(b[:15], 15), jax.grad(total)(b, 16)[:15])
+    per_item = hd.path_danger_index(SM, a[:15], b[:15], eps=np.full(15, 0.25, dtype))
+    np.testing.assert_array_equal(np.asarray(per_item), even[:15])
+    if dtype != np.float64:  # (the mixture fixture is float64)
+        return
+    for model in (hd.GMR(gmm3), *gmm_variants(gmm3)):
+        even = np.asarray(hd.path_danger_index(model, a, b))
+        odd = np.asarray(hd.path_danger_index(model, a[:15], b[:15]))
+        np.testing.assert_allclose(odd, even[:15], rtol=8 * np.finfo(dtype).eps, atol=0)
+
+
 def test_gradients_finite_at_zero_length_and_zero_weight(gmm3):
     gz = hd.GMM(jnp.array([0.0, 1.0, 0.0]), gmm3.means, gmm3.covs)
     a = jnp.array([1.0, 0.2])

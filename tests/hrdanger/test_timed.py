@@ -113,6 +113,25 @@ def test_timed_pdi_vs_reference(timed, rng):
         assert got == pytest.approx(expect, rel=1e-9, abs=1e-14)
 
 
+def test_timed_pdi_of_an_odd_batch_is_that_of_an_even_one(timed, rng):
+    """An odd batch is padded by one copied edge (``numerics.even_batch``, as the untimed path
+    index): the values are those of an even batch holding the same edges, bit for bit, with
+    the times broadcast from a scalar too."""
+    a = rng.uniform([-1, -1.5], [4, 1.5], (16, 2))
+    b = a + rng.uniform(-1.5, 1.5, (16, 2))
+    ta = rng.uniform(-0.5, 3.0, 16)
+    tb = ta + rng.uniform(0.0, 4.0, 16)
+    even = np.asarray(T.timed_path_danger_index(timed, a, b, ta, tb, horizon=4.0))
+    odd = np.asarray(
+        T.timed_path_danger_index(timed, a[:15], b[:15], ta[:15], tb[:15], horizon=4.0)
+    )
+    np.testing.assert_array_equal(odd, even[:15])
+    one = np.asarray(T.timed_path_danger_index(timed, a, b, 1.0, 2.5))
+    np.testing.assert_array_equal(
+        np.asarray(T.timed_path_danger_index(timed, a[:7], b[:7], 1.0, 2.5)), one[:7]
+    )
+
+
 def test_waiting_edge_cost_grows_with_its_duration(timed):
     """Waiting on the person's path, where they arrive at tau = 1 s: the index grows with the
     wait while the person is near, and an edge's cost d (1 + PDI) grows strictly."""
