@@ -482,7 +482,7 @@ def _path_danger_index_jit(model, a, b, eps, ds, n_max: int):
         return pdi_gmm_line(model, a, b)
     sum_points = sm_points_sum if model_kind(model) == "sm" else pdi_points_sum
 
-    def run(a, b):
-        return sum_points(model, a[..., 0], a[..., 1], b[..., 0], b[..., 1], eps, ds, n_max)
+    def run(*ends):
+        return sum_points(model, *ends, eps, ds, n_max)
 
-    return even_batch(run, a.shape[:-1], a, b, scalars=(eps, ds))
+    return even_batch(run, a[..., 0], a[..., 1], b[..., 0], b[..., 1], scalars=(eps, ds))

@@ -47,25 +47,27 @@ def bucket_size(n: int, minimum: int = 64) -> int:
     return 1 << (n - 1).bit_length()
 
 
-def even_batch(fn, batch_shape: tuple, *xs, scalars=()):
-    """``fn(*xs)`` for arrays ``xs`` of shapes ``batch_shape + (...)``, evaluated over the
-    batch flattened to one axis and, when its size is odd, padded by a copy of its last item;
-    the result (a pytree of ``(n, ...)`` arrays) is cut back and reshaped to ``batch_shape +
-    (...)``. ``fn`` must treat the batch items independently, except for reductions that a
-    repeated item cannot change (the sample loop's batch maximum of sample counts).
+def even_batch(fn, *xs, scalars=()):
+    """``fn(*xs)`` for arrays ``xs`` of one batch shape ``(...)``, evaluated over the batch
+    flattened to one axis and, when its size is odd, padded by a copy of its last item; the
+    result (a pytree of ``(n,)`` arrays) is cut back to ``(...)``. ``fn`` must treat the items
+    independently, except for reductions that a repeated item cannot change (the sample
+    loop's batch maximum of sample counts).
 
     Why: on the CPU, XLA compiles a loop over an odd number of items that contains an
     ``rsqrt`` to scalar code: the SM path danger index on 999,999 segments took 9x the time of
-    1,000,000 (the same numbers, bit for bit). One copied item restores the vector loop. It
+    1,000,000 (the same numbers, bit for bit). One copied item restores the vector loop. Pass
+    the coordinates as separate arrays: padding an ``(n, 2)`` array and slicing its columns
+    afterwards cost 1.7x the even batch's time, padding its columns nothing measurable. It
     helps where ``fn`` materialises its result before the cut (the sample loops): a purely
     elementwise ``fn`` fuses with the cut into one odd-length loop again, so the point
     danger indices do not use it (``docs/engine.md``). ``scalars`` are the other arguments
     ``fn`` reads (``eps``, ``ds``); an array among them (a per-item ``eps``) would need the
     same padding, so then ``fn`` runs on the batch as it is."""
-    n = math.prod(batch_shape)
+    shape = jnp.shape(xs[0])
+    n = math.prod(shape)
     if n % 2 == 0 or n == 1 or any(jnp.ndim(x) for x in scalars):
         return fn(*xs)
-    k = len(batch_shape)
-    flat = [jnp.reshape(x, (n,) + jnp.shape(x)[k:]) for x in xs]
-    out = fn(*(jnp.concatenate([x, x[-1:]], axis=0) for x in flat))
-    return jax.tree.map(lambda r: jnp.reshape(r[:n], tuple(batch_shape) + r.shape[1:]), out)
+    flat = [jnp.reshape(x, (n,)) for x in xs]
+    out = fn(*(jnp.concatenate([x, x[-1:]]) for x in flat))
+    return jax.tree.map(lambda r: jnp.reshape(r[:n], shape), out)

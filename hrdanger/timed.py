@@ -293,23 +293,13 @@ def _timed_pdi_jit(model, a, b, tau_a, tau_b, eps, ds, v_ref, horizon, n_max: in
     b = jnp.broadcast_to(b, shape + (2,))
     tau_a, tau_b = jnp.broadcast_to(tau_a, shape), jnp.broadcast_to(tau_b, shape)
 
-    def run(a, b, tau_a, tau_b):
+    def run(a_ln, a_lt, b_ln, b_lt, tau_a, tau_b):
         return timed_pdi_sum(
-            model,
-            a[..., 0],
-            a[..., 1],
-            b[..., 0],
-            b[..., 1],
-            tau_a,
-            tau_b,
-            eps,
-            ds,
-            v_ref,
-            horizon,
-            n_max,
+            model, a_ln, a_lt, b_ln, b_lt, tau_a, tau_b, eps, ds, v_ref, horizon, n_max
         )
 
-    return even_batch(run, shape, a, b, tau_a, tau_b, scalars=(eps, ds, v_ref, horizon))
+    ends = (a[..., 0], a[..., 1], b[..., 0], b[..., 1], tau_a, tau_b)
+    return even_batch(run, *ends, scalars=(eps, ds, v_ref, horizon))
 
 
 # ---------------------------------------------------------------------------------------------

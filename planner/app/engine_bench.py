@@ -16,6 +16,8 @@ machine disturbs less). ``python -m planner.app.engine_bench [--json FILE] [--qu
   cost kernel (every pair, the path under ``jit``) against ``erf`` over all the batch's points
   is ``pdi_sm_f32_dense_kernel_vs_erf_roofline``. Reported, no target: the gated call also
   gates every pair and sorts the gated ones, work the roofline does not count.
+- ``pdi_sm_dense_odd_vs_even``: the dense path on one segment fewer (an odd batch) over its
+  time on the even one: about 1 (before the engine padded odd batches, 9).
 - ``pdi_sm_dense_vs_numpy`` and ``pdi_sm_dense_vs_erf_roofline``: the dense path a user calls,
   ``jax.jit(hd.path_danger_index)`` on a million human-frame segments (float32, SM, lengths
   0.1-1.5 m, the default ``n_max``), against the vectorised NumPy/SciPy PDI of the same points
@@ -240,6 +242,12 @@ def bench_dense_path(n_segments: int, n_numpy: int, repeat: int, rng) -> dict:
     (t_jax, c_jax), (t_np, c_np) = _timed([run, numpy_run], max(3, repeat // 2))
     (t_jax2, c_jax2), (t_erf, c_erf) = _timed([run, erf], 3 * repeat)
     (t_jax3, _), (t_erf_array, _) = _timed([run, erf_array], repeat)
+    # one segment fewer: an odd batch (XLA's CPU loop over an odd length with an rsqrt is
+    # scalar code; the engine pads it, numerics.even_batch)
+    ao, bo = aj[:-1], bj[:-1]
+    run_odd = lambda: _block(pdi(model, ao, bo))  # noqa: E731
+    run_odd()
+    (t_even, _), (t_odd, _) = _timed([run, run_odd], repeat)
     return {
         "pdi_sm_dense_vs_numpy": (n_segments / t_jax) / (n_numpy / t_np),
         "pdi_sm_dense_vs_numpy_cpu": (n_segments / c_jax) / (n_numpy / c_np),
@@ -254,6 +262,8 @@ def bench_dense_path(n_segments: int, n_numpy: int, repeat: int, rng) -> dict:
         "pdi_sm_dense_vs_erf_array": t_erf_array / t_jax3,
         "pdi_sm_dense_erf_array_ms": 1e3 * t_erf_array,
         "pdi_sm_dense_max_abs_err_vs_numpy_f64": max_err,
+        "pdi_sm_dense_odd_ms": 1e3 * t_odd,
+        "pdi_sm_dense_odd_vs_even": t_odd / t_even,
     }
 
 

@@ -327,6 +327,9 @@ FAIR_RACE = "8e2b171"
 #: arithmetic of one ``erf`` a point) and the array form is reported beside it.
 SUMMED_ROOFLINE = "20fbcbe"
 
+#: The commit from which the path danger indices pad an odd batch (``numerics.even_batch``).
+ODD_BATCH = "b988ac3"
+
 #: The README's benchmark table, in its order. A benchmark that adds a figure adds its row here.
 BENCH_TABLE: list[BenchRow] = [
     BenchRow(
@@ -371,6 +374,15 @@ BENCH_TABLE: list[BenchRow] = [
         "{:.2f}",
         cpu=True,
         since=SUMMED_ROOFLINE,
+    ),
+    BenchRow(
+        "pdi_sm_dense_odd_vs_even",
+        "the dense path on one segment fewer (999,999: an odd batch, which the engine pads by "
+        "one copied segment, as XLA's CPU loop over an odd length runs as scalar code) over its "
+        "time on the even batch",
+        None,
+        "{:.2f}",
+        since=ODD_BATCH,
     ),
     BenchRow(
         "pdi_sm_dense_vs_erf_array",
