@@ -48,6 +48,7 @@ from hrdanger.regions import (
     segment_hits_polygon,
 )
 from hrdanger.timed import timed_danger_index, timed_path_danger_index
+from hrdanger.xla import use_wide_vectors
 
 __all__ = [
     "COMBINE",
@@ -84,6 +85,7 @@ __all__ = [
     "timed_path_danger_index",
     "to_human_frame",
     "union_probability",
+    "use_wide_vectors",
     "warm_up",
 ]
 

@@ -15,6 +15,12 @@ import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
 
+# The vector width `hrnav` runs with (512 bits on a CPU with AVX-512), for the suite and the
+# processes it starts; the notebooks run in their own kernels with XLA's default.
+from hrdanger.xla import use_wide_vectors  # noqa: E402
+
+use_wide_vectors()
+
 
 import atexit  # noqa: E402
 import pathlib  # noqa: E402

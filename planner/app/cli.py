@@ -33,6 +33,7 @@ from pathlib import Path
 from hrdanger.datasets import benchmark as benchmark_command
 from hrdanger.datasets import evaluate as evaluate_command
 from hrdanger.datasets import fit as fit_command
+from hrdanger.xla import use_wide_vectors
 from planner.app import bench as planner_bench
 from planner.app import bench_runs, benchmark, crossing_figures, experiment, patrols, results
 from planner.app.jax_cache import setup_jax_cache
@@ -747,6 +748,8 @@ def option_wording(message: str, command: str) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hrnav`` console script; returns the exit status."""
+    # before any computation: XLA reads its flags once, when its backend starts
+    use_wide_vectors()
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv:

@@ -58,6 +58,7 @@ from hrdanger.costs import EdgeCostCache, edge_costs, warm_up
 from hrdanger.costs.kernels import dense_kernel
 from hrdanger.em import fit_gmm
 from hrdanger.models import GMM, GMR, StochasticModel
+from hrdanger.xla import wide_vectors_on
 
 
 def _median_time(fn, repeat: int) -> float:
@@ -88,7 +89,11 @@ def _block(x):
 
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
-    return f"{cpu}, {os.cpu_count()} cores, jax {jax.__version__} on {jax.default_backend()}"
+    width = "512" if wide_vectors_on() else "256"
+    return (
+        f"{cpu}, {os.cpu_count()} cores, jax {jax.__version__} on {jax.default_backend()}, "
+        f"XLA {width}-bit CPU vectors"
+    )
 
 
 def _segments(rng, n, lo=0.1, hi=1.5):

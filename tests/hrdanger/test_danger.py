@@ -1,6 +1,7 @@
 """DI and PDI against SciPy (method §13 accuracy targets) and their mathematical properties."""
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -276,28 +277,38 @@ def test_pdi_leading_batch_dims(gmm3, rng):
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_an_odd_batch_gives_the_numbers_of_an_even_one(gmm3, rng, dtype):
     """An odd batch is padded by one copied segment (``numerics.even_batch``: on the CPU, XLA
-    runs a loop over an odd length that holds an ``rsqrt`` as scalar code, 9x slower). The SM's
-    values are those of any batch holding the same segments, bit for bit, under ``jit``,
-    ``vmap`` and ``grad``, for 1-D and 2-D batches, and a per-segment ``eps`` is evaluated
-    unpadded; the mixtures', whose ``exp`` and ``log`` XLA may round differently in another
-    loop, to a few ulps."""
+    runs a loop over an odd length that holds an ``rsqrt`` as scalar code, 9x slower): its
+    values are those of any batch holding the same segments, under ``jit``, ``vmap`` and
+    ``grad``, for 1-D and 2-D batches, and a per-segment ``eps`` is evaluated unpadded.
+
+    In float64 bit for bit. In float32 each shape is its own compiled loop, and with 512-bit
+    vectors (``hd.use_wide_vectors``) XLA's vector ``rsqrt`` and its scalar one (a batch's
+    last items past the vectors) differ by an ulp, which a tail ``erfc(z)`` multiplies by
+    about ``2 z^2``: measured up to 128 ulps (1.5e-5) relative on 2.8e-11, and float32
+    gradients differ by up to 74 ulps with either width; so 1e-4 relative there, against the
+    O(1) errors of a misplaced or missing item."""
     a = rng.uniform([-1, -2], [5, 2], (16, 2)).astype(dtype)
     b = (a + rng.uniform(-1.5, 1.5, (16, 2))).astype(dtype)
+    if dtype == np.float64:
+        close = np.testing.assert_array_equal
+    else:
+        close = functools.partial(np.testing.assert_allclose, rtol=1e-4, atol=0)
     pdi = jax.jit(lambda a, b: hd.path_danger_index(SM, a, b))
     even = np.asarray(pdi(a, b))
     for n in (15, 9, 1):
-        np.testing.assert_array_equal(np.asarray(pdi(a[:n], b[:n])), even[:n])
+        close(np.asarray(pdi(a[:n], b[:n])), even[:n])
     grid = np.asarray(pdi(a[:15].reshape(3, 5, 2), b[:15].reshape(3, 5, 2)))
-    np.testing.assert_array_equal(grid, even[:15].reshape(3, 5))
+    close(grid, even[:15].reshape(3, 5))
     mapped = jax.vmap(pdi)(a[:15].reshape(5, 3, 2), b[:15].reshape(5, 3, 2))
-    np.testing.assert_array_equal(np.asarray(mapped).reshape(-1), even[:15])
+    close(np.asarray(mapped).reshape(-1), even[:15])
     total = lambda b, n: jnp.sum(hd.path_danger_index(SM, a[:n], b))  # noqa: E731
-    np.testing.assert_array_equal(jax.grad(total)(b[:15], 15), jax.grad(total)(b, 16)[:15])
+    grad_even = np.asarray(jax.grad(total)(b, 16))
+    close(np.asarray(jax.grad(total)(b[:15], 15)), grad_even[:15])
     per_item = hd.path_danger_index(SM, a[:15], b[:15], eps=np.full(15, 0.25, dtype))
-    np.testing.assert_array_equal(np.asarray(per_item), even[:15])
+    close(np.asarray(per_item), even[:15])
     if dtype != np.float64:  # (the mixture fixture is float64)
         return
-    for model in (hd.GMR(gmm3), *gmm_variants(gmm3)):
+    for model in (hd.GMR(gmm3), *gmm_variants(gmm3)):  # exp and log: to 8 ulps
         even = np.asarray(hd.path_danger_index(model, a, b))
         odd = np.asarray(hd.path_danger_index(model, a[:15], b[:15]))
         np.testing.assert_allclose(odd, even[:15], rtol=8 * np.finfo(dtype).eps, atol=0)

@@ -93,7 +93,9 @@ def test_danger_field_is_the_union_of_danger_indices():
     di = np.stack(
         [np.asarray(hd.danger_index(model, hd.to_human_frame(field.grid, p))) for p in poses]
     )
-    np.testing.assert_allclose(got, 1 - np.prod(1 - di, axis=0), atol=1e-12)
+    # float32 in two differently shaped loops: XLA's 512-bit vector rsqrt and its scalar one
+    # differ by an ulp (hd.use_wide_vectors), so to the engine's float32 accuracy (1e-6)
+    np.testing.assert_allclose(got, 1 - np.prod(1 - di, axis=0), rtol=0, atol=1e-6)
     assert got.shape == (8, 16) and np.all((got >= 0) & (got <= 1))
     assert np.all(field(np.zeros((0, 3))) == 0)
 
