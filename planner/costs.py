@@ -75,7 +75,8 @@ def with_times(cost, starts: np.ndarray, ends: np.ndarray, times=None):
     if times is None or not getattr(cost, "uses_time", False):
         return starts, ends
     ta, tb = times
-    return np.c_[starts, ta], np.c_[ends, tb]
+    # np.concatenate, not np.c_: its index machinery cost 30-130 us a call on a Hotel tick
+    return np.concatenate([starts, ta[:, None]], 1), np.concatenate([ends, tb[:, None]], 1)
 
 
 def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray, times=None) -> np.ndarray:
