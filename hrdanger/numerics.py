@@ -56,7 +56,8 @@ def even_batch(fn, *xs, scalars=()):
 
     Why: on the CPU, XLA compiles a loop over an odd number of items that contains an
     ``rsqrt`` to scalar code: the SM path danger index on 999,999 segments took 9x the time of
-    1,000,000 (the same numbers, bit for bit). One copied item restores the vector loop. Pass
+    1,000,000 (with 256-bit vectors the same numbers, bit for bit). One copied item restores
+    the vector loop. Pass
     the coordinates as separate arrays: padding an ``(n, 2)`` array and slicing its columns
     afterwards cost 1.7x the even batch's time, padding its columns nothing measurable. It
     helps where ``fn`` materialises its result before the cut (the sample loops): a purely

@@ -4,11 +4,11 @@ XLA compiles its CPU loops for 256-bit vectors by default, also on a CPU with AV
 choice for CPUs that slow their clock on 512-bit instructions). On the development machine, an
 AMD EPYC with AVX-512, 512-bit vectors made ``jax.jit(hd.path_danger_index)`` on a million
 segments 1.6-2.2x faster and the dense edge-cost kernel 2.0-2.4x, while a summed ``erf`` over
-the same points did not change (``docs/engine.md``, "XLA and the CPU"). The flag belongs to the whole process and XLA reads it once, when its CPU
-backend starts (the process's first computation), so a library cannot set it for its users:
-:func:`use_wide_vectors` asks for it, and the ``hrnav`` command line and the test suite call it
-first thing. Results differ from the 256-bit ones in the last bits where XLA contracts or
-orders floating-point operations differently.
+the same points did not change (``docs/engine.md``, "XLA and the CPU"). The flag belongs to
+the whole process and XLA reads it once, when its CPU backend starts (the process's first
+computation), so a library cannot set it for its users: :func:`use_wide_vectors` asks for it,
+and the ``hrnav`` command line and the test suite call it first thing. Float32 results differ
+from the 256-bit ones by an ulp where XLA's vector and scalar ``rsqrt`` differ.
 """
 
 from __future__ import annotations
