@@ -173,7 +173,13 @@ def danger_index(model: Model, q, eps=DEFAULT_EPS):
 
 @jax.jit
 def _danger_index_jit(model, q, eps):
-    return point_danger(model, q[..., 0], q[..., 1], eps)
+    return even_batch(
+        lambda q_ln, q_lt: point_danger(model, q_ln, q_lt, eps),
+        q[..., 0],
+        q[..., 1],
+        scalars=(eps,),
+        elementwise=True,
+    )
 
 
 # ---------------------------------------------------------------------------------------------

@@ -131,7 +131,16 @@ def timed_danger_index(model: TimedStochasticModel, q, tau, eps=DEFAULT_EPS):
 
 @jax.jit
 def _timed_danger_index_jit(model, q, tau, eps):
-    return timed_point_danger(model, q[..., 0], q[..., 1], tau, eps)
+    shape = jnp.broadcast_shapes(q.shape[:-1], tau.shape)
+    q, tau = jnp.broadcast_to(q, shape + (2,)), jnp.broadcast_to(tau, shape)
+    return even_batch(
+        lambda q_ln, q_lt, tau: timed_point_danger(model, q_ln, q_lt, tau, eps),
+        q[..., 0],
+        q[..., 1],
+        tau,
+        scalars=(eps,),
+        elementwise=True,
+    )
 
 
 # ---------------------------------------------------------------------------------------------

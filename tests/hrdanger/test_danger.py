@@ -314,6 +314,36 @@ def test_an_odd_batch_gives_the_numbers_of_an_even_one(gmm3, rng, dtype):
         np.testing.assert_allclose(odd, even[:15], rtol=8 * np.finfo(dtype).eps, atol=0)
 
 
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_point_danger_of_an_odd_batch_is_that_of_an_even_one(gmm3, rng, dtype):
+    """The point index of an odd batch runs padded as two even rows (``even_batch`` with
+    ``elementwise``: its loop would otherwise fuse with the cut into an odd-length one): the
+    values and gradients of any batch holding the same points, for 1-D and 2-D batches: the
+    SM's values bit for bit in float64, the rest to rounding (float32 as in the path index's
+    test above)."""
+    q = rng.uniform([-1, -2], [5, 2], (16, 2)).astype(dtype)
+    if dtype == np.float64:
+        close = np.testing.assert_array_equal
+    else:
+        close = functools.partial(np.testing.assert_allclose, rtol=1e-4, atol=0)
+    ulps = functools.partial(np.testing.assert_allclose, rtol=8 * np.finfo(dtype).eps, atol=0)
+    models = (SM, hd.GMR(gmm3), *gmm_variants(gmm3)) if dtype == np.float64 else (SM,)
+    for model in models:
+        same = close if model is SM else ulps  # the mixtures' exp and log: to a few ulps
+        di = jax.jit(lambda q, mm=model: hd.danger_index(mm, q))
+        even = np.asarray(di(q))
+        for n in (15, 13, 9, 3):
+            same(np.asarray(di(q[:n])), even[:n])
+        same(np.asarray(di(q[:15].reshape(5, 3, 2))), even[:15].reshape(5, 3))
+    # the gradient's backward loop is fused otherwise in the two-row map: ~10 ulps in float64
+    total = lambda q: jnp.sum(hd.danger_index(SM, q))  # noqa: E731
+    np.testing.assert_allclose(
+        jax.grad(total)(q[:15]),
+        np.asarray(jax.grad(total)(q))[:15],
+        rtol=1e-13 if dtype == np.float64 else 1e-4,
+    )
+
+
 def test_gradients_finite_at_zero_length_and_zero_weight(gmm3):
     gz = hd.GMM(jnp.array([0.0, 1.0, 0.0]), gmm3.means, gmm3.covs)
     a = jnp.array([1.0, 0.2])

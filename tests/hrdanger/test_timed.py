@@ -132,6 +132,20 @@ def test_timed_pdi_of_an_odd_batch_is_that_of_an_even_one(timed, rng):
     )
 
 
+def test_timed_di_of_an_odd_batch_is_that_of_an_even_one(timed, rng):
+    """The timed point index of an odd batch runs padded as two even rows (``even_batch``),
+    with ``tau`` broadcast from a scalar too: the values of an even batch, bit for bit."""
+    q = rng.uniform([-1, -1.5], [4, 1.5], (16, 2))
+    tau = rng.uniform(-0.5, 3.0, 16)
+    even = np.asarray(T.timed_danger_index(timed, q, tau))
+    for n in (15, 9, 3):
+        np.testing.assert_array_equal(
+            np.asarray(T.timed_danger_index(timed, q[:n], tau[:n])), even[:n]
+        )
+    one = np.asarray(T.timed_danger_index(timed, q, 1.5))
+    np.testing.assert_array_equal(np.asarray(T.timed_danger_index(timed, q[:7], 1.5)), one[:7])
+
+
 def test_waiting_edge_cost_grows_with_its_duration(timed):
     """Waiting on the person's path, where they arrive at tau = 1 s: the index grows with the
     wait while the person is near, and an edge's cost d (1 + PDI) grows strictly."""
