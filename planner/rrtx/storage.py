@@ -353,19 +353,16 @@ class Graph:
             "cost",
             "original",
             "alive",
+            "segment",
+            "times",
         ):
             old = getattr(self, name)
-            a = mapped_zeros(cap, old.dtype)
+            if old is None:  # (times, in the plane)
+                continue
+            a = mapped_zeros((cap,) + old.shape[1:], old.dtype)
             a[:m] = old[:m]
             setattr(self, name, a)
-        seg = mapped_zeros((cap, 4))
-        seg[:m] = self.segment[:m]
-        self.segment = seg
-        if self.times is not None:
-            times = mapped_zeros((cap, 2))
-            times[:m] = self.times[:m]
-            self.times = times
-        box = mapped_zeros((4, cap))
+        box = mapped_zeros((4, cap))  # (edges on the second axis)
         box[:, :m] = self.box[:, :m]
         self.box = box
 

@@ -274,6 +274,14 @@ def test_pdi_leading_batch_dims(gmm3, rng):
         np.testing.assert_allclose(out.reshape(-1), flat, rtol=1e-12)
 
 
+def _same_but_float32_ulps(dtype):
+    """The odd-batch tests' comparison: bit for bit in float64, 1e-4 relative in float32 (the
+    reason is in the first of them)."""
+    if dtype == np.float64:
+        return np.testing.assert_array_equal
+    return functools.partial(np.testing.assert_allclose, rtol=1e-4, atol=0)
+
+
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_an_odd_batch_gives_the_numbers_of_an_even_one(gmm3, rng, dtype):
     """An odd batch is padded by one copied segment (``numerics.even_batch``: on the CPU, XLA
@@ -289,10 +297,7 @@ def test_an_odd_batch_gives_the_numbers_of_an_even_one(gmm3, rng, dtype):
     O(1) errors of a misplaced or missing item."""
     a = rng.uniform([-1, -2], [5, 2], (16, 2)).astype(dtype)
     b = (a + rng.uniform(-1.5, 1.5, (16, 2))).astype(dtype)
-    if dtype == np.float64:
-        close = np.testing.assert_array_equal
-    else:
-        close = functools.partial(np.testing.assert_allclose, rtol=1e-4, atol=0)
+    close = _same_but_float32_ulps(dtype)
     pdi = jax.jit(lambda a, b: hd.path_danger_index(SM, a, b))
     even = np.asarray(pdi(a, b))
     for n in (15, 9, 1):
@@ -322,10 +327,7 @@ def test_point_danger_of_an_odd_batch_is_that_of_an_even_one(gmm3, rng, dtype):
     SM's values bit for bit in float64, the rest to rounding (float32 as in the path index's
     test above)."""
     q = rng.uniform([-1, -2], [5, 2], (16, 2)).astype(dtype)
-    if dtype == np.float64:
-        close = np.testing.assert_array_equal
-    else:
-        close = functools.partial(np.testing.assert_allclose, rtol=1e-4, atol=0)
+    close = _same_but_float32_ulps(dtype)
     ulps = functools.partial(np.testing.assert_allclose, rtol=8 * np.finfo(dtype).eps, atol=0)
     models = (SM, hd.GMR(gmm3), *gmm_variants(gmm3)) if dtype == np.float64 else (SM,)
     for model in models:
