@@ -35,6 +35,7 @@ from hrdanger import COMBINE, DEFAULT_DS, DEFAULT_EPS, DEFAULT_HORIZON, DEFAULT_
 from hrdanger import timed as hd_timed
 from hrdanger.costs.timed import TimedEdgeCost
 from hrdanger.timed import DEFAULT_V_REF, SAMPLINGS
+from planner.arrays import take_rows
 from planner.obstacles import (
     check_poses,
     circle_boxes_meet_segment_boxes,
@@ -79,6 +80,14 @@ def with_times(cost, starts: np.ndarray, ends: np.ndarray, times=None):
     return np.concatenate([starts, ta[:, None]], 1), np.concatenate([ends, tb[:, None]], 1)
 
 
+def _planar_length(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """``(E,)`` lengths of the segments' ``(x, y)`` projections, the columns written out
+    (``np.linalg.norm``'s reduction over an axis of two costs about 12x as much; the same
+    bits)."""
+    dx, dy = ends[:, 0] - starts[:, 0], ends[:, 1] - starts[:, 1]
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray, times=None) -> np.ndarray:
     """``(E,)`` PDI of segments, with one ``cost.pdi`` call for those that come near a gate
     circle (the others are exactly 0 by the gates' definition); ``times = (t_a, t_b)``, the
@@ -104,13 +113,18 @@ def gated_pdi_start(
     # every (segment, gate) pair at once: no loop over the people
     j, i = np.nonzero(circle_boxes_meet_segment_boxes(starts, ends, cen, rad))
     if i.size:
-        hit = point_segment_distance(cen[j], starts[i], ends[i]) <= rad[j]
+        hit = (
+            point_segment_distance(take_rows(cen, j), take_rows(starts, i), take_rows(ends, i))
+            <= rad[j]
+        )
         near[i[hit]] = True
     if not np.any(near):
         return lambda: out
     if times is not None:
         times = (times[0][near], times[1][near])
-    pending = cost.pdi_start(*with_times(cost, starts[near], ends[near], times))
+    pending = cost.pdi_start(
+        *with_times(cost, take_rows(starts, near), take_rows(ends, near), times)
+    )
 
     def done() -> np.ndarray:
         out[near] = pending()
@@ -378,7 +392,7 @@ class DangerCost:
             if self.sampling == "spacetime":
                 scale = hd_timed.spacetime_scale(
                     "line" if self._line else hd.models.model_kind(self.model),
-                    np.linalg.norm(ends[:, :2] - starts[:, :2], axis=1),
+                    _planar_length(starts, ends),
                     dur,
                     self.ds,
                     self.n_max,

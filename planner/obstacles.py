@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from planner.arrays import take_rows
 from planner.constants import HUMAN_DEPTH, HUMAN_WIDTH
 
 __all__ = [
@@ -322,18 +323,22 @@ def human_pair_hits(
     cen, rad, va, vb = rect_arrays(humans)
     # in-radius about the centre (a rectangle holds the disc of that radius about its centre)
     inr = point_segment_distance(cen[:, None, :], va, vb).min(axis=1)
-    d0 = point_segment_distance(cen[which], a, b)
+    d0 = point_segment_distance(take_rows(cen, which), a, b)
     sure = d0 <= margin + inr[which] - 1e-7
     maybe = (d0 <= rad[which] + margin) & ~sure  # Polygon.hits's own exact pre-filter
     out = sure
     if np.any(maybe):
         idx = np.flatnonzero(maybe)
-        decided, hit = _box_pair_filter(a[idx], b[idx], which[idx], va, margin)
+        decided, hit = _box_pair_filter(
+            take_rows(a, idx), take_rows(b, idx), which[idx], va, margin
+        )
         out[idx[hit]] = True
         rest = idx[~decided]
         if rest.size:
             w = which[rest]
-            out[rest] = _polygon_hits(a[rest], b[rest], va[w], vb[w], margin)
+            out[rest] = _polygon_hits(
+                take_rows(a, rest), take_rows(b, rest), take_rows(va, w), take_rows(vb, w), margin
+            )
     return out
 
 
@@ -392,7 +397,7 @@ def _box_pair_filter(
     ew = w / lw_ok[:, None]
     X, Y = 0.5 * lu, 0.5 * lw
     # the segments in their rectangle's frame: midpoint and half-extent
-    cw, euw, eww = c[which], eu[which], ew[which]
+    cw, euw, eww = take_rows(c, which), take_rows(eu, which), take_rows(ew, which)
     m = 0.5 * (a + b) - cw
     h = 0.5 * (b - a)
     mx, my = _dot2(m, euw), _dot2(m, eww)

@@ -24,6 +24,8 @@ import mmap
 import numpy as np
 from scipy.spatial import cKDTree
 
+from planner.arrays import put_rows, take_rows
+
 __all__ = ["PointIndex", "mapped_zeros"]
 
 #: Arrays of at least this many bytes that the graph grows into are anonymous mappings of the
@@ -118,7 +120,7 @@ class PointIndex:
         top = int(ids.max()) + 1
         self._reserve(top)
         self.n = max(self.n, top)
-        self._pts[ids] = pts
+        put_rows(self._pts, ids, pts)
         self._alive[ids] = True
         self._drop_from_tree(ids)
         new = ids[~self._in_tail[ids]]
@@ -152,7 +154,7 @@ class PointIndex:
         m = self._tree_ids.size
         if self._n_tail + self._n_stale > max(self.min_tail, self.tail_frac * m):
             ids = np.flatnonzero(self._alive[: self.n])
-            self._tree = cKDTree(self._pts[ids]) if ids.size else None
+            self._tree = cKDTree(take_rows(self._pts, ids)) if ids.size else None
             self._tree_ids = ids
             self._fresh[: self.n] = False
             self._fresh[ids] = True

@@ -345,7 +345,7 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine, held=None, fi
     rows = np.empty((6, where.size), table.dtype)  # the table's columns and the first sample
     np.take(table, where, axis=1, out=rows[:5])
     rows[5] = first
-    rbits = bits[:, where]
+    rbits = np.take(bits, where, axis=1)  # (advanced indexing of the columns: ~2.7x slower)
     part = first // piece
     kernel_combine = _kernel_combine(combine)
     return [

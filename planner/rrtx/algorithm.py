@@ -51,6 +51,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from planner.arrays import take_rows
 from planner.constants import RETIRE_MARGIN, ROBOT_RADIUS
 from planner.costs import CostModel, LengthCost, gated_pdi, gated_pdi_start
 from planner.obstacles import (
@@ -1389,8 +1390,8 @@ class RRTX:
         old = np.concatenate([old, nearest[fb]])
         # candidate pairs as (new node i, other state); graph pairs first, then batch pairs
         P = np.concatenate([rows, bi])
-        U = np.concatenate([G.states[old], X[bj]])
-        Xi = X[P]
+        U = np.concatenate([take_rows(G.states, old), take_rows(X, bj)])
+        Xi = take_rows(X, P)
         fwd = sp.valid_move(Xi, U)  # i -> other
         bwd = sp.valid_move(U, Xi)  # other -> i
         d = sp.distance(U, Xi)
@@ -1431,7 +1432,7 @@ class RRTX:
         order = np.flatnonzero(ok)[np.argsort(dist[ok], kind="stable")]
         rank = np.full(k, -1, dtype=np.int64)
         rank[order] = np.arange(order.size)
-        ids = G.add_nodes(X[order], E[order])
+        ids = G.add_nodes(take_rows(X, order), take_rows(E, order))
         vid = np.full(k, -1, dtype=np.int64)
         vid[order] = ids
         # the edges of the added nodes: graph pairs, then batch pairs between added nodes
@@ -1457,7 +1458,8 @@ class RRTX:
             static_hits=sblock[es_sel],
             human_hit=hblock[es_sel],
             pdi=pdi[es_sel],
-            segments=(a[es_sel], b[es_sel]),  # canonical: both directions share one
+            # canonical: both directions share one
+            segments=(take_rows(a, es_sel), take_rows(b, es_sel)),
             times=None if times is None else (times[0][es_sel], times[1][es_sel]),
         )
         # parents: the Dijkstra predecessor, or the best graph node for the source's arcs

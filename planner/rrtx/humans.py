@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from planner.arrays import take_rows
 from planner.costs import CostModel, with_times
 from planner.obstacles import HumanRect, human_pair_hits, rect_arrays
 from planner.rrtx.predicted import moving_pair_hits, swept_circle
@@ -59,8 +60,8 @@ def predicted_hit_edges(
     rows = [np.flatnonzero(row) for row in inb]
     es = np.concatenate(rows)
     which = np.repeat(np.arange(len(rows)), [r.size for r in rows])
-    A = graph.states[graph.tail[es]]
-    B = graph.states[graph.head[es]]
+    A = take_rows(graph.states, graph.tail[es])
+    B = take_rows(graph.states, graph.head[es])
     hit = moving_pair_hits(
         A[:, :2],
         B[:, :2],

@@ -28,6 +28,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from planner.arrays import put_rows, take_rows
 from planner.spatial import PointIndex, mapped_zeros
 
 __all__ = ["EdgeLists", "Graph", "index_union"]
@@ -401,7 +402,7 @@ class Graph:
         self.children.extend(set() for _ in range(fresh))
         self.n += fresh
         vs = np.asarray(ids, dtype=np.int64)
-        self.states[vs] = X
+        put_rows(self.states, vs, X)
         self.node_alive[vs] = True
         self.n_live += k
         self.node_index.insert(vs, np.asarray(keys, dtype=float).reshape(k, -1))
@@ -490,7 +491,7 @@ class Graph:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Spatial segments ``(a, b)``, ``(k, 2)`` each, of node pairs in canonical order
         (:meth:`orient`)."""
-        return self.orient(self.states[tails], self.states[heads])
+        return self.orient(take_rows(self.states, tails), take_rows(self.states, heads))
 
     def orient(self, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The spatial segments between states ``p`` and ``q`` (``(k, dim)`` each, or one of
@@ -520,7 +521,7 @@ class Graph:
         (nodes never move)."""
         if self.times is None:
             return None
-        t = self.times[es]
+        t = take_rows(self.times, es)
         return t[:, 0], t[:, 1]
 
     def add_edges(
@@ -559,7 +560,7 @@ class Graph:
         a, b = self.canonical_segments(tails, heads) if segments is None else segments
         if self.times is not None:
             t_a, t_b = (
-                self.orient_times(self.states[tails], self.states[heads])
+                self.orient_times(take_rows(self.states, tails), take_rows(self.states, heads))
                 if times is None
                 else times
             )
@@ -571,13 +572,19 @@ class Graph:
         # the cost_values formula, from the inputs (no gather back from the arrays)
         blocked = (static_hits > 0) | human_hit
         cost = np.where(blocked, INF, lengths * (1.0 + pdi))
-        spatial = np.linalg.norm(b - a, axis=1)
+        d = b - a
+        # the columns written out: np.linalg.norm's reduction over an axis of two cost 12x
+        # as much (0.8 ms a batch of 40k edges), for the same bits
+        spatial = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
         lo, hi = np.minimum(a, b), np.maximum(a, b)
         # Reused ids are scattered; the fresh ones, the last ``fresh`` of ``es``, are the
         # range m0 .. m0 + fresh: written as slices (a batch's ~56k edges, ~20 fields each)
         parts = [(slice(reuse, k), slice(m0, m0 + fresh))]
         if reuse:
             parts.append((slice(0, reuse), es[:reuse]))
+        seg = np.concatenate([a, b], axis=1)
+        if self.times is not None:
+            t_ab = np.stack([t_a, t_b], axis=1)
         for src, dst in parts:
             self.tail[dst] = tails[src]
             self.head[dst] = heads[src]
@@ -585,11 +592,14 @@ class Graph:
             self.waiting[dst] = waiting
             self.original[dst] = original[src]
             self.alive[dst] = True
-            self.segment[dst, :2] = a[src]
-            self.segment[dst, 2:] = b[src]
-            if self.times is not None:
-                self.times[dst, 0] = t_a[src]
-                self.times[dst, 1] = t_b[src]
+            if isinstance(dst, slice):
+                self.segment[dst] = seg[src]
+                if self.times is not None:
+                    self.times[dst] = t_ab[src]
+            else:  # scattered (reused) ids: put_rows, several times faster (planner.arrays)
+                put_rows(self.segment, dst, seg[src])
+                if self.times is not None:
+                    put_rows(self.times, dst, t_ab[src])
             self.box[:2, dst] = lo[src].T
             self.box[2:, dst] = hi[src].T
             self.spatial_length[dst] = spatial[src]
@@ -622,7 +632,7 @@ class Graph:
     def segments(self, es: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Canonical spatial segments ``(a, b)``, ``(k, 2)`` each, of edges ``es``: stored at
         insertion (nodes never move), as a tick reads tens of thousands."""
-        seg = self.segment[es]
+        seg = take_rows(self.segment, es)
         return seg[:, :2], seg[:, 2:]
 
     def n_live_edges(self) -> int:
