@@ -117,7 +117,12 @@ def _padded(x, lo, hi, size):
     return out
 
 
-DIRECT_CHUNKS = (128,)  # edges per call of the one-pass kernel for small calls
+#: Edges per call of the one-pass kernel, which takes every call of up to the largest: the
+#: two-pass path's host round trip between its kernels costs more than evaluating every human
+#: slot of a few hundred edges. Calls of 200-512 edges of a Hotel replay tick (9 people, the
+#: growth's new edges) took 0.73-0.76 ms one-pass against 1.09-1.44 ms two-pass, 768 edges
+#: 1.69 against 1.28 ms (the same values, development machine, 512-bit vectors).
+DIRECT_CHUNKS = (128, 256, 512)
 
 
 def _slot_bucket(count: int, h_pad: int) -> int:
@@ -195,7 +200,7 @@ def _gated_start(cache, model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max)
     length = np.empty(n_edges, dtype)
     model_d, humans, eps_d, ds_ = shared
     kernel_combine = _kernel_combine(combine)
-    if n_edges <= DIRECT_CHUNKS[0]:
+    if n_edges <= DIRECT_CHUNKS[-1]:
         calls = [
             (
                 lo,
