@@ -37,7 +37,8 @@ def human_hit_edges(graph: Graph, humans: list[HumanRect], robot_radius: float) 
     es = np.concatenate(rows)
     which = np.repeat(np.arange(len(rows)), [r.size for r in rows])
     a, b = graph.segments(es)
-    return np.unique(es[human_pair_hits(a, b, which, humans, robot_radius)])
+    # the sorted distinct ids by a mask over the edges (np.unique sorts: several times slower)
+    return index_union([es[human_pair_hits(a, b, which, humans, robot_radius)]], graph.m)
 
 
 def predicted_hit_edges(
@@ -73,7 +74,7 @@ def predicted_hit_edges(
         horizon,
         robot_radius,
     )
-    return np.unique(es[hit])
+    return index_union([es[hit]], graph.m)
 
 
 def apply_humans(

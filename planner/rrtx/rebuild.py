@@ -13,7 +13,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from planner.rrtx.storage import Graph
+from planner.rrtx.storage import Graph, index_union
 
 __all__ = ["ShortestPathTree", "cull_all"]
 
@@ -91,4 +91,4 @@ def cull_all(graph: Graph, candidates: np.ndarray, r: float) -> None:
     if drop.size == 0:
         return
     graph.kill_edges(drop)
-    graph.prune_out_edges(np.unique(graph.tail[drop]))
+    graph.prune_out_edges(index_union([graph.tail[drop]], graph.n))

@@ -423,10 +423,11 @@ class Graph:
         leaving[vs] = True
         outs = [self.n_plus(v) for v in vs.tolist()]
         ins = [self.n_minus(v) for v in vs.tolist()]
-        es = np.unique(np.concatenate(outs + ins))
+        es = index_union(outs + ins, self.m)
         es = es[self.alive[es]]
         # tails that stay lose their edges into vs from N+
-        stay = np.unique(self.tail[es][~leaving[self.tail[es]]])
+        tails = self.tail[es]
+        stay = index_union([tails[~leaving[tails]]], self.n)
         self.alive[es] = False
         self.prune_out_edges(stay)
         self.edge_index.remove(es)
@@ -470,10 +471,10 @@ class Graph:
         pedestrian and danger bookkeeping forgets them too. Returns the number freed."""
         if not self._dead_edges:
             return 0
-        dead = np.unique(np.concatenate(self._dead_edges))
+        dead = index_union(self._dead_edges, self.m)
         self._dead_edges = []
         dead = dead[~self.alive[dead]]  # (an id is dead once)
-        heads = np.unique(self.head[dead])
+        heads = index_union([self.head[dead]], self.n)
         self.in_edges.keep(heads[self.node_alive[heads]], self.alive)
         gone = np.zeros(self.m, dtype=bool)
         gone[dead] = True
