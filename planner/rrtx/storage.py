@@ -583,9 +583,6 @@ class Graph:
         parts = [(slice(reuse, k), slice(m0, m0 + fresh))]
         if reuse:
             parts.append((slice(0, reuse), es[:reuse]))
-        seg = np.concatenate([a, b], axis=1)
-        if self.times is not None:
-            t_ab = np.stack([t_a, t_b], axis=1)
         for src, dst in parts:
             self.tail[dst] = tails[src]
             self.head[dst] = heads[src]
@@ -594,13 +591,15 @@ class Graph:
             self.original[dst] = original[src]
             self.alive[dst] = True
             if isinstance(dst, slice):
-                self.segment[dst] = seg[src]
+                self.segment[dst, :2] = a[src]
+                self.segment[dst, 2:] = b[src]
                 if self.times is not None:
-                    self.times[dst] = t_ab[src]
-            else:  # scattered (reused) ids: put_rows, several times faster (planner.arrays)
-                put_rows(self.segment, dst, seg[src])
+                    self.times[dst, 0] = t_a[src]
+                    self.times[dst, 1] = t_b[src]
+            else:  # scattered (reused) ids: whole rows by put_rows (planner.arrays)
+                put_rows(self.segment, dst, np.concatenate([a[src], b[src]], axis=1))
                 if self.times is not None:
-                    put_rows(self.times, dst, t_ab[src])
+                    put_rows(self.times, dst, np.stack([t_a[src], t_b[src]], axis=1))
             self.box[:2, dst] = lo[src].T
             self.box[2:, dst] = hi[src].T
             self.spatial_length[dst] = spatial[src]
