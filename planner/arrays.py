@@ -9,14 +9,16 @@ own (its "subspace" iteration), which on rows of two to four numbers costs sever
 by ``np.compress``; writing 40,000 rows of two floats at scattered ids 0.39 ms by
 ``a[idx] = v`` against 0.084 ms through a view that makes each row one element. A replanning
 tick selects tens of thousands of rows a dozen times, so the hot paths use these functions;
-the results are the same arrays, bit for bit.
+the results are the same arrays, bit for bit. Likewise the length of each row
+(:func:`row_norms`): ``np.linalg.norm``'s reduction over an axis of two cost 12x the two
+squared columns added (0.8 ms for 40,000 rows).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["take_rows", "put_rows"]
+__all__ = ["take_rows", "put_rows", "row_norms"]
 
 
 def take_rows(a: np.ndarray, sel) -> np.ndarray:
@@ -50,3 +52,14 @@ def put_rows(a: np.ndarray, ids, values) -> None:
     v = np.asarray(values, dtype=a.dtype)
     v = np.ascontiguousarray(np.broadcast_to(v, (ids.shape[0], a.shape[1])))
     a.view(row)[:, 0][ids] = v.view(row)[:, 0]
+
+
+def row_norms(d: np.ndarray) -> np.ndarray:
+    """``sqrt(sum_i d[..., i]^2)`` over the short last axis of ``d (..., D)``, the squared
+    columns added in turn: the bits of ``np.linalg.norm(d, axis=-1)`` and of
+    ``np.sqrt(np.sum(d * d, axis=-1))`` (which add fewer than eight terms in order), several
+    times faster on ``(k, 2)`` and ``(k, 3)`` rows."""
+    total = d[..., 0] * d[..., 0]
+    for i in range(1, d.shape[-1]):
+        total = total + d[..., i] * d[..., i]
+    return np.sqrt(total)

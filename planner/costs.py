@@ -35,7 +35,7 @@ from hrdanger import COMBINE, DEFAULT_DS, DEFAULT_EPS, DEFAULT_HORIZON, DEFAULT_
 from hrdanger import timed as hd_timed
 from hrdanger.costs.timed import TimedEdgeCost
 from hrdanger.timed import DEFAULT_V_REF, SAMPLINGS
-from planner.arrays import take_rows
+from planner.arrays import row_norms, take_rows
 from planner.obstacles import (
     check_poses,
     circle_boxes_meet_segment_boxes,
@@ -78,14 +78,6 @@ def with_times(cost, starts: np.ndarray, ends: np.ndarray, times=None):
     ta, tb = times
     # np.concatenate, not np.c_: its index machinery cost 30-130 us a call on a Hotel tick
     return np.concatenate([starts, ta[:, None]], 1), np.concatenate([ends, tb[:, None]], 1)
-
-
-def _planar_length(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """``(E,)`` lengths of the segments' ``(x, y)`` projections, the columns written out
-    (``np.linalg.norm``'s reduction over an axis of two costs about 12x as much; the same
-    bits)."""
-    dx, dy = ends[:, 0] - starts[:, 0], ends[:, 1] - starts[:, 1]
-    return np.sqrt(dx * dx + dy * dy)
 
 
 def gated_pdi(cost: CostModel, starts: np.ndarray, ends: np.ndarray, times=None) -> np.ndarray:
@@ -392,7 +384,7 @@ class DangerCost:
             if self.sampling == "spacetime":
                 scale = hd_timed.spacetime_scale(
                     "line" if self._line else hd.models.model_kind(self.model),
-                    _planar_length(starts, ends),
+                    row_norms(ends[:, :2] - starts[:, :2]),
                     dur,
                     self.ds,
                     self.n_max,

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from planner.arrays import row_norms
 from planner.constants import HORIZON, V_MAX
 
 __all__ = ["Euclidean2D", "SpaceTime"]
@@ -63,13 +64,7 @@ class Euclidean2D:
 
     def distance(self, v: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Length ``d(v, u)`` of the straight move ``v -> u`` (``(..., D)`` -> ``(...)``)."""
-        diff = np.asarray(u, dtype=float) - np.asarray(v, dtype=float)
-        # the columns added in turn: the bits of np.sum over the short last axis (added in
-        # order below eight terms), several times faster on (k, 2) and (k, 3) rows
-        total = diff[..., 0] * diff[..., 0]
-        for i in range(1, diff.shape[-1]):
-            total = total + diff[..., i] * diff[..., i]
-        return np.sqrt(total)
+        return row_norms(np.asarray(u, dtype=float) - np.asarray(v, dtype=float))
 
     def valid_move(self, v: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Whether the move ``v -> u`` is feasible (always, in the plane)."""

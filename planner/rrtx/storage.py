@@ -28,7 +28,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from planner.arrays import put_rows, take_rows
+from planner.arrays import put_rows, row_norms, take_rows
 from planner.spatial import PointIndex, mapped_zeros
 
 __all__ = ["EdgeLists", "Graph", "index_union"]
@@ -573,10 +573,7 @@ class Graph:
         # the cost_values formula, from the inputs (no gather back from the arrays)
         blocked = (static_hits > 0) | human_hit
         cost = np.where(blocked, INF, lengths * (1.0 + pdi))
-        d = b - a
-        # the columns written out: np.linalg.norm's reduction over an axis of two cost 12x
-        # as much (0.8 ms a batch of 40k edges), for the same bits
-        spatial = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+        spatial = row_norms(b - a)
         lo, hi = np.minimum(a, b), np.maximum(a, b)
         # Reused ids are scattered; the fresh ones, the last ``fresh`` of ``es``, are the
         # range m0 .. m0 + fresh: written as slices (a batch's ~56k edges, ~20 fields each)

@@ -4,7 +4,7 @@ what NumPy's advanced indexing gives, bit for bit, and refuse what it refuses.""
 import numpy as np
 import pytest
 
-from planner.arrays import put_rows, take_rows
+from planner.arrays import put_rows, row_norms, take_rows
 from planner.spatial import mapped_zeros
 
 
@@ -52,3 +52,12 @@ def test_put_rows_is_advanced_assignment(make):
     m = np.zeros((4, 2))
     put_rows(m, np.array([True, False, True, False]), 5.0)
     assert np.array_equal(m[:, 0], [5.0, 0.0, 5.0, 0.0])
+
+
+@pytest.mark.parametrize("shape", [(1000, 2), (1000, 3), (7, 5, 3), (4,)])
+def test_row_norms_is_numpys_norm(shape):
+    rng = np.random.default_rng(2)
+    d = rng.normal(size=shape) * rng.uniform(1e-3, 1e3, size=shape[:-1] + (1,))
+    got = row_norms(d)
+    assert np.array_equal(got, np.linalg.norm(d, axis=-1))
+    assert np.array_equal(got, np.sqrt(np.sum(d * d, axis=-1)))
