@@ -558,13 +558,12 @@ class Graph:
         m0 = self.m
         self.m += fresh
         self.topology += 1
-        a, b = self.canonical_segments(tails, heads) if segments is None else segments
+        ends = None  # the end states, gathered once for the segments and the times
+        if segments is None or (self.times is not None and times is None):
+            ends = take_rows(self.states, tails), take_rows(self.states, heads)
+        a, b = self.orient(*ends) if segments is None else segments
         if self.times is not None:
-            t_a, t_b = (
-                self.orient_times(take_rows(self.states, tails), take_rows(self.states, heads))
-                if times is None
-                else times
-            )
+            t_a, t_b = self.orient_times(*ends) if times is None else times
         lengths = np.asarray(lengths, dtype=float)
         original = np.asarray(original, dtype=bool)
         human_hit = np.asarray(human_hit, dtype=bool)
