@@ -89,10 +89,12 @@ def _block(x):
 
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
-    width = "512" if wide_vectors_on() else "256"
+    # XLA's default width is 256 bits on x86 only; elsewhere it is the platform's own
+    x86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
+    width = "512-bit" if wide_vectors_on() else ("256-bit" if x86 else "default")
     return (
         f"{cpu}, {os.cpu_count()} cores, jax {jax.__version__} on {jax.default_backend()}, "
-        f"XLA {width}-bit CPU vectors"
+        f"XLA {width} CPU vectors"
     )
 
 
