@@ -5,10 +5,11 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy import stats
+from scipy import optimize, stats
 
 import hrdanger as hd
 from hrdanger import modelio
+from hrdanger import reference as ref
 from hrdanger.calibrate import (
     band_coverage,
     calibrate_cv_scale,
@@ -41,19 +42,83 @@ def _synthetic(rng, sm, n, horizons, pi=0.03, kappa=400.0, s_ln=0.2):
     return np.stack([p_ln, p_lt], -1)
 
 
+def _nll_scipy(theta, p, horizons, dt, var_min):
+    """The robust likelihood of the module docstring written with SciPy's normal densities and
+    the NumPy reference's lateral variance: the negative log-likelihood summed over the points,
+    ``theta = (v_ln, sigma2_lt, sigma2_v0, pi, kappa, s_ln, pi_ln, kappa_ln)``."""
+    v, s2, s2v0, pi, kappa, s_ln, pi_ln, kappa_ln = theta
+    p_ln, p_lt = p[..., 0], p[..., 1]
+    h = np.broadcast_to(horizons, p_ln.shape)
+    ahead = p_ln > 1e-9
+
+    def log_mix(x, var, w, ratio):
+        core, wide = stats.norm.pdf(x, 0, np.sqrt(var)), stats.norm.pdf(x, 0, np.sqrt(ratio * var))
+        return np.log((1 - w) * core + w * wide)
+
+    var_lt = ref.sm_variance(np.where(ahead, p_ln, 1.0), v, dt, s2, var_min, s2v0)
+    lat = np.where(ahead, log_mix(p_lt, var_lt, pi, kappa), 0.0)
+    return -np.sum(lat + log_mix(p_ln - v * h, (s_ln * h) ** 2, pi_ln, kappa_ln))
+
+
+def _hessian(f, x, idx, rel=1e-4):
+    """Central-difference Hessian of ``f`` at ``x`` in the coordinates ``idx``, steps
+    ``rel |x_i|``."""
+    step = rel * np.abs(x)
+
+    def at(i, di, j, dj):
+        y = x.copy()
+        y[i] += di
+        y[j] += dj
+        return f(y)
+
+    out = np.zeros((len(idx), len(idx)))
+    for a, i in enumerate(idx):
+        for b, j in enumerate(idx[a:], start=a):
+            hi, hj = step[i], step[j]
+            d2 = at(i, hi, j, hj) - at(i, hi, j, -hj) - at(i, -hi, j, hj) + at(i, -hi, j, -hj)
+            out[a, b] = out[b, a] = d2 / (4 * hi * hj)
+    return out
+
+
 def test_calibration_recovers_generating_parameters():
-    """Data drawn from a known SM + outliers: ML recovers the generating values."""
+    """Data drawn from a known SM + outliers. The fit is the maximum of the likelihood written
+    independently with SciPy (the same value at the fit, and SciPy's BFGS started there finds
+    nothing lower), and it recovers the generating values within three standard errors, from
+    the inverse Hessian of that likelihood (``sigma2_lt`` is the least identified: its
+    standard error is about a fifth of its value with 2,000 windows)."""
     rng = np.random.default_rng(3)
     truth = hd.StochasticModel(v_ln=1.35, sigma2_lt=0.05, sigma2_v0=0.03)
     horizons = 0.5 * np.arange(1, 9)
     p = _synthetic(rng, truth, 2000, horizons)
     r = calibrate_sm(p, horizons)
     assert r.grad_norm < 1e-4
-    np.testing.assert_allclose(float(r.model.v_ln), 1.35, rtol=0.01)
-    np.testing.assert_allclose(float(r.model.sigma2_v0), 0.03, rtol=0.15)
-    np.testing.assert_allclose(float(r.model.sigma2_lt), 0.05, rtol=0.25)
-    np.testing.assert_allclose(r.outlier_weight, 0.03, atol=0.01)
-    np.testing.assert_allclose(r.s_ln, 0.2, rtol=0.05)
+    fit = np.array(
+        [float(r.model.v_ln), float(r.model.sigma2_lt), float(r.model.sigma2_v0)]
+        + [r.outlier_weight, r.outlier_ratio, r.s_ln, r.outlier_weight_ln, r.outlier_ratio_ln]
+    )
+    dt, var_min = float(r.model.dt), float(r.model.var_min)
+    nll = lambda th: _nll_scipy(th, p, horizons, dt, var_min)  # noqa: E731
+    assert r.nll == pytest.approx(nll(fit) / p[..., 0].size, rel=1e-12)
+
+    def unconstrained(th):  # logs and logits, as the fit's own parameters
+        logit = lambda w: np.log(w / (1 - w))  # noqa: E731
+        v, s2, s2v0, pi, kappa, s_ln, pi_ln, kappa_ln = th
+        return np.r_[np.log([v, s2, s2v0]), logit(pi), np.log(kappa - 1), np.log(s_ln),
+                     logit(pi_ln), np.log(kappa_ln - 1)]  # fmt: skip
+
+    def constrained(u):
+        sig = lambda z: 1 / (1 + np.exp(-z))  # noqa: E731
+        return np.r_[np.exp(u[:3]), sig(u[3]), 1 + np.exp(u[4]), np.exp(u[5]), sig(u[6]),
+                     1 + np.exp(u[7])]  # fmt: skip
+
+    polish = optimize.minimize(lambda u: nll(constrained(u)), unconstrained(fit), method="BFGS")
+    assert polish.fun >= nll(fit) - 1e-9 * p[..., 0].size  # the mean lower by 1e-9 at most
+    # (v_ln, sigma2_lt, sigma2_v0, pi, kappa, s_ln): the longitudinal outlier share is 0 in
+    # the data, on the boundary, where the Hessian says nothing
+    se = np.sqrt(np.diag(np.linalg.inv(_hessian(nll, fit, range(6)))))
+    z = (fit[:6] - [1.35, 0.05, 0.03, 0.03, 400.0, 0.2]) / se
+    assert np.all(np.abs(z) < 3), z
+    assert se[1] / 0.05 > 0.1  # the weakly identified one, as the docstring says
     # The loss never ends above where it started, and the history is finite.
     assert np.all(np.isfinite(r.history)) and r.history[-1] <= r.history[0]
     # A plain Gaussian ML fit (no outlier component) of the same data is far wider: the reason
@@ -166,5 +231,10 @@ def test_timed_box_coverage_hand_worked():
     p = np.array([[[2.5, 0.1]], [[3.3, 0.0]], [[2.0, -0.7]], [[0.8 + 1e-9, 0.6 - 1e-9]]])
     cov, half_ln, half_lt = timed_box_coverage(model, p, [2.0])
     assert half_ln[0] == pytest.approx(1.2, rel=1e-12)
-    assert half_lt[0] == pytest.approx(0.6, rel=1e-5)  # the sigma2_lt term adds ~1e-12
+    # the sigma2_lt term adds 1e-12 dt^4 (k - 1) k (2k - 1) / 6 = 2.5e-13 (k = 20) to the 0.04
+    # of the variance: 3e-12 of the half-size
+    assert half_lt[0] == pytest.approx(0.6, rel=1e-11)
+    assert half_lt[0] == pytest.approx(
+        3 * np.sqrt(0.04 + 1e-12 * 1e-4 * 19 * 20 * 39 / 6), rel=1e-14
+    )
     assert cov.tolist() == [0.5]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import integrate, stats
 
 import hrdanger as hd
 from hrdanger import reference as ref
@@ -146,16 +147,40 @@ def test_gmm_union_is_close_to_sum_when_humans_are_apart(gmm3_paths):
     np.testing.assert_allclose(u, s, rtol=1e-12)
 
 
+def _gmm_pdf(gmm, x):
+    """The mixture's density at ``x (..., 2)`` from SciPy's normal densities."""
+    parts = zip(np.asarray(gmm.weights), np.asarray(gmm.means), np.asarray(gmm.covs))
+    return sum(w * stats.multivariate_normal(m, c).pdf(x) for w, m, c in parts)
+
+
 @pytest.mark.parametrize("pdi", ["conditional", "line"])
 def test_gmm_union_discounts_overlap(gmm3, pdi):
+    """Two people at the same pose (the origin, heading 0: the human frame is the world's), so
+    at every sample point both have the same probability p and their union is
+    ``1 - (1 - p)^2 = 2 p - p^2``. The conditional index sums the per-point union over the
+    ``N = 1 + ceil(L / ds)`` points (their DI from ``danger_index``); the line index is the
+    closed-form line integral of each person's density (here by SciPy's ``quad``) less the
+    trapezoid rule of the overlap ``p^2`` over the eps-box area, ``p = (2 eps)^2 f``."""
     gmm = dataclasses.replace(gmm3, pdi=pdi)
-    starts = np.array([[1.5, -2.0]])
-    ends = np.array([[1.5, 2.0]])
+    a, b = np.array([1.5, -2.0]), np.array([1.5, 2.0])
     one = np.array([[0.0, 0.0, 0.0]])
-    _, single = hd.edge_costs(gmm, starts, ends, one)
-    _, both = hd.edge_costs(gmm, starts, ends, np.repeat(one, 2, axis=0), combine="union")
-    # two people at the same place: P(near either) = 1 - (1 - p)^2 < 2 p
-    assert float(single[0]) < float(both[0]) < 2 * float(single[0])
+    _, single = hd.edge_costs(gmm, a[None], b[None], one)
+    _, both = hd.edge_costs(gmm, a[None], b[None], np.repeat(one, 2, axis=0), combine="union")
+    length, n = 4.0, 41  # 1 + ceil(4 / 0.1) points
+    pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    if pdi == "conditional":
+        di = np.asarray(hd.danger_index(gmm, pts))
+        want_single, want_both = di.sum(), np.sum(1.0 - (1.0 - di) ** 2)
+    else:
+        line = lambda s: _gmm_pdf(gmm, a + s * (b - a)) * length  # noqa: E731
+        want_single = integrate.quad(line, 0.0, 1.0, epsabs=1e-14, epsrel=1e-12)[0]
+        area = (2 * hd.DEFAULT_EPS) ** 2
+        p = np.minimum(area * _gmm_pdf(gmm, pts), 1.0)
+        w = np.r_[0.5, np.ones(n - 2), 0.5] / (n - 1)  # trapezoid weights in s
+        want_both = 2.0 * want_single - length * np.sum(w * p**2) / area
+    np.testing.assert_allclose(float(single[0]), want_single, rtol=1e-12)
+    np.testing.assert_allclose(float(both[0]), want_both, rtol=1e-12)
+    assert want_single < want_both < 2 * want_single  # the overlap is discounted, not all of it
 
 
 def test_bucketed_shapes_bound_compilations(rng):

@@ -14,6 +14,7 @@ import pytest
 from scipy import integrate, stats
 
 import hrdanger as hd
+from hrdanger import reference as ref
 from hrdanger import timed as T
 from hrdanger.costs.timed import TimedEdgeCost, timed_edge_pdi_dense
 
@@ -32,10 +33,23 @@ def paper_timed():
     return hd.TimedStochasticModel(hd.StochasticModel(), sigma_v=0.2)
 
 
+def _moments(model, tau):
+    """The definition of method §5b written out from the model's parameters (not its methods):
+    ``p_ln ~ N(v_ln tau, max((sigma_v tau)^2, var_min))`` and ``p_lt ~ N(0, var_lt)``, the
+    lateral variance the SM's at the distance ``v_ln tau`` (the NumPy reference's closed form
+    at step ``k = tau / dt``)."""
+    sm, tau = model.sm, np.asarray(tau, float)
+    v, var_min = float(sm.v_ln), float(sm.var_min)
+    var_ln = np.maximum((float(model.sigma_v) * tau) ** 2, var_min)
+    var_lt = ref.sm_variance(
+        v * tau, v, float(sm.dt), float(sm.sigma2_lt), var_min, float(sm.sigma2_v0)
+    )
+    return v * tau, var_ln, var_lt
+
+
 def _dblquad(model, q, tau, eps=EPS):
     """P(person within the eps box of q at tau): 2-D quadrature of N(mean, diag(var))."""
-    mean, var_ln = (float(x) for x in model.longitudinal_mean_var(tau))
-    var_lt = float(model.lateral_variance_at(tau))
+    mean, var_ln, var_lt = (float(x) for x in _moments(model, tau))
     dens = stats.multivariate_normal([mean, 0.0], np.diag([var_ln, var_lt]))
     val, _ = integrate.dblquad(
         lambda y, x: dens.pdf([x, y]),
@@ -64,8 +78,7 @@ def test_timed_di_tails_keep_relative_precision(timed):
     """Far from the mean both interval masses are differences of small tail values; the
     product keeps full relative precision (SciPy's survival functions as the reference)."""
     q, tau = np.array([4.0, 1.5]), 1.0
-    mean, var_ln = (float(x) for x in timed.longitudinal_mean_var(tau))
-    var_lt = float(timed.lateral_variance_at(tau))
+    mean, var_ln, var_lt = (float(x) for x in _moments(timed, tau))
     sd_ln, sd_lt = np.sqrt(var_ln), np.sqrt(var_lt)
     p_ln = stats.norm.sf((q[0] - EPS - mean) / sd_ln) - stats.norm.sf((q[0] + EPS - mean) / sd_ln)
     p_lt = stats.norm.sf((q[1] - EPS) / sd_lt) - stats.norm.sf((q[1] + EPS) / sd_lt)
@@ -91,8 +104,7 @@ def _pdi_reference(model, a, b, ta, tb, eps=EPS, ds=0.1, v_ref=2.0, horizon=np.i
     s = np.arange(used) / max(used - 1, 1)
     q = a + s[:, None] * (b - a)
     tau = ta + s * (tb - ta)
-    mean, var_ln = (np.asarray(x) for x in model.longitudinal_mean_var(tau))
-    var_lt = np.asarray(model.lateral_variance_at(tau))
+    mean, var_ln, var_lt = _moments(model, tau)
     sd_ln, sd_lt = np.sqrt(var_ln), np.sqrt(var_lt)
     p_ln = stats.norm.cdf((q[:, 0] + eps - mean) / sd_ln) - stats.norm.cdf(
         (q[:, 0] - eps - mean) / sd_ln
@@ -291,8 +303,8 @@ def test_timed_box_holds_the_n_sigma_boxes(timed, paper_timed):
         for lo, hi in ((0.0, 0.05), (0.0, 4.0), (1.0, 1.3), (2.5, 4.0)):
             ln_lo, ln_hi, half = (float(x) for x in T.timed_box(model, lo, hi, EPS, 6.0))
             tau = np.linspace(lo, hi, 401)
-            mean, var_ln = (np.asarray(x) for x in model.longitudinal_mean_var(tau))
-            sd_lt = np.sqrt(np.asarray(model.lateral_variance_at(tau)))
+            mean, var_ln, var_lt = _moments(model, tau)
+            sd_lt = np.sqrt(var_lt)
             assert np.all(mean - 6 * np.sqrt(var_ln) - EPS >= ln_lo - 1e-12)
             assert np.all(mean + 6 * np.sqrt(var_ln) + EPS <= ln_hi + 1e-12)
             assert np.all(6 * sd_lt + EPS <= half + 1e-12)

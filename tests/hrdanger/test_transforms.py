@@ -13,6 +13,12 @@ def dtype(request):
     return request.param
 
 
+def _tol(dtype):
+    """How closely the same function agrees under jit and vmap: float32 reorders its sums at
+    its own rounding, float64 at its own."""
+    return 1e-5 if dtype == jnp.float32 else 1e-12
+
+
 def _models(gmm3, dtype):
     cast = lambda m: jax.tree.map(lambda x: jnp.asarray(x, dtype), m)  # noqa: E731
     return [cast(hd.StochasticModel()), cast(hd.GMR(gmm3)), cast(gmm3)]
@@ -24,11 +30,12 @@ def test_danger_functions_jit_vmap_grad(gmm3, dtype, rng):
     for model in _models(gmm3, dtype):
         di = jax.jit(hd.danger_index)(model, q)
         assert di.dtype == dtype and di.shape == (6,)
-        np.testing.assert_allclose(jax.vmap(hd.danger_index, (None, 0))(model, q), di, rtol=1e-5)
+        vm = jax.vmap(hd.danger_index, (None, 0))(model, q)
+        np.testing.assert_allclose(vm, di, rtol=_tol(dtype))
         pdi = jax.jit(hd.path_danger_index)(model, q, b)
         assert pdi.dtype == dtype
         np.testing.assert_allclose(
-            jax.vmap(hd.path_danger_index, (None, 0, 0))(model, q, b), pdi, rtol=1e-5
+            jax.vmap(hd.path_danger_index, (None, 0, 0))(model, q, b), pdi, rtol=_tol(dtype)
         )
         g = jax.grad(lambda bb, m=model: jnp.sum(hd.path_danger_index(m, q, bb)))(b)
         assert g.dtype == dtype and np.all(np.isfinite(g))
@@ -40,11 +47,14 @@ def test_regions_and_frames_under_transforms(gmm3, dtype):
         reg = jax.jit(hd.future_region)(model, poses)
         assert reg.dtype == dtype
         np.testing.assert_allclose(
-            jax.vmap(hd.future_region, (None, 0))(model, poses), reg, rtol=1e-5, atol=1e-5
+            jax.vmap(hd.future_region, (None, 0))(model, poses),
+            reg,
+            rtol=_tol(dtype),
+            atol=_tol(dtype),
         )
     pts = jnp.ones((2, 2), dtype)
     f = jax.jit(jax.vmap(hd.to_human_frame))
-    np.testing.assert_allclose(hd.from_human_frame(f(pts, poses), poses), pts, atol=1e-5)
+    np.testing.assert_allclose(hd.from_human_frame(f(pts, poses), poses), pts, atol=_tol(dtype))
     g = jax.grad(lambda th: jnp.sum(hd.to_human_frame(pts, poses.at[:, 2].set(th))))(poses[:, 2])
     assert np.all(np.isfinite(g))
 

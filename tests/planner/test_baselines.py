@@ -136,7 +136,8 @@ def test_social_force_stops_where_the_wall_balances_the_drive():
     nav = SocialForceNavigator(BOUNDS, [wall], (0.0, 0.8))  # the robot touching the wall
     path, _, _ = drive(nav, (0.0, -3.0), ticks=150)
     assert not nav.reached
-    assert 1.0 - path[-1, 1] == pytest.approx(0.2 + 0.2 * np.log(12.5), abs=0.01)
+    # after 15 s the damped approach has settled: within 1e-7 m of the balance
+    assert 1.0 - path[-1, 1] == pytest.approx(0.2 + 0.2 * np.log(12.5), abs=1e-5)
 
 
 def test_bad_input():

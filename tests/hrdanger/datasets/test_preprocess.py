@@ -63,7 +63,9 @@ def test_training_paths_classes_and_frame_invariance():
     # arc (a straight line has p_lt = 0 exactly; the arcs lie on the circle of radius 1/0.12).
     np.testing.assert_allclose(tp.paths[0, :, 1], 0.0, atol=1e-9)
     np.testing.assert_allclose(tp.paths[0, :, 0], 1.3 * 0.1 * np.arange(49), atol=1e-9)
-    np.testing.assert_allclose(tp.paths[1], tp.paths[2] * [1, -1], atol=5e-3)
+    # mirrored arcs, walked from other places in other directions, are mirrored paths: the
+    # spline, the smoothing and the frame are linear in the coordinates and equivariant
+    np.testing.assert_allclose(tp.paths[1], tp.paths[2] * [1, -1], atol=1e-9)
     # The chord from the start, |p(s)| = 2 sin(kappa s / 2) / kappa, does not depend on the
     # (smoothed) start heading: the spline reproduces the arc to a millimetre.
     s = 1.3 * 0.1 * np.arange(49)

@@ -23,6 +23,8 @@ from planner.app.bench import (
 )
 from planner.constants import ROBOT_RADIUS
 from planner.obstacles import points_in_collision, segments_in_collision
+from planner.rrtx import RRTX
+from planner.spaces import Euclidean2D
 
 
 def test_visibility_optimum_around_one_disc_by_hand():
@@ -135,11 +137,27 @@ def test_ompl_and_rrtx_reach_a_loose_target_on_the_disc_map():
     assert np.isfinite(t) and opt * (1 - 1e-4) <= best <= opt * 1.05
     t, n = rrtx_time_to(opt * 1.05, 0, 20.0, prob)
     assert np.isfinite(t) and n > 0
+    # the same RRTX grown again by the same 25-sample steps: within the target at n nodes,
+    # not 25 samples before, and no shorter than the optimum (the path its graph holds)
+    bounds, obstacles, start, goal = prob
+    again = RRTX(Euclidean2D(bounds), start, goal, obstacles, epsilon=0.0, seed=0,
+                 robot_radius=ROBOT_RADIUS, informed=True)  # fmt: skip
+    costs = []
+    while again.n < n:
+        again.grow(25)
+        costs.append(again.path_cost())
+    assert again.n == n and opt * (1 - 1e-9) <= costs[-1] <= opt * 1.05
+    assert len(costs) == 1 or costs[-2] > opt * 1.05
 
 
 def test_crowd_tick_and_growth_rates_smoke():
+    """Small sizes; the timings are the machine's, so what is checked is what holds whatever
+    they are: the engine's time is part of each tick's (so its median is no larger), people
+    in view recost edges, and the graph reaches its size."""
     c = crowd_tick_benchmark(3, n_nodes=150, n_ticks=3, warmup=1)
-    assert c["nodes"] >= 150 and c["median_ms"] > 0 and c["p95_ms"] >= c["median_ms"]
+    assert c["nodes"] >= 150 and c["edges"] >= c["nodes"] - 1  # at least a tree's edges
+    assert 0 < c["engine_median_ms"] <= c["median_ms"] <= c["p95_ms"]
+    assert c["recosted_median"] > 0 and c["cpu_median_ms"] > 0
     g = growth_rates(n_2d=300, n_st=150, n_humans=2)
     assert g["nodes_per_s_2d"] > 0 and g["nodes_per_s_spacetime_danger"] > 0
 

@@ -101,7 +101,14 @@ def test_every_combination_once_on_a_local_cluster(tmp_path, cluster):
     text = (tmp_path / "summary.md").read_text()
     assert text == bm.summarize(bm.read_results(tmp_path / "results.csv"))
     assert "## sidewalk, reactive pedestrians" in text and "Paired differences" in text
-    # rrtx-length drives 1.5x as fast: its time to goal is 2/3 of rrtx-sm's (hand-worked)
+    # each fake drive advances v * 0.1 m a tick (1, 1.5, 2 m/s) and arrives once within
+    # GOAL_TOLERANCE (0.2 m): time_to_goal = 0.1 ceil((d - 0.2) / (0.1 v)), d the pair's
+    # distance, as every row says (rrtx-length's about 2/3 of rrtx-sm's)
+    speed = {"rrtx-sm": 1.0, "rrtx-length": 1.5, "orca": 2.0}
+    for r in rows:
+        d = np.hypot(r["goal_x"] - r["start_x"], r["goal_y"] - r["start_y"])
+        want = 0.1 * np.ceil((d - 0.2) / (0.1 * speed[r["planner"]]) - 1e-9)
+        assert r["time_to_goal"] == pytest.approx(want, abs=1e-9), r["planner"]
     assert "| time_to_goal |" in text
 
 

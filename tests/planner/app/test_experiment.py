@@ -59,8 +59,15 @@ def test_paired_comparison_known_shift():
     a[3] = np.nan  # a run without the metric drops its pair
     r = ex.paired(a, b)
     assert r["n"] == 39
+    d = np.delete(a - b, 3)
+    assert r["mean"] == pytest.approx(d.mean(), rel=1e-12)
     assert r["mean"] == pytest.approx(0.5, abs=0.01)
-    assert r["p_t"] < 1e-10 and r["p_wilcoxon"] < 1e-6
+    # the paired t-test by hand: t = mean / (sd / sqrt(n)), two-sided, n - 1 degrees of freedom
+    t = d.mean() / (d.std(ddof=1) / np.sqrt(39))
+    assert r["p_t"] == pytest.approx(2 * stats.t.sf(t, 38), rel=1e-9)
+    # every difference is positive: of the 2^39 equally likely sign patterns under the null
+    # only this one and its mirror are as extreme, so the exact two-sided p is 2 / 2^39
+    assert np.all(d > 0) and r["p_wilcoxon"] == pytest.approx(2.0**-38, rel=1e-9)
     same = ex.paired(b, b)
     assert same["mean"] == 0 and math.isnan(same["p_t"])  # identical runs: no test, no claim
 

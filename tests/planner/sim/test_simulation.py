@@ -168,15 +168,29 @@ def test_rrtx_timed_danger_on_biwi_hotel(biwi_dir):
 
 @pytest.mark.slow
 @pytest.mark.biwi
-def test_tick_timing_every_pedestrian_in_range(biwi_dir):
+def test_tick_timing_every_pedestrian_in_range(biwi_dir, monkeypatch):
     # method §13: replanning per tick on a Hotel replay with every pedestrian in range, >= 3000
     # nodes. The figures are reported (printed); the targets are checked by `hrnav bench`.
     scene = scenes.biwi_hotel(biwi_dir)
     cfg = sim.RunConfig(t0=640.0, time_limit=1.0, cost="danger", model="sm")
+    runs = []
+    simulate = sim.simulate
+    monkeypatch.setattr(sim, "simulate", lambda *a, **k: runs.append(simulate(*a, **k)) or runs[-1])
     out = sim.tick_timing(scene, cfg, n_nodes=3000)
     print("tick timing (every pedestrian in range):", out)
-    assert out["pedestrians_mean"] >= 5
-    assert 0 < out["tick_ms_median"] <= out["tick_ms_p95"] <= out["tick_ms_max"]
+    (run,) = runs
+    # every person the recording has at each tick's time was there and sensed (brute force
+    # over the crowd's own poses), on a graph of at least 3,000 nodes
+    people = [len(scene.crowd.state(cfg.t0 + t)[1]) for t in run.t]
+    assert out["ticks"] == run.t.size == 11
+    assert out["pedestrians_mean"] == pytest.approx(np.mean(people)) and min(people) >= 5
+    assert np.array_equal(run.sensed, np.all(np.isfinite(run.ped_pose), axis=2))
+    assert run.metrics["graph_nodes_max"] >= 3000
+    # the figures are the statistics of the ticks' own times
+    ms = np.asarray(run.tick_ms, float)
+    assert out["tick_ms_median"] == pytest.approx(np.median(ms))
+    assert out["tick_ms_p95"] == pytest.approx(np.percentile(ms, 95))
+    assert out["tick_ms_max"] == pytest.approx(ms.max()) and ms.min() > 0
 
 
 def test_rrtx_unreachable_goal_waits_and_reports(sidewalk):
