@@ -347,20 +347,39 @@ def test_point_danger_of_an_odd_batch_is_that_of_an_even_one(gmm3, rng, dtype):
 
 
 def test_gradients_finite_at_zero_length_and_zero_weight(gmm3):
+    """A zero-length segment has one sample, at ``a`` (and the line integral is 0 there with
+    a zero gradient), so ``dPDI/db = 0`` exactly; the DI's gradient there is the central
+    difference's. The box and line indices are linear in the weights, so ``dPDI/dw_k`` is the
+    PDI of component ``k`` alone, a zero weight included; the conditional index and GMR take
+    the weights through ``safe_log``, whose gradient at ``w = 0`` is 0 by convention (a
+    dropped component stays dropped), and the positive weight's is the central difference's."""
     gz = hd.GMM(jnp.array([0.0, 1.0, 0.0]), gmm3.means, gmm3.covs)
     a = jnp.array([1.0, 0.2])
+    h = 1e-6
+
+    def central(f, x, i):
+        return (f(x.at[i].add(h)) - f(x.at[i].add(-h))) / (2 * h)
+
     for model in (SM, hd.GMR(gmm3), hd.GMR(gz), *gmm_variants(gmm3), *gmm_variants(gz)):
         g = jax.grad(lambda b, mm=model: hd.path_danger_index(mm, a, b))(a)
-        assert np.all(np.isfinite(g)), type(model)
-        gw = jax.grad(lambda q, mm=model: hd.danger_index(mm, q))(a)
-        assert np.all(np.isfinite(gw))
+        np.testing.assert_array_equal(g, 0.0)
+        di = lambda q, mm=model: hd.danger_index(mm, q)  # noqa: E731
+        gw = jax.grad(di)(a)
+        np.testing.assert_allclose(gw, [central(di, a, i) for i in range(2)], rtol=1e-6)
     for pdi in hd.GMM_PDI:
-        gp = jax.grad(
-            lambda w, p=pdi: hd.path_danger_index(hd.GMM(w, gz.means, gz.covs, p), a, a + 1.0)
-        )(gz.weights)
-        assert np.all(np.isfinite(gp)), pdi
-    gr = jax.grad(lambda w: hd.danger_index(hd.GMR(hd.GMM(w, gz.means, gz.covs)), a))(gz.weights)
-    assert np.all(np.isfinite(gr))
+        f = lambda w, p=pdi: hd.path_danger_index(hd.GMM(w, gz.means, gz.covs, p), a, a + 1.0)  # noqa: E731
+        gp = np.asarray(jax.grad(f)(gz.weights))
+        if pdi == "conditional":
+            assert gp[0] == gp[2] == 0.0
+            # the weights are normalised: along w_1 alone the index does not change
+            assert abs(gp[1]) < 1e-12 and abs(central(f, gz.weights, 1)) < 1e-9
+        else:
+            alone = [f(jnp.eye(3)[k]) for k in range(3)]
+            np.testing.assert_allclose(gp, alone, rtol=1e-12)
+            assert gp[0] > 0 and gp[2] > 0  # the zero weights' components are near a
+    fr = lambda w: hd.danger_index(hd.GMR(hd.GMM(w, gz.means, gz.covs)), a)  # noqa: E731
+    gr = np.asarray(jax.grad(fr)(gz.weights))
+    assert gr[0] == gr[2] == 0.0 and abs(gr[1]) < 1e-12 and abs(central(fr, gz.weights, 1)) < 1e-9
 
 
 def test_gradient_matches_finite_differences(gmm3):
