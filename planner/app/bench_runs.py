@@ -14,6 +14,8 @@ a long benchmark never loses a finished run::
      "load_average": [[1-min load at the start, at the end] per run],
      "steal_share": [share of the cores' running time the host took, per run],
      "other_cpu_share": [share of the cores other processes used, per run],
+     "host_sort_ms": [[reference sort at the start, at the end] per run],
+     "host_loop_ms": [[reference Python loop at the start, at the end] per run],
      "figures": {key: {"median": m, "min": a, "max": b, "runs": [v1, ..., vN]}}}
 
 (a figure that is a list per run, the race's per-seed times say, has only ``"runs"``). The
@@ -47,6 +49,7 @@ __all__ = [
     "ResumeError",
     "aggregate",
     "current_commit",
+    "host_speed",
     "run",
     "run_once",
     "runs_of",
@@ -172,8 +175,9 @@ def aggregate(runs: list[dict], meta: dict | None = None) -> dict:
 
 #: The top-level keys of a ``bench.json`` document that describe the measurement, not a run.
 #: The host's state recorded per run: the 1-minute load average at the start and the end, the
-#: steal share (:func:`steal_share`) and the other processes' share (:func:`other_cpu_share`).
-HOST_KEYS = ("load_average", "steal_share", "other_cpu_share")
+#: steal share (:func:`steal_share`), the other processes' share (:func:`other_cpu_share`) and
+#: the host's speed at the start and the end (:func:`host_speed`'s two reference times).
+HOST_KEYS = ("load_average", "steal_share", "other_cpu_share", "host_sort_ms", "host_loop_ms")
 
 META_KEYS = ("command", "commit", "date", *HOST_KEYS, "runs", "soak_s", "figures")
 
@@ -203,6 +207,38 @@ def steal_share(before: tuple[int, int] | None, after: tuple[int, int] | None) -
         return None
     steal, busy = after[0] - before[0], after[1] - before[1]
     return steal / (steal + busy) if steal + busy > 0 else None
+
+
+#: :func:`host_speed`'s workloads: a NumPy sort of this many float64, a Python loop of this
+#: many integer additions.
+HOST_SORT_N = 1_000_000
+HOST_LOOP_N = 1_000_000
+
+
+def host_speed(
+    repeats: int = 5, clock: Callable[[], float] = time.perf_counter
+) -> tuple[float, float]:
+    """``(sort_ms, loop_ms)``: the medians of ``repeats`` timings of two fixed workloads outside
+    the project's code, a NumPy sort of :data:`HOST_SORT_N` float64 (vector code and memory)
+    and a Python loop of :data:`HOST_LOOP_N` integer additions (the interpreter, which the
+    replanning tick leans on most). They read the host's speed, which neither the load average
+    nor the steal shows: on a virtual machine the same cores can run the same code at half the
+    speed, or less, with both at zero, and every absolute time of a run moves with it.
+    ``clock``: seconds, monotonic."""
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    x = np.random.default_rng(0).random(HOST_SORT_N)
+    sorts, loops = [], []
+    for _ in range(repeats):
+        t = clock()
+        np.sort(x)
+        sorts.append(clock() - t)
+        t = clock()
+        total = 0
+        for i in range(HOST_LOOP_N):
+            total += i
+        loops.append(clock() - t)
+    return 1e3 * float(np.median(sorts)), 1e3 * float(np.median(loops))
 
 
 def own_cpu_s() -> float:
@@ -354,6 +390,7 @@ def run(
     fresh = runs > 1 if fresh_process is None else fresh_process
     doc: dict = aggregate(results, meta) if results else {}
     for i in range(len(results), runs):
+        speed = host_speed()
         start, ticks, own, wall = os.getloadavg()[0], cpu_times(), own_cpu_s(), time.monotonic()
         if not fresh:
             figures = once(quick, **options)
@@ -368,6 +405,9 @@ def run(
         meta["other_cpu_share"].append(
             other_cpu_share(ticks, after, own_cpu_s() - own, time.monotonic() - wall)
         )
+        speed_after = host_speed()
+        meta["host_sort_ms"].append([speed[0], speed_after[0]])
+        meta["host_loop_ms"].append([speed[1], speed_after[1]])
         results.append(figures)
         doc = aggregate(results, meta)
         if json_path is not None:

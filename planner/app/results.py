@@ -606,12 +606,28 @@ def bench_header(context: Mapping) -> str:
         host += f", other processes used {100 * max(others):.0f} % of the cores at most"
     if steals:
         host += f", the host took {100 * max(steals):.1f} % of their running time (steal)"
+    sorts = [x for run in meta.get("host_sort_ms", []) for x in run]
+    loops = [x for run in meta.get("host_loop_ms", []) for x in run]
+    if sorts and loops:
+        host += (
+            f"; the host's speed, read before and after each run from two reference workloads "
+            f"outside the project's code: a NumPy sort of a million floats took "
+            f"{min(sorts):.1f}-{max(sorts):.1f} ms, a Python loop of a million additions "
+            f"{min(loops):.0f}-{max(loops):.0f} ms"
+        )
     text = (
         f"Generated from `docs/results/bench.json` ({what} of `{command}`, commit {commit}, "
         f"{date}) on {machine}, {load} during the runs{host}. Every ratio is against a "
         "baseline timed in the same run, interleaved with it; the CPU-time ratio is the same "
         "ratio in process CPU time, which other jobs on the machine disturb less."
     )
+    spread = max(max(sorts) / min(sorts), max(loops) / min(loops)) if sorts and loops else 1.0
+    if spread > SPEED_SPREAD_LIMIT:
+        text += (
+            f" **The host's speed changed during the runs** (a reference workload's time "
+            f"ranged {spread:.1f}x): the absolute times, per-tick ones most, spread with it; "
+            "the ratios timed in one run do not."
+        )
     cores = re.search(r"(\d+) cores", machine)
     if others:
         # measured directly: the load average also counts the benchmark's own threads
@@ -643,6 +659,11 @@ def bench_header(context: Mapping) -> str:
 OTHERS_LIMIT = 0.1
 #: The steal share above which :func:`bench_header` flags the figures as not the machine's own.
 STEAL_LIMIT = 0.05
+#: The ratio of the slowest to the fastest reading of a host-speed workload
+#: (:func:`planner.app.bench_runs.host_speed`) above which :func:`bench_header` says the host's
+#: speed changed during the runs (eight readings over a minute of the idle development machine
+#: spread 1.28x and 1.30x: the host's own noise; its slow and fast hours differ 2-3x).
+SPEED_SPREAD_LIMIT = 1.5
 
 
 def _readme_bench(context: Mapping) -> str:

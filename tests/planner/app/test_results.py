@@ -179,6 +179,39 @@ def test_host_state_from_proc_stat_by_hand(tmp_path, monkeypatch):
     assert bench_runs.other_cpu_share(None, after, 1.0, 1.0) is None
 
 
+def test_host_speed_is_the_median_of_each_workload_by_hand():
+    """With a clock that advances by hand, each repeat's sort takes 1, 3, 2 ms and its loop
+    40, 10, 20 ms (the clock is read before and after each workload, in that order): the
+    medians are 2 and 20 ms, whatever the order of the repeats."""
+    steps = [0.001, 0.040, 0.003, 0.010, 0.002, 0.020]
+    ticks, now = [], 0.0
+    for dt in steps:
+        ticks += [now, now + dt]
+        now += dt + 0.5  # time between the workloads does not count
+    clock = iter(ticks).__next__
+    sort_ms, loop_ms = bench_runs.host_speed(repeats=3, clock=clock)
+    assert sort_ms == pytest.approx(2.0) and loop_ms == pytest.approx(20.0)
+    with pytest.raises(ValueError, match="repeats must be >= 1, got 0"):
+        bench_runs.host_speed(repeats=0)
+
+
+def test_bench_header_gives_the_host_speed_and_flags_a_change():
+    meta = {"runs": 2, "machine": "x86_64, 2 cores, cpu", "load_average": [[0.3, 1.1]]}
+    steady = dict(meta, host_sort_ms=[[5.04, 5.5], [5.2, 5.3]], host_loop_ms=[[58, 61], [60, 59]])
+    text = results.bench_header({"bench_meta": steady})
+    assert "a NumPy sort of a million floats took 5.0-5.5 ms" in text
+    assert "a Python loop of a million additions 58-61 ms" in text
+    assert "speed changed" not in text
+    # the loop's slowest reading is 2.1x its fastest (the sort's 1.1x): the larger decides
+    changed = dict(steady, host_loop_ms=[[58, 122], [60, 59]])
+    assert (
+        "**The host's speed changed during the runs** (a reference workload's time ranged "
+        "2.1x)" in results.bench_header({"bench_meta": changed})
+    )
+    # a document from before the host's speed was recorded says nothing of it
+    assert "reference workloads" not in results.bench_header({"bench_meta": meta})
+
+
 def test_own_cpu_counts_a_finished_child():
     """``own_cpu_s`` counts this process and its ended children: a child that spins for
     about 0.3 s of CPU adds about that much."""
@@ -233,6 +266,8 @@ def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypa
         # a run names its machine as the document does (engine_bench.run's "machine")
         return {"ratio": 10.0 * len(calls), "machine": engine_bench.machine(), "quick": quick}
 
+    speeds = iter(range(1, 100))  # the host's speed readings, in the order they are taken
+    monkeypatch.setattr(bench_runs, "host_speed", lambda: (next(speeds), 10.0 * next(speeds)))
     monkeypatch.setattr(bench_runs, "current_commit", lambda: "abc1234")
     path = tmp_path / "bench.json"
     kw = dict(json_path=path, once=once, fresh_process=False)
@@ -241,6 +276,9 @@ def test_bench_resumes_an_interrupted_file_at_the_same_commit(tmp_path, monkeypa
     doc = bench_runs.run(5, resume=True, **kw)
     assert len(calls) == 5 and doc["runs"] == 5 and len(doc["load_average"]) == 5
     assert len(doc["steal_share"]) == len(doc["other_cpu_share"]) == 5  # carried over
+    # each run's readings before and after it: (1, 20) then (3, 40) for the first, and so on
+    assert doc["host_sort_ms"] == [[1, 3], [5, 7], [9, 11], [13, 15], [17, 19]]
+    assert doc["host_loop_ms"] == [[20, 40], [60, 80], [100, 120], [140, 160], [180, 200]]
     assert doc["figures"]["ratio"]["runs"] == [10.0, 20.0, 30.0, 40.0, 50.0]
     assert set(doc["figures"]) == {"ratio"} and doc["soak_s"] == 600.0
     assert json.loads(path.read_text()) == json.loads(json.dumps(doc))
