@@ -625,8 +625,8 @@ def bench_header(context: Mapping) -> str:
     if spread > SPEED_SPREAD_LIMIT:
         text += (
             f" **The host's speed changed during the runs** (a reference workload's time "
-            f"ranged {spread:.1f}x): the absolute times, per-tick ones most, spread with it; "
-            "the ratios timed in one run do not."
+            f"ranged {spread:.1f}x): the absolute times spread with it, the per-tick ones most; "
+            "the ratios timed within one run spread less."
         )
     cores = re.search(r"(\d+) cores", machine)
     if others:

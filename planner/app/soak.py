@@ -160,6 +160,11 @@ def format_curve(metrics: dict) -> str:
     return "\n".join(rows)
 
 
+def _count(n: int, noun: str) -> str:
+    """``"1 contact"``, ``"0 contacts"``, ``"3 contacts"``."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def markdown(result: dict, note: str = "") -> str:
     """The soak's report (``docs/results/soak.md``): the command, the per-minute curve, the
     criteria and whether each holds, the run's wall and CPU time; ``note`` says on what
@@ -202,11 +207,11 @@ def markdown(result: dict, note: str = "") -> str:
     lines += [
         "",
         f"Ticks: median {m['tick_ms_median']:.1f} ms, p95 {m['tick_ms_p95']:.1f} ms, max "
-        f"{m['tick_ms_max']:.0f} ms (wall); {m['ticks_late']} planning calls longer than a "
-        f"tick; {m['tick_compiles']} compilations inside ticks; peak resident memory "
-        f"{m['rss_mb_max']:.0f} MB; outcome `{m['outcome']}`, {m['collisions']} contacts "
-        f"counted. The run took {result['wall_s']:.0f} s of wall time, {result['cpu_s']:.0f} s "
-        "of CPU time. Curve: `docs/figures/soak.png`.",
+        f"{m['tick_ms_max']:.0f} ms (wall); {_count(m['ticks_late'], 'planning call')} longer "
+        f"than a tick; {_count(m['tick_compiles'], 'compilation')} inside ticks; peak resident "
+        f"memory {m['rss_mb_max']:.0f} MB; outcome `{m['outcome']}`, "
+        f"{_count(m['collisions'], 'contact')} counted. The run took {result['wall_s']:.0f} s "
+        f"of wall time, {result['cpu_s']:.0f} s of CPU time. Curve: `docs/figures/soak.png`.",
         "",
     ]
     return "\n".join(lines)

@@ -55,6 +55,11 @@ def test_the_report_states_each_criterion_as_checked():
     assert "| memory growth after the first minute | +0.0 % | < 10 % | holds |" in text
     assert "| `graph_nodes_max` / nodes in the first minute | 1.000 | <= 1.5 | holds |" in text
     assert "on a quiet machine" in text and "--time-limit 120" in text
+    assert "0 planning calls longer than a tick; 0 compilations inside ticks" in text
+    m.update(ticks_late=1, tick_compiles=2, collisions=1)
+    text = soak.markdown(result)
+    assert "1 planning call longer than a tick; 2 compilations inside ticks" in text
+    assert "1 contact counted" in text
 
 
 def test_the_json_keeps_the_note_and_renders_the_same_report(tmp_path):
