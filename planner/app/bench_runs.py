@@ -108,6 +108,10 @@ def run_once(
         _say(f"Hotel replay ticks skipped ({e})")
     else:
         _say("Hotel replay ticks (every pedestrian in range) ...")
+        # the host's speed where it matters most: the per-tick times follow it (docs/engine.md)
+        sort_ms, loop_ms = host_speed()
+        figures["host_sort_ms_before_replay"] = sort_ms
+        figures["host_loop_ms_before_replay"] = loop_ms
         cfg = simulation.RunConfig(t0=640.0, time_limit=sizes["replay"]["time_limit"])
         replay = simulation.tick_timing(
             scenes.biwi_hotel(data), cfg, n_nodes=sizes["replay"]["n_nodes"]

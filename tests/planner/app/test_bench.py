@@ -71,6 +71,8 @@ def test_hrnav_bench_quick_has_every_figure_finite(tmp_path, capsys, data_root, 
         "nodes_per_s_2d",
         "nodes_per_s_spacetime_danger",
         "plaza_tick_median_ms_4",
+        "host_sort_ms_before_replay",  # the host's speed just before the replay ticks
+        "host_loop_ms_before_replay",
     ):
         assert key in figures, key
     assert figures["tick_nodes"]["median"] >= 300 and figures["tick_median_ms"]["median"] > 0
