@@ -49,6 +49,8 @@ __all__ = [
     "ResumeError",
     "aggregate",
     "current_commit",
+    "host_check",
+    "host_check_markdown",
     "host_speed",
     "run",
     "run_once",
@@ -243,6 +245,78 @@ def host_speed(
             total += i
         loops.append(clock() - t)
     return 1e3 * float(np.median(sorts)), 1e3 * float(np.median(loops))
+
+
+def host_check_once(quick: bool = False) -> dict:
+    """One process of :func:`host_check`: :func:`host_speed`, the benchmark's Hotel replay ticks
+    (its replay sizes; ``quick``: the smoke run's), :func:`host_speed` again. Returns
+    ``sort_ms`` and ``loop_ms`` (``[before, after]``), ``tick_ms_median``, ``tick_ms_p95``."""
+    sizes = (QUICK if quick else FULL)["replay"]
+    data = scenes.resolve_data_dir(None)
+    before = host_speed()
+    cfg = simulation.RunConfig(t0=640.0, time_limit=sizes["time_limit"])
+    replay = simulation.tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=sizes["n_nodes"])
+    after = host_speed()
+    return {
+        "sort_ms": [before[0], after[0]],
+        "loop_ms": [before[1], after[1]],
+        "tick_ms_median": replay["tick_ms_median"],
+        "tick_ms_p95": replay["tick_ms_p95"],
+    }
+
+
+def host_check(
+    path,
+    runs: int = 12,
+    quick: bool = False,
+    once: Callable[[bool], dict] = host_check_once,
+    fresh_process: bool = True,
+) -> list[dict]:
+    """Whether the host's speed readings (:func:`host_speed`) follow the replanning tick:
+    ``runs`` processes of :func:`host_check_once` (each fresh, so each compiles as a
+    benchmark run does), one JSON line per process appended to ``path`` as it ends (the rows
+    already there count, so an interrupted check resumes). Returns the rows;
+    :func:`host_check_markdown` sums them up."""
+    if runs < 1:
+        raise ValueError(f"runs must be >= 1, got {runs}")
+    path = Path(path)
+    rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+    for i in range(len(rows), runs):
+        _say(f"host check {i + 1} of {runs}")
+        if fresh_process:
+            with mp.get_context("spawn").Pool(1) as pool:
+                row = pool.apply(once, (quick,))
+        else:
+            row = once(quick)
+        with open(path, "a") as f:
+            f.write(json.dumps(row) + "\n")
+        rows.append(row)
+    return rows[:runs]
+
+
+def host_check_markdown(rows: list[dict]) -> str:
+    """The rows of :func:`host_check` as a Markdown table, with the correlation of the tick's
+    median with each workload's mean reading (the two around its ticks)."""
+    out = [
+        "| process | sort (ms) before / after | loop (ms) before / after | tick median (ms) | "
+        "tick p95 (ms) |",
+        "|---:|---|---|---:|---:|",
+    ]
+    for i, r in enumerate(rows, start=1):
+        (s0, s1), (l0, l1) = r["sort_ms"], r["loop_ms"]
+        out.append(
+            f"| {i} | {s0:.1f} / {s1:.1f} | {l0:.0f} / {l1:.0f} | {r['tick_ms_median']:.1f} | "
+            f"{r['tick_ms_p95']:.1f} |"
+        )
+    tick = np.array([r["tick_ms_median"] for r in rows])
+    parts = []
+    for name in ("sort", "loop"):
+        x = np.array([np.mean(r[f"{name}_ms"]) for r in rows])
+        ok = len(rows) > 1 and np.std(x) > 0 and np.std(tick) > 0
+        corr = f"{np.corrcoef(x, tick)[0, 1]:.2f}" if ok else "undefined"
+        parts.append(f"{corr} with the {name}'s mean reading")
+    out += ["", f"The tick's median correlates {parts[0]} and {parts[1]} ({len(rows)} processes)."]
+    return "\n".join(out) + "\n"
 
 
 def own_cpu_s() -> float:

@@ -578,13 +578,20 @@ def _delegate(command: str, argv: Sequence[str]) -> int:
 
 
 def cmd_bench(args) -> int:
+    if args.runs is not None and args.runs < 1:
+        raise CommandError(f"--runs must be >= 1, got {args.runs}")
+    if args.host_check:
+        # only the host's speed readings against the Hotel replay tick, one process a row
+        runs = 12 if args.runs is None else args.runs
+        rows = bench_runs.host_check(args.host_check, runs=runs, quick=args.quick)
+        print(bench_runs.host_check_markdown(rows), end="")
+        return 0
+    args.runs = 1 if args.runs is None else args.runs
     if args.scaling:
         # only the plaza tick against people in view and graph size, one JSON line per row
         rows = planner_bench.tick_scaling(path=args.scaling)
         print(planner_bench.scaling_markdown(rows), end="")
         return 0
-    if args.runs < 1:
-        raise CommandError(f"--runs must be >= 1, got {args.runs}")
     command = "hrnav bench" + (f" --runs {args.runs}" if args.runs > 1 else "")
     command += " --quick" if args.quick else ""
     command += f" --soak {args.soak:g}" if args.soak is not None else ""
@@ -671,8 +678,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--runs",
         type=int,
-        default=1,
-        help="repeat the whole benchmark this many times (default 1)",
+        default=None,
+        help="repeat the whole benchmark this many times (default 1; with --host-check, the "
+        "processes, default 12)",
     )
     p.add_argument(
         "--quick", action="store_true", help="tiny sizes: every figure exists, none means anything"
@@ -698,6 +706,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="only the plaza tick against people in view (5-60) and graph size (1,000-30,000 "
         "nodes): one JSON line per row to FILE (resumed when it exists; docs/results/"
         "scaling.jsonl renders docs/rrtx.md's table), the table to stdout",
+    )
+    p.add_argument(
+        "--host-check",
+        default=None,
+        metavar="FILE",
+        help="only the host's speed readings against the Hotel replay tick: --runs fresh "
+        "processes (12 where --runs is 1), each reading the host's speed, timing the replay's "
+        "ticks and reading it again; one JSON line each to FILE (resumed when it exists), the "
+        "table and correlations to stdout",
     )
     p.add_argument(
         "--soak-json",

@@ -80,6 +80,22 @@ def test_hrnav_bench_quick_has_every_figure_finite(tmp_path, capsys, data_root, 
     assert "| figure (`hrnav bench` key) |" in capsys.readouterr().out
 
 
+@pytest.mark.slow
+def test_hrnav_bench_host_check_one_fresh_process(tmp_path, capsys, data_root, monkeypatch):
+    """``hrnav bench --host-check FILE --runs 1 --quick``: one fresh process reads the host's
+    speed, times the smoke-sized Hotel replay ticks and reads it again; its row is in FILE and
+    in the table printed (a single row has no correlation)."""
+    monkeypatch.setenv("HRDANGER_DATA", str(data_root))
+    path = tmp_path / "host.jsonl"
+    assert cli.main(["bench", "--host-check", str(path), "--runs", "1", "--quick"]) == 0
+    (row,) = [json.loads(line) for line in path.read_text().splitlines()]
+    assert all(v > 0 for v in row["sort_ms"] + row["loop_ms"])
+    assert 0 < row["tick_ms_median"] <= row["tick_ms_p95"]
+    out = capsys.readouterr().out
+    assert f"| 1 | {row['sort_ms'][0]:.1f} / {row['sort_ms'][1]:.1f} |" in out
+    assert "correlates undefined with the sort's mean reading" in out
+
+
 def test_bench_bad_argument(capsys):
     assert main(["--seeds", "0"]) == 2
     assert "--seeds" in capsys.readouterr().err

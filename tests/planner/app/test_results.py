@@ -212,6 +212,32 @@ def test_bench_header_gives_the_host_speed_and_flags_a_change():
     assert "reference workloads" not in results.bench_header({"bench_meta": meta})
 
 
+def test_host_check_writes_a_row_per_process_resumes_and_correlates(tmp_path):
+    """Each process's row is on disk once it ends, a second call reads them back and runs only
+    the missing ones, and the summary's correlations are NumPy's of the tick's median with
+    each workload's mean reading: here the sort's tracks the tick exactly (1.00) and the
+    loop's runs against it (-1.00)."""
+    calls = []
+
+    def once(quick):
+        k = len(calls)
+        calls.append(quick)
+        return {"sort_ms": [5.0 + k, 5.0 + k], "loop_ms": [30.0 - k, 30.0 - k],
+                "tick_ms_median": 14.0 + 3 * k, "tick_ms_p95": 20.0 + 3 * k}  # fmt: skip
+
+    path = tmp_path / "host.jsonl"
+    first = bench_runs.host_check(path, runs=2, quick=True, once=once, fresh_process=False)
+    assert len(path.read_text().splitlines()) == 2 and calls == [True, True]
+    rows = bench_runs.host_check(path, runs=3, quick=True, once=once, fresh_process=False)
+    assert rows[:2] == first and len(calls) == 3 and rows[2]["tick_ms_median"] == 20.0
+    text = bench_runs.host_check_markdown(rows)
+    assert "| 3 | 7.0 / 7.0 | 28 / 28 | 20.0 | 26.0 |" in text
+    assert "correlates 1.00 with the sort's mean reading and -1.00 with the loop's" in text
+    assert "undefined" in bench_runs.host_check_markdown(rows[:1])
+    with pytest.raises(ValueError, match="runs must be >= 1, got 0"):
+        bench_runs.host_check(path, runs=0, once=once)
+
+
 def test_own_cpu_counts_a_finished_child():
     """``own_cpu_s`` counts this process and its ended children: a child that spins for
     about 0.3 s of CPU adds about that much."""
