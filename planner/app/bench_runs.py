@@ -309,13 +309,20 @@ def host_check_markdown(rows: list[dict]) -> str:
             f"{r['tick_ms_p95']:.1f} |"
         )
     tick = np.array([r["tick_ms_median"] for r in rows])
-    parts = []
+    parts, spans = [], []
     for name in ("sort", "loop"):
         x = np.array([np.mean(r[f"{name}_ms"]) for r in rows])
         ok = len(rows) > 1 and np.std(x) > 0 and np.std(tick) > 0
         corr = f"{np.corrcoef(x, tick)[0, 1]:.2f}" if ok else "undefined"
         parts.append(f"{corr} with the {name}'s mean reading")
-    out += ["", f"The tick's median correlates {parts[0]} and {parts[1]} ({len(rows)} processes)."]
+        spans.append(f"the {name}'s {x.min():.1f}-{x.max():.1f} ms ({x.max() / x.min():.2f}x)")
+    out += [
+        "",
+        f"The tick's median correlates {parts[0]} and {parts[1]} ({len(rows)} processes). "
+        f"The mean readings spanned {spans[0]} and {spans[1]}, the tick's median "
+        f"{tick.min():.1f}-{tick.max():.1f} ms: a correlation says something only where the "
+        "host's speed varied more than the tick's own spread.",
+    ]
     return "\n".join(out) + "\n"
 
 

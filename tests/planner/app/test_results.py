@@ -233,6 +233,8 @@ def test_host_check_writes_a_row_per_process_resumes_and_correlates(tmp_path):
     text = bench_runs.host_check_markdown(rows)
     assert "| 3 | 7.0 / 7.0 | 28 / 28 | 20.0 | 26.0 |" in text
     assert "correlates 1.00 with the sort's mean reading and -1.00 with the loop's" in text
+    assert "spanned the sort's 5.0-7.0 ms (1.40x) and the loop's 28.0-30.0 ms (1.07x)" in text
+    assert "the tick's median 14.0-20.0 ms" in text
     assert "undefined" in bench_runs.host_check_markdown(rows[:1])
     with pytest.raises(ValueError, match="runs must be >= 1, got 0"):
         bench_runs.host_check(path, runs=0, once=once)
