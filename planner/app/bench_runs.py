@@ -114,10 +114,7 @@ def run_once(
         sort_ms, loop_ms = host_speed()
         figures["host_sort_ms_before_replay"] = sort_ms
         figures["host_loop_ms_before_replay"] = loop_ms
-        cfg = simulation.RunConfig(t0=640.0, time_limit=sizes["replay"]["time_limit"])
-        replay = simulation.tick_timing(
-            scenes.biwi_hotel(data), cfg, n_nodes=sizes["replay"]["n_nodes"]
-        )
+        replay = hotel_replay_ticks(data, quick)
         figures.update({f"hotel_replay_{k}": v for k, v in replay.items()})
         _say("UCY plaza replay ticks and the free Hotel crossing ...")
         figures.update(planner_bench.replay_figures(data, **sizes["replay"], **sizes["crossing"]))
@@ -135,6 +132,15 @@ def run_once(
             if soak_json:
                 soak.write_json(result, soak_json, soak_note(load_before, os.getloadavg()[0]))
     return figures
+
+
+def hotel_replay_ticks(data, quick: bool = False) -> dict:
+    """Method §13's replay measurement: the BIWI Hotel replay from t0 = 640 s with every
+    pedestrian in range (:func:`planner.sim.simulation.tick_timing`), at the benchmark's replay
+    sizes (3,000 nodes, 6 s; ``quick``: the smoke run's) from the data folder ``data``."""
+    sizes = (QUICK if quick else FULL)["replay"]
+    cfg = simulation.RunConfig(t0=640.0, time_limit=sizes["time_limit"])
+    return simulation.tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=sizes["n_nodes"])
 
 
 def soak_note(load_before: float, load_after: float) -> str:
@@ -251,11 +257,9 @@ def host_check_once(quick: bool = False) -> dict:
     """One process of :func:`host_check`: :func:`host_speed`, the benchmark's Hotel replay ticks
     (its replay sizes; ``quick``: the smoke run's), :func:`host_speed` again. Returns
     ``sort_ms`` and ``loop_ms`` (``[before, after]``), ``tick_ms_median``, ``tick_ms_p95``."""
-    sizes = (QUICK if quick else FULL)["replay"]
     data = scenes.resolve_data_dir(None)
     before = host_speed()
-    cfg = simulation.RunConfig(t0=640.0, time_limit=sizes["time_limit"])
-    replay = simulation.tick_timing(scenes.biwi_hotel(data), cfg, n_nodes=sizes["n_nodes"])
+    replay = hotel_replay_ticks(data, quick)
     after = host_speed()
     return {
         "sort_ms": [before[0], after[0]],
