@@ -712,7 +712,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="FILE",
         help="only the host's speed readings against the Hotel replay tick: --runs fresh "
-        "processes (12 where --runs is 1), each reading the host's speed, timing the replay's "
+        "processes (default 12), each reading the host's speed, timing the replay's "
         "ticks and reading it again; one JSON line each to FILE (resumed when it exists), the "
         "table and correlations to stdout",
     )
