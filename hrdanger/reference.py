@@ -16,7 +16,7 @@ Written from method §2-5 without reusing the JAX code: the tests compare the en
 from __future__ import annotations
 
 import numpy as np
-from scipy import special
+from scipy import special, stats
 
 
 def sm_variance(p_ln, v_ln=1.2, dt=0.1, sigma2_lt=0.5, var_min=1e-6, sigma2_v0=0.0):
@@ -51,6 +51,13 @@ def di_sm(q_ln, q_lt, eps=0.25, **params):
     sd = np.sqrt(sm_variance(q_ln, **params))
     di = interval_mass(q_lt - eps, q_lt + eps, 0.0, sd)
     return np.where(np.asarray(q_ln) >= 0, di, 0.0)
+
+
+def gmm_pdf(weights, means, covs, x):
+    """The mixture density ``sum_k w_k N(x; mu_k, Sigma_k)`` at ``x (..., d)`` from SciPy's
+    multivariate normal densities (``weights (K,)``, ``means (K, d)``, ``covs (K, d, d)``)."""
+    parts = zip(np.asarray(weights), np.asarray(means), np.asarray(covs))
+    return sum(w * stats.multivariate_normal(m, c).pdf(x) for w, m, c in parts)
 
 
 def gmr_conditional(weights, means, covs, p_ln):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy import integrate, stats
+from scipy import integrate
 
 import hrdanger as hd
 from hrdanger import reference as ref
@@ -147,12 +147,6 @@ def test_gmm_union_is_close_to_sum_when_humans_are_apart(gmm3_paths):
     np.testing.assert_allclose(u, s, rtol=1e-12)
 
 
-def _gmm_pdf(gmm, x):
-    """The mixture's density at ``x (..., 2)`` from SciPy's normal densities."""
-    parts = zip(np.asarray(gmm.weights), np.asarray(gmm.means), np.asarray(gmm.covs))
-    return sum(w * stats.multivariate_normal(m, c).pdf(x) for w, m, c in parts)
-
-
 @pytest.mark.parametrize("pdi", ["conditional", "line"])
 def test_gmm_union_discounts_overlap(gmm3, pdi):
     """Two people at the same pose (the origin, heading 0: the human frame is the world's), so
@@ -172,10 +166,11 @@ def test_gmm_union_discounts_overlap(gmm3, pdi):
         di = np.asarray(hd.danger_index(gmm, pts))
         want_single, want_both = di.sum(), np.sum(1.0 - (1.0 - di) ** 2)
     else:
-        line = lambda s: _gmm_pdf(gmm, a + s * (b - a)) * length  # noqa: E731
+        mix = (gmm.weights, gmm.means, gmm.covs)
+        line = lambda s: ref.gmm_pdf(*mix, a + s * (b - a)) * length  # noqa: E731
         want_single = integrate.quad(line, 0.0, 1.0, epsabs=1e-14, epsrel=1e-12)[0]
         area = (2 * hd.DEFAULT_EPS) ** 2
-        p = np.minimum(area * _gmm_pdf(gmm, pts), 1.0)
+        p = np.minimum(area * ref.gmm_pdf(*mix, pts), 1.0)
         w = np.r_[0.5, np.ones(n - 2), 0.5] / (n - 1)  # trapezoid weights in s
         want_both = 2.0 * want_single - length * np.sum(w * p**2) / area
     np.testing.assert_allclose(float(single[0]), want_single, rtol=1e-12)

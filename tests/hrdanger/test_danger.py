@@ -202,14 +202,13 @@ def test_pdi_gmm_sums_match_quadrature_at_every_point(gmm3, rng, pdi):
 def test_pdi_gmm_closed_form_vs_quad(gmm3, rng):
     gmm_line = dataclasses.replace(gmm3, pdi="line")
     w, m, c = (np.asarray(x) for x in (gmm3.weights, gmm3.means, gmm3.covs))
-    dens = [stats.multivariate_normal(mk, ck) for mk, ck in zip(m, c)]
     checked = 0
     for _ in range(12):
         a = rng.uniform([-1, -2], [5, 2])
         b = rng.uniform([-1, -2], [5, 2])
         d = b - a
         val, _ = integrate.quad(
-            lambda s, a=a, d=d: sum(wk * dk.pdf(a + s * d) for wk, dk in zip(w, dens)),
+            lambda s, a=a, d=d: ref.gmm_pdf(w, m, c, a + s * d),
             0,
             1,
             epsabs=0,

@@ -4,11 +4,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy import stats
 from sklearn.cluster import KMeans
 from sklearn.mixture import GaussianMixture
 
 import hrdanger as hd
+from hrdanger import reference as ref
 from hrdanger.compiles import count_compilations
 
 
@@ -56,9 +56,7 @@ def test_em_in_any_dimension_matches_sklearn_from_same_labels(rng, d):
     # the mixture's density in d dimensions against SciPy
     w, m, c = (np.asarray(a) for a in (res.gmm.weights, res.gmm.means, res.gmm.covs))
     pts = x[:40]
-    expect = np.log(
-        sum(wk * stats.multivariate_normal(mk, ck).pdf(pts) for wk, mk, ck in zip(w, m, c))
-    )
+    expect = np.log(ref.gmm_pdf(w, m, c, pts))
     np.testing.assert_allclose(res.gmm.log_pdf(jnp.asarray(pts)), expect, rtol=1e-10)
     # k-means initialisation in d dimensions reaches scikit-learn's best of five
     km = hd.fit_gmm(x, 5, tol=1e-8, max_iter=300)

@@ -6,7 +6,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy import stats
 
 import hrdanger as hd
 from hrdanger import reference as ref
@@ -42,12 +41,7 @@ def test_lateral_variance_matches_reference_and_floor():
 
 def test_gmm_log_pdf_matches_scipy(rng, gmm3):
     x = rng.normal(size=(50, 2)) * 2
-    expect = np.log(
-        sum(
-            w * stats.multivariate_normal(m, c).pdf(x)
-            for w, m, c in zip(gmm3.weights, gmm3.means, gmm3.covs)
-        )
-    )
+    expect = np.log(ref.gmm_pdf(gmm3.weights, gmm3.means, gmm3.covs, x))
     np.testing.assert_allclose(gmm3.log_pdf(x), expect, rtol=1e-12)
     np.testing.assert_allclose(gmm3.pdf(x), np.exp(expect), rtol=1e-12)
 

@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 import hrdanger as hd
-from hrdanger import modelio
+from hrdanger import modelio, reference
 from hrdanger.datasets import evaluate as ev
 from hrdanger.datasets import load_biwi
 from hrdanger.datasets.preprocess import prediction_windows
@@ -55,10 +55,7 @@ def test_lateral_log_pdf_against_scipy():
 
     def cond_ref(p_lt, p_ln, w, means, covs):
         # f(p_lt | p_ln) = f(p_ln, p_lt) / f(p_ln), each from SciPy.
-        joint = sum(
-            wk * stats.multivariate_normal(m, c).pdf(np.c_[p_ln, p_lt])
-            for wk, m, c in zip(w, means, covs)
-        )
+        joint = reference.gmm_pdf(w, means, covs, np.c_[p_ln, p_lt])
         marg = sum(
             wk * stats.norm.pdf(p_ln, m[0], np.sqrt(c[0, 0])) for wk, m, c in zip(w, means, covs)
         )
