@@ -124,7 +124,12 @@ def run_once(
             result = soak.run_soak(soak_s, data_dir=str(data))
             _say(soak.format_curve(result["metrics"]))
             figures.update({f"soak_{k}": v for k, v in result["checks"].items()})
-            for key in ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute"):
+            for key in (
+                "tick_ms_p95_per_minute",
+                "tick_ms_per_minute_at_equal_load",
+                "graph_nodes_per_minute",
+                "rss_mb_per_minute",
+            ):
                 figures[f"soak_{key}"] = result["metrics"][key]
             figures["soak_wall_s"], figures["soak_cpu_s"] = result["wall_s"], result["cpu_s"]
             if soak_plot:

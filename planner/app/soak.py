@@ -12,6 +12,12 @@ fresh process (its resident memory is the run's own), and its ``metrics.json`` i
   10 % above the first minute's (``rss_mb_per_minute``);
 - the last minute's tick p95 within 1.5x of the first minute's (``tick_ms_p95_per_minute``).
 
+Beside that last criterion, which compares two minutes of different crowds (the replay's
+people come and go), the report gives the same ratio with the load held equal: each minute's
+typical tick had it sensed as many people as the run most often did
+(``tick_ms_per_minute_at_equal_load``, :func:`planner.sim.metrics.per_minute_at_equal_load`).
+It is what a planner that slows down over a long run would show, whatever the crowd.
+
 :func:`run_soak` returns the curve (tick p95, nodes and memory per minute) and the checks;
 :func:`plot_soak` draws it (``docs/figures/soak.png``).
 """
@@ -37,9 +43,6 @@ __all__ = [
     "soak_checks",
     "write_json",
 ]
-
-#: The per-minute series of the curve (``metrics.json``), as plotted.
-SOAK_CURVE = ("tick_ms_p95_per_minute", "graph_nodes_per_minute", "rss_mb_per_minute")
 
 #: The Hotel patrol between the ends of the sidewalk (the scene, the goals, the start time),
 #: which the soak and the patrols of every navigator (:mod:`planner.app.patrols`) run.
@@ -73,6 +76,11 @@ def soak_checks(metrics: dict) -> dict:
     cpu = [v for v in metrics.get("tick_cpu_ms_p95_per_minute") or [] if v is not None]
     if cpu:  # beside the wall time: on a shared machine, this process's own CPU time
         out["tick_cpu_p95_last_over_first_minute"] = cpu[-1] / cpu[0]
+    for clock in ("", "_cpu"):  # the same ratio with the people sensed held equal
+        level = metrics.get(f"tick{clock}_ms_per_minute_at_equal_load") or []
+        level = [v for v in level if v is not None]
+        if level:
+            out[f"tick{clock}_last_over_first_minute_at_equal_load"] = level[-1] / level[0]
     out["ok"] = bool(
         out["goals_reached"] >= 2
         and out["nodes_max_over_first_minute"] <= 1.5
@@ -141,22 +149,26 @@ def format_curve(metrics: dict) -> str:
     n = len(metrics["tick_ms_p95_per_minute"])
     cpu = metrics.get("tick_cpu_ms_p95_per_minute") or [None] * n
     people = metrics.get("humans_sensed_per_minute")
-    rows = ["minute  tick_p95_ms  cpu_p95_ms  nodes_max  rss_mb" + ("  people" if people else "")]
+    level = metrics.get("tick_ms_per_minute_at_equal_load")
+    head = "minute  tick_p95_ms  cpu_p95_ms  nodes_max  rss_mb" + ("  people" if people else "")
+    rows = [head + ("  equal_load_ms" if level else "")]
     series = zip(
         metrics["tick_ms_p95_per_minute"],
         cpu,
         metrics["graph_nodes_per_minute"],
         metrics["rss_mb_per_minute"],
         people or [None] * n,
+        level or [None] * n,
     )
 
     def f(v, fmt):
         return "-" if v is None else format(v, fmt)
 
-    for m, (p, c, nodes, r, h) in enumerate(series, start=1):
-        cells = (f(p, ".1f"), f(c, ".1f"), f(nodes, "d"), f(r, ".0f"), f(h, ".1f"))
+    for m, (p, c, nodes, r, h, e) in enumerate(series, start=1):
+        cells = (f(p, ".1f"), f(c, ".1f"), f(nodes, "d"), f(r, ".0f"), f(h, ".1f"), f(e, ".2f"))
         row = f"{m:>6}  {cells[0]:>11}  {cells[1]:>10}  {cells[2]:>9}  {cells[3]:>6}"
-        rows.append(row + (f"  {cells[4]:>6}" if people else ""))
+        row += f"  {cells[4]:>6}" if people else ""
+        rows.append(row + (f"  {cells[5]:>13}" if level else ""))
     return "\n".join(rows)
 
 
@@ -204,6 +216,13 @@ def markdown(result: dict, note: str = "") -> str:
             "| tick p95, last minute / first minute (process CPU time) | "
             f"{c['tick_cpu_p95_last_over_first_minute']:.2f} | (beside the wall time) | |"
         )
+    for clock, name in (("", "wall"), ("_cpu", "process CPU time")):
+        key = f"tick{clock}_last_over_first_minute_at_equal_load"
+        if key in c:
+            lines.append(
+                f"| typical tick at equal load, last minute / first minute ({name}) | "
+                f"{c[key]:.2f} | (beside the p95: the people sensed held equal) | |"
+            )
     lines += [
         "",
         f"Ticks: median {m['tick_ms_median']:.1f} ms, p95 {m['tick_ms_p95']:.1f} ms, max "
@@ -225,41 +244,48 @@ def plot_soak(result: dict, path: str | Path, title: str = "") -> Path:
     import matplotlib.pyplot as plt
 
     m = result["metrics"]
-    minutes = range(1, len(m["tick_ms_p95_per_minute"]) + 1)
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
-    first = {k: next(v for v in m[k] if v is not None) for k in SOAK_CURVE}
-    panels = (  # (key, label, colour, the criterion's line, its label)
-        ("tick_ms_p95_per_minute", "tick p95 (ms)", "tab:red", 1.5, "1.5x the first minute"),
-        ("graph_nodes_per_minute", "live nodes (max)", "tab:blue", 1.5, "1.5x the first minute"),
-        ("rss_mb_per_minute", "resident memory (MB)", "tab:green", 1.1, "+10 %"),
-    )
-    for ax, (key, label, color, factor, text) in zip(axes, panels):
-        values = [float("nan") if v is None else v for v in m[key]]
-        ax.plot(
-            list(minutes),
-            values,
-            "o-",
-            color=color,
-            label=label.split(" (")[0] + " (wall)" if key.startswith("tick") else label,
+    minutes = list(range(1, len(m["tick_ms_p95_per_minute"]) + 1))
+    level = m.get("tick_ms_per_minute_at_equal_load")
+    panels = [  # (key, label, colour, the criterion's line and its label, or None)
+        ("tick_ms_p95_per_minute", "tick p95 (ms)", "tab:red", (1.5, "1.5x the first minute")),
+        ("graph_nodes_per_minute", "live nodes (max)", "tab:blue", (1.5, "1.5x the first minute")),
+        ("rss_mb_per_minute", "resident memory (MB)", "tab:green", (1.1, "+10 %")),
+    ]
+    if level:  # beside the p95: the typical tick with the people sensed held equal
+        panels.insert(
+            1, ("tick_ms_per_minute_at_equal_load", "typical tick (ms)", "tab:purple", None)
         )
-        limit = factor * first[key]
-        ax.axhline(limit, color="0.5", ls=":", label=text)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 2.3 * len(panels) + 0.4), sharex=True)
+    for ax, (key, label, color, line) in zip(axes, panels):
+        values = [float("nan") if v is None else v for v in m[key]]
+        name = {
+            "tick_ms_p95_per_minute": "tick p95 (wall)",
+            "tick_ms_per_minute_at_equal_load": "at equal load (wall; no target)",
+        }.get(key, label)
+        ax.plot(minutes, values, "o-", color=color, label=name)
+        top = max(v for v in values if v == v)
+        if line is not None:
+            limit = line[0] * next(v for v in m[key] if v is not None)
+            ax.axhline(limit, color="0.5", ls=":", label=line[1])
+            top = max(top, limit)
         ax.set_ylabel(label)
-        ax.set_ylim(0, 1.45 * max(limit, max(v for v in values if v == v)))
+        ax.set_ylim(0, 1.45 * top)
         ax.grid(alpha=0.3)
     if m.get("tick_cpu_ms_p95_per_minute"):
         cpu = [float("nan") if v is None else v for v in m["tick_cpu_ms_p95_per_minute"]]
-        axes[0].plot(list(minutes), cpu, "s--", color="tab:orange", label="p95 of CPU time")
+        axes[0].plot(minutes, cpu, "s--", color="tab:orange", label="p95 of CPU time")
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8, ncol=3)
     axes[-1].set_xlabel("simulated minute")
     c = result["checks"]
+    equal = c.get("tick_last_over_first_minute_at_equal_load")
     fig.suptitle(
         title
-        or f"Hotel patrol, {len(m['tick_ms_p95_per_minute'])} min: {c['goals_reached']} goals "
-        f"reached, nodes {c['nodes_max_over_first_minute']:.2f}x, memory "
-        f"{100 * c['rss_growth_after_first_minute']:+.1f} %, tick p95 "
-        f"{c['tick_p95_last_over_first_minute']:.2f}x",
+        or f"Hotel patrol, {len(minutes)} min: {c['goals_reached']} goals reached, nodes "
+        f"{c['nodes_max_over_first_minute']:.2f}x, memory "
+        f"{100 * c['rss_growth_after_first_minute']:+.1f} %\ntick p95 "
+        f"{c['tick_p95_last_over_first_minute']:.2f}x the first minute"
+        + ("" if equal is None else f", {equal:.2f}x at equal load"),
         fontsize=10,
     )
     fig.tight_layout()

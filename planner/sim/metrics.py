@@ -77,6 +77,8 @@ LONG_RUN_METRIC_NAMES = (
     "graph_nodes_per_minute",
     "rss_mb_per_minute",
     "humans_sensed_per_minute",
+    "tick_ms_per_minute_at_equal_load",
+    "tick_cpu_ms_per_minute_at_equal_load",
     "latency_ticks_mean",
     "ticks_late",
     "tick_compiles",
@@ -385,6 +387,57 @@ def per_minute(t: np.ndarray, values: np.ndarray, reduce) -> list[float | None]:
     return out
 
 
+def per_minute_at_equal_load(
+    t: np.ndarray, tick_ms: np.ndarray, people: np.ndarray
+) -> list[float | None] | None:
+    """Each simulated minute's typical planning time with the load held equal: what a tick
+    time that grows over the minutes owes to the planner rather than to the crowd.
+
+    The two-way fixed-effects fit ``log tick_i = alpha_m(i) + gamma_c(i)`` (least squares over
+    the ticks with a finite, positive time; ``m`` the tick's minute as in :func:`per_minute`,
+    ``c`` the number of people it sensed) gives each minute ``exp(alpha_m + gamma_ref)``: the
+    geometric-mean tick of that minute, had every one of its ticks sensed the run's most
+    frequent count ``ref``. Where every minute sees the same mix of counts this is each
+    minute's own geometric mean; where the counts change, a minute's level is compared through
+    the counts it shares with the others.
+
+    Returns one entry per minute begun (``None`` for a minute without ticks), or ``None`` when
+    the minutes are not comparable: some minute shares no people count, directly or through
+    other minutes, with the rest (the fit has no unique solution)."""
+    t = np.asarray(t, dtype=float)
+    ms = np.asarray(tick_ms, dtype=float)
+    people = np.asarray(people)
+    if not (t.shape == ms.shape == people.shape):
+        raise ValueError(
+            f"t, tick_ms and people must have the same shape, got {t.shape}, {ms.shape} and "
+            f"{people.shape}"
+        )
+    if t.size == 0:
+        return []
+    minute = np.maximum(np.ceil((t - t[0]) / 60.0 - 1e-9) - 1, 0).astype(int)
+    n_minutes = int(minute.max()) + 1
+    use = np.isfinite(ms) & (ms > 0)
+    if not np.any(use):
+        return [None] * n_minutes
+    minute, count, y = minute[use], people[use].astype(int), np.log(ms[use])
+    minutes, m_idx = np.unique(minute, return_inverse=True)
+    counts, c_idx, c_n = np.unique(count, return_inverse=True, return_counts=True)
+    ref = int(np.argmax(c_n))
+    # columns: one per minute with ticks, one per count but the reference
+    x = np.zeros((y.size, minutes.size + counts.size - 1))
+    x[np.arange(y.size), m_idx] = 1.0
+    other = c_idx != ref
+    col = minutes.size + c_idx[other] - (c_idx[other] > ref)
+    x[np.flatnonzero(other), col] = 1.0
+    coef, _, rank, _ = np.linalg.lstsq(x, y, rcond=None)
+    if rank < x.shape[1]:
+        return None
+    out: list[float | None] = [None] * n_minutes
+    for m, a in zip(minutes.tolist(), coef[: minutes.size]):
+        out[m] = float(np.exp(a))
+    return out
+
+
 def long_run_metrics(
     t: np.ndarray,
     tick_ms: np.ndarray,
@@ -417,7 +470,10 @@ def long_run_metrics(
       tick_cpu_ms: ``(T,)`` process CPU time of each tick's planning call (ms, every thread,
         XLA's included; NaN as ``tick_ms``): on a shared machine it counts this process only.
       humans_sensed: ``(T,)`` people the robot sensed at each tick: ``humans_sensed_per_minute``
-        holds each minute's mean (a tick time that grows with the minutes may be the crowd's).
+        holds each minute's mean (a tick time that grows with the minutes may be the crowd's),
+        and ``tick_ms_per_minute_at_equal_load`` / ``tick_cpu_ms_per_minute_at_equal_load``
+        each minute's typical tick with that count held equal
+        (:func:`per_minute_at_equal_load`; ``None`` without the counts).
       dt: the tick (s): a planning call longer than it ran late.
     """
     ms = np.asarray(tick_ms, dtype=float)
@@ -435,6 +491,12 @@ def long_run_metrics(
         "humans_sensed_per_minute": None
         if humans_sensed is None
         else per_minute(t, humans_sensed, np.mean),
+        "tick_ms_per_minute_at_equal_load": None
+        if humans_sensed is None
+        else per_minute_at_equal_load(t, ms, humans_sensed),
+        "tick_cpu_ms_per_minute_at_equal_load": None
+        if humans_sensed is None or tick_cpu_ms is None
+        else per_minute_at_equal_load(t, tick_cpu_ms, humans_sensed),
         "latency_ticks_mean": 0.0,
         "ticks_late": int(np.count_nonzero(ms[planned] > 1e3 * dt)),
         "tick_compiles": 0 if tick_compiles is None else int(np.sum(tick_compiles)),

@@ -40,6 +40,12 @@ def test_a_short_soak_end_to_end(biwi_dir, tmp_path):
     assert len(m["tick_ms_p95_per_minute"]) == len(m["graph_nodes_per_minute"]) == 2
     assert m["tick_compiles"] == 0 and result["cpu_s"] > 0
     assert set(result["checks"]) >= {"ok", "goals_reached", "nodes_max_over_first_minute"}
+    # the typical tick at equal load, per minute, from the run's own ticks (comparable: the
+    # first minute's people are seen again in the second, or nobody in both)
+    level = m["tick_ms_per_minute_at_equal_load"]
+    assert len(level) == 2 and all(v > 0 for v in level)
+    ratio = result["checks"]["tick_last_over_first_minute_at_equal_load"]
+    assert ratio == pytest.approx(level[1] / level[0], rel=1e-12)
     print(soak.format_curve(m))
     png = soak.plot_soak(result, tmp_path / "soak.png")
     assert png.stat().st_size > 10_000
@@ -85,3 +91,32 @@ def test_the_curve_shows_the_people_sensed_where_the_run_recorded_them():
     assert lines[0].endswith("rss_mb  people")
     assert lines[1].split() == ["1", "40.0", "-", "2000", "500", "1.8"]
     assert lines[2].split()[-1] == "6.7"
+
+
+def test_the_ratio_at_equal_load_sits_beside_the_p95_criterion():
+    # a p95 that rose 1.525x while the typical tick at equal load rose 1.05x: the criterion
+    # still fails (it is the stated target); the report gives both
+    m = metrics([40.0, 61.0], [2000, 2000], [500.0, 500.0])
+    m["tick_ms_per_minute_at_equal_load"] = [8.0, 8.4]
+    m["tick_cpu_ms_per_minute_at_equal_load"] = [10.0, 9.0]
+    c = soak.soak_checks(m)
+    assert c["tick_last_over_first_minute_at_equal_load"] == pytest.approx(1.05)
+    assert c["tick_cpu_last_over_first_minute_at_equal_load"] == pytest.approx(0.9)
+    assert c["ok"] is False
+    m.update(time_limit=120.0, tick_ms_median=30.0, tick_ms_p95=50.0, tick_ms_max=70.0)
+    m.update(ticks_late=0, tick_compiles=0, rss_mb_max=501.0, outcome="time_limit", collisions=0)
+    text = soak.markdown({"metrics": m, "checks": c, "wall_s": 10.0, "cpu_s": 5.0})
+    assert (
+        "| typical tick at equal load, last minute / first minute (wall) | 1.05 | (beside the "
+        "p95: the people sensed held equal) | |" in text
+    )
+    assert "at equal load, last minute / first minute (process CPU time) | 0.90 |" in text
+    lines = soak.format_curve(m).splitlines()
+    assert lines[0].endswith("rss_mb  equal_load_ms")
+    assert lines[2].split() == ["2", "61.0", "-", "2000", "500", "8.40"]
+    # a minute without a level (no ticks in it) is left out; a run from before the fit (no
+    # series) reports without the ratio
+    m["tick_ms_per_minute_at_equal_load"] = [None, 8.0, 8.8]
+    assert soak.soak_checks(m)["tick_last_over_first_minute_at_equal_load"] == pytest.approx(1.1)
+    del m["tick_ms_per_minute_at_equal_load"], m["tick_cpu_ms_per_minute_at_equal_load"]
+    assert not any("equal_load" in k for k in soak.soak_checks(m))

@@ -299,6 +299,73 @@ def test_intrusion_shares_and_danger_frequency():
     assert out["min_distance"] == pytest.approx(0.5 - 0.15 - 0.2, abs=1e-12)
 
 
+def _minutes_of(cells):
+    """Ticks for ``cells[k] = [(count, n), ...]``: minute ``k`` holds ``n`` ticks
+    sensing ``count`` people for each pair, in that order; returns ``(t, people)``."""
+    t, people = [], []
+    for k, pairs in enumerate(cells):
+        row = [c for c, n in pairs for _ in range(n)]
+        # inside (60 k, 60 (k + 1)] s from the first tick (at 0.5 s), as per_minute counts
+        start = 60.0 * k + (0.5 if k == 0 else 1.0)
+        t += (start + 58.5 * np.arange(len(row)) / len(row)).tolist()
+        people += row
+    return np.array(t), np.array(people)
+
+
+def test_equal_load_recovers_a_multiplicative_minute_and_crowd_effect():
+    # tick = A_m G_c exactly, on an unbalanced design: the fit returns A_m G_ref, ref the
+    # most frequent count (1 here: 450 of the ticks)
+    a, g = [10.0, 12.0, 9.0], {0: 1.0, 1: 1.5, 3: 2.5}
+    cells = [[(0, 200), (1, 100)], [(1, 250), (3, 30)], [(1, 100), (3, 120), (0, 5)]]
+    t, people = _minutes_of(cells)
+    minute = np.floor(t / 60.0).astype(int)
+    tick = np.array([a[k] * g[c] for k, c in zip(minute, people)])
+    got = m.per_minute_at_equal_load(t, tick, people)
+    np.testing.assert_allclose(got, [x * g[1] for x in a], rtol=1e-12)
+
+
+def test_equal_load_is_the_geometric_mean_in_a_balanced_design():
+    # every minute sees each count equally often: the level of minute m at the reference
+    # count is exp(mean_m - mean + mean_ref) of the log ticks (the balanced two-way layout's
+    # least squares), so minutes compare as their own geometric means
+    cells = [[(0, 150), (2, 150), (5, 150)]] * 4
+    t, people = _minutes_of(cells)
+    tick = np.exp(np.random.default_rng(0).normal(2.0, 0.4, t.size)) * (1.0 + people)
+    y, minute = np.log(tick), np.floor(t / 60.0).astype(int)
+    ref = 0  # every count is as frequent: the first, as np.argmax picks it
+    want = [np.exp(y[minute == k].mean() - y.mean() + y[people == ref].mean()) for k in range(4)]
+    got = m.per_minute_at_equal_load(t, tick, people)
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    geo = [np.exp(y[minute == k].mean()) for k in range(4)]
+    np.testing.assert_allclose(np.divide(got, got[0]), np.divide(geo, geo[0]), rtol=1e-12)
+
+
+def test_a_tick_that_follows_the_crowd_has_no_trend_at_equal_load():
+    # the planner's time depends on the people alone (3 ms + 4 ms a person) and the crowd
+    # grows: the p95 per minute rises from 7 to 15 ms, the level at equal load not at all
+    cells = [[(0, 500), (1, 100)], [(1, 300), (2, 300)], [(2, 300), (3, 300)], [(3, 600)]]
+    t, people = _minutes_of(cells)
+    tick = 3.0 + 4.0 * people
+    p95 = m.per_minute(t, tick, lambda v: np.percentile(v, 95))
+    assert (p95[0], p95[-1]) == (7.0, 15.0)
+    level = m.per_minute_at_equal_load(t, tick, people)
+    np.testing.assert_allclose(level, [level[0]] * 4, rtol=1e-12)
+
+
+def test_equal_load_where_minutes_share_no_count_or_have_no_ticks():
+    # minute 0 saw nobody, minute 1 always three people: not comparable
+    t, people = _minutes_of([[(0, 100)], [(3, 100)]])
+    assert m.per_minute_at_equal_load(t, np.ones(t.size), people) is None
+    # a minute whose ticks are all NaN (the planner busy: latency mode) has no level
+    t, people = _minutes_of([[(0, 50), (1, 50)], [(0, 50), (1, 50)], [(1, 100)]])
+    tick = np.where((t > 60.0) & (t <= 120.0), np.nan, 2.0 + people)
+    got = m.per_minute_at_equal_load(t, tick, people)
+    assert got[1] is None and got[0] == pytest.approx(got[2], rel=1e-12)
+    assert m.per_minute_at_equal_load(np.zeros(0), np.zeros(0), np.zeros(0)) == []
+    with pytest.raises(ValueError, match="^t, tick_ms and people must have the same shape"):
+        m.per_minute_at_equal_load(t, tick[:-1], people)
+
+
 def test_benchmark_metrics_without_people():
     t, xy = straight()
     out = m.compute_metrics(t, xy, start=(0, 0), goal=(5, 0))

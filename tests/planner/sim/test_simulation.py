@@ -393,9 +393,14 @@ def test_long_run_metrics_in_metrics_json(sidewalk, tmp_path):
     assert data["goals_reached"] == 1 and data["graph_nodes_max"] is None  # no graph
     assert data["rss_mb_max"] > 0 and len(data["tick_ms_p95_per_minute"]) == 1
     # one minute: the mean over the run's ticks of the people sensed
-    np.testing.assert_allclose(
-        data["humans_sensed_per_minute"], [result.sensed.sum(axis=1).mean()], rtol=1e-12
-    )
+    people = result.sensed.sum(axis=1)
+    np.testing.assert_allclose(data["humans_sensed_per_minute"], [people.mean()], rtol=1e-12)
+    # and, with one minute, the typical tick at equal load is the geometric mean of the ticks
+    # that sensed the most frequent count (the fit has one level per count there)
+    counts, n = np.unique(people, return_counts=True)
+    ms = np.asarray(result.tick_ms)[people == counts[np.argmax(n)]]
+    want = np.exp(np.mean(np.log(ms[np.isfinite(ms) & (ms > 0)])))
+    np.testing.assert_allclose(data["tick_ms_per_minute_at_equal_load"], [want], rtol=1e-9)
 
 
 def test_bad_long_run_config(sidewalk):
