@@ -370,6 +370,12 @@ def _none_if_nan(x: float) -> float | None:
     return None if (x is None or not math.isfinite(x)) else float(x)
 
 
+def _minute_of(t: np.ndarray) -> np.ndarray:
+    """``(T,)`` the simulated minute of each tick time ``t (T,)``, ``T > 0``: minute ``m`` is
+    ``(60 m, 60 (m + 1)]`` s from ``t[0]``, the first also holding ``t[0]``."""
+    return np.maximum(np.ceil((t - t[0]) / 60.0 - 1e-9) - 1, 0).astype(int)
+
+
 def per_minute(t: np.ndarray, values: np.ndarray, reduce) -> list[float | None]:
     """``reduce`` of ``values`` over each simulated minute ``(60 m, 60 (m + 1)]`` of ``t``
     from its start (the first minute also holds ``t[0]``; NaN values left out; ``None`` for a
@@ -379,7 +385,7 @@ def per_minute(t: np.ndarray, values: np.ndarray, reduce) -> list[float | None]:
     values = np.asarray(values, dtype=float)
     if t.size == 0:
         return []
-    minute = np.maximum(np.ceil((t - t[0]) / 60.0 - 1e-9) - 1, 0).astype(int)
+    minute = _minute_of(t)
     out: list[float | None] = []
     for m in range(int(minute.max()) + 1):
         v = values[(minute == m) & np.isfinite(values)]
@@ -397,8 +403,8 @@ def per_minute_at_equal_load(
     the ticks with a finite, positive time; ``m`` the tick's minute as in :func:`per_minute`,
     ``c`` the number of people it sensed) gives each minute ``exp(alpha_m + gamma_ref)``: the
     geometric-mean tick of that minute, had every one of its ticks sensed the run's most
-    frequent count ``ref``. Where every minute sees the same mix of counts this is each
-    minute's own geometric mean; where the counts change, a minute's level is compared through
+    frequent count ``ref``. Where every minute sees the same mix of counts the minutes compare
+    as their own geometric means; where the counts change, a minute's level is compared through
     the counts it shares with the others.
 
     Returns one entry per minute begun (``None`` for a minute without ticks), or ``None`` when
@@ -414,7 +420,7 @@ def per_minute_at_equal_load(
         )
     if t.size == 0:
         return []
-    minute = np.maximum(np.ceil((t - t[0]) / 60.0 - 1e-9) - 1, 0).astype(int)
+    minute = _minute_of(t)
     n_minutes = int(minute.max()) + 1
     use = np.isfinite(ms) & (ms > 0)
     if not np.any(use):
