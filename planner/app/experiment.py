@@ -339,7 +339,10 @@ def paired(a: np.ndarray, b: np.ndarray) -> dict:
     """Paired comparison of ``a - b`` over the pairs where both are finite.
 
     Returns the mean difference and its 95 % t interval half-width, the paired t-test p-value
-    and the Wilcoxon signed-rank p-value (``nan`` when every difference is 0 or n < 2).
+    and the Wilcoxon signed-rank p-value (``nan`` when every difference is 0 or n < 2). A
+    difference that is the same in every pair, to the rounding of the values (its spread
+    within 1e-12 of their magnitude), has t-test p-value 0: the limit of the test, which SciPy
+    would compute from rounding noise (and warn of the cancellation).
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     ok = np.isfinite(a) & np.isfinite(b)
@@ -347,7 +350,9 @@ def paired(a: np.ndarray, b: np.ndarray) -> dict:
     mean, half, n = mean_ci(d)
     p_t = p_w = math.nan
     if n >= 2 and np.any(d != 0):
-        p_t = float(stats.ttest_rel(a[ok], b[ok]).pvalue) if d.std() > 0 else 0.0
+        scale = max(float(np.abs(a[ok]).max()), float(np.abs(b[ok]).max()))
+        constant = d.max() - d.min() <= 1e-12 * scale
+        p_t = 0.0 if constant else float(stats.ttest_rel(a[ok], b[ok]).pvalue)
         p_w = float(stats.wilcoxon(d).pvalue)
     return {"mean": mean, "half": half, "n": n, "p_t": p_t, "p_wilcoxon": p_w}
 

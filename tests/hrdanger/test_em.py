@@ -19,6 +19,14 @@ def _blobs(rng, n=3000):
     return x + np.array([100.0, -50.0])  # far from the origin: covariances must be centred
 
 
+#: scikit-learn run for a fixed number of iterations (``tol=0``, as the engine is compared at
+#: equal iterations) warns that it did not converge: expected, so not shown.
+FIXED_ITERATIONS = pytest.mark.filterwarnings(
+    "ignore:Best performing initialization did not converge:sklearn.exceptions.ConvergenceWarning"
+)
+
+
+@FIXED_ITERATIONS
 @pytest.mark.parametrize("k", [3, 6])
 def test_em_matches_sklearn_from_same_labels(rng, k):
     x = _blobs(rng)
@@ -39,6 +47,7 @@ def _blobs_nd(rng, d, n=3000, k=5):
     return x + 50.0  # far from the origin: covariances must be centred
 
 
+@FIXED_ITERATIONS
 @pytest.mark.parametrize("d", [1, 3, 6])
 def test_em_in_any_dimension_matches_sklearn_from_same_labels(rng, d):
     x = _blobs_nd(rng, d)
@@ -82,6 +91,7 @@ def test_danger_functions_take_planar_mixtures_only(rng):
             call()
 
 
+@FIXED_ITERATIONS
 def test_em_from_explicit_parameters(rng):
     x = _blobs(rng, 1500)
     sk = GaussianMixture(3, tol=0, max_iter=1, random_state=1).fit(x)  # any starting point

@@ -2,6 +2,7 @@
 
 import csv
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -70,6 +71,21 @@ def test_paired_comparison_known_shift():
     assert np.all(d > 0) and r["p_wilcoxon"] == pytest.approx(2.0**-38, rel=1e-9)
     same = ex.paired(b, b)
     assert same["mean"] == 0 and math.isnan(same["p_t"])  # identical runs: no test, no claim
+
+
+def test_a_constant_difference_has_p_zero_without_a_warning():
+    # b + 0.3 - b is 0.3 only to rounding (a spread of about 1e-16): the t statistic would be
+    # the rounding noise's, so the test's limit, p = 0, is returned, and nothing warns
+    b = np.random.default_rng(1).uniform(0.2, 1.0, 30)
+    a = b + 0.3
+    assert np.ptp(a - b) > 0  # not exactly constant in floats
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = ex.paired(a, b)
+    assert r["p_t"] == 0.0 and r["mean"] == pytest.approx(0.3, rel=1e-12)
+    # a real spread, however small against the values, is tested as before
+    a2 = a + np.linspace(0.0, 1e-6, 30)
+    assert r["p_t"] < ex.paired(a2, b)["p_t"] < 1e-10
 
 
 def rows_for(values: dict[str, list[float]], metric="min_clearance_center"):
