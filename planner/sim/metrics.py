@@ -429,13 +429,21 @@ def per_minute_at_equal_load(
     minutes, m_idx = np.unique(minute, return_inverse=True)
     counts, c_idx, c_n = np.unique(count, return_inverse=True, return_counts=True)
     ref = int(np.argmax(c_n))
+    # The least squares over the ticks is that over the (minute, count) cells, each its ticks'
+    # mean log time weighted by the root of its tick count (the spread within a cell is
+    # orthogonal to the model): a few hundred rows however long the run, not one per tick.
+    cell, cell_idx, cell_n = np.unique(
+        m_idx * counts.size + c_idx, return_inverse=True, return_counts=True
+    )
+    y_cell = np.bincount(cell_idx, weights=y) / cell_n
+    cm, cc = cell // counts.size, cell % counts.size
     # columns: one per minute with ticks, one per count but the reference
-    x = np.zeros((y.size, minutes.size + counts.size - 1))
-    x[np.arange(y.size), m_idx] = 1.0
-    other = c_idx != ref
-    col = minutes.size + c_idx[other] - (c_idx[other] > ref)
-    x[np.flatnonzero(other), col] = 1.0
-    coef, _, rank, _ = np.linalg.lstsq(x, y, rcond=None)
+    x = np.zeros((cell.size, minutes.size + counts.size - 1))
+    x[np.arange(cell.size), cm] = 1.0
+    other = cc != ref
+    x[np.flatnonzero(other), minutes.size + cc[other] - (cc[other] > ref)] = 1.0
+    w = np.sqrt(cell_n)
+    coef, _, rank, _ = np.linalg.lstsq(x * w[:, None], y_cell * w, rcond=None)
     if rank < x.shape[1]:
         return None
     out: list[float | None] = [None] * n_minutes
