@@ -246,23 +246,27 @@ def plot_soak(result: dict, path: str | Path, title: str = "") -> Path:
     m = result["metrics"]
     minutes = list(range(1, len(m["tick_ms_p95_per_minute"]) + 1))
     level = m.get("tick_ms_per_minute_at_equal_load")
-    panels = [  # (key, label, colour, the criterion's line and its label, or None)
-        ("tick_ms_p95_per_minute", "tick p95 (ms)", "tab:red", (1.5, "1.5x the first minute")),
-        ("graph_nodes_per_minute", "live nodes (max)", "tab:blue", (1.5, "1.5x the first minute")),
-        ("rss_mb_per_minute", "resident memory (MB)", "tab:green", (1.1, "+10 %")),
+    once = "1.5x the first minute"
+    panels = [  # (key, axis label, legend, colour, the criterion's line and its label, or None)
+        ("tick_ms_p95_per_minute", "tick p95 (ms)", "tick p95 (wall)", "tab:red", (1.5, once)),
+        ("graph_nodes_per_minute", "live nodes (max)", "live nodes (max)", "tab:blue", (1.5, once)),
+        (
+            "rss_mb_per_minute",
+            "resident memory (MB)",
+            "resident memory (MB)",
+            "tab:green",
+            (1.1, "+10 %"),
+        ),
     ]
     if level:  # beside the p95: the typical tick with the people sensed held equal
+        legend = "at equal load (wall; no target)"
         panels.insert(
-            1, ("tick_ms_per_minute_at_equal_load", "typical tick (ms)", "tab:purple", None)
+            1, ("tick_ms_per_minute_at_equal_load", "typical tick (ms)", legend, "tab:purple", None)
         )
     fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 2.3 * len(panels) + 0.4), sharex=True)
-    for ax, (key, label, color, line) in zip(axes, panels):
+    for ax, (key, label, legend, color, line) in zip(axes, panels):
         values = [float("nan") if v is None else v for v in m[key]]
-        name = {
-            "tick_ms_p95_per_minute": "tick p95 (wall)",
-            "tick_ms_per_minute_at_equal_load": "at equal load (wall; no target)",
-        }.get(key, label)
-        ax.plot(minutes, values, "o-", color=color, label=name)
+        ax.plot(minutes, values, "o-", color=color, label=legend)
         top = max(v for v in values if v == v)
         if line is not None:
             limit = line[0] * next(v for v in m[key] if v is not None)
