@@ -279,15 +279,15 @@ class TimedEdgeCost:
         if hp in self._warm:
             return
         npdt = np.dtype(self.dtype.name)
-        humans = _human_table(jax.device_put(np.zeros((hp, 3), npdt)))
-        rows = jax.device_put(np.zeros((6, DIRECT_EDGES), npdt))
+        humans = _human_table(np.zeros((hp, 3), npdt))
+        rows = np.zeros((6, DIRECT_EDGES), npdt)
         self._direct(rows, humans, 1).block_until_ready()
         for size in () if self.direct_only else TIMED_CHUNKS:
-            rows = jax.device_put(np.zeros((6, size), npdt))
+            rows = np.zeros((6, size), npdt)
             self._gate(rows, humans, 1)
             for k in UNROLLED_SLOTS + (hp,):
-                slots = jax.device_put(np.zeros((k, size), np.int32))
-                on = jax.device_put(np.zeros((k, size), bool))
+                slots = np.zeros((k, size), np.int32)
+                on = np.zeros((k, size), bool)
                 self._eval(rows, slots, on, humans).block_until_ready()
         self._warm.add(hp)
 
@@ -322,8 +322,9 @@ class TimedEdgeCost:
         hp = bucket_size(h, 16)
         npdt = np.dtype(self.dtype.name)
         # times relative to the observation, in float64 on the host: an absolute clock of
-        # any size keeps full precision in float32 kernels (inputs go to the device with
-        # device_put: jnp.asarray compiles a staging op for every new shape)
+        # any size keeps full precision in float32 kernels (the kernels take the NumPy
+        # arrays as they are: jnp.asarray would compile a staging op for every new shape, and
+        # a device_put each costs more than the jitted call's own transfer)
         rows = np.stack(
             [
                 starts[:, 0],
@@ -334,11 +335,11 @@ class TimedEdgeCost:
                 ends[:, 2] - t_obs,
             ]
         ).astype(npdt)
-        table = _human_table(jax.device_put(_pad(humans.T, hp).T.astype(npdt)))
+        table = _human_table(_pad(humans.T, hp).T.astype(npdt))
         scale = 1.0 / h if self.combine == "mean" else 1.0
         if e <= DIRECT_EDGES or self.direct_only:
             pieces = [
-                (lo, hi, self._direct(jax.device_put(_pad(rows[:, lo:hi], size)), table, h))
+                (lo, hi, self._direct(_pad(rows[:, lo:hi], size), table, h))
                 for lo, hi, size in _chunk_plan(e, (DIRECT_EDGES,))
             ]
 
@@ -351,7 +352,7 @@ class TimedEdgeCost:
             return finish_direct
         gates = []
         for lo, hi, size in _chunk_plan(e):
-            chunk = jax.device_put(_pad(rows[:, lo:hi], size))
+            chunk = _pad(rows[:, lo:hi], size)
             gates.append((lo, hi, self._gate(chunk, table, h)))
         hits = np.concatenate([np.asarray(g)[:, : hi - lo] for lo, hi, g in gates], axis=1)
         counts = hits.sum(axis=0)
@@ -374,9 +375,9 @@ class TimedEdgeCost:
                     lo,
                     hi,
                     self._eval(
-                        jax.device_put(_pad(g_rows[:, lo:hi], size)),
-                        jax.device_put(_pad(slots[:, lo:hi], size)),
-                        jax.device_put(_pad(on[:, lo:hi], size)),
+                        _pad(g_rows[:, lo:hi], size),
+                        _pad(slots[:, lo:hi], size),
+                        _pad(on[:, lo:hi], size),
                         table,
                     ),
                 )
