@@ -255,6 +255,10 @@ class DangerCost:
         # the engine's caches (region polygon, device-side arguments, warmed kernels), held
         # here so that every call of this cost reuses them
         self._cache = hd.EdgeCostCache()
+        # the model with NumPy leaves of the engine's dtype, and the human buckets warmed with
+        # it: both as of the model and settings they were made for (_engine_model)
+        self._host: tuple = (None, None, None)
+        self._warmed: set[tuple] = set()
 
     def set_humans(self, poses: np.ndarray, time: float | None = None) -> None:
         """The people ``poses (H, 3)`` of the next calls, observed at ``time`` (the clock of the
@@ -356,6 +360,17 @@ class DangerCost:
     def pdi(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
         return self.pdi_start(starts, ends)()
 
+    def _engine_model(self, dtype: np.dtype):
+        """:attr:`model` with NumPy leaves of ``dtype``, as the engine's eager path takes it:
+        converted once per model and dtype, not every call (rebuilding a model validates each
+        field). A new model also forgets the human buckets warmed with the old one."""
+        model, dt, host = self._host
+        if model is not self.model or dt != dtype:
+            host = jax.tree.map(lambda x: np.asarray(x, dtype), self.model)
+            self._host = (self.model, dtype, host)
+            self._warmed = set()
+        return host
+
     def pdi_start(self, starts: np.ndarray, ends: np.ndarray) -> Callable[[], np.ndarray]:
         """:meth:`pdi` without waiting: returns a function that waits for the engine and
         returns the ``(E,)`` PDI, so the planner can test collisions while the kernels run."""
@@ -393,12 +408,21 @@ class DangerCost:
                 scale = np.asarray(scale, dtype=float)
             starts, ends = starts[:, :2], ends[:, :2]
         npdt = np.dtype(self.dtype.name)
-        if self._warm:
+        model = self._engine_model(npdt)
+        bucket = (
+            hd.bucket_size(h, 16),
+            npdt.str,
+            self.combine,
+            float(self.horizon),
+            self.n_max,
+            bool(jax.config.jax_enable_x64),
+        )
+        if self._warm and bucket not in self._warmed:
             # compile every engine kernel this configuration can need now, not in the middle
-            # of a replanning tick the first time an edge meets, say, five regions (returns
-            # at once when this human bucket is warm)
+            # of a replanning tick the first time an edge meets, say, five regions (a warm
+            # configuration is remembered here: the engine's own lookup costs ~40 us a call)
             hd.warm_up(
-                self.model,
+                model,
                 h,
                 dtype=npdt,
                 combine=self.combine,
@@ -406,8 +430,9 @@ class DangerCost:
                 n_max=self.n_max,
                 cache=self._cache,
             )
+            self._warmed.add(bucket)
         finish = hd.edge_costs_start(
-            self.model,
+            model,
             starts.astype(npdt),
             ends.astype(npdt),
             self._poses.astype(npdt),

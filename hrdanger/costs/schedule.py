@@ -635,15 +635,19 @@ def edge_costs(
     dtype = _float_dtype(starts)
     h = humans_shape[0]
     batch_shape = tuple(np.shape(starts)[:-1])
-    leaves = (starts, ends, humans, human_mask, eps, ds, horizon, *jax.tree.leaves(model))
+    model_leaves = jax.tree.leaves(model)
+    leaves = (starts, ends, humans, human_mask, eps, ds, horizon, *model_leaves)
     concrete = all(is_concrete(x) for x in leaves)
     if pad is None:
         pad = concrete and not (_is_sharded(starts) or _is_sharded(ends))
     if pad:
         if not concrete:
             raise ValueError("pad=True needs concrete inputs (not traced by jit, vmap or grad)")
-        # host (NumPy) leaves: converting them with jnp costs a dispatch each, every call
-        model = jax.tree.map(lambda x: np.asarray(x, dtype), model)
+        # host (NumPy) leaves: converting them with jnp costs a dispatch each, every call; a
+        # model already so (a caller's converted copy) is kept, as rebuilding it validates
+        # every field again (about 50 us a call)
+        if not all(isinstance(x, np.ndarray) and x.dtype == dtype for x in model_leaves):
+            model = jax.tree.map(lambda x: np.asarray(x, dtype), model)
         scalars = tuple(np.asarray(x, dtype) for x in (eps, ds, horizon))
     else:
         model = jax.tree.map(lambda x: jnp.asarray(x, dtype), model)

@@ -63,6 +63,52 @@ def test_warm_false_runs_no_warm_up_and_gives_the_same_numbers(monkeypatch):
     assert timed.timed_cost.warm
 
 
+def test_danger_cost_warms_each_configuration_once_and_follows_a_new_model(monkeypatch):
+    # the cost remembers what it warmed (the engine's own lookup costs about 40 us a call) and
+    # the model converted for the engine; a new model, horizon or human bucket warms again,
+    # and a swapped-in model's PDIs are those of a cost built with it
+    warmed = []
+    real = hd.warm_up
+    monkeypatch.setattr(hd, "warm_up", lambda *a, **k: warmed.append((a[1], k["horizon"])))
+    a, b = _segments(50)
+    cost = DangerCost(hd.StochasticModel(), warm=True)
+    cost.set_humans(HUMANS)
+    first = cost.pdi(a, b)
+    np.testing.assert_array_equal(cost.pdi(a, b), first)
+    assert warmed == [(3, cost.horizon)]
+    cost.set_humans(np.tile(HUMANS, (6, 1)))  # 18 people: the bucket of 32
+    cost.pdi(a, b)
+    cost.set_humans(HUMANS)
+    cost.pdi(a, b)
+    assert warmed == [(3, cost.horizon), (18, cost.horizon)]
+    cost.horizon = 3.0
+    cost.pdi(a, b)
+    assert warmed[-1] == (3, 3.0)
+    other = hd.StochasticModel(sigma2_lt=0.2)
+    cost.model = other
+    got = cost.pdi(a, b)
+    assert len(warmed) == 4
+    monkeypatch.setattr(hd, "warm_up", real)
+    fresh = DangerCost(other, horizon=3.0, warm=False)
+    fresh.set_humans(HUMANS)
+    np.testing.assert_array_equal(got, fresh.pdi(a, b))
+    assert not np.array_equal(got, first)
+
+
+def test_edge_costs_take_a_host_model_as_it_is():
+    # a model with NumPy leaves of the call's dtype skips the conversion; the numbers are
+    # those of the same model with Python floats, bit for bit
+    model = hd.StochasticModel(sigma2_v0=0.05)
+    host = jax.tree.map(lambda x: np.asarray(x, np.float32), model)
+    a, b = (x.astype(np.float32) for x in _segments(300))
+    want = hd.edge_costs(model, a, b, HUMANS.astype(np.float32), host=True)
+    got = hd.edge_costs(host, a, b, HUMANS.astype(np.float32), host=True)
+    for w, g in zip(want, got):
+        assert g.dtype == np.float32
+        np.testing.assert_array_equal(g, w)
+    assert np.count_nonzero(got[1]) > 20
+
+
 def test_danger_cost_without_humans_is_zero():
     cost = DangerCost(hd.StochasticModel())
     a, b = _segments(10)
