@@ -1,4 +1,4 @@
-"""The README's `hrnav` examples, extracted and run, so the README cannot rot.
+"""The README's `hrnav` and Python examples, extracted and run, so the README cannot rot.
 
 Every line of a ```bash block that starts with ``hrnav`` is run in a temporary folder, with
 ``$HRDANGER_DATA`` from the environment and the options written after ``# test:`` appended (the
@@ -83,12 +83,43 @@ def test_readme_example_runs(line, tmp_path, request):
 
 
 @pytest.mark.slow
-def test_readme_navigator_example_runs():
-    """The Python example of the navigator runs as written, and does what it says."""
+def _python_block(marker: str) -> dict:
+    """Run the README's first Python block containing ``marker``; returns its names."""
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
-    code = next(b for b in blocks if "Navigator(" in b)
+    code = next(b for b in blocks if marker in b)
     scope: dict = {}
     exec(compile(code, "README.md", "exec"), scope)
+    return scope
+
+
+@pytest.mark.slow  # compiles the engine's kernels and EM (about 15 s)
+def test_readme_engine_example_runs():
+    """The five-minute API example runs as written (no name left for the reader to define),
+    and its values are what its comments say."""
+    s = _python_block("hd.fit_gmm(")
+    pdi, cost = np.asarray(s["pdi"]), np.asarray(s["cost"])
+    length = np.linalg.norm(np.asarray(s["ends"]) - np.asarray(s["starts"]), axis=1)
+    assert np.all(pdi >= 0) and np.count_nonzero(pdi) > 100
+    np.testing.assert_allclose(cost, length * (1 + pdi), rtol=1e-6)  # |b - a| (1 + PDI)
+    fit = s["fit"]
+    assert np.shape(fit.gmm.means) == (6, 3)  # the features' dimension, K = 6
+    assert np.isfinite(float(fit.log_likelihood))
+    assert 0.0 <= float(s["hd"].danger_index(s["sm"], s["q"], eps=0.25)) <= 1.0
+
+
+def test_readme_planner_example_runs():
+    """The RRTX example runs as written: a plan from the robot, moved 0.1 s on, to the goal."""
+    s = _python_block("RRTX(space")
+    path = s["rrtx"].path()
+    assert path.shape[1] == 3 and path.shape[0] >= 2
+    np.testing.assert_allclose(path[0], s["rrtx"].robot_state)
+    np.testing.assert_allclose(path[-1, :2], (-2.8, -3.0))
+    assert np.all(np.diff(path[:, 2]) >= 0)  # forward in time
+
+
+def test_readme_navigator_example_runs():
+    """The Python example of the navigator runs as written, and does what it says."""
+    scope = _python_block("Navigator(")
     nav, robot = scope["nav"], scope["robot"]
     assert nav.reached and np.allclose(nav.goal, (1, 9))  # both new goals handed over, reached
     assert np.linalg.norm(robot - (1, 9)) <= nav.goal_tolerance
