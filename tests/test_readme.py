@@ -4,7 +4,8 @@ Every line of a ```bash block that starts with ``hrnav`` is run in a temporary f
 ``$HRDANGER_DATA`` from the environment and the options written after ``# test:`` appended (the
 last value of an option wins in argparse), which keeps long commands short in the suite. The
 examples that do not name ``$HRDANGER_DATA`` run with it unset: they must work without a
-dataset, and they run (not skip) whether or not one is there.
+dataset, and they run (not skip) whether or not one is there. The ```python blocks run as
+written, each in a namespace of its own, and the values they compute are checked.
 """
 
 from __future__ import annotations
