@@ -455,6 +455,20 @@ def test_warm_up_compiles_in_the_callers_x64_mode(rng, x64):
     assert compiles() == 0
 
 
+def test_edge_costs_take_a_host_model_as_it_is(scene):
+    # a model with NumPy leaves of the call's dtype skips the conversion; the numbers are
+    # those of the same model with Python floats, bit for bit
+    model = hd.StochasticModel(sigma2_v0=0.05)
+    host = jax.tree.map(lambda x: np.asarray(x, np.float32), model)
+    a, b, humans = (x.astype(np.float32) for x in scene)
+    want = hd.edge_costs(model, a[:300], b[:300], humans, host=True)
+    got = hd.edge_costs(host, a[:300], b[:300], humans, host=True)
+    for w, g in zip(want, got):
+        assert g.dtype == np.float32
+        np.testing.assert_array_equal(g, w)
+    assert np.count_nonzero(got[1]) > 20
+
+
 def test_cache_gives_the_same_numbers_and_remembers_what_is_warm(scene, gmm3, gmm3_paths):
     starts, ends, humans = scene
     cache = hd.EdgeCostCache()

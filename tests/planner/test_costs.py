@@ -95,20 +95,6 @@ def test_danger_cost_warms_each_configuration_once_and_follows_a_new_model(monke
     assert not np.array_equal(got, first)
 
 
-def test_edge_costs_take_a_host_model_as_it_is():
-    # a model with NumPy leaves of the call's dtype skips the conversion; the numbers are
-    # those of the same model with Python floats, bit for bit
-    model = hd.StochasticModel(sigma2_v0=0.05)
-    host = jax.tree.map(lambda x: np.asarray(x, np.float32), model)
-    a, b = (x.astype(np.float32) for x in _segments(300))
-    want = hd.edge_costs(model, a, b, HUMANS.astype(np.float32), host=True)
-    got = hd.edge_costs(host, a, b, HUMANS.astype(np.float32), host=True)
-    for w, g in zip(want, got):
-        assert g.dtype == np.float32
-        np.testing.assert_array_equal(g, w)
-    assert np.count_nonzero(got[1]) > 20
-
-
 def test_danger_cost_without_humans_is_zero():
     cost = DangerCost(hd.StochasticModel())
     a, b = _segments(10)
