@@ -792,6 +792,7 @@ RESULTS: list[Rendered] = [
         },
     ),
     Rendered("docs/engine.md", ("bench",)),  # inline values only
+    Rendered("docs/simulation.md", ("bench",)),  # inline values only
     Rendered(
         "docs/models.md",
         ("evaluation", "summary"),
