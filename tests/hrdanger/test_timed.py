@@ -6,6 +6,7 @@ and of the gate stated and checked.
 """
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -146,16 +147,21 @@ def test_timed_pdi_of_an_odd_batch_is_that_of_an_even_one(timed, rng):
 
 def test_timed_di_of_an_odd_batch_is_that_of_an_even_one(timed, rng):
     """The timed point index of an odd batch runs padded as two even rows (``even_batch``),
-    with ``tau`` broadcast from a scalar too: the values of an even batch, bit for bit."""
+    with ``tau`` broadcast from a scalar too: the values of an even batch, to rounding.
+
+    Bit for bit on an AVX-512 host. On an AVX2-only one (AMD Zen 3) XLA lays out the
+    elementwise loops of small batches (a few dozen points) differently for each shape, and
+    their ``exp`` and ``erfc`` round differently: measured up to 10 ulps, in 26 of 86,000
+    points, none in batches of 1,000 or more. So 32 ulps relative, against the O(1) errors
+    of a misplaced or missing item."""
+    same = functools.partial(np.testing.assert_allclose, rtol=32 * np.finfo(float).eps, atol=0)
     q = rng.uniform([-1, -1.5], [4, 1.5], (16, 2))
     tau = rng.uniform(-0.5, 3.0, 16)
     even = np.asarray(T.timed_danger_index(timed, q, tau))
     for n in (15, 9, 3):
-        np.testing.assert_array_equal(
-            np.asarray(T.timed_danger_index(timed, q[:n], tau[:n])), even[:n]
-        )
+        same(np.asarray(T.timed_danger_index(timed, q[:n], tau[:n])), even[:n])
     one = np.asarray(T.timed_danger_index(timed, q, 1.5))
-    np.testing.assert_array_equal(np.asarray(T.timed_danger_index(timed, q[:7], 1.5)), one[:7])
+    same(np.asarray(T.timed_danger_index(timed, q[:7], 1.5)), one[:7])
 
 
 def test_waiting_edge_cost_grows_with_its_duration(timed):
