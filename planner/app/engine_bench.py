@@ -87,14 +87,45 @@ def _block(x):
     return jax.block_until_ready(x)
 
 
+def cpu_description(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The CPU as the benchmark tables name it: Linux's model name with the family and model
+    numbers and the widest x86 vector extension, e.g. ``AMD EPYC (family 25, model 1),
+    AVX2``; the platform's own name where ``cpuinfo`` does not exist or names no model.
+
+    Why the numbers: a cloud host's model name can cover several microarchitectures
+    (``AMD EPYC`` is Zen 3 without AVX-512 and Zen 4 with it), and the same code runs about
+    twice as fast on one as on the other, so two tables are comparable only on the same."""
+    fields: dict[str, str] = {}
+    try:
+        with open(cpuinfo) as f:
+            for line in f:
+                if not line.strip():
+                    break  # the first processor's block is enough
+                key, _, value = line.partition(":")
+                fields.setdefault(key.strip(), value.strip())
+    except OSError:
+        pass
+    name = fields.get("model name")
+    if not name:
+        return platform.processor() or platform.machine()
+    if "cpu family" in fields and "model" in fields:
+        name += f" (family {fields['cpu family']}, model {fields['model']})"
+    flags = fields.get("flags", "").split()
+    vector = next(
+        (tag for flag, tag in (("avx512f", "AVX-512"), ("avx2", "AVX2")) if flag in flags), None
+    )
+    return f"{name}, {vector}" if vector else name
+
+
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
+    """The machine of a benchmark's figures: CPU (:func:`cpu_description`), architecture,
+    cores, JAX's version and backend, and the vector width XLA compiles its CPU loops for."""
     # XLA's default width is 256 bits on x86 only; elsewhere it is the platform's own
     x86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
     width = "512-bit" if wide_vectors_on() else ("256-bit" if x86 else "default")
     return (
-        f"{cpu}, {os.cpu_count()} cores, jax {jax.__version__} on {jax.default_backend()}, "
-        f"XLA {width} CPU vectors"
+        f"{cpu_description()}, {platform.machine()}, {os.cpu_count()} cores, jax "
+        f"{jax.__version__} on {jax.default_backend()}, XLA {width} CPU vectors"
     )
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 
 from planner.app.bench_runs import current_commit
 from planner.app.benchmark import WORKER_ENV
+from planner.app.engine_bench import cpu_description
 from planner.app.soak import PATROL_ARGS
 from planner.sim.pedestrians import PEDESTRIAN_MODES
 from planner.sim.simulation import MODELS
@@ -188,7 +189,7 @@ def run_patrols(
             row = patrol_row(p, mode, metrics, wall)
             row.update(
                 commit=current_commit(),
-                machine=f"{platform.machine()}, {os.cpu_count()} cores",
+                machine=f"{cpu_description()}, {platform.machine()}, {os.cpu_count()} cores",
                 load=[round(load0, 2), round(os.getloadavg()[0], 2)],
             )
             with open(path, "a") as f:

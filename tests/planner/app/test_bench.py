@@ -204,3 +204,30 @@ def test_erf_roofline_evaluates_every_point():
     assert abs(got - want) <= 1e-6 * np.sum(np.abs(erf(x.astype(np.float64)))) + 1e-3
     halves = float(engine_bench.erf_sum(x[:50_000])) + float(engine_bench.erf_sum(x[50_000:]))
     assert abs(got - halves) <= 1e-2
+
+
+ZEN3 = """processor\t: 0
+vendor_id\t: AuthenticAMD
+cpu family\t: 25
+model\t\t: 1
+model name\t: AMD EPYC
+flags\t\t: fpu sse2 avx fma avx2 sha_ni vaes
+
+processor\t: 1
+model name\t: another block
+"""
+
+
+def test_cpu_description_names_family_model_and_vector_extension(tmp_path):
+    """The first processor's model name, family and model from Linux's cpuinfo, with its widest
+    vector extension (AVX-512 over AVX2); the platform's name without the file."""
+    info = tmp_path / "cpuinfo"
+    info.write_text(ZEN3)
+    assert engine_bench.cpu_description(str(info)) == "AMD EPYC (family 25, model 1), AVX2"
+    info.write_text(ZEN3.replace("model\t\t: 1", "model\t\t: 17").replace("vaes", "avx512f"))
+    assert engine_bench.cpu_description(str(info)) == "AMD EPYC (family 25, model 17), AVX-512"
+    info.write_text("processor\t: 0\nmodel name\t: Some CPU\nflags\t\t: fpu sse2\n")
+    assert engine_bench.cpu_description(str(info)) == "Some CPU"
+    missing = engine_bench.cpu_description(str(tmp_path / "absent"))
+    assert missing and "family" not in missing
+    assert engine_bench.machine().startswith(engine_bench.cpu_description() + ", ")
