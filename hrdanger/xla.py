@@ -16,24 +16,33 @@ from __future__ import annotations
 import os
 import warnings
 
-__all__ = ["WIDE_VECTORS", "cpu_has_avx512", "use_wide_vectors", "wide_vectors_on"]
+__all__ = ["WIDE_VECTORS", "cpu_has_avx512", "cpu_info", "use_wide_vectors", "wide_vectors_on"]
 
 #: The XLA flag: 512-bit vectors in the CPU loops.
 WIDE_VECTORS = "--xla_cpu_prefer_vector_width=512"
 _FLAG = "xla_cpu_prefer_vector_width"
 
 
-def cpu_has_avx512(cpuinfo: str = "/proc/cpuinfo") -> bool:
-    """Whether the CPU has AVX-512 (``avx512f`` among the flags of Linux's ``cpuinfo``);
-    ``False`` where that file does not exist (another OS: the default width stays)."""
+def cpu_info(cpuinfo: str = "/proc/cpuinfo") -> dict[str, str]:
+    """The first processor's fields in Linux's ``cpuinfo`` (``model name``, ``cpu family``,
+    ``flags``, ...), as strings; empty where that file does not exist (another OS)."""
+    fields: dict[str, str] = {}
     try:
         with open(cpuinfo) as f:
             for line in f:
-                if line.startswith("flags"):
-                    return "avx512f" in line.split()
+                if not line.strip():
+                    break  # the end of the first processor's block
+                key, _, value = line.partition(":")
+                fields.setdefault(key.strip(), value.strip())
     except OSError:
-        return False
-    return False
+        return {}
+    return fields
+
+
+def cpu_has_avx512(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """Whether the CPU has AVX-512 (``avx512f`` among the flags of Linux's ``cpuinfo``);
+    ``False`` where that file does not exist (another OS: the default width stays)."""
+    return "avx512f" in cpu_info(cpuinfo).get("flags", "").split()
 
 
 def _backend_started() -> bool:

@@ -58,7 +58,7 @@ from hrdanger.costs import EdgeCostCache, edge_costs, warm_up
 from hrdanger.costs.kernels import dense_kernel
 from hrdanger.em import fit_gmm
 from hrdanger.models import GMM, GMR, StochasticModel
-from hrdanger.xla import wide_vectors_on
+from hrdanger.xla import cpu_info, wide_vectors_on
 
 
 def _median_time(fn, repeat: int) -> float:
@@ -95,16 +95,7 @@ def cpu_description(cpuinfo: str = "/proc/cpuinfo") -> str:
     Why the numbers: a cloud host's model name can cover several microarchitectures
     (``AMD EPYC`` is Zen 3 without AVX-512 and Zen 4 with it), and the same code runs about
     twice as fast on one as on the other, so two tables are comparable only on the same."""
-    fields: dict[str, str] = {}
-    try:
-        with open(cpuinfo) as f:
-            for line in f:
-                if not line.strip():
-                    break  # the first processor's block is enough
-                key, _, value = line.partition(":")
-                fields.setdefault(key.strip(), value.strip())
-    except OSError:
-        pass
+    fields = cpu_info(cpuinfo)
     name = fields.get("model name")
     if not name:
         return platform.processor() or platform.machine()
