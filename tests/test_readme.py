@@ -83,7 +83,6 @@ def test_readme_example_runs(line, tmp_path, request):
             assert (out_dir / "recording.rrd").stat().st_size > 0
 
 
-@pytest.mark.slow
 def _python_block(marker: str) -> dict:
     """Run the README's first Python block containing ``marker``; returns its names."""
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
@@ -118,6 +117,7 @@ def test_readme_planner_example_runs():
     assert np.all(np.diff(path[:, 2]) >= 0)  # forward in time
 
 
+@pytest.mark.slow
 def test_readme_navigator_example_runs():
     """The Python example of the navigator runs as written, and does what it says."""
     scope = _python_block("Navigator(")
