@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 
 from planner.arrays import put_rows, take_rows
 
-__all__ = ["PointIndex", "mapped_zeros"]
+__all__ = ["PointIndex", "grow_mapped", "mapped_zeros"]
 
 #: Arrays of at least this many bytes that the graph grows into are anonymous mappings of the
 #: kernel's base page size (:func:`mapped_zeros`).
@@ -52,6 +52,49 @@ def mapped_zeros(shape, dtype=float) -> np.ndarray:
         return np.zeros(shape, dtype)  # (and where the platform has no anonymous mappings)
     buf = mmap.mmap(-1, count * dtype.itemsize, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
     return np.frombuffer(buf, dtype=dtype, count=count).reshape(shape)
+
+
+def _mapping(a: np.ndarray) -> mmap.mmap | None:
+    """The anonymous mapping :func:`mapped_zeros` made for ``a`` (at the end of its chain of
+    bases), or ``None``."""
+    base = a
+    while isinstance(base, np.ndarray):
+        base = base.base
+    if isinstance(base, memoryview):  # (np.frombuffer's base: a view of the mapping)
+        base = base.obj
+    return base if isinstance(base, mmap.mmap) else None
+
+
+def grow_mapped(store, key, rows: int, used: int) -> None:
+    """Grow the array ``store[key]`` (``vars(owner)`` and an attribute name, or a list and an
+    index) along its first axis to ``rows`` rows, keeping at least its first ``used`` rows;
+    the new rows are zero.
+
+    An array of :func:`mapped_zeros` grows in place: its mapping is resized (``mremap`` on
+    Linux, which moves page-table entries, not data), so its written pages are neither copied
+    nor touched again. Growing the static Hotel graph to 20,000 nodes (2.3 M edges, arrays of
+    hundreds of megabytes) by copying into fresh mappings took a quarter of its page faults
+    and about 6 % of its time. The mapping can only be resized while no other array views
+    it; where one does (a caller holding a slice), or where the platform cannot resize, the
+    first ``used`` rows are copied into a fresh :func:`mapped_zeros` array instead."""
+    a = store[key]
+    shape = (int(rows),) + a.shape[1:]
+    dtype = a.dtype
+    buf = _mapping(a)
+    if buf is not None and a.flags.c_contiguous and a.nbytes == len(buf):
+        old_shape = a.shape
+        store[key] = None
+        del a  # (the last view of the mapping: its buffer is released)
+        try:
+            buf.resize(math.prod(shape) * dtype.itemsize)
+        except (BufferError, OSError, SystemError, TypeError, ValueError):
+            a = np.frombuffer(buf, dtype=dtype).reshape(old_shape)  # unchanged: copy below
+        else:
+            store[key] = np.frombuffer(buf, dtype=dtype).reshape(shape)
+            return
+    new = mapped_zeros(shape, dtype)
+    new[:used] = a[:used]
+    store[key] = new
 
 
 class PointIndex:
@@ -94,14 +137,9 @@ class PointIndex:
         if n <= cap:
             return
         while cap < n:
-            cap *= 4  # fewer copies into fresh pages (an edge index holds millions of points)
-        pts = mapped_zeros((cap, self.dim))
-        pts[: self.n] = self._pts[: self.n]
-        self._pts = pts
-        for name in ("_alive", "_fresh", "_in_tail"):
-            a = mapped_zeros(cap, bool)
-            a[: self.n] = getattr(self, name)[: self.n]
-            setattr(self, name, a)
+            cap *= 4  # (an edge index holds millions of points)
+        for name in ("_pts", "_alive", "_fresh", "_in_tail"):
+            grow_mapped(vars(self), name, cap, self.n)
 
     def add(self, pts: np.ndarray) -> np.ndarray:
         """Append points ``(j, k)`` (or one point ``(k,)``) under new ids ``n..n+j-1``."""
@@ -127,9 +165,7 @@ class PointIndex:
         if new.size:
             need = self._n_tail + new.size
             if need > self._tail.shape[0]:
-                tail = mapped_zeros(max(need, 2 * self._tail.shape[0]), np.int64)
-                tail[: self._n_tail] = self._tail[: self._n_tail]
-                self._tail = tail
+                grow_mapped(vars(self), "_tail", max(need, 2 * self._tail.shape[0]), self._n_tail)
             self._tail[self._n_tail : need] = new
             self._n_tail = need
             self._in_tail[new] = True

@@ -29,7 +29,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from planner.arrays import put_rows, row_norms, take_rows
-from planner.spatial import PointIndex, mapped_zeros
+from planner.spatial import PointIndex, grow_mapped, mapped_zeros
 
 __all__ = ["EdgeLists", "Graph", "index_union"]
 
@@ -133,10 +133,8 @@ class EdgeLists:
             if self.top + n > self.pool.shape[0]:
                 cap = self.pool.shape[0]
                 while cap < self.top + n:
-                    cap *= 4  # (as the edge arrays: fewer copies into fresh pages)
-                pool = mapped_zeros(cap, np.int64)
-                pool[: self.top] = self.pool[: self.top]
-                self.pool = pool
+                    cap *= 4  # (as the edge arrays)
+                grow_mapped(vars(self), "pool", cap, self.top)
         s = self.top
         self.top += n
         return s
@@ -254,8 +252,8 @@ class Graph:
         (:meth:`canonical_segments`).
       times: ``(cap, 2)`` in space-time the times of its ends (:meth:`orient_times`), else
         ``None``.
-      box: ``(4, cap)`` its bounding box, rows ``x_lo, y_lo, x_hi, y_hi`` (contiguous rows:
-        every tick scans them).
+      box: its bounding box, four ``(cap,)`` arrays ``x_lo, y_lo, x_hi, y_hi`` (contiguous:
+        every tick scans them; separate, so that each grows in place).
       edge_index: the live segments' midpoints (range queries around obstacles).
       max_spatial_length: the longest spatial segment so far (pads midpoint range queries).
       topology: bumped whenever the live edge set changes (a cache key).
@@ -301,7 +299,7 @@ class Graph:
         # space-time: the segment's end times (earlier first), stored as its ends are, since a
         # tick gathers tens of thousands (from the nodes' states: 0.9 ms on a Hotel tick)
         self.times = mapped_zeros((ecap, 2)) if dim == 3 else None
-        self.box = mapped_zeros((4, ecap))
+        self.box = [mapped_zeros(ecap) for _ in range(4)]
         self.edge_index = PointIndex(2)
         self.max_spatial_length = 0.0
         self.topology = 0
@@ -336,9 +334,9 @@ class Graph:
 
     def _grow_edges(self, need: int) -> None:
         cap = self.tail.shape[0]
-        # x4, not x2: a growth copies every edge field (~120 bytes an edge) into memory the
-        # OS has to hand out page by page, and with x2 a plane graph of 2.3M edges had
-        # copied 4.2M edges' worth; capacity that is never written stays unbacked by pages
+        # every edge field (~120 bytes an edge) grows in place (grow_mapped: its pages are
+        # neither copied nor touched again); x4: fewer growths, and capacity that is never
+        # written stays unbacked by pages
         while cap < need:
             cap *= 4
         m = self.m
@@ -357,15 +355,10 @@ class Graph:
             "segment",
             "times",
         ):
-            old = getattr(self, name)
-            if old is None:  # (times, in the plane)
-                continue
-            a = mapped_zeros((cap,) + old.shape[1:], old.dtype)
-            a[:m] = old[:m]
-            setattr(self, name, a)
-        box = mapped_zeros((4, cap))  # (edges on the second axis)
-        box[:, :m] = self.box[:, :m]
-        self.box = box
+            if getattr(self, name) is not None:  # (times is None in the plane)
+                grow_mapped(vars(self), name, cap, m)
+        for i in range(4):
+            grow_mapped(self.box, i, cap, m)
 
     def add_node(self, x: np.ndarray, key: np.ndarray | None) -> int:
         """Add the state ``x (dim,)``, indexed at ``key`` (its embedded coordinates; ``None``:
@@ -596,8 +589,9 @@ class Graph:
                 put_rows(self.segment, dst, np.concatenate([a[src], b[src]], axis=1))
                 if self.times is not None:
                     put_rows(self.times, dst, np.stack([t_a[src], t_b[src]], axis=1))
-            self.box[:2, dst] = lo[src].T
-            self.box[2:, dst] = hi[src].T
+            for i in range(2):
+                self.box[i][dst] = lo[src, i]
+                self.box[2 + i][dst] = hi[src, i]
             self.spatial_length[dst] = spatial[src]
             self.static_hits[dst] = static_hits[src]
             self.human_hit[dst] = human_hit[src]
@@ -652,7 +646,7 @@ class Graph:
         lists."""
         m, k = self.m, len(circles)
         out = np.empty((k, m), dtype=bool)
-        x_lo, y_lo, x_hi, y_hi = self.box[:, :m]
+        x_lo, y_lo, x_hi, y_hi = (b[:m] for b in self.box)
         alive = self.alive[:m]
         for j, (c, r) in enumerate(circles):
             o = out[j]

@@ -1,10 +1,11 @@
 """The growable spatial index against brute force."""
 
 import mmap
+import sys
 
 import numpy as np
 
-from planner.spatial import MAPPED_MIN_BYTES, PointIndex, mapped_zeros
+from planner.spatial import MAPPED_MIN_BYTES, PointIndex, grow_mapped, mapped_zeros
 
 
 def test_ball_and_nearest_match_brute_force_while_growing():
@@ -137,3 +138,47 @@ def test_mapped_zeros_are_zero_writable_arrays_of_the_asked_shape():
         assert b.sum() == 8 * (a.size // a.shape[0])
     small = mapped_zeros(10, bool)  # under the threshold: np.zeros
     assert small.base is None and small.dtype == bool and not small.any()
+
+
+def _mapping(a):
+    base = a
+    while isinstance(base, np.ndarray):
+        base = base.base
+    return base.obj if isinstance(base, memoryview) else base
+
+
+def test_grow_mapped_keeps_the_rows_zeroes_the_new_ones_and_resizes_the_mapping_in_place():
+    rows = MAPPED_MIN_BYTES // 32 + 5  # (rows, 4) float64: one mapping
+    store = {"a": mapped_zeros((rows, 4))}
+    values = np.random.default_rng(0).normal(size=(rows, 4))
+    store["a"][:] = values
+    buf = _mapping(store["a"])
+    grow_mapped(store, "a", 4 * rows, rows)
+    a = store["a"]
+    assert a.shape == (4 * rows, 4) and a.dtype == np.float64 and a.flags.c_contiguous
+    np.testing.assert_array_equal(a[:rows], values)
+    assert not a[rows:].any()
+    if sys.platform.startswith("linux"):  # (mremap)
+        assert _mapping(a) is buf  # grown in place: no copy into a fresh mapping
+    # a list and an index, as the graph's four bounding-box arrays
+    boxes = [mapped_zeros(rows), mapped_zeros(rows)]
+    boxes[1][-1] = 3.0
+    grow_mapped(boxes, 1, 2 * rows, rows)
+    assert boxes[1].shape == (2 * rows,) and boxes[1][rows - 1] == 3.0 and boxes[1][rows] == 0
+
+
+def test_grow_mapped_copies_where_another_view_holds_the_mapping_and_for_small_arrays():
+    n = MAPPED_MIN_BYTES // 8 + 1
+    store = {"a": mapped_zeros(n, np.int64)}
+    store["a"][:] = np.arange(n)
+    held = store["a"][:10]  # a caller's slice: the mapping cannot move under it
+    grow_mapped(store, "a", 2 * n, n - 1)
+    assert _mapping(store["a"]) is not _mapping(held)
+    np.testing.assert_array_equal(store["a"][: n - 1], np.arange(n - 1))
+    assert not store["a"][n - 1 :].any()  # rows from ``used`` on are not copied
+    np.testing.assert_array_equal(held, np.arange(10))  # the old view still reads its data
+    store["a"][:10] = -1
+    np.testing.assert_array_equal(held, np.arange(10))
+    small = {"b": np.arange(6).reshape(3, 2)}  # an np.zeros-sized array: copied
+    grow_mapped(small, "b", 5, 3)
+    np.testing.assert_array_equal(small["b"], [[0, 1], [2, 3], [4, 5], [0, 0], [0, 0]])

@@ -1,8 +1,12 @@
-"""The block-pool neighbour lists (`EdgeLists`) against Python lists doing the same edits."""
+"""The block-pool neighbour lists (`EdgeLists`) against Python lists doing the same edits, and
+the edge arrays' growth."""
+
+import mmap
+import sys
 
 import numpy as np
 
-from planner.rrtx.storage import EdgeLists
+from planner.rrtx.storage import EdgeLists, Graph
 
 
 def test_edge_lists_equal_python_lists_under_random_edits():
@@ -70,3 +74,54 @@ def test_edge_lists_compact_a_full_pool_with_garbage():
     assert compactions > 0
     assert L[0] == list(range(200)) and L[1] == list(range(1000, 1200))
     assert L.top <= L.pool.shape[0] < 4 * L.top  # the pool did not outgrow its content much
+
+
+def test_edge_arrays_grown_in_place_hold_what_arrays_reserved_up_front_hold():
+    """The edge fields grow in place (``grow_mapped``) past the size of a mapping: a graph
+    grown from the default capacity ends with every field, neighbour list and index answer
+    of a graph that had the room from the start."""
+    rng = np.random.default_rng(5)
+    n, batches, k = 60, 11, 100_000  # 1.1 M edges: float64 fields of 8.8 MB (mapped)
+    X = rng.uniform(0.0, 10.0, (n, 2))
+    grown, reserved = Graph(2), Graph(2, edge_capacity=1 << 22)
+    for G in (grown, reserved):
+        G.add_nodes(X, X)
+    first = None
+    for b in range(batches):
+        r = np.random.default_rng(b)
+        tails, heads = r.integers(0, n, k), r.integers(0, n, k)
+        args = (
+            tails,
+            heads,
+            np.linalg.norm(X[tails] - X[heads], axis=1),
+            r.random(k) < 0.5,
+            r.integers(0, 2, k).astype(np.int32),
+            r.random(k) < 0.1,
+            r.random(k),
+        )
+        for G in (grown, reserved):
+            G.add_edges(*args)
+        if b == 2:  # 300,000 edges: 2^20 rows, a mapping of their own (a copy from np.zeros)
+            first = _mapping(grown.tail)
+            assert isinstance(first, mmap.mmap)
+    assert grown.tail.shape[0] == reserved.tail.shape[0] == 1 << 22
+    if sys.platform.startswith("linux"):  # (mremap: the growth to 2^22 rows kept the mapping)
+        assert _mapping(grown.tail) is first
+    m = grown.m
+    for name in ("tail", "head", "length", "spatial_length", "pdi", "static_hits", "cost"):
+        np.testing.assert_array_equal(getattr(grown, name)[:m], getattr(reserved, name)[:m])
+    for name in ("original", "alive", "human_hit", "waiting", "segment"):
+        np.testing.assert_array_equal(getattr(grown, name)[:m], getattr(reserved, name)[:m])
+    for i in range(4):
+        np.testing.assert_array_equal(grown.box[i][:m], reserved.box[i][:m])
+    for v in (0, n // 2, n - 1):
+        np.testing.assert_array_equal(grown.n_plus(v), reserved.n_plus(v))
+    boxes = [(np.array([5.0, 5.0]), 0.5)]
+    np.testing.assert_array_equal(grown.edges_in_boxes(boxes), reserved.edges_in_boxes(boxes))
+
+
+def _mapping(a):
+    base = a
+    while isinstance(base, np.ndarray):
+        base = base.base
+    return base.obj if isinstance(base, memoryview) else base
