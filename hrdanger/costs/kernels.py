@@ -186,7 +186,11 @@ def _slots(bits, k: int):
     return slots
 
 
-UNROLLED_K = (1, 2, 4)  # human slots unrolled in the group kernel; more take the looped one
+#: Human slots unrolled in the group kernel (edges meeting 1, 2, 3-4 or 5-8 regions); more take
+#: the looped one, whose carries of ``(slots, C)`` samples cost about 2.7x an unrolled slot's
+#: sample. A bucket of 8 took a captured Hotel tick's 5-8-region edges from 5.4 to 3.0 ms of
+#: kernel time; a bucket of 3 or 6 as well cost more calls than it saved (docs/engine.md).
+UNROLLED_K = (1, 2, 4, 8)
 
 
 def _group_kernel(model, rows, bits, humans, eps, n_hi, k_hi, k, combine, slots=None):

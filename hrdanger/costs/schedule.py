@@ -133,9 +133,9 @@ def _slot_bucket(count: int, h_pad: int) -> int:
 #: The slots per edge that size a looped group kernel's chunks (``GROUP_CHUNKS / LOOPED_PER``
 #: edges), whatever its bucket: its inner loop runs over the chunk's largest count ``k_hi``,
 #: not over the bucket's ``k`` slots, and the counts past ``max(UNROLLED_K)`` met in a crowd
-#: are mostly 5-15 (the UCY plaza's 47 people: every count from 5 to 14). Sized by ``k`` (64
+#: are mostly 9-14 (the UCY plaza's 47 people: every count from 5 to 14). Sized by ``k`` (64
 #: for that crowd), its chunks held 256 edges, and one tick made 46 calls of them.
-LOOPED_PER = 2 * max(UNROLLED_K)
+LOOPED_PER = 8
 
 
 def _chunk_per(k: int) -> int:

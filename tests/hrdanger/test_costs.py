@@ -332,14 +332,14 @@ def test_pieces_cover_every_sample_of_every_gated_edge_once():
 @pytest.mark.slow  # the models' kernels compile
 @pytest.mark.parametrize("combine", ["union", "sum"])
 def test_long_edges_in_pieces_equal_dense_kernel_and_reference(rng, gmm3, combine):
-    # Edges of up to 8 m have up to the cap of 64 samples: four pieces of PIECE_SLOTS. Nine
+    # Edges of up to 8 m have up to the cap of 64 samples: four pieces of PIECE_SLOTS. Fourteen
     # walkers close together make most edges meet several regions, so every slot bucket
     # (the looped one too) evaluates pieces. Each piece's sum is its share of its edge's PDI.
     e = 2000
     starts = rng.uniform([-4, -4], [4, 4], (e, 2))
     ang, length = rng.uniform(-np.pi, np.pi, e), rng.uniform(0.1, 8.0, e)
     ends = starts + length[:, None] * np.c_[np.cos(ang), np.sin(ang)]
-    humans = np.c_[rng.uniform(-1.0, 1.0, (9, 2)), rng.uniform(-np.pi, np.pi, 9)]
+    humans = np.c_[rng.uniform(-1.0, 1.0, (14, 2)), rng.uniform(-np.pi, np.pi, 14)]
     n = np.minimum(1 + np.ceil(length / hd.DEFAULT_DS), hd.DEFAULT_N_MAX)
     assert np.sum(n > 3 * schedule.PIECE_SLOTS) > 300
     count = _region_counts(SM, starts, ends, humans)
@@ -406,7 +406,8 @@ def test_warm_up_leaves_nothing_to_compile(rng):
     # n_max = 24 is used by no other test, so these kernels start cold in this process
     n = hd.warm_up(SM, 5, dtype=np.float32, n_max=24)
     expect = len(schedule.GATE_CHUNKS) + len(schedule.DIRECT_CHUNKS)
-    assert n == expect + 4 * len(schedule.GROUP_CHUNKS)
+    # each group chunk size for every unrolled slot bucket and the looped one
+    assert n == expect + (len(schedule.UNROLLED_K) + 1) * len(schedule.GROUP_CHUNKS)
     with count_compilations() as compiles:
         for e in (3, 700, 5000, 40000):
             starts = rng.uniform(-2, 2, (e, 2)).astype(np.float32)
