@@ -73,10 +73,11 @@ def grow_mapped(store, key, rows: int, used: int) -> None:
     An array of :func:`mapped_zeros` grows in place: its mapping is resized (``mremap`` on
     Linux, which moves page-table entries, not data), so its written pages are neither copied
     nor touched again. Growing the static Hotel graph to 20,000 nodes (2.3 M edges, arrays of
-    hundreds of megabytes) by copying into fresh mappings took a quarter of its page faults
-    and about 6 % of its time. The mapping can only be resized while no other array views
-    it; where one does (a caller holding a slice), or where the platform cannot resize, the
-    first ``used`` rows are copied into a fresh :func:`mapped_zeros` array instead."""
+    hundreds of megabytes) by copying into fresh mappings instead took 181,000 page faults
+    against 106,000, and 1.64 s against 1.39 s (docs/rrtx.md). The mapping can only be resized
+    while no other array views it; where one does (a caller holding a slice), or where the
+    platform cannot resize, the first ``used`` rows are copied into a fresh
+    :func:`mapped_zeros` array instead."""
     a = store[key]
     shape = (int(rows),) + a.shape[1:]
     dtype = a.dtype

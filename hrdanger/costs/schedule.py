@@ -134,7 +134,9 @@ def _slot_bucket(count: int, h_pad: int) -> int:
 #: edges), whatever its bucket: its inner loop runs over the chunk's largest count ``k_hi``,
 #: not over the bucket's ``k`` slots, and the counts past ``max(UNROLLED_K)`` met in a crowd
 #: are mostly 9-14 (the UCY plaza's 47 people: every count from 5 to 14). Sized by ``k`` (64
-#: for that crowd), its chunks held 256 edges, and one tick made 46 calls of them.
+#: for that crowd), its chunks held 256 edges, and one tick made 46 calls of them. With eight
+#: slots unrolled, 16 slots an edge (chunks of 1,024 edges) read no different from 8 on 20-60
+#: people, one run faster and one slower.
 LOOPED_PER = 8
 
 

@@ -126,11 +126,7 @@ def test_mapped_zeros_are_zero_writable_arrays_of_the_asked_shape():
     for shape, dtype in (((big,), np.float64), ((4, big), np.float64), ((big, 2), np.int64)):
         a = mapped_zeros(shape, dtype)
         assert a.shape == shape and a.dtype == dtype and a.flags.c_contiguous
-        base = a.base
-        while isinstance(base, np.ndarray):
-            base = base.base
-        base = base.obj if isinstance(base, memoryview) else base
-        assert isinstance(base, mmap.mmap) and not a.any()
+        assert isinstance(_mapping(a), mmap.mmap) and not a.any()
         a[-1] = 7
         a[0] = 1
         b = a.copy()  # an ordinary array with the same values
