@@ -5,7 +5,7 @@ import sys
 
 import numpy as np
 
-from planner.spatial import MAPPED_MIN_BYTES, PointIndex, grow_mapped, mapped_zeros
+from planner.spatial import MAPPED_MIN_BYTES, PointIndex, _mapping, grow_mapped, mapped_zeros
 
 
 def test_ball_and_nearest_match_brute_force_while_growing():
@@ -134,13 +134,6 @@ def test_mapped_zeros_are_zero_writable_arrays_of_the_asked_shape():
         assert b.sum() == 8 * (a.size // a.shape[0])
     small = mapped_zeros(10, bool)  # under the threshold: np.zeros
     assert small.base is None and small.dtype == bool and not small.any()
-
-
-def _mapping(a):
-    base = a
-    while isinstance(base, np.ndarray):
-        base = base.base
-    return base.obj if isinstance(base, memoryview) else base
 
 
 def test_grow_mapped_keeps_the_rows_zeroes_the_new_ones_and_resizes_the_mapping_in_place():

@@ -7,6 +7,7 @@ import sys
 import numpy as np
 
 from planner.rrtx.storage import EdgeLists, Graph
+from planner.spatial import _mapping
 
 
 def test_edge_lists_equal_python_lists_under_random_edits():
@@ -118,10 +119,3 @@ def test_edge_arrays_grown_in_place_hold_what_arrays_reserved_up_front_hold():
         np.testing.assert_array_equal(grown.n_plus(v), reserved.n_plus(v))
     boxes = [(np.array([5.0, 5.0]), 0.5)]
     np.testing.assert_array_equal(grown.edges_in_boxes(boxes), reserved.edges_in_boxes(boxes))
-
-
-def _mapping(a):
-    base = a
-    while isinstance(base, np.ndarray):
-        base = base.base
-    return base.obj if isinstance(base, memoryview) else base
