@@ -295,6 +295,29 @@ def _pieces(n: np.ndarray, count: np.ndarray, piece: int):
     return edge, i0, np.minimum(n[edge] - i0, piece)
 
 
+@functools.lru_cache(maxsize=64)
+def _bucket_of(h_pad: int) -> np.ndarray:
+    """``(h_pad + 1,)``: the slot bucket (:func:`_slot_bucket`) of every region count."""
+    return np.array([_slot_bucket(c, h_pad) for c in range(h_pad + 1)], np.int64)
+
+
+def _piece_keys(count: np.ndarray, m: np.ndarray, piece: int, h_pad: int) -> np.ndarray:
+    """Sort keys ``(P,)`` of pieces meeting ``count`` regions with ``m`` samples each: by slot
+    bucket, then, in an unrolled bucket (whose kernel evaluates all ``k`` slots whatever the
+    count), by ``m`` from the longest down, else by count, then ``m``. The key over
+    ``piece + 1`` is the bucket's ``k`` or the count.
+
+    Why the longest first: a chunk's sample loop runs to its longest piece, and in a Hotel
+    tick's buckets ``m`` spreads over 1-16 with a fifth at 16, so the largest chunks (cut
+    first) hold the long pieces they run to anyway and the small ones the short pieces; in
+    ascending order the largest chunks ran from ``m = 1`` past the middle. On five captured
+    Hotel ticks the chunks evaluated 12 % fewer slot samples than in count order (the same
+    values: a column's sum does not depend on its chunk)."""
+    bucket = _bucket_of(h_pad)[count]
+    unrolled = count <= max(UNROLLED_K)
+    return np.where(unrolled, bucket * (piece + 1) + (piece - m), count * (piece + 1) + m)
+
+
 def _dispatch_groups(shared, table, bits, lo, key, n_max, combine, held=None, final=True):
     """Sort, group and dispatch the gated edges ``lo .. lo + len(key)`` of ``table`` in
     pieces of at most :data:`PIECE_SLOTS` samples, with the pieces ``held`` back by the
@@ -310,11 +333,11 @@ def _dispatch_groups(shared, table, bits, lo, key, n_max, combine, held=None, fi
     table[4, lo : lo + len(key)] = n
     piece = _piece_size(model, n_max)
     edge, i0, m = _pieces(n, key // (n_max + 1), piece)
-    pkey = key[edge] // (n_max + 1) * (piece + 1) + m
+    h_pad = humans.shape[0]
+    pkey = _piece_keys(key[edge] // (n_max + 1), m, piece, h_pad)
     edge = edge + lo
     if held is not None:
         edge, i0, m, pkey = (np.concatenate(x) for x in zip(held, (edge, i0, m, pkey)))
-    h_pad = humans.shape[0]
     # int16 keys take NumPy's radix sort (several times faster than its int32 merge sort)
     small = (h_pad + 1) * (piece + 1) < 2**15
     order = np.argsort(pkey.astype(np.int16 if small else np.int32), kind="stable")

@@ -329,6 +329,19 @@ def test_pieces_cover_every_sample_of_every_gated_edge_once():
     np.testing.assert_array_equal(m, [1, 16, 1, 16, 16, 8])
 
 
+def test_piece_keys_put_unrolled_buckets_longest_first_and_looped_ones_by_count():
+    # hand-worked, pieces of 16, 16 humans: counts 3 and 4 share the 4-slot bucket (longest
+    # piece first, whatever the count), 1 has its own, 9 and 12 are looped (count, then m)
+    count = np.array([3, 4, 1, 4, 12, 9, 9, 3])
+    m = np.array([2, 7, 5, 16, 3, 8, 1, 11])
+    key = schedule._piece_keys(count, m, 16, 16)
+    order = np.argsort(key, kind="stable")
+    np.testing.assert_array_equal(order, [2, 3, 7, 1, 0, 6, 5, 4])
+    # the key over piece + 1 is the slot bucket's k (unrolled) or the count (looped)
+    np.testing.assert_array_equal(key // 17, [4, 4, 1, 4, 12, 9, 9, 4])
+    assert set(schedule.UNROLLED_K) == {1, 2, 4, 8}  # the buckets this case was worked for
+
+
 @pytest.mark.slow  # the models' kernels compile
 @pytest.mark.parametrize("combine", ["union", "sum"])
 def test_long_edges_in_pieces_equal_dense_kernel_and_reference(rng, gmm3, combine):
