@@ -8,7 +8,9 @@ edge cost ``d(v, u) (1 + PDI(pi(v, u)))`` itself (method §7), with ``d`` the le
 - ``pdi(starts (E, 2), ends (E, 2)) -> (E,)``: one batched evaluation (one engine call);
 - ``pdi_start(starts, ends)``: the same call started, returning a function that waits for it
   (the planner tests pedestrian collisions meanwhile); costs computed on the host compute at
-  once and return the values;
+  once and return the values. The function may have an ``advance()`` method, which starts the
+  call's next stage now (:class:`Pending`, :func:`advance`): the planner calls it between two
+  pieces of host work;
 - ``gates() -> list[(centre (2,), radius)]``: circles outside which every PDI is exactly 0
   (the future position regions' bounding circles), so the planner re-costs only edges near them.
 - optionally ``uses_time = True``: in space-time the planner then passes ``(E, 3)`` segments
@@ -47,10 +49,43 @@ __all__ = [
     "LengthCost",
     "DangerCost",
     "RadialDangerCost",
+    "Pending",
+    "advance",
     "gated_pdi",
     "gated_pdi_start",
     "with_times",
 ]
+
+
+class Pending:
+    """A started PDI evaluation (what :meth:`CostModel.pdi_start` returns): calling it waits
+    for the ``(E,)`` values and returns them; :meth:`advance` starts the evaluation's next
+    stage now (the danger engine's second pass, :class:`hrdanger.costs.PendingCosts`), so that
+    the caller's host work before it overlaps the first stage and its work after it the
+    second."""
+
+    __slots__ = ("_done", "_advance")
+
+    def __init__(self, done: Callable[[], np.ndarray], advance: Callable[[], None] | None = None):
+        self._done = done
+        self._advance = advance
+
+    def advance(self) -> None:
+        """Start the next stage (once; nothing when there is none)."""
+        step, self._advance = self._advance, None
+        if step is not None:
+            step()
+
+    def __call__(self) -> np.ndarray:
+        return self._done()
+
+
+def advance(pending: Callable[[], np.ndarray]) -> None:
+    """``pending.advance()`` when the started evaluation ``pending`` has one (a cost's own
+    ``pdi_start`` may return a plain function)."""
+    step = getattr(pending, "advance", None)
+    if step is not None:
+        step()
 
 
 class CostModel(Protocol):
@@ -122,7 +157,7 @@ def gated_pdi_start(
         out[near] = pending()
         return out
 
-    return done
+    return Pending(done, getattr(pending, "advance", None))
 
 
 class LengthCost:
@@ -444,7 +479,7 @@ class DangerCost:
             cache=self._cache,
         )
         if scale is None:
-            return lambda: np.asarray(finish()[1], dtype=float)
+            return Pending(lambda: np.asarray(finish()[1], dtype=float), finish.advance)
         point = None
         if self._line:
             # the line-integral GMM's PDI is 0 on a waiting edge: its space-time PDI there
@@ -476,7 +511,7 @@ class DangerCost:
                 out[wait] = span * np.asarray(dens, dtype=float)[: wait.size]
             return out
 
-        return done
+        return Pending(done, finish.advance)
 
 
 class RadialDangerCost:

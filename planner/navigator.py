@@ -29,7 +29,7 @@ from planner.constants import GOAL_TOLERANCE, HORIZON, ROBOT_RADIUS, TICK, V_MAX
 from planner.costs import CostModel
 from planner.obstacles import Disc, Polygon, points_in_collision
 from planner.rrtx import RRTX
-from planner.rrtx.algorithm import MIN_BATCH
+from planner.rrtx.algorithm import MIN_BATCH, GrowthBatch
 from planner.spaces import Euclidean2D, SpaceTime
 
 __all__ = [
@@ -339,12 +339,22 @@ class Navigator:
         p.recede()  # the window moves on with the robot: the past is retired
         if sensed is not None:
             self._sense_obstacles(sensed)
-        p.set_humans(humans, time=t - self._epoch, velocities=velocity)
+        first = []
+        meanwhile = None
+        if self._steps > 0 and self.batch_ticks:
+            # the tick's first growth batch is drawn, tested and costed while the engine
+            # re-costs the graph for the new pedestrians; it joins the repaired tree below
+            drawn = self.samples_per_tick + self._refill_wanted()
+
+            def meanwhile():
+                first.append(p.grow_start(drawn, min_batch=2))
+
+        p.set_humans(humans, time=t - self._epoch, velocities=velocity, meanwhile=meanwhile)
         if self.retime_danger is not None and self.retime_danger is not self.cost:
             # the judge sees the same people at the same time as the planner's cost
             self.retime_danger.set_humans(humans, time=t - self._epoch)
         if self._steps > 0:
-            self._grow_tick()
+            self._grow_tick(first[0] if first else None)
         p.reduce()
         self._steps += 1
         path = p.path()
@@ -523,7 +533,12 @@ class Navigator:
         return np.array(out[::-1])
 
     # -- internals --------------------------------------------------------------------------------
-    def _grow_tick(self) -> None:
+    def _refill_wanted(self) -> int:
+        """How many nodes a tick's growth refills: back to ``nodes`` live ones, at most
+        ``max_refill``."""
+        return max(0, min(self.max_refill, self.nodes - self.planner.n))
+
+    def _grow_tick(self, first: GrowthBatch | None = None) -> None:
         """A tick's growth: ``samples_per_tick`` samples and a refill of up to ``max_refill``
         nodes towards ``nodes`` live ones, at most four samples per wanted node (a rejected
         sample costs a nearest query and a collision test: edges and costs come only with a
@@ -534,12 +549,12 @@ class Navigator:
         for all their edges instead of one per sample), and only the shortfall of the refill
         is drawn again, in at most two more batches sized by the share of samples that became
         nodes; without it every sample goes one at a time as in the paper (docs/rrtx.md,
-        choice 17)."""
+        choice 17). ``first``: the first batch, prepared already (:meth:`RRTX.grow_start`)."""
         p = self.planner
-        want = max(0, min(self.max_refill, self.nodes - p.n))
+        want = self._refill_wanted()
         if not self.batch_ticks:
             p.grow(self.samples_per_tick, min_batch=MIN_BATCH)
-            want = max(0, min(self.max_refill, self.nodes - p.n))
+            want = self._refill_wanted()
             added, budget = 0, 4 * want
             while added < want and budget > 0:
                 batch = min(want - added, budget)
@@ -548,7 +563,7 @@ class Navigator:
             return
         target = p.n + want  # the refill: back to `nodes` live nodes, at most max_refill more
         drawn = self.samples_per_tick + want
-        added = p.grow(drawn, min_batch=2)
+        added = p.grow(drawn, min_batch=2) if first is None else p.grow_finish(first)
         budget = 3 * want  # the first batch drew one sample per wanted node
         for _ in range(2):
             # the shortfall in at most two more batches (each has the engine's fixed cost),

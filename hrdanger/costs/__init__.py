@@ -16,13 +16,14 @@ compiles a bounded set of kernels (all of them up front with :func:`warm_up`); u
 
 from hrdanger.costs.cache import EdgeCostCache
 from hrdanger.costs.kernels import COMBINE
-from hrdanger.costs.schedule import edge_costs, edge_costs_start, warm_up
+from hrdanger.costs.schedule import PendingCosts, edge_costs, edge_costs_start, warm_up
 from hrdanger.danger import union_probability
 from hrdanger.numerics import bucket_size
 
 __all__ = [
     "COMBINE",
     "EdgeCostCache",
+    "PendingCosts",
     "bucket_size",
     "edge_costs",
     "edge_costs_start",

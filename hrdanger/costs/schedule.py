@@ -12,6 +12,7 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import functools
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -231,7 +232,7 @@ def _gated_start(cache, model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max)
                 pdi /= np.asarray(max(n_humans, 1), dtype)
             return length * (1 + pdi), pdi
 
-        return finish_direct
+        return PendingCosts(finish_direct)
     gates = [
         (
             lo,
@@ -242,23 +243,26 @@ def _gated_start(cache, model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max)
         )
         for lo, hi, c in _chunks(n_edges, GATE_CHUNKS)
     ]
-    calls, keys, first, held = [], [], 0, None
-    for lo, hi, (k_c, b_c, l_c) in gates:
-        keys.append(np.asarray(k_c)[: hi - lo])  # waits for this gate chunk only
-        bits[:, lo:hi] = np.asarray(b_c)[:, : hi - lo]
-        length[lo:hi] = np.asarray(l_c)[: hi - lo]
-        if hi - first >= GATE_CHUNKS[0] or hi == n_edges:
-            # Group whole large gate chunks on their own (the device evaluates one while the
-            # host sorts the next), dispatching only full largest chunks and holding the
-            # rest of each bucket for the next (each kernel call has a fixed cost: on
-            # 200,000 edges x 5 humans, grouping every gate chunk whole made 32 calls, 12 of
-            # them partial); smaller calls are grouped at once.
-            key = np.concatenate(keys)
-            more, held = _dispatch_groups(
-                shared, table, bits, first, key, n_max, combine, held, final=hi == n_edges
-            )
-            calls += more
-            keys, first = [], hi
+    calls = []
+
+    def dispatch():
+        keys, first, held = [], 0, None
+        for lo, hi, (k_c, b_c, l_c) in gates:
+            keys.append(np.asarray(k_c)[: hi - lo])  # waits for this gate chunk only
+            bits[:, lo:hi] = np.asarray(b_c)[:, : hi - lo]
+            length[lo:hi] = np.asarray(l_c)[: hi - lo]
+            if hi - first >= GATE_CHUNKS[0] or hi == n_edges:
+                # Group whole large gate chunks on their own (the device evaluates one while
+                # the host sorts the next), dispatching only full largest chunks and holding
+                # the rest of each bucket for the next (each kernel call has a fixed cost: on
+                # 200,000 edges x 5 humans, grouping every gate chunk whole made 32 calls, 12
+                # of them partial); smaller calls are grouped at once.
+                key = np.concatenate(keys)
+                more, held = _dispatch_groups(
+                    shared, table, bits, first, key, n_max, combine, held, final=hi == n_edges
+                )
+                calls.extend(more)
+                keys, first = [], hi
 
     def finish():
         # an edge's pieces' sums, added in order in the kernels' dtype (SUM_PIECE)
@@ -273,7 +277,37 @@ def _gated_start(cache, model, s, e, h_p, m_p, eps, ds, horizon, combine, n_max)
             pdi /= np.asarray(max(n_humans, 1), dtype)
         return length * (1 + pdi), pdi
 
-    return finish
+    return PendingCosts(finish, dispatch)
+
+
+class PendingCosts:
+    """An engine call that :func:`edge_costs_start` dispatched: calling it waits for the
+    kernels and returns NumPy ``(cost, pdi)``.
+
+    A call of more than ``DIRECT_CHUNKS[-1]`` edges runs in two passes with the host between
+    them: the gate pass is dispatched at once, and the evaluation pass can be dispatched only
+    once the host has the gate's keys (it sorts and gathers the gated edges by them). The call
+    does that when it is waited for, unless :meth:`advance` did it before: a caller with two
+    pieces of host work can run one while the gate pass runs, call :meth:`advance`, and run
+    the other while the evaluation pass runs.
+    """
+
+    __slots__ = ("_finish", "_dispatch")
+
+    def __init__(self, finish: Callable[[], tuple], dispatch: Callable[[], None] | None = None):
+        self._finish = finish
+        self._dispatch = dispatch
+
+    def advance(self) -> None:
+        """Wait for the gate pass and dispatch the evaluation pass, without waiting for it
+        (nothing for a one-pass call, or once done)."""
+        dispatch, self._dispatch = self._dispatch, None
+        if dispatch is not None:
+            dispatch()
+
+    def __call__(self) -> tuple:
+        self.advance()
+        return self._finish()
 
 
 def _piece_size(model, n_max: int) -> int:
@@ -703,7 +737,9 @@ def edge_costs(
             # device_put, not jnp.asarray: the latter compiles a staging op for every new shape
             return jax.device_put(cost), jax.device_put(pdi)
 
-        return result if _defer else result()
+        if not _defer:
+            return result()
+        return PendingCosts(result, getattr(finish, "advance", None))
     if _defer:
         raise ValueError("edge_costs_start needs concrete, unsharded inputs (the padded path)")
     starts = jnp.asarray(starts, dtype).reshape(-1, 2)
@@ -716,13 +752,14 @@ def edge_costs(
     return cost.reshape(batch_shape), pdi.reshape(batch_shape)
 
 
-def edge_costs_start(model, starts, ends, humans, **kwargs):
+def edge_costs_start(model, starts, ends, humans, **kwargs) -> PendingCosts:
     """:func:`edge_costs` without waiting: the kernels are dispatched, and the returned
-    function waits for them and returns NumPy ``(cost, pdi)``.
+    :class:`PendingCosts` waits for them when called and returns NumPy ``(cost, pdi)``.
 
     JAX runs the kernels on its own threads, so a caller (a planner checking pedestrian
-    collisions, say) can do other work before it calls the function. The inputs must be
-    concrete and unsharded (the padded path); the keywords are those of :func:`edge_costs`
-    (a planner passes its ``cache``).
+    collisions, say) can do other work before it calls it; ``.advance()`` between two pieces
+    of such work dispatches the second pass of a large call early (:class:`PendingCosts`).
+    The inputs must be concrete and unsharded (the padded path); the keywords are those of
+    :func:`edge_costs` (a planner passes its ``cache``).
     """
     return edge_costs(model, starts, ends, humans, **kwargs, _defer=True)

@@ -36,7 +36,7 @@ import numpy as np
 
 import hrdanger as hd
 from planner.constants import HORIZON, ROBOT_RADIUS, TICK, V_MAX
-from planner.costs import DangerCost
+from planner.costs import DangerCost, Pending
 from planner.obstacles import Disc, Polygon, points_in_collision, segments_in_collision
 from planner.rrtx import RRTX
 from planner.sim import simulation
@@ -245,6 +245,32 @@ def _walkers(n: int, rng: np.random.Generator):
     return pos, speed
 
 
+def time_engine_calls(cost: DangerCost) -> list[float]:
+    """Wrap ``cost.pdi_start`` so that the time spent inside engine calls (starting, advancing
+    and waiting for them) adds up in the returned one-element list, in seconds."""
+    engine = [0.0]
+    inner_start = cost.pdi_start
+
+    def timed(fn):
+        def run():
+            t = time.perf_counter()
+            out = fn()
+            engine[0] += time.perf_counter() - t
+            return out
+
+        return run
+
+    def timed_start(a, b):
+        t = time.perf_counter()
+        pending = inner_start(a, b)
+        engine[0] += time.perf_counter() - t
+        step = getattr(pending, "advance", None)
+        return Pending(timed(pending), None if step is None else timed(step))
+
+    cost.pdi_start = timed_start
+    return engine
+
+
 def tick_benchmark(
     n_nodes: int,
     n_ticks: int,
@@ -276,25 +302,9 @@ def tick_benchmark(
         gamma=gamma,
         **({} if rebuild_fraction is None else {"rebuild_fraction": rebuild_fraction}),
     )
-    engine = [0.0]
-    inner_start = cost.pdi_start
-
     # Engine time: the time spent inside engine calls (DangerCost.pdi goes through pdi_start
     # too); the tick's call is started, then waited for after the pedestrian test.
-    def timed_start(a, b):
-        t = time.perf_counter()
-        finish = inner_start(a, b)
-        engine[0] += time.perf_counter() - t
-
-        def timed_finish():
-            t = time.perf_counter()
-            out = finish()
-            engine[0] += time.perf_counter() - t
-            return out
-
-        return timed_finish
-
-    cost.pdi_start = timed_start
+    engine = time_engine_calls(cost)
     t0 = time.perf_counter()
     while p.n < n_nodes:
         p.grow(n_nodes - p.n)
@@ -447,23 +457,7 @@ def crowd_tick_benchmark(
     ]
     heading = rng.uniform(-np.pi, np.pi, n_humans)
     vel = rng.uniform(1.0, 1.4, n_humans)[:, None] * np.c_[np.cos(heading), np.sin(heading)]
-    engine = [0.0]
-    inner_start = cost.pdi_start
-
-    def timed_start(a, b):
-        t = time.perf_counter()
-        finish = inner_start(a, b)
-        engine[0] += time.perf_counter() - t
-
-        def timed_finish():
-            t = time.perf_counter()
-            out = finish()
-            engine[0] += time.perf_counter() - t
-            return out
-
-        return timed_finish
-
-    cost.pdi_start = timed_start
+    engine = time_engine_calls(cost)
     wall, cpu, eng, recosted = [], [], [], []
     for k in range(n_ticks + warmup):
         pos += TICK * vel

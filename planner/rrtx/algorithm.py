@@ -44,7 +44,8 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -53,7 +54,7 @@ from scipy.spatial import cKDTree
 
 from planner.arrays import take_rows
 from planner.constants import RETIRE_MARGIN, ROBOT_RADIUS
-from planner.costs import CostModel, LengthCost, gated_pdi, gated_pdi_start
+from planner.costs import CostModel, LengthCost, advance, gated_pdi, gated_pdi_start
 from planner.obstacles import (
     Disc,
     HumanRect,
@@ -88,6 +89,45 @@ GROW_BATCH = 512
 #: per new node: the rebuild is a C Dijkstra over every edge, propagation Python work per new
 #: node (docs/rrtx.md, "Batch growth", for the measurements behind the value).
 GROWTH_REBUILD = 250.0
+
+
+@dataclass(frozen=True)
+class _Candidates:
+    """A batch's states ``X (k, D)`` (embedded ``E``), ball radius ``r`` and candidate edges,
+    as :meth:`RRTX._batch_candidates` leaves them: the pairs ``(rows[i], old[i])`` (new
+    state, graph node; the fallback pairs last) then ``(bi[j], bj[j])`` (two new states),
+    ``P`` their new states, ``fwd``/``bwd`` which directions are feasible, ``d`` the lengths,
+    ``a``/``b`` the canonical segments (``times`` their ends' times, or ``None``), the started
+    engine call ``pdi_done`` and the blocking tests ``sblock``/``hblock``."""
+
+    X: np.ndarray
+    E: np.ndarray
+    r: float
+    rows: np.ndarray
+    old: np.ndarray
+    bi: np.ndarray
+    bj: np.ndarray
+    P: np.ndarray
+    fwd: np.ndarray
+    bwd: np.ndarray
+    d: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    times: tuple | None
+    pdi_done: Callable[[], np.ndarray]
+    sblock: np.ndarray
+    hblock: np.ndarray
+
+
+@dataclass(frozen=True)
+class GrowthBatch:
+    """A batch of ``k`` samples :meth:`RRTX.grow_start` prepared: whether the start joined it
+    (and the start state then), and its candidate edges (``None``: no usable sample)."""
+
+    k: int
+    start: bool
+    start_state: np.ndarray
+    candidates: _Candidates | None
 
 
 def _static_hits(a: np.ndarray, b: np.ndarray, obstacles, robot_radius: float) -> np.ndarray:
@@ -703,7 +743,11 @@ class RRTX:
         self._update_robot_target()
 
     def set_humans(
-        self, poses: np.ndarray, time: float | None = None, velocities: np.ndarray | None = None
+        self,
+        poses: np.ndarray,
+        time: float | None = None,
+        velocities: np.ndarray | None = None,
+        meanwhile: Callable[[], None] | None = None,
     ) -> None:
         """Pedestrians at ``poses (H, 3)`` (world frame, observed at ``time``): their rectangles
         become the moving obstacles (blocking all future times until the next call, method §8;
@@ -712,7 +756,9 @@ class RRTX:
         Every edge whose cost changes (near the old or new
         rectangles, near the new future regions, or with a nonzero PDI before) is re-costed
         in one batch (:func:`planner.rrtx.humans.apply_humans`), and the changes are
-        propagated (module docstring)."""
+        propagated (module docstring). ``meanwhile`` runs while the engine re-costs, after
+        the blocking test and before the costs change (a navigator prepares its tick's
+        growth there, :meth:`grow_start`)."""
         poses = check_poses(poses)
         if velocities is None:
             velocities = np.zeros((poses.shape[0], 2))
@@ -746,7 +792,9 @@ class RRTX:
                     self._human_t,
                 )
 
-        es, recosted = apply_humans(G, self.cost, self._humans, self.robot_radius, hits)
+        es, recosted = apply_humans(
+            G, self.cost, self._humans, self.robot_radius, hits, meanwhile=meanwhile
+        )
         if es.size:
             self.last_recosted = recosted
             self._costs_changed(es, G.cost_values(es))
@@ -1220,6 +1268,44 @@ class RRTX:
             G.recycle()
         return added
 
+    def grow_start(self, n: int, min_batch: int = MIN_BATCH) -> GrowthBatch | None:
+        """The part of ``grow(n, min_batch=min_batch)`` that needs no tree, when ``grow`` would
+        insert the ``n`` samples as one batch, when the robot has a target (else ``None``):
+        they are drawn, steered and filtered, and their candidate edges found, tested against
+        obstacles and pedestrians, and their engine call started (a two-pass call advanced:
+        its second pass runs while the tree is repaired). :meth:`grow_finish` inserts them.
+
+        Between the two, the planner may re-cost and repair its tree (:meth:`set_humans`
+        prepares a tick's growth this way while the engine re-costs the graph) but must not
+        add or remove nodes, obstacles or pedestrians, or move the robot. The samples, edges
+        and tree are those ``grow`` would make after the repair, from the same random draws,
+        unless the repair leaves the robot without a target (:meth:`grow_finish`). With
+        informed sampling on and a solution (whose cost the repair changes) it prepares
+        nothing."""
+        if self.v_bot < 0 or self._informed_set() is not None:
+            # the start may join the batch, or the samples follow the solution's cost: both
+            # are drawn from the repaired tree
+            return None
+        if n < min_batch or n > min(self.grow_batch, max(MIN_BATCH, self._graph.n_live)):
+            return None
+        batch = self._prepare_batch(int(n))
+        if batch.candidates is not None:
+            # a two-pass engine call's second pass now: it runs while the tree is repaired
+            # (its gate pass is queued behind the re-cost, which this waits for)
+            advance(batch.candidates.pdi_done)
+        return batch
+
+    def grow_finish(self, batch: GrowthBatch) -> int:
+        """Insert the batch :meth:`grow_start` prepared, on the tree as it is now (as ``grow``
+        would, recycling the ids of culled edges when many are dead); returns the number of
+        nodes added. A robot that lost its target in between has the start drawn after the
+        batch, and tried alone."""
+        added = self._finish_batch(batch) + self._late_start(batch.k)
+        G = self._graph
+        if G.n_dead() > max(4096, G.m // 8):
+            G.recycle()
+        return added
+
     def _grow_one(self) -> int:
         """One pass of Alg 1's sampling loop: sample, steer, extend, rewire, reduce; returns
         1 when a node was added."""
@@ -1268,7 +1354,14 @@ class RRTX:
         in the graph each sample is the start with probability ``start_bias``; when any is,
         the start joins the batch (unsteered), and is tried once more alone after it when it
         found no parent (:meth:`_grow_one_start`). Returns the number of nodes added."""
+        return self._finish_batch(self._prepare_batch(k))
+
+    def _prepare_batch(self, k: int) -> GrowthBatch:
+        """What :meth:`_grow_batch` does before it needs the tree: draw, steer and filter the
+        ``k`` samples, and start their candidate edges' tests and costs
+        (:meth:`_batch_candidates`)."""
         self.n_samples += k
+        # (the draws for the start only while it is not in the graph: the same random stream)
         start = self.v_bot < 0 and bool(np.any(self._rng.random(k) < self.start_bias))
         X, near = self._draw_batch(k)
         G = self._graph
@@ -1283,14 +1376,32 @@ class RRTX:
                 near = np.concatenate([[j if dj <= self.delta else -1], near])
             else:
                 start = False
-        ids = self._insert_batch(X, near) if X.shape[0] else np.zeros(0, dtype=np.int64)
-        if start:
-            hit = np.flatnonzero(np.all(G.states[ids] == self._start_state, axis=1))
+        cand = self._batch_candidates(X, near) if X.shape[0] else None
+        return GrowthBatch(k, start, self._start_state.copy(), cand)
+
+    def _finish_batch(self, batch: GrowthBatch) -> int:
+        """The rest of :meth:`_grow_batch`: insert the prepared batch; returns the number of
+        nodes added."""
+        G = self._graph
+        if batch.candidates is None:
+            ids = np.zeros(0, dtype=np.int64)
+        else:
+            ids = self._insert_candidates(batch.candidates)
+        if batch.start:
+            hit = np.flatnonzero(np.all(G.states[ids] == batch.start_state, axis=1))
             if hit.size:
                 self.v_bot = int(ids[hit[0]])
             else:  # a second try, with the batch's nodes now in the graph
                 ids = np.concatenate([ids, [0] * self._grow_one_start()])
         return int(ids.size)
+
+    def _late_start(self, k: int) -> int:
+        """For a batch of ``k`` samples prepared while the robot had a target (no start
+        draws) that lost it since: the start is drawn as the batch would have drawn it, and
+        tried alone (:meth:`_grow_one_start`). Returns the number of nodes added."""
+        if self.v_bot >= 0 or not np.any(self._rng.random(k) < self.start_bias):
+            return 0
+        return self._grow_one_start()
 
     def _draw_batch(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``k`` samples drawn, steered towards their nearest node (one query for all) and
@@ -1365,6 +1476,15 @@ class RRTX:
         the graph has at most ``growth_rebuild`` live edges per new node, else RRTX's own
         propagation (``rewire_neighbors`` of each new node in order, then
         ``reduce_inconsistency``)."""
+        c = self._batch_candidates(X, nearest, r)
+        return np.zeros(0, dtype=np.int64) if c is None else self._insert_candidates(c)
+
+    def _batch_candidates(
+        self, X: np.ndarray, nearest: np.ndarray, r: float | None = None
+    ) -> _Candidates | None:
+        """The part of :meth:`_insert_batch` that needs no tree (no ``lmc``): the near sets,
+        the candidate edges, their collision tests and their engine call (started, not waited
+        for); ``None`` for no states."""
         G = self._graph
         sp = self.space
         X = np.asarray(X, dtype=float).reshape(-1, self._dim)
@@ -1373,7 +1493,7 @@ class RRTX:
         if nearest.shape != (k,):
             raise ValueError(f"_insert_batch: nearest must have shape ({k},); got {nearest.shape}")
         if k == 0:
-            return np.zeros(0, dtype=np.int64)
+            return None
         if r is None:
             r = self.batch_radius(k)
         E = sp.embed(X)
@@ -1409,7 +1529,19 @@ class RRTX:
             src = np.where(earlier[:, None], U, Xi)
             dst = np.where(earlier[:, None], Xi, U)
             hblock = self._predicted_hits(src, dst)
-        pdi = pdi_done()
+        return _Candidates(
+            X, E, r, rows, old, bi, bj, P, fwd, bwd, d, a, b, times, pdi_done, sblock, hblock
+        )
+
+    def _insert_candidates(self, c: _Candidates) -> np.ndarray:
+        """The rest of :meth:`_insert_batch`, on the tree as it is now: the batch's costs,
+        its order, its nodes and edges, their parents and one repair of the tree."""
+        G = self._graph
+        X, E, rows, old, bi, bj, P = c.X, c.E, c.rows, c.old, c.bi, c.bj, c.P
+        fwd, bwd, d, a, b, times = c.fwd, c.bwd, c.d, c.a, c.b, c.times
+        sblock, hblock = c.sblock, c.hblock
+        k = X.shape[0]
+        pdi = c.pdi_done()
         cost = np.where((sblock > 0) | hblock, INF, d * (1.0 + pdi))
         ng = rows.size
         # the order: Dijkstra over the new nodes from a virtual source (index k) whose arc

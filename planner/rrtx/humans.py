@@ -16,7 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from planner.arrays import take_rows
-from planner.costs import CostModel, with_times
+from planner.costs import CostModel, advance, with_times
 from planner.obstacles import HumanRect, human_pair_hits, rect_arrays
 from planner.rrtx.predicted import moving_pair_hits, swept_circle
 from planner.rrtx.storage import Graph, index_union
@@ -83,6 +83,7 @@ def apply_humans(
     humans: list[HumanRect],
     robot_radius: float,
     hit_edges: Callable[[], np.ndarray] | None = None,
+    meanwhile: Callable[[], None] | None = None,
 ) -> tuple[np.ndarray, int]:
     """Store the blocking flags and PDIs the pedestrians ``humans`` give the graph's edges
     (``cost`` has their poses already). Returns the edges whose cost may have changed (sorted;
@@ -90,7 +91,8 @@ def apply_humans(
 
     The waiting edges at the goal are always among the returned edges (a pedestrian standing
     on the goal blocks them). ``hit_edges`` replaces the static blocking test
-    (:func:`human_hit_edges`) by another (the constant-velocity one of ``rrtx-cv``)."""
+    (:func:`human_hit_edges`) by another (the constant-velocity one of ``rrtx-cv``);
+    ``meanwhile`` runs while the engine's second pass does, before anything is stored."""
     m = graph.m
     # Danger: only edges near a future region (now; the engine gates exactly) or with a
     # nonzero PDI (before). One engine call; it gates by the exact regions, the circles
@@ -105,6 +107,11 @@ def apply_humans(
     # Blocking: only edges near a pedestrian (now) or blocked by one (before) can change.
     hb_old = graph.human_edges[graph.alive[graph.human_edges]]
     hb_new = human_hit_edges(graph, humans, robot_radius) if hit_edges is None else hit_edges()
+    if pd_new.size:
+        # the engine's gate pass ran during the pedestrian test; its second pass runs now
+        advance(pending)
+    if meanwhile is not None:
+        meanwhile()
     wait = np.flatnonzero(graph.waiting[:m])
     es = index_union([hb_old, hb_new, pd_old, pd_new, wait], m)
     if es.size:

@@ -329,6 +329,33 @@ def test_pieces_cover_every_sample_of_every_gated_edge_once():
     np.testing.assert_array_equal(m, [1, 16, 1, 16, 16, 8])
 
 
+def test_an_advanced_call_gives_the_same_numbers_and_advances_once(rng):
+    # two passes (past DIRECT_CHUNKS): advance() dispatches the second pass early; a second
+    # advance() and the wait do not dispatch it again; a one-pass call has nothing to advance
+    e = 3000
+    starts = rng.uniform(-3, 3, (e, 2)).astype(np.float32)
+    ends = starts + rng.normal(scale=0.8, size=(e, 2)).astype(np.float32)
+    humans = np.c_[rng.uniform(-1, 1, (5, 2)), rng.uniform(-np.pi, np.pi, 5)].astype(np.float32)
+    _, want = hd.edge_costs(SM, starts, ends, humans, host=True)
+    calls = []
+    group = schedule.group_kernel
+    try:
+        schedule.group_kernel = lambda *a, **k: calls.append(1) or group(*a, **k)
+        pending = hd.edge_costs_start(SM, starts, ends, humans)
+        assert isinstance(pending, schedule.PendingCosts) and not calls  # gate pass only
+        pending.advance()
+        dispatched = len(calls)
+        pending.advance()
+        _, got = pending()
+    finally:
+        schedule.group_kernel = group
+    assert dispatched > 0 and len(calls) == dispatched
+    np.testing.assert_array_equal(got, want)
+    small = hd.edge_costs_start(SM, starts[:100], ends[:100], humans)
+    small.advance()
+    np.testing.assert_array_equal(small()[1], want[:100])
+
+
 def test_piece_keys_put_unrolled_buckets_longest_first_and_looped_ones_by_count():
     # hand-worked, pieces of 16, 16 humans: counts 3 and 4 share the 4-slot bucket (longest
     # piece first, whatever the count), 1 has its own, 9 and 12 are looped (count, then m)

@@ -410,7 +410,7 @@ def test_a_tick_grows_in_one_batch_and_refills_the_graph():
         nav = make(nodes=300, batch_ticks=batch, horizon=6.0)
         p = nav.planner
         counts = {"batch": 0, "one": 0}
-        p._grow_batch = _counting(p._grow_batch, counts, "batch")
+        p._finish_batch = _counting(p._finish_batch, counts, "batch")  # a batch inserted
         p._grow_one = _counting(p._grow_one, counts, "one")
         xy, live, rounds = START.copy(), [], []
         for k in range(60):

@@ -207,6 +207,65 @@ def test_batch_edges_follow_the_r_disc_rule_below_delta(space):
     check_optimal(p)
 
 
+def _same_graph(A, B):
+    """The two planners hold the same nodes, edges and tree, bit for bit."""
+    a, b = A.snapshot(), B.snapshot()
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
+    assert _edges(A) == _edges(B)
+
+
+@pytest.mark.parametrize("space, cost", [("plane", "length"), ("spacetime", "sm")])
+def test_a_growth_prepared_during_a_recost_equals_one_grown_after_it(space, cost):
+    """``grow_start`` inside ``set_humans`` (its ``meanwhile``) then ``grow_finish`` builds
+    what ``set_humans`` then ``grow`` builds from the same state: the same samples (the same
+    random draws), edges, costs and tree, bit for bit, though the new edges were tested and
+    costed before the pedestrians' re-cost was stored and the tree repaired."""
+    A = _planner(space, cost, 0.8 if space == "plane" else 2.5, math.inf, 300)
+    B = _planner(space, cost, 0.8 if space == "plane" else 2.5, math.inf, 300)
+    assert A.v_bot >= 0  # a robot with a target: the growth can be prepared
+    moved = HUMANS + np.array([0.6, -0.4, 0.3])
+    held = []
+    for step in range(3):
+        A.set_humans(moved, time=0.1 * step, meanwhile=lambda: held.append(A.grow_start(40, 2)))
+        assert len(held) == step + 1 and held[-1].candidates is not None
+        added = A.grow_finish(held[-1])
+        B.set_humans(moved, time=0.1 * step)
+        assert B.grow(40, min_batch=2) == added > 0
+        moved = moved + np.array([0.3, 0.2, 0.0])
+    _same_graph(A, B)
+    check_invariants(A)
+
+
+def test_grow_start_prepares_only_one_batch_for_a_robot_with_a_target():
+    p = RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0), seed=1)
+    assert p.v_bot < 0 and p.grow_start(20, 2) is None  # the start may join: not prepared
+    p.grow(400)
+    assert p.v_bot >= 0
+    assert p.grow_start(1, 2) is None  # fewer than min_batch: one at a time in grow
+    assert p.grow_start(p.grow_batch + 1, 2) is None  # more than one batch
+    assert p.grow_start(20, 2) is not None
+    q = RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0), seed=1, informed=True)
+    q.grow(400)
+    assert q.v_bot >= 0 and q.grow_start(20, 2) is None  # informed: drawn from the repaired tree
+
+
+def test_a_robot_that_lost_its_target_gets_the_start_tried_after_a_prepared_batch():
+    """The start joins no prepared batch (the robot had a target); when the re-cost in
+    between leaves it without one, ``grow_finish`` draws the start as the batch would have
+    and tries it alone: the robot's state becomes a node and its target."""
+    p = RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0), seed=2, start_bias=1.0)
+    p.grow(300)
+    batch = p.grow_start(20, 2)
+    assert batch is not None and not batch.start
+    p.robot_state = np.array([3.0, 2.0])  # (the re-cost's effect, played by hand)
+    p._start_state = p.robot_state.copy()
+    p.v_bot = -1
+    p.grow_finish(batch)
+    assert p.v_bot >= 0 and np.array_equal(p._graph.states[p.v_bot], [3.0, 2.0])
+
+
 def test_grow_batch_argument_is_checked():
     p = RRTX(Euclidean2D(BOUNDS), (1.0, 1.0), (9.0, 9.0))
     with pytest.raises(ValueError, match="batch must be >= 1, got 0"):
