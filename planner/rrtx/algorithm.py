@@ -1262,11 +1262,16 @@ class RRTX:
             else:
                 added += self._grow_batch(k)
             left -= k
-        # the ids of edges culled meanwhile become reusable; in batches, since recycling
-        # rewrites the N- list of every head of a dead edge (Python work per node)
+        self._recycle_dead()
+        return added
+
+    def _recycle_dead(self) -> None:
+        """Make the ids of edges culled meanwhile reusable once many are dead: in batches,
+        since recycling rewrites the N- list of every head of a dead edge (Python work per
+        node)."""
+        G = self._graph
         if G.n_dead() > max(4096, G.m // 8):
             G.recycle()
-        return added
 
     def grow_start(self, n: int, min_batch: int = MIN_BATCH) -> GrowthBatch | None:
         """The part of ``grow(n, min_batch=min_batch)`` that needs no tree, when ``grow`` would
@@ -1301,9 +1306,7 @@ class RRTX:
         nodes added. A robot that lost its target in between has the start drawn after the
         batch, and tried alone."""
         added = self._finish_batch(batch) + self._late_start(batch.k)
-        G = self._graph
-        if G.n_dead() > max(4096, G.m // 8):
-            G.recycle()
+        self._recycle_dead()
         return added
 
     def _grow_one(self) -> int:
