@@ -93,8 +93,8 @@ GROWTH_REBUILD = 250.0
 
 @dataclass(frozen=True)
 class _Candidates:
-    """A batch's states ``X (k, D)`` (embedded ``E``), ball radius ``r`` and candidate edges,
-    as :meth:`RRTX._batch_candidates` leaves them: the pairs ``(rows[i], old[i])`` (new
+    """A batch's states ``X (k, D)`` (embedded ``E``) and candidate edges, as
+    :meth:`RRTX._batch_candidates` leaves them: the pairs ``(rows[i], old[i])`` (new
     state, graph node; the fallback pairs last) then ``(bi[j], bj[j])`` (two new states),
     ``P`` their new states, ``fwd``/``bwd`` which directions are feasible, ``d`` the lengths,
     ``a``/``b`` the canonical segments (``times`` their ends' times, or ``None``), the started
@@ -102,7 +102,6 @@ class _Candidates:
 
     X: np.ndarray
     E: np.ndarray
-    r: float
     rows: np.ndarray
     old: np.ndarray
     bi: np.ndarray
@@ -1533,7 +1532,7 @@ class RRTX:
             dst = np.where(earlier[:, None], Xi, U)
             hblock = self._predicted_hits(src, dst)
         return _Candidates(
-            X, E, r, rows, old, bi, bj, P, fwd, bwd, d, a, b, times, pdi_done, sblock, hblock
+            X, E, rows, old, bi, bj, P, fwd, bwd, d, a, b, times, pdi_done, sblock, hblock
         )
 
     def _insert_candidates(self, c: _Candidates) -> np.ndarray:
