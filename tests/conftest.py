@@ -27,6 +27,8 @@ import pathlib  # noqa: E402
 import shutil  # noqa: E402
 import tempfile  # noqa: E402
 
+from planner.app.jax_cache import CACHE_MAX_BYTES  # noqa: E402
+
 
 def _suite_compilation_cache() -> None:
     """One persistent compilation cache for the whole test run, in a fresh temporary folder
@@ -34,11 +36,13 @@ def _suite_compilation_cache() -> None:
     written. The first process of the run (pytest, or its xdist controller) makes the folder
     and names it in ``HRDANGER_TEST_JAX_CACHE_DIR``; everything it starts inherits that (the
     xdist workers, the ``hrnav`` subprocesses, a benchmark's Dask workers, through
-    ``HRNAV_JAX_CACHE``), so each kernel compiles once in the run, not once per process, and
-    once per module (``jax.clear_caches()`` after each module, below, drops only the compiled
-    code in memory). The cache is the command line's (``setup_jax_cache``: locked, as the
-    processes share it). ``HRDANGER_TEST_JAX_CACHE=off`` runs without it; a test of the cache
-    names its own folder (``tests/planner/app/test_benchmark.py``)."""
+    ``HRNAV_JAX_CACHE``; the notebooks' Jupyter kernels, which set up no cache of their own,
+    through JAX's ``JAX_COMPILATION_CACHE_*`` options with the same settings), so each kernel
+    compiles once in the run, not once per process, and once per module (``jax.clear_caches()``
+    after each module, below, drops only the compiled code in memory). The cache is the command
+    line's (``setup_jax_cache``: locked, as the processes share it).
+    ``HRDANGER_TEST_JAX_CACHE=off`` runs without it; a test of the cache names its own folder
+    (``tests/planner/app/test_benchmark.py``)."""
     if os.environ.get("HRDANGER_TEST_JAX_CACHE", "").lower() == "off":
         os.environ["HRNAV_JAX_CACHE"] = "off"
         return
@@ -48,6 +52,10 @@ def _suite_compilation_cache() -> None:
         os.environ["HRDANGER_TEST_JAX_CACHE_DIR"] = where
         atexit.register(shutil.rmtree, where, ignore_errors=True)
     os.environ["HRNAV_JAX_CACHE"] = where
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = where
+    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+    os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
+    os.environ["JAX_COMPILATION_CACHE_MAX_SIZE"] = str(CACHE_MAX_BYTES)
 
 
 _suite_compilation_cache()

@@ -194,14 +194,17 @@ def test_bucketed_shapes_bound_compilations(rng):
 @pytest.mark.slow  # every model's kernels compile
 def test_jit_vmap_grad_through_edge_costs(scene, gmm3, gmm3_paths):
     starts, ends, humans = (jnp.asarray(x[:256]) for x in scene)
+    # two people, a union of several: the dense kernel's union unrolls its people, and its
+    # reverse pass with them (this test compiled for 53 s on 2 cores, against 70 s with four)
+    pair = humans[:2]
     for model in (SM, hd.GMR(gmm3), *gmm3_paths):
         f = jax.jit(lambda m, s, e, h: hd.edge_costs(m, s, e, h)[0])
         np.testing.assert_allclose(
-            f(model, starts, ends, humans), hd.edge_costs(model, starts, ends, humans)[0]
+            f(model, starts, ends, pair), hd.edge_costs(model, starts, ends, pair)[0]
         )
         # the segments and, in the same call (one reverse pass), zero-length ones
         both = jnp.concatenate([starts, starts])
-        g = jax.grad(lambda e, m=model, s=both: jnp.sum(hd.edge_costs(m, s, e, humans)[0]))(
+        g = jax.grad(lambda e, m=model, s=both: jnp.sum(hd.edge_costs(m, s, e, pair)[0]))(
             jnp.concatenate([ends, starts])
         )
         assert np.all(np.isfinite(g))
