@@ -195,7 +195,7 @@ def test_bucketed_shapes_bound_compilations(rng):
 def test_jit_vmap_grad_through_edge_costs(scene, gmm3, gmm3_paths):
     starts, ends, humans = (jnp.asarray(x[:256]) for x in scene)
     # two people, a union of several: the dense kernel's union unrolls its people, and its
-    # reverse pass with them (this test compiled for 53 s on 2 cores, against 70 s with four)
+    # reverse pass with them (this test took 53 s against 70 s with four, on a loaded host)
     pair = humans[:2]
     for model in (SM, hd.GMR(gmm3), *gmm3_paths):
         f = jax.jit(lambda m, s, e, h: hd.edge_costs(m, s, e, h)[0])
