@@ -27,7 +27,7 @@ import pathlib  # noqa: E402
 import shutil  # noqa: E402
 import tempfile  # noqa: E402
 
-from planner.app.jax_cache import CACHE_MAX_BYTES  # noqa: E402
+from planner.app.jax_cache import CACHE_MAX_BYTES, setup_jax_cache  # noqa: E402
 
 
 def _suite_compilation_cache() -> None:
@@ -64,7 +64,6 @@ import jax  # noqa: E402
 import pytest  # noqa: E402
 
 from hrdanger.datasets.folders import data_folders  # noqa: E402
-from planner.app.jax_cache import setup_jax_cache  # noqa: E402
 
 setup_jax_cache()
 
