@@ -297,6 +297,37 @@ def combine_gmms(gmms: Sequence[GMM], counts) -> GMM:
 # ---------------------------------------------------------------------------------------------
 # Gaussian mixture regression (method §4)
 # ---------------------------------------------------------------------------------------------
+def _conditionals(gmms, class_weights, p_ln):
+    """The conditional mixtures of the GMRs of ``gmms`` at ``p_ln (...)``, weighted by
+    ``class_weights (C,)`` (``None`` for one GMR) and flattened: ``beta (..., sum K_c)``,
+    ``mean (..., sum K_c)``, ``var (sum K_c,)``, each class's ``beta`` the softmax of its log
+    weights ``log(gamma_k N(p_ln; mu_ln,k, s_ln,k^2))``.
+
+    Every component's terms come from one array over all the classes (only the softmax is per
+    class, on static slices), and the softmax takes one ``exp`` a component (``logsumexp`` and
+    then ``exp(log_w - lse)`` take two). In the engine's kernels, which evaluate a conditional
+    at every sample of every edge, this cut the compile time of the three-class GMR's kernels by
+    11-23 % against one conditional a class, at the same run time (docs/engine.md)."""
+    means = jnp.concatenate([g.means for g in gmms])
+    covs = jnp.concatenate([g.covs for g in gmms])
+    log_pi = jnp.concatenate([safe_log(g.weights) for g in gmms])
+    p_ln = jnp.asarray(p_ln)
+    mu_ln, mu_lt = means[:, 0], means[:, 1]
+    s_ln2, s_lnlt, s_lt2 = covs[:, 0, 0], covs[:, 0, 1], covs[:, 1, 1]
+    d = p_ln[..., None] - mu_ln
+    log_w = log_pi - 0.5 * (d**2 / s_ln2 + jnp.log(2.0 * jnp.pi * s_ln2))
+    parts, lo = [], 0
+    for i, g in enumerate(gmms):
+        hi = lo + g.weights.shape[0]
+        part = jax.nn.softmax(log_w[..., lo:hi], axis=-1)
+        parts.append(part if class_weights is None else class_weights[i] * part)
+        lo = hi
+    beta = jnp.concatenate(parts, axis=-1)
+    mean = mu_lt + s_lnlt / s_ln2 * d
+    var = s_lt2 - s_lnlt**2 / s_ln2
+    return beta, mean, var
+
+
 def _summary_path(model, p_ln, kind: str):
     """GMR summary mean and variance (Calinon's or the law of total variance), method §4."""
     if kind not in ("calinon", "total"):
@@ -328,16 +359,7 @@ class GMR:
         Returns:
           ``beta (..., K)``, ``mean (..., K)``, ``var (K,)``.
         """
-        g = self.gmm
-        p_ln = jnp.asarray(p_ln)
-        mu_ln, mu_lt = g.means[:, 0], g.means[:, 1]
-        s_ln2, s_lnlt, s_lt2 = g.covs[:, 0, 0], g.covs[:, 0, 1], g.covs[:, 1, 1]
-        d = p_ln[..., None] - mu_ln
-        log_w = safe_log(g.weights) - 0.5 * (d**2 / s_ln2 + jnp.log(2.0 * jnp.pi * s_ln2))
-        beta = jnp.exp(log_w - logsumexp(log_w, axis=-1, keepdims=True))
-        mean = mu_lt + s_lnlt / s_ln2 * d
-        var = s_lt2 - s_lnlt**2 / s_ln2
-        return beta, mean, var
+        return _conditionals((self.gmm,), None, p_ln)
 
     def log_pdf(self, p_lt, p_ln):
         """``(...)`` ``log f_GMR(p_lt | p_ln)`` in the log domain (no underflow in the tails)."""
@@ -377,13 +399,7 @@ class MixtureGMR:
 
     def conditional(self, p_ln):
         """Flattened conditional mixture: ``beta (..., sum K_c)``, ``mean``, ``var``."""
-        parts = [g.conditional(p_ln) for g in self.gmrs]
-        beta = jnp.concatenate(
-            [b * self.class_weights[i] for i, (b, _, _) in enumerate(parts)], axis=-1
-        )
-        mean = jnp.concatenate([m for _, m, _ in parts], axis=-1)
-        var = jnp.concatenate([v for _, _, v in parts], axis=-1)
-        return beta, mean, var
+        return _conditionals(tuple(g.gmm for g in self.gmrs), self.class_weights, p_ln)
 
     def pdf(self, p_lt, p_ln):
         """``(...)`` ``sum_c w_c f_GMR,c(p_lt | p_ln)``."""

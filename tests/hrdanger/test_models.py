@@ -71,6 +71,38 @@ def test_gmr_matches_gmr_package(gmm3):
         np.testing.assert_allclose(gmr.pdf(lt, p_ln), expect, rtol=1e-9)
 
 
+def test_mixture_gmr_conditional_is_the_class_weighted_gmr_package_conditionals(gmm3):
+    # classes of 3 and 2 components; at p_ln = 12 every component of the first class is
+    # hundreds of nats down, so only a per-class normalisation keeps its beta summing to w_c
+    from gmr import GMM as RefGMM
+
+    two = hd.GMM(
+        weights=jnp.array([0.6, 0.4]),
+        means=jnp.array([[8.0, 0.5], [11.0, -0.3]]),
+        covs=jnp.array([[[0.6, 0.1], [0.1, 0.2]], [[0.4, -0.05], [-0.05, 0.1]]]),
+    )
+    mix = hd.combine_gmrs([hd.GMR(gmm3), hd.GMR(two)], counts=[30, 10])
+    refs = [
+        RefGMM(
+            n_components=g.weights.shape[0],
+            priors=np.asarray(g.weights),
+            means=np.asarray(g.means),
+            covariances=np.asarray(g.covs),
+        )
+        for g in (gmm3, two)
+    ]
+    for p_ln in (-0.5, 1.7, 4.0, 12.0):
+        conds = [r.condition([0], np.array([p_ln])) for r in refs]
+        beta, mean, var = mix.conditional(jnp.asarray(p_ln))
+        expect = np.concatenate([w * c.priors for w, c in zip((0.75, 0.25), conds)])
+        np.testing.assert_allclose(beta, expect, rtol=1e-9, atol=1e-300)
+        np.testing.assert_allclose(np.sum(beta[:3]), 0.75, rtol=1e-12)
+        np.testing.assert_allclose(mean, np.concatenate([c.means[:, 0] for c in conds]), rtol=1e-9)
+        np.testing.assert_allclose(
+            var, np.concatenate([c.covariances[:, 0, 0] for c in conds]), rtol=1e-9
+        )
+
+
 def test_combine_gmms_priors(gmm3):
     other = hd.GMM(jnp.array([1.0]), jnp.array([[2.0, 1.0]]), jnp.array([[[0.2, 0.0], [0.0, 0.1]]]))
     comb = hd.combine_gmms([gmm3, other], counts=[30, 10])
