@@ -27,7 +27,7 @@ import pathlib  # noqa: E402
 import shutil  # noqa: E402
 import tempfile  # noqa: E402
 
-from planner.app.jax_cache import CACHE_MAX_BYTES, setup_jax_cache  # noqa: E402
+from planner.app.jax_cache import cache_environ, setup_jax_cache  # noqa: E402
 
 
 def _suite_compilation_cache() -> None:
@@ -52,10 +52,7 @@ def _suite_compilation_cache() -> None:
         os.environ["HRDANGER_TEST_JAX_CACHE_DIR"] = where
         atexit.register(shutil.rmtree, where, ignore_errors=True)
     os.environ["HRNAV_JAX_CACHE"] = where
-    os.environ["JAX_COMPILATION_CACHE_DIR"] = where
-    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
-    os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
-    os.environ["JAX_COMPILATION_CACHE_MAX_SIZE"] = str(CACHE_MAX_BYTES)
+    os.environ.update(cache_environ(where))
 
 
 _suite_compilation_cache()
